@@ -1,0 +1,217 @@
+"""The batched simulator core: B independent scenarios x N UAVs x K SNs in one numpy call.
+
+Every public view (PettingZoo, the centralized Gymnasium env, the SB3 vector envs) is a view
+of this class. It never loops in Python over environments, UAVs or sensors.
+
+All B environments share one clock: they are reset together and truncate together after
+``episode_length`` steps. The core does **not** reset finished environments itself; stepping
+after truncation raises ``RuntimeError`` until ``reset`` is called.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from envs import physics
+from envs.config import UAVAoIConfig
+from envs.observation import ObservationLayout, local_observations
+
+
+class UAVAoIBatch:
+    """B independent copies of the UAV/SN scenario, stepped in one vectorised call.
+
+    :param config: the scenario; ``None`` uses the defaults.
+    :param num_envs: batch size B (>= 1).
+    """
+
+    def __init__(self, config: UAVAoIConfig | None = None, num_envs: int = 1) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.config = config if config is not None else UAVAoIConfig()
+        if not isinstance(self.config, UAVAoIConfig):
+            raise ValueError(f"config must be a UAVAoIConfig, got {type(self.config).__name__}")
+        self.num_envs = int(num_envs)
+        self.layout = ObservationLayout.from_config(self.config)
+        self.observation_low, self.observation_high = self.layout.bounds()
+        self.np_random, self.np_random_seed = seeding.np_random(None)
+        # Derived channel constants, converted once (dBm/mW -> W).
+        self._tx_power_w = self.config.tx_power_mw / 1000.0
+        self._noise_power_w = float(physics.dbm_to_w(self.config.noise_power_dbm))
+        n, k, b = self.config.num_uavs, self.config.num_sensors, self.num_envs
+        self.uav_positions_m = np.zeros((b, n, 2))
+        self.sensor_positions_m = np.zeros((b, k, 2))
+        self.aoi_slots = np.ones((b, k), dtype=np.int64)
+        self.remaining_bits = np.full((b, k), self.config.data_size_bits)
+        self.time_step = 0
+        self._needs_reset = True
+
+    @property
+    def observation_size(self) -> int:
+        """Length of one UAV's local observation."""
+        return self.layout.size
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> np.ndarray:
+        """Place SNs and UAVs and return the observations ``(B, N, obs_dim)`` (float32).
+
+        :param seed: reseeds the single ``np_random`` of the batch when given.
+        :param options: optional ``uav_positions`` and ``sensor_positions`` in metres, shaped
+            ``(N, 2)`` / ``(K, 2)`` (same layout in every env) or ``(B, N, 2)`` / ``(B, K, 2)``;
+            anything not given is drawn uniformly in the area.
+        """
+        if seed is not None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"uav_positions", "sensor_positions"})
+        if unknown:
+            # A warning, not an error: generic tools (PettingZoo's api tests among them) pass
+            # options of their own.
+            warnings.warn(
+                f"ignoring unknown reset option(s) {unknown}; "
+                "known: 'uav_positions', 'sensor_positions'",
+                stacklevel=3,
+            )
+        cfg, b = self.config, self.num_envs
+        area = cfg.area_size_m
+        # Sensors are drawn first so a given UAV layout does not change the sensor draw.
+        self.sensor_positions_m = self._positions_option(
+            options.get("sensor_positions"), "sensor_positions", cfg.num_sensors
+        )
+        if self.sensor_positions_m is None:
+            self.sensor_positions_m = self.np_random.uniform(0.0, area, (b, cfg.num_sensors, 2))
+        self.uav_positions_m = self._positions_option(
+            options.get("uav_positions"), "uav_positions", cfg.num_uavs
+        )
+        if self.uav_positions_m is None:
+            self.uav_positions_m = self.np_random.uniform(0.0, area, (b, cfg.num_uavs, 2))
+        self.aoi_slots = np.ones((b, cfg.num_sensors), dtype=np.int64)
+        self.remaining_bits = np.full((b, cfg.num_sensors), cfg.data_size_bits)
+        self.time_step = 0
+        self._needs_reset = False
+        return self.observe()
+
+    def _positions_option(self, value: Any, name: str, count: int) -> np.ndarray | None:
+        if value is None:
+            return None
+        positions = np.asarray(value, dtype=np.float64)
+        b = self.num_envs
+        if positions.shape == (count, 2):
+            positions = np.broadcast_to(positions, (b, count, 2))
+        if positions.shape != (b, count, 2):
+            raise ValueError(
+                f"reset option {name!r} must have shape ({count}, 2) or ({b}, {count}, 2), "
+                f"got {positions.shape}"
+            )
+        area = self.config.area_size_m
+        if not np.all(np.isfinite(positions)) or positions.min() < 0 or positions.max() > area:
+            raise ValueError(f"reset option {name!r} must lie inside the area [0, {area}]^2 metres")
+        return positions.copy()
+
+    def observe(self, uav_to_sensor_distance_m: np.ndarray | None = None) -> np.ndarray:
+        """Current observations ``(B, N, obs_dim)`` float32 (see envs.observation)."""
+        return local_observations(
+            self.uav_positions_m,
+            self.sensor_positions_m,
+            self.aoi_slots,
+            self.config,
+            uav_to_sensor_distance_m,
+        )
+
+    def validate_actions(self, actions: np.ndarray) -> np.ndarray:
+        """Check shape ``(B, N, 2)`` and finiteness; return the actions as float64."""
+        cfg = self.config
+        expected = (self.num_envs, cfg.num_uavs, 2)
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != expected:
+            raise ValueError(f"actions must have shape {expected}, got {actions.shape}")
+        finite = np.isfinite(actions).all(axis=-1)
+        if not finite.all():
+            env_idx, uav_idx = np.argwhere(~finite)[0]
+            raise ValueError(
+                f"action of UAV {uav_idx} in env {env_idx} is not finite: "
+                f"{actions[env_idx, uav_idx].tolist()}"
+            )
+        return actions
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Advance every env by one slot, in the paper's order (see docs/environment.md).
+
+        :param actions: normalised velocities ``(B, N, 2)``; finite values outside the unit
+            disc are projected onto it, NaN/inf raise ``ValueError``.
+        :return: ``(obs (B, N, obs_dim), rewards (B,), truncated (B,), info)``; ``info`` holds
+            arrays: ``aoi`` (B, K) slots, ``aoi_mean`` (B,), ``energy`` (B, N) as C_n / C_max,
+            ``collided`` (B, N), ``served`` (B, N) uploads completed to each UAV,
+            ``active`` (B, K), ``serving_uav`` (B, K) (-1 when inactive), ``rate_bps`` (B, K),
+            ``completed`` (B, K).
+        """
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (the episode has ended or not begun)")
+        cfg = self.config
+        velocities = physics.project_to_unit_disc(self.validate_actions(actions))
+        if cfg.wind_std_mps > 0:
+            wind_mps = self.np_random.normal(0.0, cfg.wind_std_mps, velocities.shape)
+        else:
+            wind_mps = np.zeros_like(velocities)
+        self.uav_positions_m = physics.move_uavs(
+            self.uav_positions_m,
+            velocities,
+            wind_mps,
+            cfg.max_speed_mps,
+            cfg.slot_s,
+            cfg.area_size_m,
+        )
+
+        distance_m = physics.pairwise_distance_m(self.uav_positions_m, self.sensor_positions_m)
+        serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
+        gain = physics.channel_gain(
+            nearest_m,
+            cfg.altitude_m,
+            cfg.path_loss_exponent,
+            cfg.los_loss_db,
+            cfg.nlos_loss_db,
+            cfg.los_a,
+            cfg.los_b,
+        )
+        rate_bps = physics.tdma_rate_bps(
+            gain, active, cfg.bandwidth_hz, self._tx_power_w, self._noise_power_w
+        )
+        self.remaining_bits, self.aoi_slots, completed = physics.transmit(
+            self.remaining_bits,
+            self.aoi_slots,
+            rate_bps,
+            active,
+            cfg.slot_s,
+            cfg.data_size_bits,
+        )
+        energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
+        collided = physics.collisions(self.uav_positions_m, cfg.collision_distance_m)
+        rewards = physics.team_reward(
+            self.aoi_slots, energy, collided, cfg.aoi_weight, cfg.collision_penalty
+        )
+        uav_ids = np.arange(cfg.num_uavs)
+        served = (completed[:, None, :] & (serving_uav[:, None, :] == uav_ids[None, :, None])).sum(
+            axis=-1
+        )
+
+        self.time_step += 1
+        truncated = np.full(self.num_envs, self.time_step >= cfg.episode_length)
+        self._needs_reset = bool(truncated[0])
+        info = {
+            "aoi": self.aoi_slots.copy(),
+            "aoi_mean": self.aoi_slots.mean(axis=-1),
+            "energy": energy,
+            "collided": collided,
+            "served": served,
+            "active": active,
+            "serving_uav": np.where(active, serving_uav, -1),
+            "rate_bps": rate_bps,
+            "completed": completed,
+        }
+        return self.observe(distance_m), rewards, truncated, info

@@ -1,0 +1,175 @@
+"""Scenario configuration of the UAV Age-of-Information environment.
+
+Every physical quantity carries its unit in its name. Defaults are the paper's section IV
+values; the paper leaves the bandwidth, the data size, the LoS-model constants, the collision
+distance and the wind unspecified, and the defaults chosen for those are explained next to
+each field (and in docs/environment.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class UAVAoIConfig:
+    """Parameters of one UAV-aided sensor-network scenario.
+
+    :param area_size_m: side of the square area ``[0, area_size_m]^2`` (paper: 200 m).
+    :param num_uavs: number of UAVs N (paper: 5).
+    :param num_sensors: number of ground sensor nodes K (paper: 10).
+    :param altitude_m: constant flight altitude H (paper: 100 m).
+    :param comm_radius_m: horizontal discovery/communication radius D_max of an SN (paper: 20 m).
+    :param max_speed_mps: maximal UAV speed V_max (paper: 40 m/s).
+    :param rotor_tip_speed_mps: rotor blade tip speed U_tip (paper: 200 m/s).
+    :param blade_power_w: blade profile power P0 (paper: 580 W).
+    :param slot_s: duration of one time slot delta (paper: 1 s).
+    :param bandwidth_hz: total uplink bandwidth W shared by TDMA among active SNs. Not in the
+        paper; 1 MHz gives ~28 Mbit/s to a lone SN below a UAV at the paper's channel values.
+    :param data_size_bits: size S of one sensed data packet. Not in the paper; 20 Mbit means a
+        lone SN finishes in one slot while two or more sharing the band need several slots, so
+        the partial-transmission branch of eq. (2) is exercised.
+    :param tx_power_mw: SN transmit power P (paper: 500 mW).
+    :param noise_power_dbm: receiver noise power sigma^2 (paper: -100 dBm).
+    :param path_loss_exponent: alpha (paper: 2).
+    :param los_loss_db: mean additional LoS loss mu_LoS (paper: -3 dB).
+    :param nlos_loss_db: mean additional NLoS loss mu_NLoS (paper: -23 dB).
+    :param los_a: constant a of the sigmoid LoS probability (Al-Hourani urban: 9.61).
+    :param los_b: constant b of the sigmoid LoS probability (Al-Hourani urban: 0.16).
+    :param aoi_weight: lambda in [0, 1], weight of the mean AoI against the energy term.
+    :param collision_distance_m: two UAVs closer than this collide. Not in the paper; 5 m is a
+        rotor span plus GPS error for a small quadcopter.
+    :param collision_penalty: penalty per colliding UAV in the team reward (paper: 1).
+    :param wind_std_mps: standard deviation per axis of the random velocity term w. Not in the
+        paper; 1 m/s is a light gust, small against V_max = 40 m/s.
+    :param episode_length: number of slots T per episode (authors' code: 25).
+    :param observed_sensors: M_d^SN, nearest SNs in an observation (paper: 2).
+    :param observed_uavs: M_d^UAV, nearest other UAVs in an observation (paper: 2).
+    """
+
+    area_size_m: float = 200.0
+    num_uavs: int = 5
+    num_sensors: int = 10
+    altitude_m: float = 100.0
+    comm_radius_m: float = 20.0
+    max_speed_mps: float = 40.0
+    rotor_tip_speed_mps: float = 200.0
+    blade_power_w: float = 580.0
+    slot_s: float = 1.0
+    bandwidth_hz: float = 1.0e6
+    data_size_bits: float = 2.0e7
+    tx_power_mw: float = 500.0
+    noise_power_dbm: float = -100.0
+    path_loss_exponent: float = 2.0
+    los_loss_db: float = -3.0
+    nlos_loss_db: float = -23.0
+    los_a: float = 9.61
+    los_b: float = 0.16
+    aoi_weight: float = 0.5
+    collision_distance_m: float = 5.0
+    collision_penalty: float = 1.0
+    wind_std_mps: float = 1.0
+    episode_length: int = 25
+    observed_sensors: int = 2
+    observed_uavs: int = 2
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            kind, low, high, low_open = _RANGES[field.name]
+            _check_field(field.name, value, kind, low, high, low_open)
+
+    def replace(self, **changes: Any) -> UAVAoIConfig:
+        """Return a copy with ``changes`` applied (validated like the constructor).
+
+        :param changes: field names and their new values.
+        """
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise ValueError(
+                f"unknown UAVAoIConfig field(s) {unknown}; valid fields: {field_names()}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as a plain dict (YAML/JSON friendly)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> UAVAoIConfig:
+        """Build from a dict such as one read from YAML; unknown keys raise ValueError.
+
+        :param values: field names and values.
+        """
+        return cls().replace(**values)
+
+    @property
+    def max_energy_j(self) -> float:
+        """C_max, the propulsion energy of one slot at full speed."""
+        return self.blade_power_w * (1.0 + 3.0 * self.speed_ratio_sq) * self.slot_s
+
+    @property
+    def min_energy_fraction(self) -> float:
+        """C_min / C_max: the normalised energy of a slot spent hovering."""
+        return 1.0 / (1.0 + 3.0 * self.speed_ratio_sq)
+
+    @property
+    def speed_ratio_sq(self) -> float:
+        """(V_max / U_tip)^2, the factor of the speed term in the propulsion power."""
+        return (self.max_speed_mps / self.rotor_tip_speed_mps) ** 2
+
+
+def field_names() -> list[str]:
+    """Names of all UAVAoIConfig fields, in declaration order."""
+    return [f.name for f in dataclasses.fields(UAVAoIConfig)]
+
+
+_INF = math.inf
+# field -> (kind, low, high, low_open): allowed range [low, high], or (low, high] if low_open.
+_RANGES: dict[str, tuple[str, float, float, bool]] = {
+    "area_size_m": ("float", 0.0, _INF, True),
+    "num_uavs": ("int", 1, 10_000, False),
+    "num_sensors": ("int", 1, 100_000, False),
+    "altitude_m": ("float", 0.0, _INF, True),
+    "comm_radius_m": ("float", 0.0, _INF, True),
+    "max_speed_mps": ("float", 0.0, _INF, True),
+    "rotor_tip_speed_mps": ("float", 0.0, _INF, True),
+    "blade_power_w": ("float", 0.0, _INF, True),
+    "slot_s": ("float", 0.0, _INF, True),
+    "bandwidth_hz": ("float", 0.0, _INF, True),
+    "data_size_bits": ("float", 0.0, _INF, True),
+    "tx_power_mw": ("float", 0.0, _INF, True),
+    "noise_power_dbm": ("float", -300.0, 100.0, False),
+    "path_loss_exponent": ("float", 0.0, 10.0, True),
+    "los_loss_db": ("float", -200.0, 0.0, False),
+    "nlos_loss_db": ("float", -200.0, 0.0, False),
+    "los_a": ("float", 0.0, 1_000.0, False),
+    "los_b": ("float", 0.0, 100.0, False),
+    "aoi_weight": ("float", 0.0, 1.0, False),
+    "collision_distance_m": ("float", 0.0, _INF, False),
+    "collision_penalty": ("float", 0.0, _INF, False),
+    "wind_std_mps": ("float", 0.0, _INF, False),
+    "episode_length": ("int", 1, 1_000_000, False),
+    "observed_sensors": ("int", 1, 1_000, False),
+    "observed_uavs": ("int", 0, 1_000, False),
+}
+
+
+def _check_field(name: str, value: Any, kind: str, low: float, high: float, low_open: bool) -> None:
+    bracket = "(" if low_open else "["
+    allowed = f"{bracket}{low}, {high}]"
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            raise ValueError(f"UAVAoIConfig.{name} must be an integer in {allowed}, got {value!r}")
+    else:
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ValueError(f"UAVAoIConfig.{name} must be a number in {allowed}, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"UAVAoIConfig.{name} must be finite, in {allowed}, got {value!r}")
+    too_low = value <= low if low_open else value < low
+    if too_low or value > high:
+        raise ValueError(f"UAVAoIConfig.{name} must be in {allowed}, got {value!r}")

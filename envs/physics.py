@@ -1,0 +1,172 @@
+"""Pure, vectorised functions of the paper's system model (section II).
+
+Every function works on arrays with arbitrary leading (batch) dimensions and has no side
+effects, so each formula can be unit-tested against a hand computation. Units are in the
+names; dB/dBm quantities are converted to linear watts only here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def db_to_linear(value_db: np.ndarray | float) -> np.ndarray | float:
+    """10^(dB/10): a power ratio in dB as a linear factor."""
+    return 10.0 ** (np.asarray(value_db, dtype=np.float64) / 10.0)
+
+
+def dbm_to_w(power_dbm: np.ndarray | float) -> np.ndarray | float:
+    """A power in dBm as watts (0 dBm = 1 mW)."""
+    return 10.0 ** ((np.asarray(power_dbm, dtype=np.float64) - 30.0) / 10.0)
+
+
+def project_to_unit_disc(actions: np.ndarray) -> np.ndarray:
+    """Scale each 2-D action with norm above 1 back onto the unit circle (``||v|| <= 1``).
+
+    Projection (not clipping per axis) keeps the commanded heading, which is the paper's
+    constraint ``||v_n,t|| <= 1``. Input ``(..., 2)``, output the same shape.
+    """
+    norm = np.linalg.norm(actions, axis=-1, keepdims=True)
+    return actions / np.maximum(norm, 1.0)
+
+
+def move_uavs(
+    positions_m: np.ndarray,
+    velocities: np.ndarray,
+    wind_mps: np.ndarray,
+    max_speed_mps: float,
+    slot_s: float,
+    area_size_m: float,
+) -> np.ndarray:
+    """``c <- clip(c + (v V_max + w) delta, 0, area)``; v normalised, w the random term in m/s."""
+    moved = positions_m + (velocities * max_speed_mps + wind_mps) * slot_s
+    return np.clip(moved, 0.0, area_size_m)
+
+
+def pairwise_distance_m(points_a_m: np.ndarray, points_b_m: np.ndarray) -> np.ndarray:
+    """Horizontal distances ``(..., A, B)`` between points ``(..., A, 2)`` and ``(..., B, 2)``."""
+    delta = points_a_m[..., :, None, :] - points_b_m[..., None, :, :]
+    return np.sqrt(np.einsum("...d,...d->...", delta, delta))
+
+
+def associate(
+    uav_to_sensor_distance_m: np.ndarray, comm_radius_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest-UAV association of each SN.
+
+    :param uav_to_sensor_distance_m: horizontal distances ``(..., N, K)``.
+    :return: ``serving_uav`` ``(..., K)`` index of the nearest UAV (ties go to the lowest index,
+        as ``argmin`` returns the first minimum), ``nearest_distance_m`` ``(..., K)`` and
+        ``active`` ``(..., K)``: the nearest UAV is within ``comm_radius_m``.
+    """
+    serving_uav = np.argmin(uav_to_sensor_distance_m, axis=-2)
+    nearest_distance_m = np.take_along_axis(
+        uav_to_sensor_distance_m, serving_uav[..., None, :], axis=-2
+    )[..., 0, :]
+    return serving_uav, nearest_distance_m, nearest_distance_m <= comm_radius_m
+
+
+def elevation_angle_deg(horizontal_m: np.ndarray, altitude_m: float) -> np.ndarray:
+    """theta = atan(H / horizontal) in degrees; 90 directly below the UAV."""
+    return np.degrees(np.arctan2(altitude_m, horizontal_m))
+
+
+def los_probability(elevation_deg: np.ndarray, los_a: float, los_b: float) -> np.ndarray:
+    """Al-Hourani sigmoid ``P_LoS = 1 / (1 + a exp(-b (theta - a)))``, theta in degrees."""
+    return 1.0 / (1.0 + los_a * np.exp(-los_b * (elevation_deg - los_a)))
+
+
+def channel_gain(
+    horizontal_m: np.ndarray,
+    altitude_m: float,
+    path_loss_exponent: float,
+    los_loss_db: float,
+    nlos_loss_db: float,
+    los_a: float,
+    los_b: float,
+) -> np.ndarray:
+    """Mean path gain ``h = d^-alpha (P_LoS mu_LoS + (1 - P_LoS) mu_NLoS)``, linear.
+
+    d is the 3-D distance ``sqrt(horizontal^2 + H^2)``.
+    """
+    distance_3d_m = np.sqrt(horizontal_m**2 + altitude_m**2)
+    p_los = los_probability(elevation_angle_deg(horizontal_m, altitude_m), los_a, los_b)
+    mean_loss = p_los * db_to_linear(los_loss_db) + (1.0 - p_los) * db_to_linear(nlos_loss_db)
+    return distance_3d_m ** (-path_loss_exponent) * mean_loss
+
+
+def tdma_rate_bps(
+    gain: np.ndarray,
+    active: np.ndarray,
+    bandwidth_hz: float,
+    tx_power_w: float,
+    noise_power_w: float,
+) -> np.ndarray:
+    """Eq. (1): ``R = W / |K_t| log2(1 + P h / sigma^2)`` for active SNs, 0 for inactive ones.
+
+    :param gain: linear channel gain ``(..., K)``.
+    :param active: ``(..., K)`` booleans; ``|K_t|`` is their count over the last axis.
+    """
+    num_active = np.maximum(active.sum(axis=-1, keepdims=True), 1)
+    rate_bps = bandwidth_hz / num_active * np.log2(1.0 + tx_power_w * gain / noise_power_w)
+    return np.where(active, rate_bps, 0.0)
+
+
+def transmit(
+    remaining_bits: np.ndarray,
+    aoi_slots: np.ndarray,
+    rate_bps: np.ndarray,
+    active: np.ndarray,
+    slot_s: float,
+    data_size_bits: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Partial transmission and AoI update, eq. (2).
+
+    An active SN whose remaining data fits in this slot (``S <= R delta``) completes: AoI
+    becomes 1 and the "full buffer" refills to ``data_size_bits``. An active SN that does not
+    complete sends ``R delta`` bits; every SN that did not complete ages by one slot.
+
+    :return: ``(remaining_bits, aoi_slots, completed)``, each ``(..., K)``.
+    """
+    sent_bits = rate_bps * slot_s
+    completed = active & (remaining_bits <= sent_bits)
+    remaining_bits = np.where(
+        completed, data_size_bits, np.where(active, remaining_bits - sent_bits, remaining_bits)
+    )
+    aoi_slots = np.where(completed, 1, aoi_slots + 1)
+    return remaining_bits, aoi_slots, completed
+
+
+def normalised_energy(velocities: np.ndarray, speed_ratio_sq: float) -> np.ndarray:
+    """``C_n / C_max = (1 + 3 ||v||^2 V_max^2 / U_tip^2) / (1 + 3 V_max^2 / U_tip^2)``.
+
+    ``velocities`` are the projected, normalised commands ``(..., N, 2)`` (wind excluded: the
+    paper's energy is that of the commanded flight). Returns ``(..., N)`` in
+    ``[C_min / C_max, 1]``.
+    """
+    speed_sq = np.einsum("...d,...d->...", velocities, velocities)
+    return (1.0 + 3.0 * speed_sq * speed_ratio_sq) / (1.0 + 3.0 * speed_ratio_sq)
+
+
+def collisions(uav_positions_m: np.ndarray, collision_distance_m: float) -> np.ndarray:
+    """``(..., N)`` booleans: another UAV is strictly closer than ``collision_distance_m``."""
+    distance_m = pairwise_distance_m(uav_positions_m, uav_positions_m)
+    num_uavs = uav_positions_m.shape[-2]
+    distance_m = np.where(np.eye(num_uavs, dtype=bool), np.inf, distance_m)
+    return (distance_m < collision_distance_m).any(axis=-1)
+
+
+def team_reward(
+    aoi_slots: np.ndarray,
+    energy_fraction: np.ndarray,
+    collided: np.ndarray,
+    aoi_weight: float,
+    collision_penalty: float,
+) -> np.ndarray:
+    """``r = -(lambda mean_k AoI_k + (1 - lambda) sum_n C_n / C_max) - penalty * #colliding``.
+
+    :param aoi_slots: ``(..., K)``; :param energy_fraction: ``(..., N)``;
+        :param collided: ``(..., N)``. Returns ``(...)``.
+    """
+    cost = aoi_weight * aoi_slots.mean(axis=-1) + (1.0 - aoi_weight) * energy_fraction.sum(axis=-1)
+    return -cost - collision_penalty * collided.sum(axis=-1)

@@ -1,0 +1,1 @@
+"""The UAV Age-of-Information scenario and its views."""

@@ -1,0 +1,223 @@
+"""PettingZoo ParallelEnv view of the batched core (B = 1), agents ``uav_0 ... uav_{N-1}``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from envs.batch import UAVAoIBatch
+from envs.config import UAVAoIConfig
+
+
+def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UAVAoIConfig:
+    """``config`` (or the defaults) with keyword ``overrides`` applied and validated."""
+    base = config if config is not None else UAVAoIConfig()
+    if not isinstance(base, UAVAoIConfig):
+        raise ValueError(f"config must be a UAVAoIConfig or None, got {type(base).__name__}")
+    return base.replace(**overrides) if overrides else base
+
+
+class UAVAoIParallelEnv(ParallelEnv):
+    """Cooperative multi-UAV data collection minimising AoI and propulsion energy.
+
+    Every agent receives the same team reward; episodes end by truncation after
+    ``config.episode_length`` slots and never terminate.
+
+    :param config: the scenario (``None``: the paper's defaults).
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
+    """
+
+    metadata = {"name": "uav_aoi_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        config: UAVAoIConfig | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self._core = UAVAoIBatch(resolve_config(config, overrides), num_envs=1)
+        self.render_mode = render_mode
+        self.possible_agents = [f"uav_{n}" for n in range(self.config.num_uavs)]
+        self.agents: list[str] = []
+        self._observation_space = spaces.Box(
+            self._core.observation_low, self._core.observation_high, dtype=np.float32
+        )
+        self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self._trail_m: list[np.ndarray] = []
+        self._renderer = None
+
+    # -- spaces (cached: the same object for every agent and call) ----------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._action_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+
+    # -- read-only state -----------------------------------------------------------------------
+    @property
+    def config(self) -> UAVAoIConfig:
+        """The UAVAoIConfig in force."""
+        return self._core.config
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        return self._core.np_random
+
+    @property
+    def core(self) -> UAVAoIBatch:
+        """The batched simulator (B = 1) this env is a view of."""
+        return self._core
+
+    @property
+    def uav_positions(self) -> np.ndarray:
+        """UAV positions ``(N, 2)`` in metres (read-only copy)."""
+        return _read_only(self._core.uav_positions_m[0])
+
+    @property
+    def sensor_positions(self) -> np.ndarray:
+        """SN positions ``(K, 2)`` in metres (read-only copy)."""
+        return _read_only(self._core.sensor_positions_m[0])
+
+    @property
+    def aoi(self) -> np.ndarray:
+        """Current AoI of every SN ``(K,)`` in slots (read-only copy)."""
+        return _read_only(self._core.aoi_slots[0])
+
+    @property
+    def remaining_bits(self) -> np.ndarray:
+        """Data left to upload in each SN's buffer ``(K,)`` in bits (read-only copy)."""
+        return _read_only(self._core.remaining_bits[0])
+
+    # -- API -----------------------------------------------------------------------------------
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        obs = self._core.reset(seed=seed, options=options)[0]
+        self.agents = list(self.possible_agents)
+        self._trail_m = [self._core.uav_positions_m[0].copy()]
+        aoi_mean = float(self._core.aoi_slots[0].mean())
+        infos = {agent: {"aoi_mean": aoi_mean} for agent in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        return {agent: obs[n] for n, agent in enumerate(self.agents)}, infos
+
+    def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        agents = self.agents
+        obs, reward, done, info = self.step_joint(self.stack_actions(actions))
+        agent_infos = {
+            agent: {
+                "aoi_mean": float(info["aoi_mean"]),
+                "energy": float(info["energy"][n]),
+                "collided": bool(info["collided"][n]),
+                "served": int(info["served"][n]),
+                "active_sensors": int(info["active"].sum()),
+            }
+            for n, agent in enumerate(agents)
+        }
+        return (
+            {agent: obs[n] for n, agent in enumerate(agents)},
+            {agent: reward for agent in agents},
+            {agent: False for agent in agents},
+            {agent: done for agent in agents},
+            agent_infos,
+        )
+
+    def step_joint(
+        self, joint_actions: np.ndarray
+    ) -> tuple[np.ndarray, float, bool, dict[str, np.ndarray]]:
+        """Step with all actions as one ``(N, 2)`` array (the centralized view's entry point).
+
+        :return: ``(observations (N, obs_dim), team reward, truncated, info)`` where ``info``
+            holds the core's arrays for this env (``aoi`` (K,), ``energy`` (N,), ...).
+        """
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        joint_actions = np.asarray(joint_actions, dtype=np.float64)
+        expected = (self.config.num_uavs, 2)
+        if joint_actions.shape != expected:
+            raise ValueError(f"joint action must have shape {expected}, got {joint_actions.shape}")
+        not_finite = ~np.isfinite(joint_actions).all(axis=-1)
+        if not_finite.any():
+            agent = self.possible_agents[int(np.argmax(not_finite))]
+            raise ValueError(
+                f"action of {agent} is not finite: {joint_actions[np.argmax(not_finite)].tolist()}"
+            )
+        obs, rewards, truncated, info = self._core.step(joint_actions[None])
+        self._trail_m.append(self._core.uav_positions_m[0].copy())
+        done = bool(truncated[0])
+        if done:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs[0], float(rewards[0]), done, {key: value[0] for key, value in info.items()}
+
+    def stack_actions(self, actions: dict[str, np.ndarray]) -> np.ndarray:
+        """The per-agent dict as one ``(N, 2)`` array; a missing, unknown or misshapen action
+        raises ValueError naming the agent."""
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        missing = [agent for agent in self.agents if agent not in actions]
+        if missing:
+            raise ValueError(f"missing actions for agents {missing}")
+        extra = sorted(set(actions) - set(self.agents))
+        if extra:
+            raise ValueError(f"actions given for unknown or finished agents {extra}")
+        joint = np.empty((self.config.num_uavs, 2), dtype=np.float64)
+        for n, agent in enumerate(self.agents):
+            action = np.asarray(actions[agent], dtype=np.float64)
+            if action.shape != (2,):
+                raise ValueError(f"action of {agent} must have shape (2,), got {action.shape}")
+            joint[n] = action
+        return joint
+
+    def state(self) -> np.ndarray:
+        """Global state: all UAV and SN positions over the area size, and the scaled AoIs."""
+        cfg = self.config
+        return np.concatenate(
+            [
+                self._core.uav_positions_m[0].ravel() / cfg.area_size_m,
+                self._core.sensor_positions_m[0].ravel() / cfg.area_size_m,
+                self._core.aoi_slots[0] / (cfg.episode_length + 1),
+            ]
+        ).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from envs.uav_aoi.rendering import UAVAoIRenderer
+
+            self._renderer = UAVAoIRenderer(self.config, self.render_mode)
+        return self._renderer.render(
+            uav_positions_m=self._core.uav_positions_m[0],
+            sensor_positions_m=self._core.sensor_positions_m[0],
+            aoi_slots=self._core.aoi_slots[0],
+            trail_m=np.stack(self._trail_m) if self._trail_m else None,
+            time_step=self._core.time_step,
+        )
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.copy()
+    view.flags.writeable = False
+    return view

@@ -1,0 +1,1 @@
+"""Optuna studies for the sb3-uav learners."""
