@@ -1,0 +1,270 @@
+"""CADTC (paper section III-C) as SB3 TD3/DDPG policies.
+
+The actor reads each agent's *joint* observation (envs.uav_aoi.joint_observation): its own
+local observation ``o_n`` and the local observations of its M nearest neighbours with a
+validity mask. Its features extractor has the paper's three modules:
+
+1. message encoder ``e``: one MLP applied, with the same weights, to ``o_n`` and to every
+   neighbour's ``o_j``, so ``m_j = e(o_j)`` is exactly the message agent j would send;
+2. information extraction ``g``: a one-layer bi-directional GRU over the sequence
+   ``[m_n, m_{j_1}, ..., m_{j_M}]``; the integrated message is the concatenation of both
+   directions' final hidden states. Masked (missing) neighbours carry the hidden state through
+   unchanged, so they have no influence at all;
+3. output ``concat(integrated, m_n)`` (the skip connection) or only the integrated message
+   (CADTC-noSC), fed to the policy MLP and a tanh.
+
+The critic is the paper's decentralized ``Q(o_n, a_n)``: its own extractor keeps only the local
+part of the joint observation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
+from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.td3.policies import TD3Policy
+from torch import nn
+
+from envs.uav_aoi.joint_observation import JointObservationLayout
+
+DEFAULT_NUM_NEIGHBOURS = 2
+DEFAULT_NET_ARCH = {"pi": [128, 128, 64], "qf": [128, 128, 64]}
+
+
+def joint_layout_of(observation_space: spaces.Space, num_neighbours: int) -> JointObservationLayout:
+    """The joint-observation layout of a flat Box space, with a clear error otherwise."""
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        raise ValueError(
+            "CADTC needs a flat Box joint observation (use make_cadtc_vec_env), got "
+            f"{observation_space}"
+        )
+    return JointObservationLayout.from_observation_size(observation_space.shape[0], num_neighbours)
+
+
+class MaskedBiGRU(nn.Module):
+    """One-layer bi-directional GRU that skips masked steps, unrolled over a short sequence.
+
+    Same equations and gate order (r, z, n) as ``torch.nn.GRU``; both directions' input
+    projections for all steps are one matrix product and the recurrent products of the two
+    directions one batched product per step, which on short sequences (M + 1 = 3 messages) is
+    several times faster than ``nn.GRU`` on CPU. A step whose mask is 0 leaves the hidden state
+    unchanged, so a missing neighbour cannot affect the result.
+
+    :param input_size: message size.
+    :param hidden_size: hidden units per direction.
+    """
+
+    def __init__(self, input_size: int, hidden_size: int) -> None:
+        super().__init__()
+        self.input_size = input_size
+        self.hidden_size = hidden_size
+        gates = 3 * hidden_size
+        # Rows [0, 3H) belong to the forward direction, [3H, 6H) to the backward one.
+        self.weight_ih = nn.Parameter(th.empty(2 * gates, input_size))
+        self.bias_ih = nn.Parameter(th.empty(2 * gates))
+        self.weight_hh = nn.Parameter(th.empty(2, hidden_size, gates))
+        self.bias_hh = nn.Parameter(th.empty(2, 1, gates))
+        bound = hidden_size**-0.5
+        for parameter in self.parameters():
+            nn.init.uniform_(parameter, -bound, bound)
+
+    def forward(self, inputs: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """:param inputs: ``(batch, T, input_size)``; :param mask: ``(batch, T)`` in {0, 1}.
+
+        :return: ``(batch, 2 * hidden_size)``: final forward state, then final backward state.
+        """
+        batch, steps, _ = inputs.shape
+        gates = 3 * self.hidden_size
+        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih)
+        hidden = inputs.new_zeros(2, batch, self.hidden_size)
+        for step in range(steps):
+            back = steps - 1 - step
+            from_input = th.stack((projected[:, step, :gates], projected[:, back, gates:]))
+            from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
+            reset_in, update_in, new_in = from_input.chunk(3, dim=-1)
+            reset_h, update_h, new_h = from_hidden.chunk(3, dim=-1)
+            reset = th.sigmoid(reset_in + reset_h)
+            update = th.sigmoid(update_in + update_h)
+            candidate = th.tanh(new_in + reset * new_h)
+            updated = candidate + update * (hidden - candidate)
+            keep = th.stack((mask[:, step], mask[:, back])).unsqueeze(-1)
+            hidden = hidden + keep * (updated - hidden)
+        return th.cat((hidden[0], hidden[1]), dim=-1)
+
+    def load_from_gru(self, gru: nn.GRU) -> None:
+        """Copy the weights of a one-layer bidirectional ``nn.GRU`` (for checks and porting)."""
+        if not (gru.bidirectional and gru.num_layers == 1 and gru.batch_first):
+            raise ValueError("expected a one-layer, batch_first, bidirectional nn.GRU")
+        with th.no_grad():
+            self.weight_ih.copy_(th.cat((gru.weight_ih_l0, gru.weight_ih_l0_reverse)))
+            self.bias_ih.copy_(th.cat((gru.bias_ih_l0, gru.bias_ih_l0_reverse)))
+            self.weight_hh.copy_(th.stack((gru.weight_hh_l0.T, gru.weight_hh_l0_reverse.T)))
+            self.bias_hh.copy_(th.stack((gru.bias_hh_l0, gru.bias_hh_l0_reverse)).unsqueeze(1))
+
+
+class CADTCExtractor(BaseFeaturesExtractor):
+    """Message encoder + bi-GRU information extraction (+ skip connection) of CADTC.
+
+    :param observation_space: the flat joint-observation Box.
+    :param num_neighbours: M, neighbour slots in the joint observation (``observed_uavs``).
+    :param encoder_arch: hidden sizes of the message encoder; the last is the message size.
+    :param gru_hidden_size: GRU units per direction (the integrated message has twice this).
+    :param skip_connection: concatenate the own message to the integrated one (CADTC) or not
+        (CADTC-noSC).
+    :param activation_fn: activation of the encoder.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        num_neighbours: int = DEFAULT_NUM_NEIGHBOURS,
+        encoder_arch: Sequence[int] = (128, 128),
+        gru_hidden_size: int = 64,
+        skip_connection: bool = True,
+        activation_fn: type[nn.Module] = nn.ReLU,
+    ) -> None:
+        _check_int("num_neighbours", num_neighbours, 0)
+        encoder_arch = list(encoder_arch) if isinstance(encoder_arch, Sequence) else encoder_arch
+        if not isinstance(encoder_arch, list) or not encoder_arch:
+            raise ValueError(f"encoder_arch must be a non-empty list of sizes, got {encoder_arch!r}")
+        for size in encoder_arch:
+            _check_int("encoder_arch entries", size, 1)
+        _check_int("gru_hidden_size", gru_hidden_size, 1)
+        if not isinstance(skip_connection, bool):
+            raise ValueError(f"skip_connection must be a bool, got {skip_connection!r}")
+        layout = joint_layout_of(observation_space, num_neighbours)
+        message_size = encoder_arch[-1]
+        features_dim = 2 * gru_hidden_size + (message_size if skip_connection else 0)
+        super().__init__(observation_space, features_dim)
+        self.layout = layout
+        self.skip_connection = skip_connection
+        self.encoder = nn.Sequential(
+            *create_mlp(layout.local_size, -1, encoder_arch, activation_fn)
+        )
+        self.information_extraction = MaskedBiGRU(message_size, gru_hidden_size)
+
+    def messages(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Own and neighbour messages ``(batch, M + 1, message)`` and the step mask."""
+        layout = self.layout
+        batch = observations.shape[0]
+        local = observations[:, : layout.neighbours_slice.stop].reshape(
+            batch, layout.num_neighbours + 1, layout.local_size
+        )
+        valid = observations[:, layout.mask_slice]
+        step_mask = th.cat((valid.new_ones(batch, 1), valid), dim=1)
+        return self.encoder(local), step_mask
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        messages, step_mask = self.messages(observations)
+        integrated = self.information_extraction(messages, step_mask)
+        if self.skip_connection:
+            return th.cat((integrated, messages[:, 0]), dim=-1)
+        return integrated
+
+
+class LocalObservationExtractor(BaseFeaturesExtractor):
+    """Keeps the agent's own local observation ``o_n`` out of its joint observation.
+
+    :param observation_space: the flat joint-observation Box.
+    :param num_neighbours: M, neighbour slots in the joint observation.
+    """
+
+    def __init__(
+        self, observation_space: spaces.Box, num_neighbours: int = DEFAULT_NUM_NEIGHBOURS
+    ) -> None:
+        layout = joint_layout_of(observation_space, num_neighbours)
+        super().__init__(observation_space, layout.local_size)
+        self.local_size = layout.local_size
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return observations[:, : self.local_size]
+
+
+class CADTCPolicy(TD3Policy):
+    """TD3/DDPG policy of CADTC: communication-assisted actor, decentralized ``Q(o_n, a_n)``.
+
+    Takes TD3Policy's arguments; the differences are the defaults: ``features_extractor_class``
+    is :class:`CADTCExtractor` (configure it through ``features_extractor_kwargs``:
+    ``num_neighbours``, ``encoder_arch``, ``gru_hidden_size``, ``skip_connection``) and
+    ``net_arch`` is ``{"pi": [128, 128, 64], "qf": [128, 128, 64]}`` (authors' README). The
+    critics always read the local observation only, through a
+    :class:`LocalObservationExtractor`, so ``share_features_extractor`` must stay False.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        features_extractor_class: type[BaseFeaturesExtractor] = CADTCExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+    ) -> None:
+        if share_features_extractor:
+            raise ValueError(
+                "CADTCPolicy: share_features_extractor must be False (the critic reads only "
+                "the local observation, the actor the joint one)"
+            )
+        features_extractor_kwargs = dict(features_extractor_kwargs or {})
+        self.num_neighbours = features_extractor_kwargs.get(
+            "num_neighbours", DEFAULT_NUM_NEIGHBOURS
+        )
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch=DEFAULT_NET_ARCH if net_arch is None else net_arch,
+            activation_fn=activation_fn,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            n_critics=n_critics,
+            share_features_extractor=False,
+        )
+
+    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
+        local = LocalObservationExtractor(self.observation_space, self.num_neighbours)
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, local)
+        return ContinuousCritic(**critic_kwargs).to(self.device)
+
+
+class CADTCnoSCPolicy(CADTCPolicy):
+    """CADTC-noSC, the ablation: as :class:`CADTCPolicy` but ``skip_connection`` defaults to
+    False, so the policy MLP sees only the integrated message."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        *args: Any,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        features_extractor_kwargs = {"skip_connection": False, **(features_extractor_kwargs or {})}
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            *args,
+            features_extractor_kwargs=features_extractor_kwargs,
+            **kwargs,
+        )
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"CADTC {name} must be an integer >= {minimum}, got {value!r}")
