@@ -1,0 +1,269 @@
+"""The ``sb3-uav`` console entry point.
+
+Subcommands live in a registry (``SUBCOMMANDS``): each is a ``Subcommand`` with a function
+adding its arguments and a function running it, registered with ``register_subcommand``.
+Arguments that build the scenario (``--config``, ``--set``, ``--aoi-weight``) come from
+``add_config_arguments`` / ``config_from_args`` so every subcommand reads configs the same
+way. This module delivers ``evaluate``::
+
+    sb3-uav evaluate --policy greedy --episodes 100 --seed 0 [--json] [--config file.yaml]
+                     [--set num_uavs=3 ...] [--aoi-weight 0.5] [--no-progress]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import typing
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rich.console import Console
+from rich.table import Table
+
+from envs.config import UAVAoIConfig, field_names
+from sb3_uav import __version__
+from sb3_uav.evaluation import METRICS, EvaluationResult, evaluate_policy
+from sb3_uav.heuristics import HEURISTICS, make_heuristic
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    """One ``sb3-uav`` subcommand.
+
+    :param name: the word on the command line.
+    :param help: one-line description for ``sb3-uav --help``.
+    :param add_arguments: adds the subcommand's arguments to its parser.
+    :param run: runs it with the parsed arguments and its parser (for ``parser.error``);
+        returns the exit code.
+    """
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace, argparse.ArgumentParser], int]
+
+
+SUBCOMMANDS: dict[str, Subcommand] = {}
+
+
+def register_subcommand(subcommand: Subcommand) -> Subcommand:
+    """Add ``subcommand`` to the CLI (a name can be registered once).
+
+    :param subcommand: the subcommand to add.
+    """
+    if subcommand.name in SUBCOMMANDS:
+        raise ValueError(f"sb3-uav subcommand {subcommand.name!r} is already registered")
+    SUBCOMMANDS[subcommand.name] = subcommand
+    return subcommand
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the scenario arguments shared by every subcommand that builds an env.
+
+    :param parser: the subcommand's parser.
+    """
+    group = parser.add_argument_group("scenario")
+    group.add_argument(
+        "--config", type=Path, metavar="FILE.yaml", help="YAML mapping of UAVAoIConfig fields"
+    )
+    group.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override one config field, after --config (repeatable), e.g. --set num_uavs=3",
+    )
+    group.add_argument(
+        "--aoi-weight",
+        type=float,
+        metavar="LAMBDA",
+        help="the reward's AoI weight lambda in [0, 1] (applied last)",
+    )
+
+
+def config_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> UAVAoIConfig:
+    """The scenario: defaults, then ``--config``, then each ``--set``, then ``--aoi-weight``.
+
+    Any problem (missing file, non-mapping YAML, unknown field, bad value) ends through
+    ``parser.error`` (exit code 2) with the reason.
+
+    :param args: parsed arguments of a parser given ``add_config_arguments``.
+    :param parser: that parser.
+    """
+    values: dict[str, Any] = {}
+    if args.config is not None:
+        values.update(_read_yaml_config(args.config, parser))
+    for item in args.overrides:
+        name, value = _parse_override(item, parser)
+        values[name] = value
+    if args.aoi_weight is not None:
+        values["aoi_weight"] = args.aoi_weight
+    try:
+        return UAVAoIConfig.from_dict(values)
+    except ValueError as error:
+        parser.error(str(error))
+
+
+def _read_yaml_config(path: Path, parser: argparse.ArgumentParser) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        parser.error(f"cannot read --config {str(path)!r}: {error.strerror or error}")
+    try:
+        # safe_load: a config file is data, never code.
+        values = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        parser.error(f"--config {str(path)!r} is not valid YAML: {error}")
+    if values is None:
+        return {}
+    if not isinstance(values, dict):
+        parser.error(
+            f"--config {str(path)!r} must hold a mapping of UAVAoIConfig fields, "
+            f"got {type(values).__name__}"
+        )
+    return values
+
+
+def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:
+    """``"field=value"`` -> ``(field, value converted to the field's type)``."""
+    name, sep, text = item.partition("=")
+    name, text = name.strip(), text.strip()
+    if not sep or not name:
+        parser.error(f"--set expects FIELD=VALUE, got {item!r}")
+    types = _config_field_types()
+    if name not in types:
+        parser.error(f"--set: unknown UAVAoIConfig field {name!r}; valid fields: {field_names()}")
+    field_type = types[name]
+    try:
+        return name, field_type(text)
+    except ValueError:
+        parser.error(f"--set {name}: {text!r} is not a valid {field_type.__name__}")
+
+
+def _config_field_types() -> dict[str, type]:
+    # The annotations are strings (postponed evaluation); get_type_hints resolves them.
+    hints = typing.get_type_hints(UAVAoIConfig)
+    return {field.name: hints[field.name] for field in dataclasses.fields(UAVAoIConfig)}
+
+
+def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
+    # What is evaluated: one of a group, so a trained model (--model) can join it later.
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument(
+        "--policy", choices=sorted(HEURISTICS), help="a baseline that needs no learning"
+    )
+    parser.add_argument(
+        "--episodes", type=_positive_int, default=100, help="held-out episodes (default 100)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=_non_negative_int,
+        default=0,
+        help="evaluation seed (layouts from EVAL_SEED_OFFSET + seed; default 0)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_config_arguments(parser)
+
+
+def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    config = config_from_args(args, parser)
+    policy = make_heuristic(args.policy, config, seed=args.seed)
+    result = evaluate_policy(
+        policy,
+        config,
+        n_episodes=args.episodes,
+        seed=args.seed,
+        progress_bar=not args.no_progress,
+    )
+    if args.json:
+        print(json.dumps({"policy": args.policy, **result.to_dict()}, indent=2))
+    else:
+        _print_table(result, title=f"policy {args.policy}")
+    return 0
+
+
+def _print_table(result: EvaluationResult, title: str) -> None:
+    table = Table(
+        title=f"{title}: held-out episodes {result.n_episodes}, seed {result.seed}",
+        caption="± half-width of the 95% Student-t CI",
+    )
+    table.add_column("metric")
+    table.add_column("mean", justify="right")
+    table.add_column("± 95% CI", justify="right")
+    for name, stats in result.summary().items():
+        half_width = "n/a" if math.isnan(stats["ci95"]) else f"{stats['ci95']:.4g}"
+        table.add_row(METRICS[name], f"{stats['mean']:.4g}", half_width)
+    Console(file=sys.stdout).print(table)
+
+
+def _positive_int(text: str) -> int:
+    value = _int_argument(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = _int_argument(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _int_argument(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+register_subcommand(
+    Subcommand(
+        name="evaluate",
+        help="evaluate a policy over held-out layouts (mean AoI, energy, collisions, return)",
+        add_arguments=_add_evaluate_arguments,
+        run=_run_evaluate,
+    )
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``sb3-uav`` parser with one sub-parser per registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="sb3-uav",
+        description="Multi-UAV Age-of-Information data collection with Stable-Baselines3.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for subcommand in SUBCOMMANDS.values():
+        sub = subparsers.add_parser(
+            subcommand.name, help=subcommand.help, description=subcommand.help
+        )
+        subcommand.add_arguments(sub)
+        sub.set_defaults(_subcommand=subcommand, _parser=sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``sb3-uav`` with ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    Usage errors exit with code 2 through argparse.
+
+    :param argv: the command-line arguments, without the program name.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args._subcommand.run(args, args._parser)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""The sb3-uav console entry point: evaluate output, config handling, usage errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from sb3_uav import cli
+from sb3_uav.evaluation import METRICS
+
+QUICK = ["evaluate", "--policy", "greedy", "--episodes", "3", "--no-progress"]
+
+
+def run_json(capsys, *extra: str) -> dict:
+    assert cli.main([*QUICK, "--json", *extra]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def usage_error(capsys, argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_evaluate_json(capsys):
+    assert cli.main(["evaluate", "--policy", "greedy", "--episodes", "3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["policy"] == "greedy"
+    assert data["n_episodes"] == 3 and data["seed"] == 0
+    assert set(data["summary"]) == set(METRICS)
+    for stats in data["summary"].values():
+        assert set(stats) == {"mean", "ci95"}
+    assert len(data["episodes"]["mean_aoi"]) == 3
+
+
+def test_evaluate_table(capsys):
+    assert cli.main(["evaluate", "--policy", "auction", "--episodes", "2", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    for label in ("mean AoI", "mean energy", "collisions", "return"):
+        assert label in out
+
+
+def test_same_seed_same_output(capsys):
+    first = run_json(capsys, "--seed", "4")
+    assert run_json(capsys, "--seed", "4") == first
+    assert run_json(capsys, "--seed", "5")["summary"] != first["summary"]
+
+
+def test_config_file_then_set_then_aoi_weight(capsys, tmp_path):
+    path = tmp_path / "scenario.yaml"
+    path.write_text("num_uavs: 4\nnum_sensors: 6\naoi_weight: 0.9\n")
+    data = run_json(capsys, "--config", str(path), "--set", "num_sensors=7", "--aoi-weight", "0.25")
+    assert data["config"]["num_uavs"] == 4
+    assert data["config"]["num_sensors"] == 7
+    assert data["config"]["aoi_weight"] == 0.25
+
+
+def test_set_converts_to_the_field_type(capsys):
+    config = run_json(capsys, "--set", "num_uavs=3", "--set", "area_size_m=150")["config"]
+    assert config["num_uavs"] == 3 and isinstance(config["num_uavs"], int)
+    assert config["area_size_m"] == 150.0 and isinstance(config["area_size_m"], float)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--policy", "ppo"], "invalid choice: 'ppo'"),
+        (["--policy", "greedy", "--set", "speed=3"], "unknown UAVAoIConfig field 'speed'"),
+        (["--policy", "greedy", "--set", "num_uavs=0"], "UAVAoIConfig.num_uavs must be in"),
+        (["--policy", "greedy", "--set", "num_uavs=2.5"], "'2.5' is not a valid int"),
+        (["--policy", "greedy", "--set", "num_uavs"], "--set expects FIELD=VALUE"),
+        (["--policy", "greedy", "--aoi-weight", "2"], "UAVAoIConfig.aoi_weight must be in"),
+        (["--policy", "greedy", "--episodes", "0"], "must be an integer >= 1"),
+        (["--policy", "greedy", "--seed", "-1"], "must be an integer >= 0"),
+        ([], "--policy is required"),
+    ],
+)
+def test_usage_errors_exit_2(capsys, extra, message):
+    assert message in usage_error(capsys, ["evaluate", *extra])
+
+
+def test_bad_config_files_exit_2(capsys, tmp_path):
+    missing = tmp_path / "missing.yaml"
+    assert "cannot read --config" in usage_error(capsys, [*QUICK, "--config", str(missing)])
+    listing = tmp_path / "list.yaml"
+    listing.write_text("- 1\n- 2\n")
+    assert "must hold a mapping" in usage_error(capsys, [*QUICK, "--config", str(listing)])
+    code = tmp_path / "code.yaml"
+    code.write_text("num_uavs: !!python/object/apply:os.getcwd []\n")
+    assert "not valid YAML" in usage_error(capsys, [*QUICK, "--config", str(code)])
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text("rotors: 4\n")
+    assert "unknown UAVAoIConfig field" in usage_error(capsys, [*QUICK, "--config", str(unknown)])
+
+
+def test_subcommands_come_from_the_registry(capsys, monkeypatch):
+    def add_arguments(parser):
+        parser.add_argument("--steps", type=int, default=1)
+        cli.add_config_arguments(parser)
+
+    def run(args, parser):
+        config = cli.config_from_args(args, parser)
+        print(f"steps={args.steps} uavs={config.num_uavs}")
+        return 0
+
+    extra = cli.Subcommand("train", "train a policy", add_arguments, run)
+    monkeypatch.setitem(cli.SUBCOMMANDS, "train", extra)
+    assert cli.main(["train", "--steps", "7", "--set", "num_uavs=2"]) == 0
+    assert capsys.readouterr().out.strip() == "steps=7 uavs=2"
+    with pytest.raises(ValueError, match="already registered"):
+        cli.register_subcommand(extra)
