@@ -161,7 +161,8 @@ _RANGES: dict[str, tuple[str, float, float, bool]] = {
 
 def _check_field(name: str, value: Any, kind: str, low: float, high: float, low_open: bool) -> None:
     bracket = "(" if low_open else "["
-    allowed = f"{bracket}{low}, {high}]"
+    # An infinite upper bound is open: non-finite values are rejected below.
+    allowed = f"{bracket}{low}, {high}{')' if high == _INF else ']'}"
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ValueError(f"UAVAoIConfig.{name} must be an integer in {allowed}, got {value!r}")

@@ -89,16 +89,22 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def config_from_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> UAVAoIConfig:
-    """The scenario: defaults, then ``--config``, then each ``--set``, then ``--aoi-weight``.
+def config_from_args(
+    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
+    base: UAVAoIConfig | None = None,
+) -> UAVAoIConfig:
+    """The scenario: ``base`` (default: the defaults), then ``--config``, then each ``--set``,
+    then ``--aoi-weight``.
 
     Any problem (missing file, non-mapping YAML, unknown field, bad value) ends through
     ``parser.error`` (exit code 2) with the reason.
 
     :param args: parsed arguments of a parser given ``add_config_arguments``.
     :param parser: that parser.
+    :param base: the configuration the arguments change.
     """
-    values: dict[str, Any] = {}
+    values: dict[str, Any] = {} if base is None else base.to_dict()
     if args.config is not None:
         values.update(_read_yaml_config(args.config, parser))
     for item in args.overrides:
@@ -160,6 +166,12 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument(
         "--policy", choices=sorted(HEURISTICS), help="a baseline that needs no learning"
     )
+    source.add_argument(
+        "--model",
+        type=Path,
+        metavar="NAME.zip",
+        help="a model trained by `sb3-uav train` (its scenario comes from NAME.yaml beside it)",
+    )
     parser.add_argument(
         "--episodes", type=_positive_int, default=100, help="held-out episodes (default 100)"
     )
@@ -175,19 +187,36 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    config = config_from_args(args, parser)
-    policy = make_heuristic(args.policy, config, seed=args.seed)
+    observation_fn = None
+    if args.model is not None:
+        from sb3_uav.training import load_model, observation_fn_of
+
+        try:
+            policy, learner, trained_config = load_model(args.model)
+        except (ValueError, FileNotFoundError) as error:
+            parser.error(f"--model: {error}")
+        observation_fn = observation_fn_of(learner)
+        # The trained scenario, changed only where the command line says so.
+        config = config_from_args(args, parser, base=trained_config)
+        label = f"model {args.model} ({learner.name})"
+        description = {"model": str(args.model), "algo": learner.name}
+    else:
+        config = config_from_args(args, parser)
+        policy = make_heuristic(args.policy, config, seed=args.seed)
+        label = f"policy {args.policy}"
+        description = {"policy": args.policy}
     result = evaluate_policy(
         policy,
         config,
         n_episodes=args.episodes,
         seed=args.seed,
+        observation_fn=observation_fn,
         progress_bar=not args.no_progress,
     )
     if args.json:
-        print(json.dumps({"policy": args.policy, **result.to_dict()}, indent=2))
+        print(json.dumps({**description, **result.to_dict()}, indent=2))
     else:
-        _print_table(result, title=f"policy {args.policy}")
+        _print_table(result, title=label)
     return 0
 
 
@@ -232,6 +261,104 @@ register_subcommand(
         help="evaluate a policy over held-out layouts (mean AoI, energy, collisions, return)",
         add_arguments=_add_evaluate_arguments,
         run=_run_evaluate,
+    )
+)
+
+
+def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    from sb3_uav.learners import LEARNERS
+
+    parser.add_argument("--algo", required=True, choices=sorted(LEARNERS), help="the learner")
+    parser.add_argument(
+        "--timesteps",
+        type=_positive_int,
+        default=200_000,
+        help="total SB3 timesteps = transitions, one per agent slot per step (default 200000)",
+    )
+    parser.add_argument(
+        "--seed", type=_non_negative_int, default=0, help="training seed (default 0)"
+    )
+    parser.add_argument(
+        "--n-envs", type=_positive_int, default=1, help="env copies, N slots each (default 1)"
+    )
+    parser.add_argument(
+        "--hyperparams",
+        type=Path,
+        metavar="FILE.yaml",
+        help="YAML mapping of SB3 kwargs changing the learner's defaults",
+    )
+    parser.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard log folder")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="models/NAME",
+        help="writes NAME.zip, NAME.yaml (resolved config) and NAME_checkpoints/",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from the newest checkpoint of --out"
+    )
+    parser.add_argument(
+        "--checkpoint-freq",
+        type=_positive_int,
+        default=50_000,
+        help="timesteps between checkpoints (model + replay buffer; default 50000)",
+    )
+    parser.add_argument(
+        "--eval-freq",
+        type=_non_negative_int,
+        default=25_000,
+        help="timesteps between held-out evaluations, 0 for none (default 25000)",
+    )
+    parser.add_argument(
+        "--eval-episodes",
+        type=_positive_int,
+        default=20,
+        help="held-out layouts per evaluation (default 20)",
+    )
+    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_config_arguments(parser)
+
+
+def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_uav.learners import load_hyperparams
+    from sb3_uav.training import TrainingRun, train
+
+    config = config_from_args(args, parser)
+    try:
+        hyperparams = load_hyperparams(args.hyperparams) if args.hyperparams else {}
+        run = TrainingRun(
+            algo=args.algo,
+            config=config,
+            timesteps=args.timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            hyperparams=hyperparams,
+            out=args.out,
+            tensorboard_log=args.tensorboard_log,
+            checkpoint_freq=args.checkpoint_freq,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            device=args.device,
+        )
+    except (ValueError, OSError, yaml.YAMLError) as error:
+        parser.error(str(error))
+    try:
+        model = train(run, resume=args.resume, progress_bar=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: checkpoint saved in {run.checkpoint_dir}; rerun with --resume")
+        return 130
+    print(f"trained {run.algo} for {model.num_timesteps} timesteps: {run.model_path}")
+    return 0
+
+
+register_subcommand(
+    Subcommand(
+        name="train",
+        help="train a learner (cadtc, ddpg, ...) with checkpoints and TensorBoard logs",
+        add_arguments=_add_train_arguments,
+        run=_run_train,
     )
 )
 

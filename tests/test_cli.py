@@ -74,7 +74,7 @@ def test_set_converts_to_the_field_type(capsys):
         (["--policy", "greedy", "--aoi-weight", "2"], "UAVAoIConfig.aoi_weight must be in"),
         (["--policy", "greedy", "--episodes", "0"], "must be an integer >= 1"),
         (["--policy", "greedy", "--seed", "-1"], "must be an integer >= 0"),
-        ([], "--policy is required"),
+        ([], "one of the arguments --policy --model is required"),
     ],
 )
 def test_usage_errors_exit_2(capsys, extra, message):
@@ -105,9 +105,9 @@ def test_subcommands_come_from_the_registry(capsys, monkeypatch):
         print(f"steps={args.steps} uavs={config.num_uavs}")
         return 0
 
-    extra = cli.Subcommand("train", "train a policy", add_arguments, run)
-    monkeypatch.setitem(cli.SUBCOMMANDS, "train", extra)
-    assert cli.main(["train", "--steps", "7", "--set", "num_uavs=2"]) == 0
+    extra = cli.Subcommand("demo", "train a policy", add_arguments, run)
+    monkeypatch.setitem(cli.SUBCOMMANDS, "demo", extra)
+    assert cli.main(["demo", "--steps", "7", "--set", "num_uavs=2"]) == 0
     assert capsys.readouterr().out.strip() == "steps=7 uavs=2"
     with pytest.raises(ValueError, match="already registered"):
         cli.register_subcommand(extra)

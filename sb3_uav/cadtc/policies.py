@@ -131,7 +131,9 @@ class CADTCExtractor(BaseFeaturesExtractor):
         _check_int("num_neighbours", num_neighbours, 0)
         encoder_arch = list(encoder_arch) if isinstance(encoder_arch, Sequence) else encoder_arch
         if not isinstance(encoder_arch, list) or not encoder_arch:
-            raise ValueError(f"encoder_arch must be a non-empty list of sizes, got {encoder_arch!r}")
+            raise ValueError(
+                f"encoder_arch must be a non-empty list of sizes, got {encoder_arch!r}"
+            )
         for size in encoder_arch:
             _check_int("encoder_arch entries", size, 1)
         _check_int("gru_hidden_size", gru_hidden_size, 1)
@@ -235,7 +237,9 @@ class CADTCPolicy(TD3Policy):
             share_features_extractor=False,
         )
 
-    def make_critic(self, features_extractor: BaseFeaturesExtractor | None = None) -> ContinuousCritic:
+    def make_critic(
+        self, features_extractor: BaseFeaturesExtractor | None = None
+    ) -> ContinuousCritic:
         local = LocalObservationExtractor(self.observation_space, self.num_neighbours)
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, local)
         return ContinuousCritic(**critic_kwargs).to(self.device)

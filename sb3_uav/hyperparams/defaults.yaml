@@ -1,0 +1,47 @@
+# Default hyperparameters of every learner (data only: read with yaml.safe_load).
+#
+# Source: the CADTC authors' published settings (see docs/algorithms.md). Their README and
+# their config file disagree on gamma (0.95 / 0.96) and tau (0.001 / 0.01); we follow the
+# config file, the values their code actually ran with.
+#
+# Update-to-data ratio: the paper's Algorithm 1 makes one gradient step per agent per env
+# step, i.e. one update per agent transition. With the parameter-sharing VecEnv one vector
+# step stores n_envs * N transitions, and SB3's gradient_steps: -1 makes exactly that many
+# updates, so train_freq: 1 with gradient_steps: -1 keeps the paper's ratio of 1 for any
+# n_envs and N.
+#
+# learning_starts and buffer_size count transitions (agent slots), as SB3 does.
+common: &common
+  learning_rate: 1.0e-3
+  gamma: 0.96
+  tau: 0.01
+  batch_size: 1024
+  buffer_size: 100000
+  learning_starts: 2500
+  train_freq: 1
+  gradient_steps: -1
+  action_noise:
+    type: normal
+    sigma: 0.1
+
+cadtc:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+    features_extractor_kwargs: {encoder_arch: [128, 128], gru_hidden_size: 64}
+
+cadtc-nosc:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+    features_extractor_kwargs: {encoder_arch: [128, 128], gru_hidden_size: 64}
+
+ddpg:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
+td3:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}

@@ -1,0 +1,163 @@
+"""CADTC extractor and policy: structure, masking, gradients, SB3 integration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import DDPG, TD3
+from torch import nn
+
+from envs import UAVAoIConfig, uav_aoi_v0
+from envs.uav_aoi.joint_observation import JointObservationLayout, JointObservationWrapper
+from sb3_uav.cadtc import CADTCExtractor, CADTCnoSCPolicy, CADTCPolicy, MaskedBiGRU
+from sb3_uav.vec_env import make_cadtc_vec_env
+
+SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)
+
+
+def joint_space_and_batch(config: UAVAoIConfig = SMALL, seed: int = 0):
+    env = JointObservationWrapper(uav_aoi_v0.parallel_env(config))
+    observations, _ = env.reset(seed=seed)
+    space = env.observation_space(env.possible_agents[0])
+    batch = th.as_tensor(np.stack([observations[a] for a in env.possible_agents]))
+    return space, batch, env.layout
+
+
+def test_extractor_shapes_and_dtype():
+    space, batch, _ = joint_space_and_batch()
+    extractor = CADTCExtractor(space)
+    features = extractor(batch)
+    assert features.shape == (3, 2 * 64 + 128)
+    assert features.dtype == th.float32
+    assert extractor.features_dim == 256
+    nosc = CADTCExtractor(space, skip_connection=False)
+    assert nosc(batch).shape == (3, 128)
+
+
+def test_masked_bigru_matches_torch_gru():
+    th.manual_seed(0)
+    gru = nn.GRU(16, 8, batch_first=True, bidirectional=True)
+    masked = MaskedBiGRU(16, 8)
+    masked.load_from_gru(gru)
+    inputs = th.randn(5, 3, 16)
+    _, final = gru(inputs)
+    expected = th.cat((final[0], final[1]), dim=-1)
+    th.testing.assert_close(masked(inputs, th.ones(5, 3)), expected)
+    # Masking the tail equals running the GRU on the shorter sequence.
+    _, short_final = gru(inputs[:, :2])
+    mask = th.tensor([[1.0, 1.0, 0.0]]).expand(5, 3)
+    th.testing.assert_close(masked(inputs, mask), th.cat((short_final[0], short_final[1]), -1))
+
+
+def test_gradient_reaches_encoder_through_neighbours():
+    space, batch, layout = joint_space_and_batch()
+    extractor = CADTCExtractor(space)
+    observations = batch.clone().requires_grad_(True)
+    extractor(observations).sum().backward()
+    neighbour_grad = observations.grad[:, layout.neighbours_slice]
+    assert neighbour_grad.abs().sum() > 0
+    assert all(
+        p.grad is not None and p.grad.abs().sum() > 0 for p in extractor.encoder.parameters()
+    )
+
+
+def test_masked_neighbours_do_not_change_output():
+    # N = 2 UAVs with M = 2 neighbour slots: the second slot is always padding.
+    config = UAVAoIConfig(num_uavs=2, num_sensors=3)
+    space, batch, layout = joint_space_and_batch(config)
+    assert th.all(batch[:, layout.mask_slice] == th.tensor([1.0, 0.0]))
+    extractor = CADTCExtractor(space)
+    corrupted = batch.clone()
+    second = slice(layout.local_size * 2, layout.local_size * 3)
+    corrupted[:, second] = th.randn(2, layout.local_size) * 10
+    th.testing.assert_close(extractor(batch), extractor(corrupted))
+    # A valid neighbour, by contrast, does change it.
+    first = slice(layout.local_size, layout.local_size * 2)
+    moved = batch.clone()
+    moved[:, first] += 0.5
+    assert not th.allclose(extractor(batch), extractor(moved))
+
+
+def test_nosc_differs_from_sc():
+    space, batch, _ = joint_space_and_batch()
+    th.manual_seed(0)
+    with_skip = CADTCExtractor(space, skip_connection=True)
+    th.manual_seed(0)
+    without = CADTCExtractor(space, skip_connection=False)
+    assert with_skip(batch).shape[1] != without(batch).shape[1]
+    # Same weights: the integrated part agrees and the skip part is the own message.
+    th.testing.assert_close(with_skip(batch)[:, :128], without(batch))
+    messages, _ = with_skip.messages(batch)
+    th.testing.assert_close(with_skip(batch)[:, 128:], messages[:, 0])
+
+
+def test_layout_from_size_rejects_a_local_observation():
+    local_size = JointObservationLayout.from_observation_size(50, 2).local_size
+    assert local_size == 16
+    with pytest.raises(ValueError, match="not a joint observation"):
+        JointObservationLayout.from_observation_size(16, 2)
+
+
+@pytest.mark.parametrize("algorithm", [TD3, DDPG])
+@pytest.mark.parametrize("policy", [CADTCPolicy, CADTCnoSCPolicy])
+def test_learn_short(algorithm, policy):
+    env = make_cadtc_vec_env(SMALL, n_envs=2, seed=0)
+    model = algorithm(
+        policy, env, seed=0, learning_starts=64, batch_size=32, buffer_size=2_000, device="cpu"
+    )
+    model.learn(256)
+    assert model.num_timesteps >= 256
+    extractor = model.actor.features_extractor
+    assert isinstance(extractor, CADTCExtractor)
+    assert extractor.skip_connection is (policy is CADTCPolicy)
+    # The critic sees only the local observation.
+    assert model.critic.features_extractor.features_dim == extractor.layout.local_size
+
+
+def test_save_load_equal_predictions(tmp_path):
+    env = make_cadtc_vec_env(SMALL, n_envs=1, seed=0)
+    model = TD3(CADTCnoSCPolicy, env, seed=0, learning_starts=32, batch_size=32, device="cpu")
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    loaded = TD3.load(tmp_path / "model.zip", device="cpu")
+    assert type(loaded.policy) is CADTCnoSCPolicy
+    assert loaded.actor.features_extractor.skip_connection is False
+    observations = env.reset()
+    np.testing.assert_array_equal(
+        model.predict(observations, deterministic=True)[0],
+        loaded.predict(observations, deterministic=True)[0],
+    )
+
+
+def test_same_seed_identical_parameters():
+    def train() -> list[th.Tensor]:
+        env = make_cadtc_vec_env(SMALL, n_envs=1, seed=3)
+        model = TD3(CADTCPolicy, env, seed=3, learning_starts=32, batch_size=32, device="cpu")
+        model.learn(96)
+        return [p.detach().clone() for p in model.policy.parameters()]
+
+    for first, second in zip(train(), train(), strict=True):
+        th.testing.assert_close(first, second, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"features_extractor_kwargs": {"gru_hidden_size": 0}}, "gru_hidden_size"),
+        ({"features_extractor_kwargs": {"encoder_arch": []}}, "encoder_arch"),
+        ({"features_extractor_kwargs": {"num_neighbours": 5}}, "not a joint observation"),
+        ({"share_features_extractor": True}, "share_features_extractor"),
+    ],
+)
+def test_bad_policy_kwargs_raise_clear_error(kwargs, message):
+    env = make_cadtc_vec_env(SMALL, n_envs=1, seed=0)
+    with pytest.raises(ValueError, match=message):
+        TD3(CADTCPolicy, env, policy_kwargs=kwargs, device="cpu")
+
+
+def test_local_observation_env_is_rejected():
+    from sb3_uav.vec_env import make_uav_vec_env
+
+    with pytest.raises(ValueError, match="not a joint observation"):
+        TD3(CADTCPolicy, make_uav_vec_env(SMALL, n_envs=1, seed=0), device="cpu")

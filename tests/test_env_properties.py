@@ -1,0 +1,141 @@
+"""Invariants of the simulator over random valid configs and random (also out-of-range) actions.
+
+Each example plays one short episode of the PettingZoo view (over the B = 1 core) or of a small
+batch and checks every step: AoI >= 1 and either +1 or reset to 1, the association rule, the
+area, the energy range, the observation Box, the served counts and the reward formula.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from envs.physics import pairwise_distance_m
+
+MAX_STEPS = 6
+# Derandomised and without an example database: the same examples on every run and machine.
+DETERMINISTIC = {
+    "deadline": None,
+    "derandomize": True,
+    "database": None,
+    "suppress_health_check": [HealthCheck.too_slow],
+}
+finite = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False, width=32)
+
+
+@st.composite
+def configs(draw) -> UAVAoIConfig:
+    area = draw(st.floats(5.0, 500.0))
+    return UAVAoIConfig(
+        area_size_m=area,
+        num_uavs=draw(st.integers(1, 6)),
+        num_sensors=draw(st.integers(1, 12)),
+        altitude_m=draw(st.floats(5.0, 200.0)),
+        comm_radius_m=draw(st.floats(0.5, area)),
+        max_speed_mps=draw(st.floats(0.5, 60.0)),
+        bandwidth_hz=draw(st.floats(1e4, 1e7)),
+        data_size_bits=draw(st.floats(1e4, 1e8)),
+        aoi_weight=draw(st.floats(0.0, 1.0)),
+        collision_distance_m=draw(st.floats(0.0, area / 2)),
+        collision_penalty=draw(st.floats(0.0, 5.0)),
+        wind_std_mps=draw(st.sampled_from([0.0, 0.5, 3.0])),
+        episode_length=draw(st.integers(1, MAX_STEPS)),
+        observed_sensors=draw(st.integers(1, 4)),
+        observed_uavs=draw(st.integers(0, 3)),
+    )
+
+
+@st.composite
+def scenarios(draw) -> tuple[UAVAoIConfig, np.ndarray, int]:
+    config = draw(configs())
+    actions = draw(arrays(np.float64, (config.episode_length, config.num_uavs, 2), elements=finite))
+    return config, actions, draw(st.integers(0, 2**16))
+
+
+def check_step(config, before_aoi, info, reward, uavs, sensors):
+    """Every per-step invariant for one env; ``info`` holds that env's core arrays."""
+    aoi = info["aoi"]
+    assert aoi.min() >= 1
+    assert np.all((aoi == before_aoi + 1) | (aoi == 1))
+    assert np.array_equal(aoi == 1, info["completed"])
+    assert np.all(info["completed"] <= info["active"])
+
+    assert np.all((uavs >= 0.0) & (uavs <= config.area_size_m))
+
+    distance = pairwise_distance_m(uavs, sensors)  # (N, K)
+    nearest = distance.min(axis=0)
+    active = info["active"]
+    assert np.array_equal(active, nearest <= config.comm_radius_m)
+    serving = info["serving_uav"]
+    assert np.all(serving[~active] == -1)
+    # The one serving UAV of an active SN is the nearest one (lowest index among ties) and lies
+    # within the radius.
+    first_nearest = np.argmax(distance == nearest, axis=0)
+    assert np.array_equal(serving[active], first_nearest[active])
+    served_by = serving[None, :] == np.arange(config.num_uavs)[:, None]
+    assert served_by.sum(axis=0).max() <= 1
+    assert np.all(distance[served_by] <= config.comm_radius_m)
+    assert np.all(info["rate_bps"][active] > 0) and np.all(info["rate_bps"][~active] == 0)
+
+    assert np.array_equal(info["served"], (served_by & info["completed"]).sum(axis=1))
+    assert info["served"].sum() == info["completed"].sum()
+
+    energy = info["energy"]
+    assert np.all(energy >= config.min_energy_fraction - 1e-12)
+    assert np.all(energy <= 1.0 + 1e-12)
+
+    expected = (
+        -(config.aoi_weight * aoi.mean() + (1 - config.aoi_weight) * energy.sum())
+        - config.collision_penalty * info["collided"].sum()
+    )
+    assert np.isclose(reward, expected, rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=300, **DETERMINISTIC)
+@given(scenarios())
+def test_parallel_env_invariants(scenario):
+    config, actions, seed = scenario
+    env = uav_aoi_v0.parallel_env(config)
+    observations, _ = env.reset(seed=seed)
+    space = env.observation_space("uav_0")
+    assert all(space.contains(o) for o in observations.values())
+    assert np.all(env.aoi == 1) and np.all(env.remaining_bits == config.data_size_bits)
+    for t, joint in enumerate(actions):
+        before_aoi = env.aoi.copy()
+        observations, reward, truncated, info = env.step_joint(joint)
+        assert truncated == (t == config.episode_length - 1)
+        check_step(config, before_aoi, info, reward, env.uav_positions, env.sensor_positions)
+        for n in range(config.num_uavs):
+            assert space.contains(observations[n])
+        bits = env.remaining_bits
+        assert np.all((bits > 0) & (bits <= config.data_size_bits))
+    assert env.agents == []
+
+
+@settings(max_examples=100, **DETERMINISTIC)
+@given(scenarios(), st.integers(1, 4))
+def test_batched_core_invariants(scenario, batch_size):
+    config, actions, seed = scenario
+    core = UAVAoIBatch(config, num_envs=batch_size)
+    obs = core.reset(seed=seed)
+    low, high = core.observation_low, core.observation_high
+    rng = np.random.default_rng(seed)
+    for t in range(config.episode_length):
+        # Each env gets its own actions: the drawn ones scaled by a per-env factor in [0, 2].
+        joint = actions[t][None] * rng.uniform(0.0, 2.0, (batch_size, 1, 1))
+        before_aoi = core.aoi_slots.copy()
+        obs, rewards, truncated, info = core.step(joint)
+        assert obs.dtype == np.float32 and np.all((obs >= low) & (obs <= high))
+        assert truncated.tolist() == [t == config.episode_length - 1] * batch_size
+        for b in range(batch_size):
+            check_step(
+                config,
+                before_aoi[b],
+                {key: value[b] for key, value in info.items()},
+                rewards[b],
+                core.uav_positions_m[b],
+                core.sensor_positions_m[b],
+            )

@@ -1,0 +1,159 @@
+"""Training runs: outputs, TensorBoard tags, checkpoints and resume, the train CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from envs import UAVAoIConfig
+from sb3_uav import cli
+from sb3_uav.callbacks import latest_checkpoint
+from sb3_uav.learners import default_hyperparams, sb3_kwargs
+from sb3_uav.training import TrainingRun, load_model, train
+
+SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
+FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
+
+
+def small_run(tmp_path, algo="ddpg", **changes) -> TrainingRun:
+    values = {
+        "algo": algo,
+        "config": SMALL,
+        "timesteps": 200,
+        "n_envs": 2,
+        "hyperparams": FAST,
+        "out": tmp_path / "models" / "run",
+        "tensorboard_log": str(tmp_path / "runs"),
+        "checkpoint_freq": 80,
+        "eval_freq": 80,
+        "eval_episodes": 3,
+    }
+    values.update(changes)
+    return TrainingRun(**values)
+
+
+class InterruptAt(BaseCallback):
+    """Raises KeyboardInterrupt once the model reaches ``steps`` timesteps (a user's Ctrl-C)."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.steps:
+            raise KeyboardInterrupt
+        return True
+
+
+def scalar_tags(log_dir) -> set[str]:
+    tags: set[str] = set()
+    for events in log_dir.rglob("events.out.tfevents.*"):
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        tags.update(accumulator.Tags()["scalars"])
+    return tags
+
+
+@pytest.mark.parametrize("algo", ["cadtc", "ddpg"])
+def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo):
+    run = small_run(tmp_path, algo)
+    model = train(run, progress_bar=False)
+    assert model.num_timesteps == 200
+    assert run.model_path.exists()
+    written = yaml.safe_load(run.config_path.read_text())
+    assert written["algo"] == algo
+    assert UAVAoIConfig.from_dict(written["scenario"]) == SMALL
+    assert written["hyperparams"]["batch_size"] == 32
+    assert latest_checkpoint(run.checkpoint_dir, run.name) is not None
+    tags = scalar_tags(tmp_path / "runs")
+    for key in ("aoi_mean", "energy_mean", "collisions", "served"):
+        assert f"uav/{key}" in tags
+        assert f"eval/{key}" in tags
+
+
+def test_interrupted_run_resumes_without_losing_anything(tmp_path):
+    run = small_run(tmp_path, timesteps=240)
+    with pytest.raises(KeyboardInterrupt):
+        train(run, progress_bar=False, extra_callbacks=[InterruptAt(120)])
+    model_path, buffer_path = latest_checkpoint(run.checkpoint_dir, run.name)
+    # SB3 calls callbacks before storing a step, so the interrupted step is not in the
+    # checkpoint, neither in its buffer nor in its step count.
+    assert model_path.name == "run_116_steps.zip"
+    assert buffer_path is not None
+
+    resumed_from = {}
+
+    class RecordStart(BaseCallback):
+        def _on_training_start(self) -> None:
+            resumed_from["steps"] = self.model.num_timesteps
+            resumed_from["buffer"] = self.model.replay_buffer.size() * self.model.n_envs
+
+        def _on_step(self) -> bool:
+            return True
+
+    model = train(run, resume=True, progress_bar=False, extra_callbacks=[RecordStart()])
+    assert resumed_from == {"steps": 116, "buffer": 116}
+    assert model.num_timesteps == 240
+    assert model.replay_buffer.size() * model.n_envs == 240
+
+
+def test_same_seed_same_parameters(tmp_path):
+    first = train(small_run(tmp_path / "a", eval_freq=0), progress_bar=False)
+    second = train(small_run(tmp_path / "b", eval_freq=0), progress_bar=False)
+    for a, b in zip(first.policy.parameters(), second.policy.parameters(), strict=True):
+        np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
+
+
+def test_default_hyperparams_are_the_authors():
+    values = default_hyperparams("cadtc")
+    assert values["batch_size"] == 1024 and values["buffer_size"] == 100_000
+    assert values["learning_rate"] == pytest.approx(1e-3)
+    assert values["policy_kwargs"]["net_arch"]["pi"] == [128, 128, 64]
+    kwargs = sb3_kwargs(values)
+    assert kwargs["action_noise"]().shape == (2,)
+    with pytest.raises(ValueError, match="action_noise"):
+        sb3_kwargs({"action_noise": {"type": "pink"}})
+
+
+def test_bad_run_arguments_raise(tmp_path):
+    with pytest.raises(ValueError, match="unknown learner"):
+        small_run(tmp_path, algo="ppo")
+    with pytest.raises(ValueError, match="training seed"):
+        small_run(tmp_path, seed=10**7)
+
+
+def test_cli_train_then_evaluate_model(tmp_path, capsys):
+    hyperparams = tmp_path / "fast.yaml"
+    hyperparams.write_text(yaml.safe_dump(FAST))
+    out = tmp_path / "models" / "cli"
+    args = [
+        "train", "--algo", "cadtc-nosc", "--timesteps", "120", "--n-envs", "1",
+        "--hyperparams", str(hyperparams), "--out", str(out), "--eval-freq", "0",
+        "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
+        "--no-progress",
+    ]  # fmt: skip
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    _, learner, config = load_model(out.with_suffix(".zip"))
+    assert learner.name == "cadtc-nosc" and config.num_uavs == 2
+    assert cli.main(["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes", "4",
+                     "--json", "--no-progress"]) == 0  # fmt: skip
+    result = json.loads(capsys.readouterr().out)
+    assert result["algo"] == "cadtc-nosc"
+    assert result["n_episodes"] == 4
+    assert result["config"]["num_uavs"] == 2
+
+
+def test_cli_train_rejects_bad_hyperparams_file(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- not\n- a mapping\n")
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algo", "ddpg", "--hyperparams", str(bad), "--out",
+                  str(tmp_path / "m")])  # fmt: skip
+    assert exit_info.value.code == 2
+    assert "must hold a mapping" in capsys.readouterr().err
