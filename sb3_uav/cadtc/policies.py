@@ -78,22 +78,27 @@ class MaskedBiGRU(nn.Module):
 
         :return: ``(batch, 2 * hidden_size)``: final forward state, then final backward state.
         """
-        batch, steps, _ = inputs.shape
+        batch = inputs.shape[0]
         gates = 3 * self.hidden_size
-        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih)
+        # Both directions' inputs and masks, step-major and in each direction's order, built
+        # once: per-step indexing of a batch-major tensor would back-propagate through a
+        # zero-filled copy of the whole tensor at every step.
+        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih).transpose(0, 1)
+        forward_in, backward_in = projected.split(gates, dim=-1)
+        step_inputs = th.stack((forward_in, backward_in.flip(0)), dim=1).unbind(0)
+        step_mask = mask.transpose(0, 1).unsqueeze(-1)
+        step_keeps = th.stack((step_mask, step_mask.flip(0)), dim=1).unbind(0)
         hidden = inputs.new_zeros(2, batch, self.hidden_size)
-        for step in range(steps):
-            back = steps - 1 - step
-            from_input = th.stack((projected[:, step, :gates], projected[:, back, gates:]))
+        two_gates = 2 * self.hidden_size
+        for from_input, keep in zip(step_inputs, step_keeps, strict=True):
             from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
-            reset_in, update_in, new_in = from_input.chunk(3, dim=-1)
-            reset_h, update_h, new_h = from_hidden.chunk(3, dim=-1)
-            reset = th.sigmoid(reset_in + reset_h)
-            update = th.sigmoid(update_in + update_h)
-            candidate = th.tanh(new_in + reset * new_h)
-            updated = candidate + update * (hidden - candidate)
-            keep = th.stack((mask[:, step], mask[:, back])).unsqueeze(-1)
-            hidden = hidden + keep * (updated - hidden)
+            # r and z in one sigmoid; h' = (1 - z) n + z h written as one lerp, also applying
+            # the mask (keep = 0 leaves h unchanged): fewer passes over memory per step.
+            reset, update = th.sigmoid(
+                from_input[..., :two_gates] + from_hidden[..., :two_gates]
+            ).chunk(2, dim=-1)
+            candidate = th.tanh(from_input[..., two_gates:] + reset * from_hidden[..., two_gates:])
+            hidden = th.lerp(hidden, candidate, keep * (1.0 - update))
         return th.cat((hidden[0], hidden[1]), dim=-1)
 
     def load_from_gru(self, gru: nn.GRU) -> None:
