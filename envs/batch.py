@@ -112,14 +112,24 @@ class UAVAoIBatch:
             raise ValueError(f"reset option {name!r} must lie inside the area [0, {area}]^2 metres")
         return positions.copy()
 
-    def observe(self, uav_to_sensor_distance_m: np.ndarray | None = None) -> np.ndarray:
-        """Current observations ``(B, N, obs_dim)`` float32 (see envs.observation)."""
+    def observe(
+        self,
+        uav_to_sensor_distance_m: np.ndarray | None = None,
+        uav_separation_m: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Current observations ``(B, N, obs_dim)`` float32 (see envs.observation).
+
+        :param uav_to_sensor_distance_m: ``(B, N, K)`` distances, if the step has them.
+        :param uav_separation_m: ``(B, N, N)`` UAV distances (``physics.uav_separation_m``),
+            if the step has them.
+        """
         return local_observations(
             self.uav_positions_m,
             self.sensor_positions_m,
             self.aoi_slots,
             self.config,
             uav_to_sensor_distance_m,
+            uav_separation_m,
         )
 
     def validate_actions(self, actions: np.ndarray) -> np.ndarray:
@@ -129,8 +139,8 @@ class UAVAoIBatch:
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != expected:
             raise ValueError(f"actions must have shape {expected}, got {actions.shape}")
-        finite = np.isfinite(actions).all(axis=-1)
-        if not finite.all():
+        if not np.isfinite(actions).all():
+            finite = np.isfinite(actions).all(axis=-1)
             env_idx, uav_idx = np.argwhere(~finite)[0]
             raise ValueError(
                 f"action of UAV {uav_idx} in env {env_idx} is not finite: "
@@ -170,8 +180,11 @@ class UAVAoIBatch:
 
         distance_m = physics.pairwise_distance_m(self.uav_positions_m, self.sensor_positions_m)
         serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
-        gain = physics.channel_gain(
-            nearest_m,
+        # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
+        # transcendental functions for the active ones only.
+        gain = np.zeros_like(nearest_m)
+        gain[active] = physics.channel_gain(
+            nearest_m[active],
             cfg.altitude_m,
             cfg.path_loss_exponent,
             cfg.los_loss_db,
@@ -191,14 +204,17 @@ class UAVAoIBatch:
             cfg.data_size_bits,
         )
         energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
-        collided = physics.collisions(self.uav_positions_m, cfg.collision_distance_m)
+        separation_m = physics.uav_separation_m(self.uav_positions_m)
+        collided = physics.collisions(self.uav_positions_m, cfg.collision_distance_m, separation_m)
         rewards = physics.team_reward(
             self.aoi_slots, energy, collided, cfg.aoi_weight, cfg.collision_penalty
         )
-        uav_ids = np.arange(cfg.num_uavs)
-        served = (completed[:, None, :] & (serving_uav[:, None, :] == uav_ids[None, :, None])).sum(
-            axis=-1
-        )
+        # Uploads completed per (env, UAV): count the serving UAV's flat index of each
+        # completed SN, instead of comparing every SN with every UAV.
+        serving_flat = serving_uav + cfg.num_uavs * np.arange(self.num_envs)[:, None]
+        served = np.bincount(
+            serving_flat[completed], minlength=self.num_envs * cfg.num_uavs
+        ).reshape(self.num_envs, cfg.num_uavs)
 
         self.time_step += 1
         truncated = np.full(self.num_envs, self.time_step >= cfg.episode_length)
@@ -214,4 +230,4 @@ class UAVAoIBatch:
             "rate_bps": rate_bps,
             "completed": completed,
         }
-        return self.observe(distance_m), rewards, truncated, info
+        return self.observe(distance_m, separation_m), rewards, truncated, info

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from envs import physics
 from envs.config import UAVAoIConfig
-from envs.physics import pairwise_distance_m
 
 SENSOR_FEATURES = 4
 UAV_FEATURES = 3
@@ -74,30 +74,72 @@ class ObservationLayout:
 def nearest_indices(distance: np.ndarray, count: int) -> np.ndarray:
     """Indices ``(..., min(count, M))`` of the ``count`` smallest entries of ``(..., M)``.
 
-    Sorted by distance, ties to the lower index. Uses a partial sort so the cost is
-    O(M + count log count) per row rather than O(M log M).
+    Sorted by distance, ties to the lower index. A small ``count`` (the usual case) is found
+    by repeated argmin, a larger one by a partial sort, so the cost per row is O(count M) or
+    O(M + count log count) rather than O(M log M).
     """
     num_candidates = distance.shape[-1]
     count = min(count, num_candidates)
     if count == 0:
         return np.zeros((*distance.shape[:-1], 0), dtype=np.intp)
+    if count <= _REPEATED_ARGMIN_MAX_COUNT:
+        return _nearest_by_repeated_argmin(distance, count)
     if count < num_candidates:
-        candidates = np.argpartition(distance, count - 1, axis=-1)[..., :count]
-        # argpartition's order is arbitrary; re-sorting by (distance, index) restores ties to
-        # the lower index among the selected ones.
-        candidates = np.sort(candidates, axis=-1)
+        partition = np.argpartition(distance, count - 1, axis=-1)
+        candidates = np.sort(partition[..., :count], axis=-1)
+        # argpartition picks arbitrarily among entries tied with the count-th smallest value;
+        # the (rare) rows with such a tie are redone with a stable full sort so that ties go to
+        # the lower index, keeping the partial sort's cost everywhere else.
+        kth_value = np.take_along_axis(distance, partition[..., count - 1 : count], axis=-1)
+        tied_rows = (distance == kth_value).sum(axis=-1) > 1
+        if tied_rows.any():
+            stable = np.argsort(distance[tied_rows], axis=-1, kind="stable")[..., :count]
+            candidates[tied_rows] = np.sort(stable, axis=-1)
     else:
         candidates = np.broadcast_to(np.arange(num_candidates), distance.shape).copy()
     order = np.argsort(np.take_along_axis(distance, candidates, axis=-1), axis=-1, kind="stable")
     return np.take_along_axis(candidates, order, axis=-1)
 
 
-def _gather_relative(
-    targets_m: np.ndarray, indices: np.ndarray, uav_positions_m: np.ndarray, area_size_m: float
-) -> np.ndarray:
-    """Positions of ``targets_m[b, indices[b, n, j]]`` relative to UAV n, over the area size."""
-    batch = np.arange(targets_m.shape[0])[:, None, None]
-    return (targets_m[batch, indices] - uav_positions_m[:, :, None, :]) / area_size_m
+# Up to this many nearest entries (the paper observes 2 SNs and 2 UAVs) are found by repeated
+# argmin, O(count M) per row, which beats argpartition's O(M) with its larger constant.
+_REPEATED_ARGMIN_MAX_COUNT = 4
+
+
+def _nearest_by_repeated_argmin(distance: np.ndarray, count: int) -> np.ndarray:
+    """``nearest_indices`` for a small ``count``: pick the minimum, mask it, repeat.
+
+    ``argmin`` returns the first minimum, so ties go to the lower index as required. A row
+    with fewer than ``count`` finite entries would need ties among the ``inf`` entries
+    (masked ones included); such rows are redone with a stable full sort.
+    """
+    num_candidates = distance.shape[-1]
+    rows = distance.reshape(-1, num_candidates)
+    remaining = rows.copy() if count > 1 else rows
+    # Flat indices (row start + column) address single entries far cheaper than 2-D fancy
+    # indexing.
+    row_start = np.arange(0, rows.size, num_candidates)
+    picks = np.empty((rows.shape[0], count), dtype=np.intp)
+    # A loop over the few observed slots, not over agents or sensors.
+    for slot in range(count):
+        picks[:, slot] = remaining.argmin(axis=-1)
+        if slot + 1 < count:
+            remaining.reshape(-1)[row_start + picks[:, slot]] = np.inf
+    hit_inf = np.isinf(rows.reshape(-1).take(row_start[:, None] + picks)).any(axis=-1)
+    if hit_inf.any():
+        picks[hit_inf] = np.argsort(rows[hit_inf], axis=-1, kind="stable")[:, :count]
+    return picks.reshape(*distance.shape[:-1], count)
+
+
+def _gather(values: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """``values[b, indices[b, ...]]`` for ``values`` ``(B, M, ...)`` and ``indices`` ``(B, ...)``.
+
+    One ``take`` on the flattened batch is cheaper than two-array fancy indexing.
+    """
+    batch_size, num_values = values.shape[:2]
+    offsets = (np.arange(batch_size) * num_values).reshape(-1, *([1] * (indices.ndim - 1)))
+    flat_values = values.reshape(batch_size * num_values, *values.shape[2:])
+    return np.take(flat_values, indices + offsets, axis=0)
 
 
 def local_observations(
@@ -106,55 +148,70 @@ def local_observations(
     aoi_slots: np.ndarray,
     config: UAVAoIConfig,
     uav_to_sensor_distance_m: np.ndarray | None = None,
+    uav_separation_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """Observations ``(B, N, layout.size)`` float32 of every UAV in every env.
 
     :param uav_positions_m: ``(B, N, 2)``; :param sensor_positions_m: ``(B, K, 2)``;
     :param aoi_slots: ``(B, K)``;
     :param uav_to_sensor_distance_m: ``(B, N, K)`` if already computed by the step.
+    :param uav_separation_m: ``physics.uav_separation_m(uav_positions_m)`` ``(B, N, N)`` if
+        already computed by the step.
     """
     layout = ObservationLayout.from_config(config)
     batch_size, num_uavs, _ = uav_positions_m.shape
     area = config.area_size_m
-    obs = np.zeros((batch_size, num_uavs, layout.size), dtype=np.float32)
-    obs[..., layout.own_slice] = uav_positions_m / area
+    own = uav_positions_m / area
 
     if uav_to_sensor_distance_m is None:
-        uav_to_sensor_distance_m = pairwise_distance_m(uav_positions_m, sensor_positions_m)
+        uav_to_sensor_distance_m = physics.pairwise_distance_m(uav_positions_m, sensor_positions_m)
     sensor_idx = nearest_indices(uav_to_sensor_distance_m, layout.observed_sensors)
-    sensors = np.zeros((batch_size, num_uavs, layout.observed_sensors, SENSOR_FEATURES))
-    found = sensor_idx.shape[-1]
-    sensors[..., :found, 0:2] = _gather_relative(
-        sensor_positions_m, sensor_idx, uav_positions_m, area
+    # float32 from the start: each entry is computed in float64 and rounded once, as before.
+    sensors = np.zeros(
+        (batch_size, num_uavs, layout.observed_sensors, SENSOR_FEATURES), dtype=np.float32
     )
-    batch = np.arange(batch_size)[:, None, None]
-    sensors[..., :found, 2] = aoi_slots[batch, sensor_idx] / (config.episode_length + 1)
+    found = sensor_idx.shape[-1]
+    sensors[..., :found, 0:2] = (
+        _gather(sensor_positions_m, sensor_idx) - uav_positions_m[:, :, None, :]
+    ) / area
+    sensors[..., :found, 2] = _gather(aoi_slots, sensor_idx) / (config.episode_length + 1)
     sensors[..., :found, 3] = 1.0
-    obs[..., layout.sensors_slice] = sensors.reshape(batch_size, num_uavs, -1)
+    parts = [own, sensors.reshape(batch_size, num_uavs, -1)]
 
     if layout.observed_uavs > 0:
-        uav_idx, uav_valid = nearest_other_uavs(uav_positions_m, layout.observed_uavs)
-        others = np.zeros((batch_size, num_uavs, layout.observed_uavs, UAV_FEATURES))
-        relative = _gather_relative(uav_positions_m, uav_idx, uav_positions_m, area)
-        others[..., 0:2] = np.where(uav_valid[..., None], relative, 0.0)
-        others[..., 2] = uav_valid
-        obs[..., layout.uavs_slice] = others.reshape(batch_size, num_uavs, -1)
-    return obs
+        others = np.zeros(
+            (batch_size, num_uavs, layout.observed_uavs, UAV_FEATURES), dtype=np.float32
+        )
+        if num_uavs > 1:
+            if uav_separation_m is None:
+                uav_separation_m = physics.uav_separation_m(uav_positions_m)
+            uav_idx = nearest_indices(uav_separation_m, min(layout.observed_uavs, num_uavs - 1))
+            found = uav_idx.shape[-1]
+            others[..., :found, 0:2] = (
+                _gather(uav_positions_m, uav_idx) - uav_positions_m[:, :, None, :]
+            ) / area
+            others[..., :found, 2] = 1.0
+        parts.append(others.reshape(batch_size, num_uavs, -1))
+    return np.concatenate(parts, axis=-1, dtype=np.float32)
 
 
-def nearest_other_uavs(uav_positions_m: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+def nearest_other_uavs(
+    uav_positions_m: np.ndarray, count: int, uav_separation_m: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``(B, N, count)`` of each UAV's nearest other UAVs and a validity mask.
 
     Missing neighbours (``N - 1 < count``) get index 0 and ``valid = False``. Used by the
     joint-observation view, where a message travels between these neighbours.
+
+    :param uav_separation_m: ``physics.uav_separation_m(uav_positions_m)`` if already known.
     """
     batch_size, num_uavs, _ = uav_positions_m.shape
     indices = np.zeros((batch_size, num_uavs, count), dtype=np.intp)
     valid = np.zeros((batch_size, num_uavs, count), dtype=bool)
     if num_uavs > 1 and count > 0:
-        distance_m = pairwise_distance_m(uav_positions_m, uav_positions_m)
-        distance_m[:, np.arange(num_uavs), np.arange(num_uavs)] = np.inf
-        found_idx = nearest_indices(distance_m, min(count, num_uavs - 1))
+        if uav_separation_m is None:
+            uav_separation_m = physics.uav_separation_m(uav_positions_m)
+        found_idx = nearest_indices(uav_separation_m, min(count, num_uavs - 1))
         indices[..., : found_idx.shape[-1]] = found_idx
         valid[..., : found_idx.shape[-1]] = True
     return indices, valid

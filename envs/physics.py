@@ -26,8 +26,10 @@ def project_to_unit_disc(actions: np.ndarray) -> np.ndarray:
     Projection (not clipping per axis) keeps the commanded heading, which is the paper's
     constraint ``||v_n,t|| <= 1``. Input ``(..., 2)``, output the same shape.
     """
-    norm = np.linalg.norm(actions, axis=-1, keepdims=True)
-    return actions / np.maximum(norm, 1.0)
+    # sqrt(x^2 + y^2) is what np.linalg.norm computes here, without its reduction over a
+    # length-2 axis (slow for many short rows).
+    norm = np.sqrt(actions[..., 0] * actions[..., 0] + actions[..., 1] * actions[..., 1])
+    return actions / np.maximum(norm, 1.0)[..., None]
 
 
 def move_uavs(
@@ -45,8 +47,23 @@ def move_uavs(
 
 def pairwise_distance_m(points_a_m: np.ndarray, points_b_m: np.ndarray) -> np.ndarray:
     """Horizontal distances ``(..., A, B)`` between points ``(..., A, 2)`` and ``(..., B, 2)``."""
-    delta = points_a_m[..., :, None, :] - points_b_m[..., None, :, :]
-    return np.sqrt(np.einsum("...d,...d->...", delta, delta))
+    # One axis at a time, in place: a (..., A, B, 2) difference array followed by a reduction
+    # over its short last axis is several times slower for the same values (dx^2 + dy^2).
+    dx = points_a_m[..., :, None, 0] - points_b_m[..., None, :, 0]
+    dy = points_a_m[..., :, None, 1] - points_b_m[..., None, :, 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
+
+
+def uav_separation_m(uav_positions_m: np.ndarray) -> np.ndarray:
+    """Distances ``(..., N, N)`` between UAVs, ``inf`` on the diagonal (a UAV is not its own
+    neighbour); shared by the collision test and the nearest-other-UAV observation."""
+    distance_m = pairwise_distance_m(uav_positions_m, uav_positions_m)
+    diagonal = np.arange(uav_positions_m.shape[-2])
+    distance_m[..., diagonal, diagonal] = np.inf
+    return distance_m
 
 
 def associate(
@@ -60,9 +77,8 @@ def associate(
         ``active`` ``(..., K)``: the nearest UAV is within ``comm_radius_m``.
     """
     serving_uav = np.argmin(uav_to_sensor_distance_m, axis=-2)
-    nearest_distance_m = np.take_along_axis(
-        uav_to_sensor_distance_m, serving_uav[..., None, :], axis=-2
-    )[..., 0, :]
+    # The minimum is the distance at the argmin; a reduction is cheaper than gathering it.
+    nearest_distance_m = uav_to_sensor_distance_m.min(axis=-2)
     return serving_uav, nearest_distance_m, nearest_distance_m <= comm_radius_m
 
 
@@ -148,12 +164,18 @@ def normalised_energy(velocities: np.ndarray, speed_ratio_sq: float) -> np.ndarr
     return (1.0 + 3.0 * speed_sq * speed_ratio_sq) / (1.0 + 3.0 * speed_ratio_sq)
 
 
-def collisions(uav_positions_m: np.ndarray, collision_distance_m: float) -> np.ndarray:
-    """``(..., N)`` booleans: another UAV is strictly closer than ``collision_distance_m``."""
-    distance_m = pairwise_distance_m(uav_positions_m, uav_positions_m)
-    num_uavs = uav_positions_m.shape[-2]
-    distance_m = np.where(np.eye(num_uavs, dtype=bool), np.inf, distance_m)
-    return (distance_m < collision_distance_m).any(axis=-1)
+def collisions(
+    uav_positions_m: np.ndarray,
+    collision_distance_m: float,
+    separation_m: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(..., N)`` booleans: another UAV is strictly closer than ``collision_distance_m``.
+
+    :param separation_m: ``uav_separation_m(uav_positions_m)`` if the caller already has it.
+    """
+    if separation_m is None:
+        separation_m = uav_separation_m(uav_positions_m)
+    return (separation_m < collision_distance_m).any(axis=-1)
 
 
 def team_reward(

@@ -115,9 +115,7 @@ def joint_observations(
 
 def core_joint_observations(core: Any) -> np.ndarray:
     """Joint observations of every UAV of a ``UAVAoIBatch`` in its current state."""
-    return joint_observations(
-        core.observe(), core.uav_positions_m, core.config.observed_uavs
-    )
+    return joint_observations(core.observe(), core.uav_positions_m, core.config.observed_uavs)
 
 
 class JointObservationWrapper(BaseParallelWrapper):
@@ -130,9 +128,7 @@ class JointObservationWrapper(BaseParallelWrapper):
         super().__init__(env)
         unwrapped = env.unwrapped
         local_space = unwrapped.observation_space(unwrapped.possible_agents[0])
-        self.layout = JointObservationLayout(
-            local_space.shape[0], unwrapped.config.observed_uavs
-        )
+        self.layout = JointObservationLayout(local_space.shape[0], unwrapped.config.observed_uavs)
         low, high = self.layout.bounds(local_space.low, local_space.high)
         self._joint_space = spaces.Box(low, high, dtype=np.float32)
 
