@@ -161,3 +161,34 @@ def test_local_observation_env_is_rejected():
 
     with pytest.raises(ValueError, match="not a joint observation"):
         TD3(CADTCPolicy, make_uav_vec_env(SMALL, n_envs=1, seed=0), device="cpu")
+
+
+def test_cadtc_learns_to_beat_random_on_a_small_scenario():
+    """Seeded, so deterministic: a few thousand steps bring CADTC's AoI clearly below random's."""
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    from envs.uav_aoi.joint_observation import core_joint_observations
+    from sb3_uav.evaluation import evaluate_policy
+    from sb3_uav.heuristics import RandomPolicy
+
+    config = UAVAoIConfig(num_uavs=2, num_sensors=3, area_size_m=100.0)
+    model = DDPG(
+        CADTCPolicy,
+        make_cadtc_vec_env(config, n_envs=4, seed=0),
+        seed=0,
+        learning_starts=400,
+        batch_size=128,
+        gradient_steps=2,
+        gamma=0.95,
+        tau=0.01,
+        action_noise=NormalActionNoise(np.zeros(2), 0.2 * np.ones(2)),
+        device="cpu",
+    )
+    model.learn(4_000)
+    learned = evaluate_policy(
+        model, config, n_episodes=50, seed=0, observation_fn=core_joint_observations
+    ).summary()["mean_aoi"]
+    random = evaluate_policy(RandomPolicy(config, seed=0), config, n_episodes=50, seed=0)
+    random_aoi = random.summary()["mean_aoi"]
+    # The intervals do not overlap: the gap is not evaluation noise.
+    assert learned["mean"] + learned["ci95"] < random_aoi["mean"] - random_aoi["ci95"]
