@@ -192,3 +192,25 @@ def test_cadtc_learns_to_beat_random_on_a_small_scenario():
     random_aoi = random.summary()["mean_aoi"]
     # The intervals do not overlap: the gap is not evaluation noise.
     assert learned["mean"] + learned["ci95"] < random_aoi["mean"] - random_aoi["ci95"]
+
+
+def test_load_in_a_fresh_process_without_custom_objects(tmp_path):
+    import subprocess
+    import sys
+
+    env = make_cadtc_vec_env(SMALL, n_envs=1, seed=0)
+    model = TD3(CADTCPolicy, env, seed=0, learning_starts=32, batch_size=32, device="cpu")
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    observations = env.reset()
+    np.save(tmp_path / "obs.npy", observations)
+    script = (
+        "import numpy as np; from stable_baselines3 import TD3; "
+        f"model = TD3.load({str(tmp_path / 'model.zip')!r}, device='cpu'); "
+        f"obs = np.load({str(tmp_path / 'obs.npy')!r}); "
+        f"np.save({str(tmp_path / 'actions.npy')!r}, model.predict(obs, deterministic=True)[0])"
+    )
+    subprocess.run([sys.executable, "-c", script], check=True)
+    np.testing.assert_array_equal(
+        np.load(tmp_path / "actions.npy"), model.predict(observations, deterministic=True)[0]
+    )
