@@ -20,6 +20,7 @@ from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckA
 from torch import nn
 
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
+from sb3_uav.maddpg import MADDPG, MATD3
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,10 @@ LEARNERS: dict[str, Learner] = {
     ),
     "ddpg": Learner("ddpg", DDPG, "MlpPolicy", "local", "DDPG, shared independent learners"),
     "td3": Learner("td3", TD3, "MlpPolicy", "local", "TD3, shared independent learners"),
+    "maddpg": Learner(
+        "maddpg", MADDPG, "MlpPolicy", "centralized", "MADDPG, centralized critic, shared"
+    ),
+    "matd3": Learner("matd3", MATD3, "MlpPolicy", "centralized", "MATD3 (MADDPG + TD3 tricks)"),
 }
 
 

@@ -30,7 +30,7 @@ from sb3_uav.callbacks import (
     UAVMetricsCallback,
     latest_checkpoint,
 )
-from sb3_uav.evaluation import check_training_seed
+from sb3_uav.evaluation import EvaluationResult, check_training_seed
 from sb3_uav.learners import (
     Learner,
     default_hyperparams,
@@ -38,17 +38,21 @@ from sb3_uav.learners import (
     merge_hyperparams,
     sb3_kwargs,
 )
+from sb3_uav.maddpg import make_centralized_vec_env
 from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env
 
 VEC_ENV_FACTORIES: dict[str, Callable[..., VecEnv]] = {
     "local": make_uav_vec_env,
     "joint": make_cadtc_vec_env,
+    "centralized": make_centralized_vec_env,
 }
 """Observation view -> VecEnv factory ``(config, n_envs=, seed=) -> VecEnv``."""
 
 OBSERVATION_FNS: dict[str, Callable[[UAVAoIBatch], np.ndarray] | None] = {
     "local": None,
     "joint": core_joint_observations,
+    # The centralized observation's rows are the local observations: the core's own.
+    "centralized": None,
 }
 """Observation view -> evaluation input builder (``None``: the core's local observations)."""
 
@@ -172,6 +176,7 @@ def train(
     resume: bool = False,
     progress_bar: bool = True,
     extra_callbacks: list[BaseCallback] | None = None,
+    on_eval: Callable[[int, EvaluationResult], bool] | None = None,
 ) -> BaseAlgorithm:
     """Train ``run`` (resuming from its newest checkpoint if ``resume``); return the model.
 
@@ -179,6 +184,9 @@ def train(
     :param resume: continue from ``run.checkpoint_dir``'s newest complete checkpoint.
     :param progress_bar: show SB3's progress bar.
     :param extra_callbacks: more callbacks (e.g. an Optuna pruning one).
+    :param on_eval: the held-out evaluation's ``on_result`` hook, called with
+        ``(num_timesteps, result)`` after each evaluation; returning False stops training
+        (how an Optuna trial reports and gets pruned).
     """
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed)
     checkpoint = latest_checkpoint(run.checkpoint_dir, run.name) if resume else None
@@ -210,6 +218,7 @@ def train(
                 n_eval_episodes=run.eval_episodes,
                 observation_fn=observation_fn_of(run.learner),
                 best_model_path=run.out.parent / f"{run.name}_best.zip",
+                on_result=on_eval,
             )
         )
     callbacks.extend(extra_callbacks or [])

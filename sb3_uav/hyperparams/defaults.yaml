@@ -45,3 +45,18 @@ td3:
   <<: *common
   policy_kwargs:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
+# MADDPG / MATD3 on the centralized env: one SB3 timestep is one *joint* transition (all N
+# UAVs), so buffer_size and learning_starts count env steps here, and gradient_steps: -1
+# makes one joint update (every agent's actor and critic loss at once) per env step.
+maddpg:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
+# MATD3's flags (twin critics, policy_delay 2, target smoothing 0.2 / clip 0.5) are the MATD3
+# class defaults, SB3's TD3 values.
+matd3:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}

@@ -1,0 +1,369 @@
+"""MADDPG (Lowe et al. 2017) and MATD3 as SB3 off-policy algorithms on the centralized env.
+
+One replay-buffer entry is one *joint* transition of ``envs.UAVAoICentralizedEnv``: the
+``(N, d)`` observation, the ``(N, a)`` action, the team reward and the next ``(N, d)``
+observation. Every gradient step updates all N agents at once through the shared actor and
+the shared centralized critic (see :mod:`sb3_uav.maddpg.policies`).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+    VectorizedActionNoise,
+)
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
+from stable_baselines3.td3 import TD3
+from torch.nn import functional as F
+
+from envs import UAVAoICentralizedEnv, UAVAoIConfig
+from sb3_uav.maddpg.policies import MADDPGPolicy
+from sb3_uav.vec_env import _check_count
+
+
+def make_centralized_vec_env(
+    config: UAVAoIConfig | None = None,
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor: bool = True,
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> VecEnv:
+    """SB3 ``DummyVecEnv`` of ``n_envs`` copies of the centralized env, one slot per copy.
+
+    Each slot's observation is the joint ``(N, d)`` (row n = UAV n's local observation), its
+    action the joint ``(N, 2)`` and its reward the team reward; ``info`` holds arrays over the
+    UAVs. Episodes end by truncation (``info["TimeLimit.truncated"]`` is True there, so SB3
+    bootstraps).
+
+    :param config: the scenario (``None``: the defaults).
+    :param n_envs: number of independent env copies (>= 1).
+    :param seed: base seed: copy i is reset with ``seed + i`` at the first reset; ``None``:
+        each copy seeds itself from the OS, so copies still differ.
+    :param monitor: wrap in SB3's ``VecMonitor`` so ``model.ep_info_buffer`` fills.
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
+    """
+    _check_count("n_envs", n_envs)
+    make_env = partial(UAVAoICentralizedEnv, config, render_mode=render_mode, **overrides)
+    venv: VecEnv = DummyVecEnv([make_env] * int(n_envs))
+    if seed is not None:
+        venv.seed(seed)
+    return VecMonitor(venv) if monitor else venv
+
+
+def per_agent_action_noise(
+    noise: ActionNoise | None, action_shape: tuple[int, ...]
+) -> ActionNoise | None:
+    """``noise`` drawing independently for every agent: shape ``(N, a)`` instead of ``(a,)``.
+
+    SB3 adds ``action_noise()`` to the ``(n_envs, N, a)`` actions. A per-agent ``(a,)`` noise
+    (what ``sb3_kwargs`` builds) would broadcast one draw to all agents (n_envs = 1) or fail
+    (n_envs > 1), so SB3's Gaussian and Ornstein-Uhlenbeck noises of shape ``(a,)`` are rebuilt
+    with their mean and sigma repeated per agent; a ``VectorizedActionNoise`` has its base
+    noise rebuilt. Noises already of shape ``(N, a)`` and other ActionNoise types (whose shape
+    cannot be read) are returned unchanged.
+
+    :param noise: the action noise or None.
+    :param action_shape: the joint action shape ``(N, a)``.
+    """
+    if isinstance(noise, VectorizedActionNoise):
+        base = per_agent_action_noise(noise.base_noise, action_shape)
+        return noise if base is noise.base_noise else VectorizedActionNoise(base, noise.n_envs)
+    if not isinstance(noise, NormalActionNoise | OrnsteinUhlenbeckActionNoise):
+        return noise
+    shape = np.shape(noise._mu)
+    if shape == tuple(action_shape):
+        return noise
+    if shape != tuple(action_shape[-1:]):
+        raise ValueError(
+            f"action_noise has shape {shape}; MADDPG needs one agent's {tuple(action_shape[-1:])} "
+            f"or the joint {tuple(action_shape)}"
+        )
+
+    def repeat(values: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(values, action_shape).copy()
+
+    if isinstance(noise, NormalActionNoise):
+        return NormalActionNoise(repeat(noise._mu), repeat(noise._sigma), dtype=noise._dtype)
+    initial = None if noise.initial_noise is None else repeat(noise.initial_noise)
+    return OrnsteinUhlenbeckActionNoise(
+        repeat(noise._mu),
+        repeat(noise._sigma),
+        theta=noise._theta,
+        dt=noise._dt,
+        initial_noise=initial,
+        dtype=noise._dtype,
+    )
+
+
+class MADDPG(TD3):
+    """Multi-agent DDPG with a centralized critic (Lowe et al. 2017), parameter-shared.
+
+    Decentralized actor ``mu(o_n)`` and centralized critic ``Q_n(x, a_1..a_N)``, both shared
+    by all agents (see :class:`sb3_uav.maddpg.MADDPGPolicy`). Per gradient step, on a batch of
+    joint transitions with team reward r:
+
+    - critic: ``Q_n(x, a) -> r + gamma * min_k Q'_{k,n}(x', mu'(o'_1), ..., mu'(o'_N))`` for
+      every agent n, the loss averaged over batch and agents (and summed over critics);
+    - actor (every ``policy_delay`` steps): maximise ``Q_{1,n}(x, a_1, .., mu(o_n), .., a_N)``
+      averaged over batch and agents: agent n's action from the current policy, every other
+      agent's action **from the replay buffer**, the paper's gradient (its eq. 5); then
+      Polyak-update the targets.
+
+    Plain MADDPG has one critic, no delay and no target smoothing (SB3's DDPG settings). The
+    TD3 ingredients are flags: ``policy_kwargs=dict(n_critics=2)`` (twin critics),
+    ``policy_delay=2`` (delayed policy updates) and ``target_policy_noise=0.2`` with
+    ``target_noise_clip=0.5`` (target policy smoothing): all three together are MATD3
+    (:class:`MATD3`). Action noise of one agent's shape ``(a,)`` is repeated so that every agent
+    explores with its own independent draw (:func:`per_agent_action_noise`).
+
+    :param policy: the policy (``"MlpPolicy"`` = :class:`MADDPGPolicy`).
+    :param env: the centralized VecEnv (:func:`make_centralized_vec_env`).
+    :param learning_rate: Adam learning rate of actor and critic (or a schedule).
+    :param buffer_size: replay buffer size, in joint transitions.
+    :param learning_starts: joint transitions collected with uniform random actions first.
+    :param batch_size: joint transitions per gradient step.
+    :param tau: Polyak coefficient of the target updates.
+    :param gamma: discount factor.
+    :param train_freq: update every ``train_freq`` steps (or ``(n, "step"|"episode")``).
+    :param gradient_steps: gradient steps per update; -1: one per joint transition collected.
+    :param action_noise: exploration noise, per agent ``(a,)`` or joint ``(N, a)``.
+    :param replay_buffer_class: replay buffer class (None: SB3's choice).
+    :param replay_buffer_kwargs: its keyword arguments.
+    :param optimize_memory_usage: SB3's memory-efficient replay buffer.
+    :param n_steps: n-step returns (SB3's ``NStepReplayBuffer``).
+    :param policy_delay: critic updates per actor and target update (1: MADDPG).
+    :param target_policy_noise: std of the Gaussian noise on the target actions (0: none).
+    :param target_noise_clip: absolute clip of that noise.
+    :param stats_window_size: episodes averaged in the rollout logs.
+    :param tensorboard_log: TensorBoard folder or None.
+    :param policy_kwargs: policy keyword arguments (``n_critics`` defaults to 1 here).
+    :param verbose: 0, 1 or 2.
+    :param seed: random seed.
+    :param device: torch device.
+    :param _init_setup_model: build the networks now.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MADDPGPolicy}
+    policy: MADDPGPolicy
+    default_n_critics: ClassVar[int] = 1
+
+    def __init__(
+        self,
+        policy: str | type[MADDPGPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        policy_delay: int = 1,
+        target_policy_noise: float = 0.0,
+        target_noise_clip: float = 0.5,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        if isinstance(policy_delay, bool) or not isinstance(policy_delay, int) or policy_delay < 1:
+            raise ValueError(f"policy_delay must be an integer >= 1, got {policy_delay!r}")
+        if target_policy_noise < 0 or target_noise_clip < 0:
+            raise ValueError(
+                "target_policy_noise and target_noise_clip must be >= 0, got "
+                f"{target_policy_noise}, {target_noise_clip}"
+            )
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        # As SB3's DDPG: the number of critics is a policy argument with this class's default.
+        self.policy_kwargs.setdefault("n_critics", self.default_n_critics)
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        # Before SB3 wraps the noise per env copy, make it draw per agent.
+        self.action_noise = per_agent_action_noise(self.action_noise, self.action_space.shape)
+        return super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+
+        actor_losses, critic_losses = [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
+            observations = replay_data.observations
+            actions = replay_data.actions
+
+            with th.no_grad():
+                next_actions = self.actor_target(replay_data.next_observations)
+                if self.target_policy_noise > 0:
+                    noise = th.randn_like(next_actions) * self.target_policy_noise
+                    noise = noise.clamp(-self.target_noise_clip, self.target_noise_clip)
+                    next_actions = (next_actions + noise).clamp(-1, 1)
+                next_q_values = th.stack(
+                    self.critic_target.agent_q_values(replay_data.next_observations, next_actions)
+                ).amin(dim=0)
+                # The team reward (B, 1) is every agent's reward.
+                target_q_values = (
+                    replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
+                )
+
+            current_q_values = self.critic.agent_q_values(observations, actions)
+            critic_loss = sum(F.mse_loss(current, target_q_values) for current in current_q_values)
+            assert isinstance(critic_loss, th.Tensor)
+            critic_losses.append(critic_loss.item())
+
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+
+            if self._n_updates % self.policy_delay == 0:
+                (own_q_values,) = self.critic.agent_q_values(
+                    observations, actions, own_actions=self.actor(observations), first_only=True
+                )
+                actor_loss = -own_q_values.mean()
+                actor_losses.append(actor_loss.item())
+
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                # Running statistics (batch norm) are copied, as in SB3's TD3.
+                critic_stats = (self.critic_batch_norm_stats, self.critic_batch_norm_stats_target)
+                polyak_update(*critic_stats, 1.0)
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if actor_losses:
+            self.logger.record("train/actor_loss", np.mean(actor_losses))
+        self.logger.record("train/critic_loss", np.mean(critic_losses))
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "MADDPG",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> MADDPG:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
+class MATD3(MADDPG):
+    """MADDPG with TD3's three changes (Ackermann et al. 2019): twin critics (the target
+    takes the minimum of both), delayed policy updates and target policy smoothing.
+
+    Only the defaults differ from :class:`MADDPG`: ``policy_delay=2``,
+    ``target_policy_noise=0.2``, ``target_noise_clip=0.5`` and ``n_critics=2`` (SB3's TD3
+    values); the parameters are :class:`MADDPG`'s.
+    """
+
+    default_n_critics: ClassVar[int] = 2
+
+    def __init__(
+        self,
+        policy: str | type[MADDPGPolicy],
+        env: GymEnv | str,
+        *args: Any,
+        policy_delay: int = 2,
+        target_policy_noise: float = 0.2,
+        target_noise_clip: float = 0.5,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(
+            policy,
+            env,
+            *args,
+            policy_delay=policy_delay,
+            target_policy_noise=target_policy_noise,
+            target_noise_clip=target_noise_clip,
+            **kwargs,
+        )
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "MATD3",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> MATD3:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

@@ -1,0 +1,290 @@
+"""MADDPG / MATD3: decentralized actor, centralized critic, training, save/load, evaluation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+from stable_baselines3.common.noise import (
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+    VectorizedActionNoise,
+)
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav import cli
+from sb3_uav.evaluation import evaluate_policy
+from sb3_uav.maddpg import (
+    MADDPG,
+    MATD3,
+    CentralizedCritic,
+    MADDPGPolicy,
+    make_centralized_vec_env,
+    per_agent_action_noise,
+)
+from sb3_uav.training import TrainingRun, load_model, observation_fn_of, train
+from sb3_uav.vec_env import make_uav_vec_env
+
+SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)
+FAST = {"learning_starts": 32, "batch_size": 16, "buffer_size": 2_000}
+
+
+def small_model(algorithm=MADDPG, config=SMALL, n_envs=1, seed=0, **kwargs):
+    env = make_centralized_vec_env(config, n_envs=n_envs, seed=seed)
+    return algorithm("MlpPolicy", env, seed=seed, device="cpu", **{**FAST, **kwargs})
+
+
+def sample_joint(model, batch_size: int, seed: int = 0) -> tuple[th.Tensor, th.Tensor]:
+    """Observations (B, N, d) and actions (B, N, 2) drawn from the model's spaces."""
+    model.observation_space.seed(seed)
+    model.action_space.seed(seed)
+    obs = np.stack([model.observation_space.sample() for _ in range(batch_size)])
+    actions = np.stack([model.action_space.sample() for _ in range(batch_size)])
+    return th.as_tensor(obs), th.as_tensor(actions)
+
+
+def test_changing_another_agents_observation_never_changes_an_agents_action():
+    model = small_model()
+    obs, _ = sample_joint(model, 8)
+    base = model.predict(obs.numpy())[0]
+    for other in range(SMALL.num_uavs):
+        changed = obs.clone()
+        changed[:, other] = th.as_tensor(model.policy.actor.observation_space.sample())
+        actions = model.predict(changed.numpy())[0]
+        keep = [n for n in range(SMALL.num_uavs) if n != other]
+        np.testing.assert_array_equal(actions[:, keep], base[:, keep])
+        assert not np.array_equal(actions[:, other], base[:, other])
+
+
+def test_critic_value_depends_on_other_agents_actions():
+    model = small_model()
+    critic = model.critic
+    assert isinstance(critic, CentralizedCritic)
+    obs, actions = sample_joint(model, 4)
+    actions.requires_grad_(True)
+    (q_values,) = critic.agent_q_values(obs, actions)
+    q_values[:, 0].sum().backward()
+    # Agent 0's value reacts to agents 1 and 2's actions (and observations are in too).
+    for other in (1, 2):
+        assert actions.grad[:, other].abs().sum() > 0
+    assert critic.features_extractor.features_dim == SMALL.num_uavs * obs.shape[-1]
+
+
+def test_agent_values_are_the_critic_on_own_first_rolled_inputs():
+    model = small_model()
+    critic = model.critic
+    obs, actions = sample_joint(model, 4)
+    own = th.as_tensor(np.stack([model.action_space.sample() for _ in range(4)]))
+    (q_values,) = critic.agent_q_values(obs, actions)
+    (q_own,) = critic.agent_q_values(obs, actions, own_actions=own)
+    for n in range(SMALL.num_uavs):
+        rolled_obs = th.roll(obs, -n, dims=1)
+        (expected,) = critic(rolled_obs, th.roll(actions, -n, dims=1).reshape(4, -1))
+        th.testing.assert_close(q_values[:, n], expected[:, 0])
+        # Own action replaced by the policy's, the others' kept from the buffer.
+        mixed = actions.clone()
+        mixed[:, n] = own[:, n]
+        (expected,) = critic(rolled_obs, th.roll(mixed, -n, dims=1).reshape(4, -1))
+        th.testing.assert_close(q_own[:, n], expected[:, 0])
+
+
+@pytest.mark.parametrize("algorithm", [MADDPG, MATD3])
+def test_learn_short(algorithm):
+    noise = NormalActionNoise(np.zeros(2), 0.1 * np.ones(2))
+    model = small_model(algorithm, n_envs=2, action_noise=noise)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(256)
+    assert model.num_timesteps == 256
+    assert model.replay_buffer.observations.shape[1:] == (2, SMALL.num_uavs, 16)
+    changed = [not th.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True)]
+    assert all(changed)
+    # Two env copies: SB3 vectorises the per-agent noise, one (N, 2) draw per copy.
+    assert model.action_noise().shape == (2, SMALL.num_uavs, 2)
+
+
+def test_plain_maddpg_has_one_critic_no_delay_no_smoothing_and_matd3_has_them():
+    maddpg, matd3 = small_model(MADDPG), small_model(MATD3)
+    assert len(maddpg.critic.q_networks) == 1
+    assert (maddpg.policy_delay, maddpg.target_policy_noise) == (1, 0.0)
+    assert len(matd3.critic.q_networks) == 2
+    assert (matd3.policy_delay, matd3.target_policy_noise, matd3.target_noise_clip) == (2, 0.2, 0.5)
+    flagged = small_model(
+        MADDPG, policy_delay=2, target_policy_noise=0.2, policy_kwargs={"n_critics": 2}
+    )
+    for a, b in zip(flagged.policy.parameters(), matd3.policy.parameters(), strict=True):
+        th.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_delayed_policy_update_leaves_actor_between_updates():
+    model = small_model(MATD3)
+    model.learn(FAST["learning_starts"] + 1)
+    actor = [p.detach().clone() for p in model.actor.parameters()]
+    critic = [p.detach().clone() for p in model.critic.parameters()]
+    updates = model._n_updates
+    # The next step is a policy step iff (updates + 1) is a multiple of policy_delay = 2.
+    model.train(gradient_steps=1, batch_size=16)
+    actor_moved = not all(
+        th.equal(a, b) for a, b in zip(actor, model.actor.parameters(), strict=True)
+    )
+    assert actor_moved is ((updates + 1) % 2 == 0)
+    assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))
+
+
+@pytest.mark.parametrize("num_uavs", [1, 2, 5])
+def test_joint_shapes(num_uavs):
+    config = UAVAoIConfig(num_uavs=num_uavs, num_sensors=3, episode_length=5)
+    model = small_model(config=config, n_envs=2, learning_starts=16)
+    model.learn(40)
+    obs = model.env.reset()
+    d = obs.shape[-1]
+    assert obs.shape == (2, num_uavs, d)
+    assert model.predict(obs)[0].shape == (2, num_uavs, 2)
+    assert model.predict(obs[0])[0].shape == (num_uavs, 2)
+    flat = model.predict(obs.reshape(2 * num_uavs, d))[0]
+    np.testing.assert_array_equal(flat.reshape(2, num_uavs, 2), model.predict(obs)[0])
+    tensors = sample_joint(model, 3)
+    assert all(q.shape == (3, num_uavs) for q in model.critic.agent_q_values(*tensors))
+    assert model.critic.features_extractor.features_dim == num_uavs * d
+
+
+def test_predict_rejects_a_wrong_row_size():
+    model = small_model()
+    with pytest.raises(ValueError, match="rows of size"):
+        model.predict(np.zeros((SMALL.num_uavs, 5), dtype=np.float32))
+
+
+def test_same_seed_identical_parameters():
+    def trained() -> list[th.Tensor]:
+        model = small_model(MATD3, n_envs=2, seed=3)
+        model.learn(96)
+        return [p.detach().clone() for p in model.policy.parameters()]
+
+    for first, second in zip(trained(), trained(), strict=True):
+        th.testing.assert_close(first, second, rtol=0, atol=0)
+
+
+LOAD_AND_PREDICT = """
+import sys
+import numpy as np
+from sb3_uav.maddpg import MATD3
+model = MATD3.load(sys.argv[1], device="cpu")
+np.save(sys.argv[3], model.predict(np.load(sys.argv[2]))[0])
+print(type(model.policy).__name__, len(model.critic.q_networks), model.policy_delay)
+"""
+
+
+def test_save_load_in_a_fresh_process_equal_predictions(tmp_path):
+    model = small_model(MATD3)
+    model.learn(64)
+    model.save(tmp_path / "model.zip")
+    obs, _ = sample_joint(model, 6)
+    np.save(tmp_path / "obs.npy", obs.numpy())
+    done = subprocess.run(
+        [sys.executable, "-c", LOAD_AND_PREDICT, str(tmp_path / "model.zip"),
+         str(tmp_path / "obs.npy"), str(tmp_path / "actions.npy")],
+        capture_output=True, text=True, check=False, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["MADDPGPolicy", "2", "2"]
+    np.testing.assert_array_equal(np.load(tmp_path / "actions.npy"), model.predict(obs.numpy())[0])
+
+
+def test_centralized_rows_are_the_cores_local_observations():
+    env = make_centralized_vec_env(SMALL, n_envs=1, seed=5)
+    core = UAVAoIBatch(SMALL, num_envs=1)
+    np.testing.assert_array_equal(env.reset()[0], core.reset(seed=5)[0])
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        actions = rng.uniform(-1, 1, (1, SMALL.num_uavs, 2)).astype(np.float32)
+        np.testing.assert_array_equal(env.step(actions)[0][0], core.step(actions)[0][0])
+
+
+def test_evaluate_policy_runs_a_maddpg_model_through_the_common_path():
+    model = small_model()
+    result = evaluate_policy(model, SMALL, n_episodes=3, seed=0)
+    assert result.n_episodes == 3
+    again = evaluate_policy(model, SMALL, n_episodes=3, seed=0)
+    np.testing.assert_array_equal(result.mean_aoi, again.mean_aoi)
+
+
+def test_per_agent_action_noise_draws_independently_per_agent():
+    shape = (SMALL.num_uavs, 2)
+    normal = per_agent_action_noise(NormalActionNoise(np.zeros(2), np.ones(2)), shape)
+    draw = normal()
+    assert draw.shape == shape and not np.allclose(draw, draw[:1])
+    ou = per_agent_action_noise(OrnsteinUhlenbeckActionNoise(np.zeros(2), np.ones(2)), shape)
+    assert ou().shape == shape
+    vectorized = per_agent_action_noise(
+        VectorizedActionNoise(NormalActionNoise(np.zeros(2), np.ones(2)), 4), shape
+    )
+    assert vectorized().shape == (4, *shape)
+    assert per_agent_action_noise(normal, shape) is normal
+    with pytest.raises(ValueError, match="action_noise has shape"):
+        per_agent_action_noise(NormalActionNoise(np.zeros(3), np.ones(3)), shape)
+
+
+def test_per_agent_env_is_rejected_with_a_clear_error():
+    with pytest.raises(ValueError, match="centralized env"):
+        MADDPG("MlpPolicy", make_uav_vec_env(SMALL, n_envs=1, seed=0), device="cpu")
+    with pytest.raises(ValueError, match="share_features_extractor"):
+        small_model(policy_kwargs={"share_features_extractor": True})
+
+
+def scalar_tags(log_dir) -> set[str]:
+    tags: set[str] = set()
+    for events in log_dir.rglob("events.out.tfevents.*"):
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        tags.update(accumulator.Tags()["scalars"])
+    return tags
+
+
+def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path):
+    run = TrainingRun(
+        algo="maddpg",
+        config=SMALL,
+        timesteps=80,
+        n_envs=2,
+        hyperparams=FAST,
+        out=tmp_path / "models" / "maddpg",
+        tensorboard_log=str(tmp_path / "runs"),
+        checkpoint_freq=40,
+        eval_freq=40,
+        eval_episodes=2,
+    )
+    model = train(run, progress_bar=False)
+    assert isinstance(model, MADDPG) and isinstance(model.policy, MADDPGPolicy)
+    assert model.num_timesteps == 80
+    assert observation_fn_of(run.learner) is None
+    tags = scalar_tags(tmp_path / "runs")
+    for key in ("aoi_mean", "energy_mean", "collisions", "served"):
+        assert f"uav/{key}" in tags
+        assert f"eval/{key}" in tags
+    loaded, learner, config = load_model(run.model_path)
+    assert learner.name == "maddpg" and config == SMALL
+    obs = make_centralized_vec_env(SMALL, seed=1).reset()
+    np.testing.assert_array_equal(loaded.predict(obs)[0], model.predict(obs)[0])
+
+
+def test_cli_trains_and_evaluates_matd3(tmp_path, capsys):
+    hyperparams = tmp_path / "fast.yaml"
+    hyperparams.write_text(yaml.safe_dump(FAST))
+    out = tmp_path / "models" / "matd3"
+    args = [
+        "train", "--algo", "matd3", "--timesteps", "60", "--hyperparams", str(hyperparams),
+        "--out", str(out), "--eval-freq", "0", "--set", "num_uavs=3", "--set", "num_sensors=4",
+        "--set", "episode_length=5", "--no-progress",
+    ]  # fmt: skip
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    evaluate = ["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes", "3", "--json",
+                "--no-progress"]  # fmt: skip
+    assert cli.main(evaluate) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["algo"] == "matd3" and result["n_episodes"] == 3
