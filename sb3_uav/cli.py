@@ -273,13 +273,19 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--timesteps",
         type=_positive_int,
         default=200_000,
-        help="total SB3 timesteps = transitions, one per agent slot per step (default 200000)",
+        help=(
+            "total SB3 timesteps (default 200000): agent transitions for the per-agent "
+            "learners (N per env step), joint transitions (1 per env step) for maddpg/matd3"
+        ),
     )
     parser.add_argument(
         "--seed", type=_non_negative_int, default=0, help="training seed (default 0)"
     )
     parser.add_argument(
-        "--n-envs", type=_positive_int, default=1, help="env copies, N slots each (default 1)"
+        "--n-envs",
+        type=_positive_int,
+        default=1,
+        help="env copies: N VecEnv slots each, 1 for maddpg/matd3 (default 1)",
     )
     parser.add_argument(
         "--hyperparams",

@@ -73,9 +73,10 @@ class TrainingRun:
 
     :param algo: learner name (see ``sb3_uav.learners.LEARNERS``).
     :param config: the scenario.
-    :param timesteps: total SB3 timesteps (transitions: one per VecEnv slot per step).
+    :param timesteps: total SB3 timesteps: one per VecEnv slot per step, i.e. agent
+        transitions for the per-agent views and joint transitions for the centralized one.
     :param seed: training seed, in ``[0, EVAL_SEED_OFFSET)``.
-    :param n_envs: env copies (each gives N slots to the parameter-sharing VecEnv).
+    :param n_envs: env copies (N VecEnv slots each for the per-agent views, 1 centralized).
     :param hyperparams: changes to the learner's defaults (``--hyperparams file.yaml``).
     :param out: output path without suffix (``models/NAME``).
     :param tensorboard_log: TensorBoard folder or None.
