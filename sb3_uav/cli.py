@@ -369,6 +369,31 @@ register_subcommand(
 )
 
 
+def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
+    from sb3_uav.benchmark import add_arguments
+
+    add_arguments(parser)
+
+
+def _run_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_uav.benchmark import run
+
+    return run(args, parser)
+
+
+register_subcommand(
+    Subcommand(
+        name="benchmark",
+        help="train and evaluate every method over a lambda grid: Fig. 3, Fig. 4, table",
+        add_arguments=_add_benchmark_arguments,
+        run=_run_benchmark,
+    )
+)
+
+
+import tuning.cli  # noqa: E402, F401  (registers `sb3-uav tune`)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``sb3-uav`` parser with one sub-parser per registered subcommand."""
     parser = argparse.ArgumentParser(

@@ -1,0 +1,512 @@
+"""Optuna studies: search spaces, a study per learner, pruning, divergence, Pareto, storages."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+import optuna
+import pytest
+import torch
+import yaml
+from optuna.trial import TrialState
+
+import tuning.cli  # registers `sb3-uav tune`
+import tuning.objective
+from envs import UAVAoIConfig
+from sb3_uav import cli
+from sb3_uav.learners import (
+    LEARNERS,
+    default_hyperparams,
+    load_hyperparams,
+    merge_hyperparams,
+    sb3_kwargs,
+)
+from sb3_uav.training import TrainingRun, train
+from tuning import PRUNERS, SAMPLERS
+from tuning.objective import DivergenceGuard, Objective, TuningSetup
+from tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
+from tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage
+from tuning.study import (
+    SETUP_ATTR,
+    export_hyperparams,
+    make_pruner,
+    make_sampler,
+    open_study,
+    pareto_rows,
+    run_study,
+    write_plots,
+)
+
+SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
+FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
+SCENARIO_ARGS = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
+BUDGET_ARGS = ["--timesteps", "200", "--n-envs", "2", "--eval-freq", "80", "--eval-episodes", "3"]
+ALL_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    # Tiny networks: one thread is several times faster than two on a busy 2-core machine.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def small_setup(algo: str = "ddpg", **changes) -> TuningSetup:
+    values = {
+        "algo": algo,
+        "config": SMALL,
+        "timesteps": 200,
+        "seeds": (0,),
+        "n_envs": 2,
+        "eval_freq": 80,
+        "eval_episodes": 3,
+        "hyperparams": FAST,
+    }
+    values.update(changes)
+    return TuningSetup(**values)
+
+
+def sqlite(tmp_path, name: str = "studies.db"):
+    return make_storage(f"sqlite:///{tmp_path / name}")
+
+
+def new_study(tmp_path, setup, name="study", sampler="random", pruner="none", storage=None):
+    storage = storage if storage is not None else sqlite(tmp_path)
+    return open_study(setup, name, storage, make_sampler(sampler, seed=0), make_pruner(pruner))
+
+
+def run_tune(argv, capsys):
+    code = cli.main(["tune", *argv])
+    return code, capsys.readouterr()
+
+
+# Search spaces ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("algo", sorted(LEARNERS))
+def test_every_registered_learner_has_a_space_whose_samples_build_sb3_kwargs(algo):
+    space = load_space(algo)
+    assert {"learning_rate", "one_minus_gamma", "tau", "noise_sigma", "net_arch"} <= {
+        p.name for p in space.parameters
+    }
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    for _ in range(10):
+        trial = study.ask()
+        hyperparams, scenario = to_hyperparams(space, space.sample(trial))
+        assert scenario == {}
+        assert 0.8 <= hyperparams["gamma"] <= 0.995
+        assert hyperparams["batch_size"] in (64, 128, 256, 512, 1024)
+        kwargs = sb3_kwargs(merge_hyperparams(default_hyperparams(algo), hyperparams))
+        assert kwargs["action_noise"] is not None
+        study.tell(trial, 0.0)
+
+
+def test_conversion_of_tuner_parameters_to_hyperparameters_by_hand():
+    space = load_space("cadtc")
+    params = {
+        "learning_rate": 1e-4,
+        "one_minus_gamma": 0.04,
+        "log2_batch_size": 7,
+        "noise_type": "ornstein_uhlenbeck",
+        "noise_sigma": 0.2,
+        "net_arch": "small",
+        "message_size": 32,
+        "gru_hidden_size": 128,
+        "not_in_space": 1,
+    }
+    hyperparams, scenario = to_hyperparams(space, params)
+    assert scenario == {}
+    assert hyperparams == {
+        "learning_rate": 1e-4,
+        "gamma": pytest.approx(0.96),
+        "batch_size": 128,
+        "action_noise": {"type": "ornstein_uhlenbeck", "sigma": 0.2},
+        "policy_kwargs": {
+            "net_arch": {"pi": [64, 64], "qf": [64, 64]},
+            "features_extractor_kwargs": {"encoder_arch": [128, 32], "gru_hidden_size": 128},
+        },
+    }
+    _, scenario = to_hyperparams(load_space("pareto"), {"aoi_weight": 0.25})
+    assert scenario == {"aoi_weight": 0.25}
+
+
+def test_the_td3_sampler_draws_its_own_parameters():
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    params = param_sampler("td3")(trial)
+    assert params == trial.params
+    assert {"policy_delay", "target_policy_noise"} <= set(params)
+    assert 1 <= params["policy_delay"] <= 3
+
+
+def test_fixed_hyperparams_are_not_searched():
+    space = load_space("ddpg").without({"batch_size": 32, "action_noise": None, "tau": 0.01})
+    names = {p.name for p in space.parameters}
+    assert not names & {"log2_batch_size", "noise_type", "noise_sigma", "tau"}
+    assert {"learning_rate", "one_minus_gamma", "net_arch"} <= names
+    setup = small_setup("ddpg", hyperparams={**FAST, "action_noise": {"type": "normal"}})
+    names = {p.name for p in setup.space.parameters}
+    assert "noise_sigma" in names and "noise_type" not in names
+    hyperparams, _ = setup.trial_settings({"noise_sigma": 0.3, "learning_rate": 1e-4}, 0)
+    assert hyperparams["action_noise"] == {"type": "normal", "sigma": 0.3}
+    assert hyperparams["batch_size"] == 32 and hyperparams["learning_rate"] == 1e-4
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ({"float": {"low": 0.1, "high": 1.0}}, "'to' must be a dotted path"),
+        ({"float": {"low": 0.1, "high": 1.0}, "int": {"low": 1, "high": 2}, "to": "x"}, "one of"),
+        ({"float": {"low": 0.0, "high": 1.0, "log": True}, "to": "x"}, "low > 0"),
+        ({"float": {"low": 2.0, "high": 1.0}, "to": "x"}, "low 2.0 > high 1.0"),
+        ({"int": {"low": 1.5, "high": 3}, "to": "x"}, "finite int"),
+        ({"float": {"low": 0.1, "high": 1.0}, "to": "x", "transform": "cube"}, "transform"),
+        ({"categorical": [[64, 64]], "to": "x"}, "name structured values"),
+        ({"categorical": ["a", "b"], "to": "x", "values": {"a": 1}}, "map exactly"),
+        ({"categorical": ["a"], "to": "x", "ranges": 1}, "unknown keys"),
+    ],
+)
+def test_bad_search_space_entries_give_clear_errors(entry, message):
+    with pytest.raises(ValueError, match="parameter 'p'") as error:
+        parse_space({"p": entry}, name="bad.yaml")
+    assert message in str(error.value)
+
+
+def test_unknown_learner_or_missing_space_file(tmp_path):
+    with pytest.raises(ValueError, match="unknown learner 'ppo'"):
+        load_space("ppo")
+    with pytest.raises(ValueError, match="does not exist"):
+        load_space("ddpg", tmp_path / "missing.yaml")
+
+
+# Studies ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("algo", ALL_LEARNERS)
+def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo):
+    if algo not in LEARNERS:
+        pytest.skip(f"learner {algo!r} is not registered in sb3_uav.learners.LEARNERS")
+    setup = small_setup(algo)
+    study = new_study(tmp_path, setup)
+    assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2
+    for trial in trials:
+        assert math.isfinite(trial.value)
+        assert trial.value == pytest.approx(np.mean(trial.user_attrs["seed_returns"]))
+        assert trial.user_attrs["hyperparams"]["batch_size"] == 32
+        assert list((tmp_path / "runs" / f"trial_{trial.number:04d}").rglob("events.out.*"))
+    # The exported file is the resolved hyperparameters of the best trial, and trains.
+    (path,) = export_hyperparams(study, tmp_path / "best.yaml")
+    assert path.read_text().startswith("# sb3-uav tune: study 'study', trial ")
+    exported = load_hyperparams(str(path))
+    best = study.best_trial.user_attrs["hyperparams"]
+    assert exported == merge_hyperparams(default_hyperparams(algo), best)
+    run = TrainingRun(
+        algo=algo,
+        config=SMALL,
+        timesteps=120,
+        n_envs=2,
+        hyperparams=exported,
+        out=tmp_path / "models" / "best",
+        eval_freq=0,
+    )
+    assert train(run, progress_bar=False).num_timesteps >= 120
+
+
+def test_median_pruner_prunes_a_trial_reporting_a_bad_value(tmp_path):
+    setup = small_setup("ddpg", timesteps=240)
+    study = open_study(
+        setup,
+        "pruned",
+        sqlite(tmp_path),
+        make_sampler("random", seed=0),
+        make_pruner("median", n_startup_trials=1),
+    )
+    # A finished trial whose every intermediate return is far above anything reachable.
+    study.add_trial(
+        optuna.trial.create_trial(
+            value=1e9, intermediate_values={step: 1e9 for step in range(0, 1000, 4)}
+        )
+    )
+    run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2)
+    trial = study.trials[1]
+    assert trial.state == TrialState.PRUNED
+    assert trial.user_attrs["pruned_reason"].startswith("pruned at step ")
+    # Stopped at its first evaluation (80 timesteps), not after the full 240.
+    assert list(trial.intermediate_values) == [80]
+
+
+def test_median_pruner_also_prunes_between_seeds(tmp_path):
+    setup = small_setup("ddpg", seeds=(0, 1), eval_freq=0)
+    study = open_study(
+        setup,
+        "between-seeds",
+        sqlite(tmp_path),
+        make_sampler("random", seed=0),
+        make_pruner("median", n_startup_trials=1),
+    )
+    study.add_trial(
+        optuna.trial.create_trial(value=1e9, intermediate_values={s: 1e9 for s in range(500)})
+    )
+    run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2)
+    trial = study.trials[1]
+    assert trial.state == TrialState.PRUNED
+    # The final evaluation of seed 0 was reported, seed 1 never trained.
+    assert list(trial.intermediate_values) == [200]
+    assert not (tmp_path / "runs" / "trial_0001" / "seed_1.zip").exists()
+
+
+def test_diverged_trials_fail_with_their_reason_and_the_study_goes_on(tmp_path):
+    # An infinite learning rate turns the parameters into inf/NaN at the first update.
+    setup = small_setup("td3", hyperparams={**FAST, "learning_rate": float("inf")})
+    study = new_study(tmp_path, setup)
+    assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2
+    for trial in study.trials:
+        assert trial.state == TrialState.FAIL
+        assert trial.user_attrs["fail_reason"].startswith("diverged: ")
+        assert trial.values is None
+        reason = trial.user_attrs["fail_reason"]
+        assert "critic_loss = nan after" in reason or "non-finite actor parameters" in reason
+    with pytest.raises(ValueError, match="no complete trial"):
+        export_hyperparams(study, tmp_path / "best.yaml")
+
+
+def test_divergence_guard_stops_on_a_huge_loss():
+    class Logger:
+        name_to_value = {"train/critic_loss": 3e12}
+
+    class Model:
+        _n_updates = 1
+        logger = Logger()
+        num_timesteps = 64
+        actor = torch.nn.Linear(2, 2)
+
+    guard = DivergenceGuard(max_loss=1e10)
+    guard.init_callback(Model())
+    with pytest.raises(tuning.objective.TrialDiverged, match="critic_loss = 3e"):
+        guard.on_rollout_start()
+    Logger.name_to_value = {"train/critic_loss": float("nan")}
+    Model._n_updates = 2
+    with pytest.raises(tuning.objective.TrialDiverged, match="critic_loss = nan"):
+        guard.on_rollout_start()
+
+
+def test_interrupted_sqlite_study_resumes_and_reaches_its_trial_count(tmp_path, monkeypatch):
+    setup = small_setup("ddpg")
+    calls = []
+
+    def interrupted_train(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return train(*args, **kwargs)
+
+    monkeypatch.setattr(tuning.objective, "train", interrupted_train)
+    study = new_study(tmp_path, setup)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(study, Objective(setup, tmp_path / "runs"), n_trials=3)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE, TrialState.FAIL]
+    # A new process: a fresh storage object on the same file, the same call.
+    resumed = new_study(tmp_path, setup, storage=sqlite(tmp_path))
+    assert run_study(resumed, Objective(setup, tmp_path / "runs"), n_trials=3) == 2
+    states = [t.state for t in resumed.trials]
+    assert states.count(TrialState.COMPLETE) == 3
+    assert [t.number for t in resumed.trials] == [0, 1, 2, 3]
+    assert run_study(resumed, Objective(setup, tmp_path / "runs"), n_trials=3) == 0
+
+
+def test_a_study_refuses_to_be_resumed_with_other_settings(tmp_path):
+    storage = sqlite(tmp_path)
+    study = new_study(tmp_path, small_setup("ddpg"), storage=storage)
+    assert study.user_attrs[SETUP_ATTR]["timesteps"] == 200
+    new_study(tmp_path, small_setup("ddpg"), storage=storage)
+    with pytest.raises(ValueError, match=r"other settings \(timesteps differ\)"):
+        new_study(tmp_path, small_setup("ddpg", timesteps=300), storage=storage)
+
+
+def test_pareto_study_with_searched_aoi_weight(tmp_path):
+    setup = small_setup("ddpg", objective="pareto")
+    study = new_study(tmp_path, setup, sampler="tpe")
+    assert study.directions == [optuna.study.StudyDirection.MINIMIZE] * 2
+    run_study(study, Objective(setup, tmp_path / "runs"), n_trials=3)
+    for trial in study.trials:
+        assert 0.0 <= trial.params["aoi_weight"] <= 1.0
+        assert trial.user_attrs["aoi_weight"] == trial.params["aoi_weight"]
+        assert trial.values == [trial.user_attrs["mean_aoi"], trial.user_attrs["mean_energy"]]
+    rows = pareto_rows(study)
+    assert rows
+    for a in rows:
+        for b in rows:
+            dominates = a["mean_aoi"] <= b["mean_aoi"] and a["mean_energy"] <= b["mean_energy"]
+            strictly = a["mean_aoi"] < b["mean_aoi"] or a["mean_energy"] < b["mean_energy"]
+            assert not (dominates and strictly), "a Pareto row dominates another"
+    written, skipped = write_plots(study, tmp_path / "plots")
+    names = {path.name for path in written}
+    assert {"pareto_front.png", "pareto_front.html"} <= names, skipped
+
+
+def test_pareto_study_from_the_cli_with_a_grid(tmp_path, capsys):
+    code, out = run_tune(
+        [
+            "--algo", "ddpg", "--objective", "pareto", "--aoi-weight-grid", "0.2,0.8",
+            "--sampler", "nsga2", "--population-size", "2", "--sampler-seed", "0",
+            "--n-trials", "3", "--storage", f"sqlite:///{tmp_path / 's.db'}",
+            "--hyperparams", str(write_yaml(tmp_path / "fast.yaml", FAST)),
+            "--log-dir", str(tmp_path / "runs"), "--export", str(tmp_path / "front.yaml"),
+            *BUDGET_ARGS, *SCENARIO_ARGS,
+        ],
+        capsys,
+    )  # fmt: skip
+    assert code == 0, out.err
+    assert "Pareto front (" in out.out
+    folder = tmp_path / "runs" / "ddpg-pareto"
+    with (folder / "pareto_front.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows and {row["aoi_weight"] for row in rows} <= {"0.2", "0.8"}
+    with (folder / "trials.csv").open() as handle:
+        weights = [row["aoi_weight"] for row in csv.DictReader(handle)]
+    assert weights == ["0.2", "0.8", "0.2"]
+    for row in rows:
+        exported = tmp_path / f"front_trial{row['trial']}.yaml"
+        assert "--aoi-weight " + row["aoi_weight"] in exported.read_text()
+    assert (folder / "plots" / "pareto_front.png").stat().st_size > 0
+
+
+def write_yaml(path, values):
+    path.write_text(yaml.safe_dump(values))
+    return path
+
+
+def test_single_study_from_the_cli_exports_a_file_train_reads(tmp_path, capsys):
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    argv = [
+        "--algo", "cadtc", "--n-trials", "2", "--sampler", "random", "--sampler-seed", "0",
+        "--seeds-per-trial", "2", "--storage", storage, "--study-name", "cli",
+        "--hyperparams", str(write_yaml(tmp_path / "fast.yaml", FAST)),
+        "--log-dir", str(tmp_path / "runs"), "--export", str(tmp_path / "best.yaml"),
+        *BUDGET_ARGS, *SCENARIO_ARGS,
+    ]  # fmt: skip
+    code, out = run_tune(argv, capsys)
+    assert code == 0, out.err
+    assert "trials: 2 complete" in out.out and "best trial " in out.out
+    folder = tmp_path / "runs" / "cli"
+    for name in ("optimization_history", "param_importances", "intermediate_values"):
+        assert (folder / "plots" / f"{name}.png").exists()
+        assert (folder / "plots" / f"{name}.html").exists()
+    # Trial folders are named by trial number, one TensorBoard run per seed.
+    assert sorted(p.name for p in (folder / "trial_0000").glob("seed_*_1")) == [
+        "seed_0_1",
+        "seed_1_1",
+    ]
+    code = cli.main(
+        ["train", "--algo", "cadtc", "--timesteps", "120", "--n-envs", "2", "--eval-freq", "0",
+         "--hyperparams", str(tmp_path / "best.yaml"), "--out", str(tmp_path / "models" / "b"),
+         "--no-progress", *SCENARIO_ARGS]
+    )  # fmt: skip
+    assert code == 0
+    # Calling it again resumes the finished study: no trial runs, the export is redone.
+    code, out = run_tune(argv, capsys)
+    assert code == 0 and "trials: 2 complete" in out.out
+
+
+# Samplers, pruners, storages -------------------------------------------------------------
+
+
+def test_every_sampler_and_pruner_builds_and_unknown_names_are_refused(capsys):
+    for name in SAMPLERS:
+        assert make_sampler(name, seed=3) is not None
+    for name in PRUNERS:
+        assert make_pruner(name) is not None
+    with pytest.raises(ValueError, match=r"unknown sampler 'grid'; choose from \['tpe'"):
+        make_sampler("grid")
+    with pytest.raises(ValueError, match="unknown pruner"):
+        make_pruner("hyperband")
+    with pytest.raises(ValueError, match="'cmaes' optimises one objective"):
+        make_sampler("cmaes", multi_objective=True)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["tune", "--algo", "ddpg", "--sampler", "grid"])
+    assert exit_info.value.code == 2
+    assert "argument --sampler: invalid choice: 'grid'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("url", "message"),
+    [
+        ("redis://localhost/0", "unsupported --storage 'redis://localhost/0': use sqlite:///"),
+        ("studies.db", "unsupported --storage 'studies.db'"),
+        ("sqlite:////no/such/folder/x.db", "folder '/no/such/folder' does not exist"),
+        ("sqlite://", "a SQLite URL is sqlite:///RELATIVE"),
+        ("journal:////no/such/folder/x.log", "folder '/no/such/folder' does not exist"),
+        # Nothing listens on port 1: refused at once. The password never shows.
+        ("postgresql://me:s3cret@127.0.0.1:1/db", "cannot open --storage 'postgresql://me:***@"),
+    ],
+)
+def test_bad_storage_urls_give_clear_errors(url, message, capsys):
+    with pytest.raises(StorageError) as error:
+        make_storage(url)
+    assert message in str(error.value)
+    assert "s3cret" not in str(error.value)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["tune", "--algo", "ddpg", "--storage", url, "--n-trials", "0"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "s3cret" not in err
+
+
+def test_default_storage_is_a_sqlite_file_in_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    storage = make_storage(None)
+    open_study(small_setup("ddpg"), "default", storage)
+    assert (tmp_path / DEFAULT_STORAGE_FILE).exists()
+    assert storage.get_heartbeat_interval() == 60
+
+
+def test_journal_storage_runs_and_resumes_a_study(tmp_path):
+    url = f"journal:///{tmp_path / 'journal.log'}"
+    setup = small_setup("ddpg")
+
+    def objective(trial):
+        return setup.space.sample(trial)["learning_rate"]
+
+    study = new_study(tmp_path, setup, storage=make_storage(url))
+    assert run_study(study, objective, n_trials=2) == 2
+    study = new_study(tmp_path, setup, storage=make_storage(url))
+    assert run_study(study, objective, n_trials=5, n_jobs=2) >= 3
+    assert len(study.get_trials(states=(TrialState.COMPLETE,))) >= 5
+
+
+def test_the_study_opens_in_optuna_dashboard(tmp_path):
+    dashboard = pytest.importorskip("optuna_dashboard")
+    storage = sqlite(tmp_path)
+    study = new_study(tmp_path, small_setup("ddpg"), name="dash", storage=storage)
+    study.optimize(lambda trial: trial.suggest_float("x", 0, 1), n_trials=2)
+    app = dashboard.wsgi(storage)
+    statuses = []
+
+    def get(path):
+        environ = {
+            "REQUEST_METHOD": "GET",
+            "PATH_INFO": path,
+            "QUERY_STRING": "",
+            "SERVER_NAME": "localhost",
+            "SERVER_PORT": "80",
+            "wsgi.url_scheme": "http",
+            "wsgi.input": io.BytesIO(),
+            "wsgi.errors": io.StringIO(),
+        }
+        body = b"".join(
+            app(environ, lambda status, headers, exc_info=None: statuses.append(status))
+        )
+        return json.loads(body)
+
+    (summary,) = get("/api/studies")["study_summaries"]
+    assert summary["study_name"] == "dash"
+    details = get(f"/api/studies/{summary['study_id']}")
+    assert len(details["trials"]) == 2
+    assert statuses == ["200 OK", "200 OK"]

@@ -1,0 +1,324 @@
+"""``sb3-uav tune``: Optuna studies of a learner's hyperparameters or of the AoI/energy front.
+
+Registered as a ``sb3_uav.cli`` subcommand on import. Only the standard library and
+``sb3_uav.cli`` are imported at module level: Optuna (the ``tuning`` extra) loads when the
+subcommand runs, so ``sb3-uav`` works without it. Example::
+
+    sb3-uav tune --algo cadtc --n-trials 50 --timesteps 50000 --seeds-per-trial 2 \\
+        --storage postgresql://user:password@db-host/studies --export best.yaml
+
+Outputs go under ``--log-dir/<study name>/``: ``trial_000N/`` (each trial's models and
+TensorBoard runs), ``trials.csv``, ``pareto_front.csv`` (Pareto studies) and ``plots/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_uav.cli import (
+    Subcommand,
+    _non_negative_int,
+    _positive_int,
+    add_config_arguments,
+    config_from_args,
+    register_subcommand,
+)
+from tuning import OBJECTIVES, PRUNERS, SAMPLERS
+
+
+def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
+    from sb3_uav.learners import LEARNERS
+
+    parser.add_argument("--algo", required=True, choices=sorted(LEARNERS), help="the learner")
+    parser.add_argument(
+        "--objective",
+        default="single",
+        choices=OBJECTIVES,
+        help="single: maximise the mean held-out return at the scenario's aoi_weight; "
+        "pareto: minimise (mean AoI, mean energy) with aoi_weight searched (default single)",
+    )
+    parser.add_argument(
+        "--aoi-weight-grid",
+        type=_weights,
+        metavar="W1,W2,...",
+        help="pareto: cycle trials through these AoI weights instead of searching it",
+    )
+    study = parser.add_argument_group("study")
+    study.add_argument(
+        "--study-name", help="study to create or resume/join (default <algo>-<objective>)"
+    )
+    study.add_argument(
+        "--storage",
+        metavar="URL",
+        help="sqlite:///FILE.db, postgresql://USER:PASSWORD@HOST/DB or journal:///FILE.log "
+        "(default: sqlite file sb3-uav-studies.db in the working directory)",
+    )
+    study.add_argument(
+        "--n-trials",
+        type=_non_negative_int,
+        default=20,
+        help="the study's target of finished trials, over all workers and earlier calls "
+        "(0: only report and export; default 20)",
+    )
+    study.add_argument(
+        "--timeout", type=_positive_float, metavar="SECONDS", help="stop starting trials after"
+    )
+    study.add_argument(
+        "--n-jobs", type=_positive_int, default=1, help="parallel trials in this process"
+    )
+    study.add_argument("--sampler", default="tpe", choices=SAMPLERS, help="(default tpe)")
+    study.add_argument("--sampler-seed", type=_non_negative_int, help="the sampler's seed")
+    study.add_argument(
+        "--population-size", type=_positive_int, default=50, help="nsga2 generation size"
+    )
+    study.add_argument(
+        "--pruner",
+        default="median",
+        choices=PRUNERS,
+        help="(default median; pareto studies are never pruned)",
+    )
+    study.add_argument(
+        "--pruner-startup-trials",
+        type=_non_negative_int,
+        default=5,
+        help="median pruner: finished trials before pruning starts (default 5)",
+    )
+    study.add_argument(
+        "--pruner-warmup-steps",
+        type=_non_negative_int,
+        default=0,
+        help="median pruner: timesteps of a trial before it may be pruned (default 0)",
+    )
+    workers = parser.add_argument_group("workers (RDB storages)")
+    workers.add_argument(
+        "--heartbeat-interval",
+        type=_positive_int,
+        default=60,
+        help="seconds between a running trial's heartbeats (default 60)",
+    )
+    workers.add_argument(
+        "--grace-period",
+        type=_positive_int,
+        help="seconds without heartbeat before a trial counts as dead (default 2x interval)",
+    )
+    workers.add_argument(
+        "--max-retry",
+        type=_non_negative_int,
+        default=3,
+        help="times a dead worker's trial is re-queued (default 3)",
+    )
+    trial = parser.add_argument_group("each trial")
+    trial.add_argument(
+        "--timesteps", type=_positive_int, default=20_000, help="timesteps per run (default 20000)"
+    )
+    trial.add_argument(
+        "--seeds-per-trial",
+        type=_positive_int,
+        default=1,
+        help="training runs per trial, seeds --seed, --seed+1, ... (default 1)",
+    )
+    trial.add_argument("--seed", type=_non_negative_int, default=0, help="first seed (default 0)")
+    trial.add_argument("--n-envs", type=_positive_int, default=1, help="env copies (default 1)")
+    trial.add_argument(
+        "--eval-freq",
+        type=_non_negative_int,
+        default=5_000,
+        help="timesteps between held-out evaluations reported to the pruner (default 5000)",
+    )
+    trial.add_argument(
+        "--eval-episodes",
+        type=_positive_int,
+        default=20,
+        help="held-out layouts per evaluation (default 20)",
+    )
+    trial.add_argument(
+        "--hyperparams",
+        type=Path,
+        metavar="FILE.yaml",
+        help="fixed changes to the learner's defaults; parameters they set are not searched",
+    )
+    trial.add_argument(
+        "--space", type=Path, metavar="FILE.yaml", help="search space replacing the learner's"
+    )
+    trial.add_argument(
+        "--max-loss",
+        type=float,
+        default=1e10,
+        help="a training loss above this ends the trial as diverged (default 1e10)",
+    )
+    trial.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    trial.add_argument(
+        "--torch-threads",
+        type=_positive_int,
+        help="torch CPU threads (1 is fastest for small networks and several workers)",
+    )
+    output = parser.add_argument_group("results")
+    output.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("runs/tune"),
+        help="run folder: <log-dir>/<study>/trial_000N/ ... (default runs/tune)",
+    )
+    output.add_argument(
+        "--export",
+        type=Path,
+        metavar="best.yaml",
+        help="write the best hyperparameters (pareto: one file per front trial) in the "
+        "format of `sb3-uav train --hyperparams`",
+    )
+    output.add_argument(
+        "--export-trial", type=_non_negative_int, metavar="N", help="export trial N instead"
+    )
+    output.add_argument("--no-plots", action="store_true", help="skip the PNG/HTML plots")
+    add_config_arguments(parser)
+
+
+def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    if importlib.util.find_spec("optuna") is None:
+        parser.error("sb3-uav tune needs Optuna: pip install 'sb3-uav[tuning]'")
+    import yaml
+
+    from sb3_uav.learners import load_hyperparams
+    from tuning.objective import Objective, TuningSetup
+    from tuning.storage import Heartbeat, make_storage, redact
+    from tuning.study import (
+        default_study_name,
+        make_pruner,
+        make_sampler,
+        open_study,
+        run_study,
+    )
+
+    config = config_from_args(args, parser)
+    if args.export_trial is not None and args.export is None:
+        parser.error("--export-trial needs --export FILE.yaml")
+    if args.torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(args.torch_threads)
+    try:
+        setup = TuningSetup(
+            algo=args.algo,
+            objective=args.objective,
+            config=config,
+            timesteps=args.timesteps,
+            seeds=tuple(range(args.seed, args.seed + args.seeds_per_trial)),
+            n_envs=args.n_envs,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            hyperparams=load_hyperparams(args.hyperparams) if args.hyperparams else {},
+            space_file=None if args.space is None else str(args.space),
+            aoi_weight_grid=args.aoi_weight_grid,
+            max_loss=args.max_loss,
+            device=args.device,
+        )
+        sampler = make_sampler(
+            args.sampler,
+            seed=args.sampler_seed,
+            multi_objective=args.objective == "pareto",
+            population_size=args.population_size,
+        )
+        pruner = make_pruner(args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps)
+        heartbeat = Heartbeat(args.heartbeat_interval, args.grace_period, args.max_retry)
+        storage = make_storage(args.storage, heartbeat)
+        study_name = args.study_name or default_study_name(setup)
+        study = open_study(setup, study_name, storage, sampler, pruner)
+    except (ValueError, OSError, yaml.YAMLError) as error:
+        parser.error(str(error))
+    if args.objective == "pareto" and args.pruner != "none":
+        print("note: pareto studies are not pruned (Optuna prunes single-objective studies)")
+    where = redact(args.storage) if args.storage else "the default SQLite file"
+    print(f"study {study_name!r} in {where}: algo {args.algo}, objective {args.objective}")
+    folder = args.log_dir / study_name
+    try:
+        run_study(
+            study,
+            Objective(setup, folder),
+            args.n_trials,
+            timeout=args.timeout,
+            n_jobs=args.n_jobs,
+        )
+    except KeyboardInterrupt:
+        print(f"interrupted: rerun the same command to resume study {study_name!r}")
+        return 130
+    return _report(study, folder, args)
+
+
+def _report(study: Any, folder: Path, args: argparse.Namespace) -> int:
+    from tuning.study import (
+        best_trial_summary,
+        export_hyperparams,
+        is_pareto,
+        pareto_rows,
+        state_counts,
+        trial_rows,
+        write_csv,
+        write_plots,
+    )
+
+    counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(state_counts(study).items()))
+    print(f"trials: {counts or 'none'}")
+    write_csv(trial_rows(study), folder / "trials.csv")
+    code = 0
+    try:
+        if is_pareto(study):
+            rows = pareto_rows(study)
+            path = write_csv(rows, folder / "pareto_front.csv")
+            print(f"Pareto front ({len(rows)} trials, {path}):")
+            for row in rows:
+                print(
+                    f"  trial {row['trial']:>4}  aoi_weight {row['aoi_weight']:.3f}  "
+                    f"mean AoI {row['mean_aoi']:.4g}  mean energy {row['mean_energy']:.4g}"
+                )
+        else:
+            best = best_trial_summary(study)
+            print(f"best trial {best['trial']}: mean held-out return {best['value']:.6g}")
+            print(f"  per seed: {best['seed_returns']}")
+            print(f"  mean AoI {best['mean_aoi']:.4g}, mean energy {best['mean_energy']:.4g}")
+            print(f"  params: {best['params']}")
+        if args.export is not None:
+            for path in export_hyperparams(study, args.export, args.export_trial):
+                print(f"exported {path}")
+    except ValueError as error:
+        print(f"no result yet: {error}", file=sys.stderr)
+        code = 1
+    if not args.no_plots:
+        written, skipped = write_plots(study, folder / "plots")
+        print(f"plots: {len(written)} files in {folder / 'plots'}")
+        for line in skipped:
+            print(f"  skipped {line}")
+    return code
+
+
+def _weights(text: str) -> tuple[float, ...]:
+    try:
+        weights = tuple(float(item) for item in text.split(",") if item.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expects comma-separated numbers, got {text!r}") from None
+    if not weights or any(not 0.0 <= w <= 1.0 for w in weights):
+        raise argparse.ArgumentTypeError(f"expects weights in [0, 1], got {text!r}")
+    return weights
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+TUNE = register_subcommand(
+    Subcommand(
+        name="tune",
+        help="Optuna study of a learner's hyperparameters or of the AoI/energy Pareto front",
+        add_arguments=_add_tune_arguments,
+        run=_run_tune,
+    )
+)

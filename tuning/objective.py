@@ -1,0 +1,335 @@
+"""The objective of a study: train a trial's hyperparameters on several seeds, evaluate them.
+
+A trial samples its learner's search space (:mod:`tuning.samplers`), trains one run per seed
+with :func:`sb3_uav.training.train` and scores the final models on held-out layouts with the
+evaluation path every sb3-uav policy uses (:func:`sb3_uav.evaluation.evaluate_policy`):
+
+- ``single``: the mean held-out return, averaged over the seeds (maximised). Every periodic
+  held-out evaluation is reported to the trial (step = timesteps done by the trial so far,
+  seeds one after another) so a pruner can stop it; a pruned run ends ``learn()`` at once and
+  :class:`optuna.TrialPruned` is raised after it returns, as in Optuna's RL example.
+- ``pareto``: ``(mean AoI, mean energy)`` averaged over the seeds (both minimised), with the
+  reward's ``aoi_weight`` searched (``tuning/spaces/pareto.yaml``) or taken from a fixed grid.
+
+A NaN/inf (or absurdly large) loss, non-finite parameters or a non-finite evaluation end the
+trial as diverged: it fails (its value is NaN) with the reason in its ``fail_reason`` user
+attribute, and the study goes on.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+
+from envs.config import UAVAoIConfig
+from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_policy
+from sb3_uav.learners import get_learner, merge_hyperparams
+from sb3_uav.training import TrainingRun, observation_fn_of, slots_per_env, train
+from tuning import OBJECTIVES
+from tuning.samplers import SearchSpace, load_space, to_hyperparams
+
+PARETO_TARGETS = ("mean_aoi", "mean_energy")
+"""The evaluation metrics a Pareto study minimises, in the order of its objective values."""
+
+_logger = optuna.logging.get_logger(__name__)
+
+DEFAULT_MAX_LOSS = 1e10
+"""A loss above this counts as diverged. Losses of converging runs stay far below it: the
+reward is at most a few hundred per slot here, so ``|Q| <= max|r| / (1 - gamma)``."""
+
+
+class TrialDiverged(Exception):
+    """A trial's training diverged (the message says how); the objective fails the trial."""
+
+
+@dataclass
+class TuningSetup:
+    """What every trial of one study shares; ``to_dict`` is stored in the study.
+
+    :param algo: learner name (``sb3_uav.learners.LEARNERS``).
+    :param objective: ``"single"`` or ``"pareto"``.
+    :param config: the scenario (a Pareto study changes its ``aoi_weight`` per trial).
+    :param timesteps: SB3 timesteps per training run.
+    :param seeds: training seeds of every trial (the same for all trials, so trials differ
+        by their hyperparameters only).
+    :param n_envs: env copies per run.
+    :param eval_freq: timesteps between the reported held-out evaluations (0: only the final
+        one, so nothing to prune on).
+    :param eval_episodes: held-out layouts per evaluation.
+    :param hyperparams: fixed changes to the learner's defaults; the parameters of the space
+        they set are not searched.
+    :param space_file: a search-space YAML replacing ``tuning/spaces/<algo>.yaml``.
+    :param aoi_weight_grid: Pareto only: the AoI weights trials cycle through (trial ``n``
+        takes ``grid[n % len(grid)]``) instead of searching it; None searches it.
+    :param max_loss: a training loss above this ends the trial as diverged.
+    :param device: torch device.
+    """
+
+    algo: str
+    objective: str = "single"
+    config: UAVAoIConfig = field(default_factory=UAVAoIConfig)
+    timesteps: int = 20_000
+    seeds: tuple[int, ...] = (0,)
+    n_envs: int = 1
+    eval_freq: int = 5_000
+    eval_episodes: int = 20
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    space_file: str | None = None
+    aoi_weight_grid: tuple[float, ...] | None = None
+    max_loss: float = DEFAULT_MAX_LOSS
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        self.learner = get_learner(self.algo)
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {self.objective!r}")
+        self.seeds = tuple(check_training_seed(seed) for seed in self.seeds)
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must be distinct and at least one, got {list(self.seeds)}")
+        for name in ("timesteps", "n_envs", "eval_episodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if isinstance(self.eval_freq, bool) or not isinstance(self.eval_freq, int):
+            raise ValueError(f"eval_freq must be an integer >= 0, got {self.eval_freq!r}")
+        if self.eval_freq < 0:
+            raise ValueError(f"eval_freq must be an integer >= 0, got {self.eval_freq!r}")
+        if not self.max_loss > 0:
+            raise ValueError(f"max_loss must be > 0, got {self.max_loss!r}")
+        if self.aoi_weight_grid is not None:
+            if self.objective != "pareto":
+                raise ValueError("aoi_weight_grid is for the pareto objective only")
+            if not self.aoi_weight_grid:
+                raise ValueError("aoi_weight_grid must hold at least one weight")
+            self.aoi_weight_grid = tuple(float(w) for w in self.aoi_weight_grid)
+            for weight in self.aoi_weight_grid:
+                self.config.replace(aoi_weight=weight)
+        space = load_space(self.algo, self.space_file).without(self.hyperparams)
+        if self.objective == "pareto" and self.aoi_weight_grid is None:
+            extra = load_space("pareto").parameters
+            space = SearchSpace(space.name, space.parameters + extra)
+        self.space = space
+
+    @property
+    def directions(self) -> list[str]:
+        """Optuna's optimisation directions of the objective values."""
+        return ["maximize"] if self.objective == "single" else ["minimize", "minimize"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings a resumed or joined study must share (JSON-ready)."""
+        return {
+            "algo": self.algo,
+            "objective": self.objective,
+            "scenario": self.config.to_dict(),
+            "timesteps": self.timesteps,
+            "seeds": list(self.seeds),
+            "n_envs": self.n_envs,
+            "eval_freq": self.eval_freq,
+            "eval_episodes": self.eval_episodes,
+            "hyperparams": self.hyperparams,
+            "space": self.space.to_dict(),
+            "aoi_weight_grid": None if self.aoi_weight_grid is None else list(self.aoi_weight_grid),
+        }
+
+    def trial_settings(
+        self, params: dict[str, Any], number: int
+    ) -> tuple[dict[str, Any], UAVAoIConfig]:
+        """The hyperparameters and scenario of the trial numbered ``number`` with ``params``."""
+        sampled, scenario = to_hyperparams(self.space, params)
+        if self.aoi_weight_grid is not None:
+            scenario["aoi_weight"] = self.aoi_weight_grid[number % len(self.aoi_weight_grid)]
+        # The fixed hyperparameters win: the space's parameters they set were not sampled,
+        # but a fixed mapping (e.g. a whole action_noise) may sit above sampled keys.
+        return merge_hyperparams(sampled, self.hyperparams), self.config.replace(**scenario)
+
+
+class DivergenceGuard(BaseCallback):
+    """Raises :class:`TrialDiverged` once training diverges, before a NaN reaches the env.
+
+    Checked at the start of every rollout after new gradient steps: the last recorded
+    ``train/*_loss`` values (non-finite or above ``max_loss``) and the actor's parameters
+    (non-finite), so the NaN actions of a broken actor are never stepped.
+
+    :param max_loss: the largest absolute loss accepted.
+    """
+
+    LOSS_KEYS = ("train/critic_loss", "train/actor_loss")
+
+    def __init__(self, max_loss: float = DEFAULT_MAX_LOSS) -> None:
+        super().__init__()
+        self.max_loss = max_loss
+        self._checked_updates = -1
+
+    def _on_rollout_start(self) -> None:
+        updates = getattr(self.model, "_n_updates", 0)
+        if updates == self._checked_updates:
+            return
+        self._checked_updates = updates
+        for key in self.LOSS_KEYS:
+            value = self.logger.name_to_value.get(key)
+            if value is not None and not abs(float(value)) <= self.max_loss:
+                raise TrialDiverged(
+                    f"{key} = {float(value):.6g} after {self.num_timesteps} timesteps "
+                    f"(limit {self.max_loss:.3g})"
+                )
+        actor = getattr(self.model, "actor", None)
+        if actor is None:
+            actor = self.model.policy
+        parameters = th.nn.utils.parameters_to_vector(actor.parameters())
+        if not bool(th.isfinite(parameters).all()):
+            raise TrialDiverged(f"non-finite actor parameters after {self.num_timesteps} timesteps")
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def worker_id() -> str:
+    """``host:pid`` of this process, stored in every trial it runs."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def trial_dir(log_dir: str | Path, number: int) -> Path:
+    """The folder of trial ``number``'s runs and TensorBoard logs inside a study's folder."""
+    return Path(log_dir) / f"trial_{number:04d}"
+
+
+class Objective:
+    """``objective(trial)`` for ``study.optimize``: trains and scores one trial.
+
+    :param setup: the study's shared settings.
+    :param log_dir: the study's run folder; trial ``n`` writes its models and TensorBoard
+        runs under ``log_dir/trial_000n/`` (one ``seed_<s>`` run per seed).
+    """
+
+    def __init__(self, setup: TuningSetup, log_dir: str | Path) -> None:
+        self.setup = setup
+        self.log_dir = Path(log_dir)
+
+    def __call__(self, trial: optuna.Trial) -> float | tuple[float, float]:
+        setup = self.setup
+        trial.set_user_attr("worker", worker_id())
+        params = setup.space.sample(trial)
+        hyperparams, config = setup.trial_settings(params, trial.number)
+        trial.set_user_attr("hyperparams", hyperparams)
+        trial.set_user_attr("aoi_weight", config.aoi_weight)
+        folder = trial_dir(self.log_dir, trial.number)
+        summaries = []
+        try:
+            for index, seed in enumerate(setup.seeds):
+                summaries.append(self._train_seed(trial, index, seed, hyperparams, config, folder))
+        except TrialDiverged as error:
+            # A failed trial, not an error of the study: one log line, no traceback, and a
+            # NaN value, which Optuna records as a failed trial.
+            trial.set_user_attr("fail_reason", f"diverged: {error}")
+            _logger.warning(f"Trial {trial.number} diverged: {error}")
+            return math.nan if setup.objective == "single" else (math.nan, math.nan)
+        means = {
+            metric: float(np.mean([summary[metric]["mean"] for summary in summaries]))
+            for metric in summaries[0]
+        }
+        trial.set_user_attr("seed_returns", [s["episode_return"]["mean"] for s in summaries])
+        for metric, value in means.items():
+            trial.set_user_attr(metric, value)
+        if setup.objective == "single":
+            return means["episode_return"]
+        return tuple(means[target] for target in PARETO_TARGETS)
+
+    def _train_seed(
+        self,
+        trial: optuna.Trial,
+        index: int,
+        seed: int,
+        hyperparams: dict[str, Any],
+        config: UAVAoIConfig,
+        folder: Path,
+    ) -> dict[str, dict[str, float]]:
+        setup = self.setup
+        slots = setup.n_envs * slots_per_env(setup.learner, config)
+        run = TrainingRun(
+            algo=setup.algo,
+            config=config,
+            timesteps=setup.timesteps,
+            seed=seed,
+            n_envs=setup.n_envs,
+            hyperparams=hyperparams,
+            out=folder / f"seed_{seed}",
+            tensorboard_log=str(folder),
+            # Trials are not resumed: keep checkpoints (and their replay buffers) off disk by
+            # putting the first one past the budget (SB3 may overshoot it by one vector step).
+            checkpoint_freq=setup.timesteps + 2 * slots,
+            eval_freq=setup.eval_freq,
+            eval_episodes=setup.eval_episodes,
+            device=setup.device,
+        )
+        reporter = _Reporter(
+            trial, offset=index * setup.timesteps, report=setup.objective == "single"
+        )
+        model = train(
+            run,
+            progress_bar=False,
+            extra_callbacks=[DivergenceGuard(setup.max_loss)],
+            on_eval=reporter,
+        )
+        reporter.raise_if_stopped()
+        if reporter.last is None or reporter.last[0] != model.num_timesteps:
+            # The final evaluation is checked and reported like the periodic ones, so a
+            # pruner can also stop a trial between its seeds.
+            reporter(
+                model.num_timesteps,
+                evaluate_policy(
+                    model,
+                    config,
+                    n_episodes=setup.eval_episodes,
+                    seed=0,
+                    observation_fn=observation_fn_of(setup.learner),
+                ),
+            )
+            reporter.raise_if_stopped()
+        return reporter.last[1].summary()
+
+
+class _Reporter:
+    """The ``on_eval`` hook of one seed's run: checks, reports to the trial, asks to prune."""
+
+    def __init__(self, trial: optuna.Trial, offset: int, report: bool) -> None:
+        self.trial = trial
+        self.offset = offset
+        self.report = report
+        self.last: tuple[int, EvaluationResult] | None = None
+        self.pruned: str | None = None
+        self.diverged: str | None = None
+
+    def __call__(self, num_timesteps: int, result: EvaluationResult) -> bool:
+        self.last = (num_timesteps, result)
+        summary = result.summary()
+        for metric in ("episode_return", *PARETO_TARGETS):
+            value = summary[metric]["mean"]
+            if not math.isfinite(value):
+                self.diverged = f"held-out {metric} is {value} after {num_timesteps} timesteps"
+                return False
+        if not self.report:
+            return True
+        value = summary["episode_return"]["mean"]
+        step = self.offset + num_timesteps
+        self.trial.report(value, step)
+        if self.trial.should_prune():
+            self.pruned = f"pruned at step {step}: held-out mean return {value:.6g}"
+            return False
+        return True
+
+    def raise_if_stopped(self) -> None:
+        """Raise TrialDiverged or TrialPruned if an evaluation stopped the run."""
+        if self.diverged is not None:
+            raise TrialDiverged(self.diverged)
+        if self.pruned is not None:
+            self.trial.set_user_attr("pruned_reason", self.pruned)
+            raise optuna.TrialPruned(self.pruned)
