@@ -47,7 +47,10 @@ def main() -> None:
     parser.add_argument("--n-envs", type=int, default=1)
     parser.add_argument("--learners", nargs="+", default=["cadtc", "ddpg"], choices=LEARNERS)
     parser.add_argument("--json", help="also write the figures to this file")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     args = parser.parse_args()
+    if args.threads > 0:
+        th.set_num_threads(args.threads)
 
     figures = {name: measure(name, args.timesteps, args.n_envs) for name in args.learners}
     print(f"torch {th.__version__}, {th.get_num_threads()} threads, n_envs {args.n_envs}")

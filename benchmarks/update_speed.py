@@ -172,7 +172,10 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=20, help="gradient steps per timing")
     parser.add_argument("--json", help="also write the figures to this file")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     args = parser.parse_args()
+    if args.threads > 0:
+        th.set_num_threads(args.threads)
 
     data = collect_transitions(20_000)
     cadtc = build_model("cadtc", data, PAPER_ARCH)
