@@ -78,7 +78,6 @@ class MaskedBiGRU(nn.Module):
 
         :return: ``(batch, 2 * hidden_size)``: final forward state, then final backward state.
         """
-        batch = inputs.shape[0]
         gates = 3 * self.hidden_size
         # Both directions' inputs and masks, step-major and in each direction's order, built
         # once: per-step indexing of a batch-major tensor would back-propagate through a
@@ -88,17 +87,22 @@ class MaskedBiGRU(nn.Module):
         step_inputs = th.stack((forward_in, backward_in.flip(0)), dim=1).unbind(0)
         step_mask = mask.transpose(0, 1).unsqueeze(-1)
         step_keeps = th.stack((step_mask, step_mask.flip(0)), dim=1).unbind(0)
-        hidden = inputs.new_zeros(2, batch, self.hidden_size)
         two_gates = 2 * self.hidden_size
+        hidden: th.Tensor | None = None
         for from_input, keep in zip(step_inputs, step_keeps, strict=True):
-            from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
+            # The first step starts from h = 0: its recurrent product is the bias alone.
+            if hidden is None:
+                from_hidden = self.bias_hh
+            else:
+                from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
             # r and z in one sigmoid; h' = (1 - z) n + z h written as one lerp, also applying
             # the mask (keep = 0 leaves h unchanged): fewer passes over memory per step.
             reset, update = th.sigmoid(
                 from_input[..., :two_gates] + from_hidden[..., :two_gates]
             ).chunk(2, dim=-1)
             candidate = th.tanh(from_input[..., two_gates:] + reset * from_hidden[..., two_gates:])
-            hidden = th.lerp(hidden, candidate, keep * (1.0 - update))
+            weight = keep * (1.0 - update)
+            hidden = candidate * weight if hidden is None else th.lerp(hidden, candidate, weight)
         return th.cat((hidden[0], hidden[1]), dim=-1)
 
     def load_from_gru(self, gru: nn.GRU) -> None:
