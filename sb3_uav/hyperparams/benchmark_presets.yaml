@@ -1,0 +1,68 @@
+# Presets of `sb3-uav benchmark --preset NAME` (data only: read with yaml.safe_load).
+#
+# Budgets are in ENV STEPS (joint steps of all N UAVs), equal for every learner; the engine
+# converts them to SB3 timesteps: x N for the per-agent learners (cadtc, cadtc-nosc, ddpg,
+# td3: one timestep per agent transition), x 1 for the centralized ones (maddpg, matd3: one
+# timestep per joint transition). `learning_starts_env_steps` is converted the same way
+# (null keeps each learner's default). `hyperparams` changes the learners' defaults
+# (sb3_uav/hyperparams/defaults.yaml): `common` for all, then per learner.
+#
+# A preset file of your own (`--preset my.yaml`) holds one such mapping; `base: quick`
+# starts it from a built-in preset and changes only the keys it gives.
+
+quick:
+  description: >-
+    Small-budget smoke reproduction for a 2-core machine (about 15 minutes with --jobs 2):
+    3 lambdas, 1 seed, 6,000 env steps (240 episodes) per learner, one batch-256 gradient
+    step per env step. The paper trains 50,000 episodes: expect the ranking of methods to be
+    noisy and far from the paper's curves.
+  small_budget: true
+  learners: [cadtc, cadtc-nosc, ddpg, td3, maddpg, matd3]
+  heuristics: [random, greedy, auction]
+  aoi_weights: [0.0, 0.5, 1.0]
+  seeds: [0]
+  env_steps: 6000
+  n_envs: 1
+  learning_starts_env_steps: 500
+  # Held-out evaluation of every final model and heuristic: the same layouts for all.
+  eval_episodes: 50
+  eval_seed: 0
+  # Learning-curve points (Fig. 3): an evaluation every this many env steps.
+  curve_every_env_steps: 1000
+  curve_episodes: 10
+  curve_aoi_weight: 0.5
+  # 0: no mid-run checkpoints (a crashed run restarts from scratch).
+  checkpoint_every_env_steps: 0
+  tensorboard: true
+  scenario: {}
+  hyperparams:
+    common:
+      batch_size: 256
+      train_freq: 1
+      gradient_steps: 1
+
+paper:
+  description: >-
+    The authors' budget: 50,000 episodes x 25 steps (1.25 M env steps) per run, lambda 0 to
+    1 in steps of 0.1, 5 seeds, every learner at its default hyperparameters (the authors'
+    published settings, one gradient step per agent transition). 330 training runs: at
+    the ~70 ms per env step measured on one CPU thread (docs/algorithms.md) a run takes about
+    a day, so use a big machine and many --jobs; finished runs are kept, so it can be
+    stopped and resumed.
+  small_budget: false
+  learners: [cadtc, cadtc-nosc, ddpg, td3, maddpg, matd3]
+  heuristics: [random, greedy, auction]
+  aoi_weights: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+  seeds: [0, 1, 2, 3, 4]
+  env_steps: 1250000
+  n_envs: 1
+  learning_starts_env_steps: null
+  eval_episodes: 100
+  eval_seed: 0
+  curve_every_env_steps: 25000
+  curve_episodes: 20
+  curve_aoi_weight: 0.5
+  checkpoint_every_env_steps: 125000
+  tensorboard: true
+  scenario: {}
+  hyperparams: {}
