@@ -92,9 +92,16 @@ CURVE_COLUMNS = (
 )
 EPISODE_COLUMNS = ("method", "aoi_weight", "seed", "episode", *METRICS)
 
-# Rough training cost per env step at the quick preset's settings, measured on the 2-core
-# machine: only used to start the longest runs first, which shortens the total wall time.
-_RELATIVE_COST = {"cadtc": 13, "cadtc-nosc": 13, "maddpg": 11, "matd3": 11, "ddpg": 5, "td3": 6}
+# Seconds per run of the quick preset, measured on the idle 2-core machine: only used to
+# start the longest runs first, which shortens the total wall time with several jobs.
+_RELATIVE_COST = {
+    "cadtc": 95,
+    "cadtc-nosc": 94,
+    "matd3": 83,
+    "maddpg": 77,
+    "td3": 32,
+    "ddpg": 30,
+}
 
 
 class BenchmarkError(ValueError):

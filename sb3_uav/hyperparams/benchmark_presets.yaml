@@ -12,7 +12,8 @@
 
 quick:
   description: >-
-    Small-budget smoke reproduction for a 2-core machine (about 15 minutes with --jobs 2):
+    Small-budget smoke reproduction for a 2-core machine: about 11 minutes with --jobs 2
+    when nothing else runs (13 to 25 minutes measured while other jobs shared the cores);
     3 lambdas, 1 seed, 6,000 env steps (240 episodes) per learner, one batch-256 gradient
     step per env step. The paper trains 50,000 episodes: expect the ranking of methods to be
     noisy and far from the paper's curves.
