@@ -26,19 +26,17 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import time
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
-from torch import nn
+from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.learners import default_hyperparams, get_learner, merge_hyperparams, sb3_kwargs
 from sb3_uav.training import make_vec_env
 
-BATCH_SIZE = 1024
 NAMES = ("td3", "ddpg", "maddpg", "matd3")
 
 
@@ -85,35 +83,6 @@ def build_model(name: str, config: UAVAoIConfig, data: dict) -> BaseAlgorithm:
     return model
 
 
-def count_update_macs(model: BaseAlgorithm) -> int:
-    """Multiply-accumulates of one gradient step, counted with Linear hooks during a real one
-    (a layer run with gradients enabled counts three times: forward, input and weight grads)."""
-    total = 0
-
-    def hook(module: nn.Linear, inputs, output) -> None:
-        nonlocal total
-        rows = inputs[0].numel() // module.in_features
-        passes = 3 if th.is_grad_enabled() else 1
-        total += rows * module.in_features * module.out_features * passes
-
-    handles = [
-        module.register_forward_hook(hook)
-        for module in model.policy.modules()
-        if isinstance(module, nn.Linear)
-    ]
-    # Two steps, so a policy_delay of 2 counts its actor update once per two steps.
-    model.train(gradient_steps=2, batch_size=BATCH_SIZE)
-    for handle in handles:
-        handle.remove()
-    return total // 2
-
-
-def time_steps(model: BaseAlgorithm, steps: int) -> float:
-    start = time.perf_counter()
-    model.train(gradient_steps=steps, batch_size=BATCH_SIZE)
-    return (time.perf_counter() - start) / steps
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -128,7 +97,7 @@ def main() -> None:
     config = UAVAoIConfig()
     data = collect_joint_transitions(config, args.transitions)
     models = {name: build_model(name, config, data) for name in NAMES}
-    macs = {name: count_update_macs(model) for name, model in models.items()}
+    macs = {name: count_update_macs(model, gradient_steps=2) for name, model in models.items()}
     for model in models.values():
         time_steps(model, 4)  # warm-up (allocator, first Adam steps)
     timings: dict[str, list[float]] = {name: [] for name in models}

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -32,13 +31,12 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import TD3
 from stable_baselines3.common.vec_env import DummyVecEnv
-from torch import nn
+from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
-from sb3_uav.cadtc import CADTCPolicy, MaskedBiGRU
+from sb3_uav.cadtc import CADTCPolicy
 
-BATCH_SIZE = 1024
 PAPER_ARCH = [128, 128, 64]
 
 
@@ -115,39 +113,6 @@ def build_model(kind: str, data: dict[str, np.ndarray], mlp_arch: list[int]) -> 
     return model
 
 
-def count_update_macs(model: TD3) -> int:
-    """MACs of one gradient step, counted with hooks during a real one."""
-    total = 0
-
-    def linear_hook(module: nn.Linear, inputs, output) -> None:
-        nonlocal total
-        rows = inputs[0].numel() // module.in_features
-        total += rows * module.in_features * module.out_features * _grad_factor()
-
-    def gru_hook(module: MaskedBiGRU, inputs, output) -> None:
-        nonlocal total
-        batch, steps, features = inputs[0].shape
-        hidden = module.hidden_size
-        per_row = steps * features * 6 * hidden + steps * 2 * hidden * 3 * hidden
-        total += batch * per_row * _grad_factor()
-
-    handles = []
-    for module in model.policy.modules():
-        if isinstance(module, nn.Linear):
-            handles.append(module.register_forward_hook(linear_hook))
-        elif isinstance(module, MaskedBiGRU):
-            handles.append(module.register_forward_hook(gru_hook))
-    model.train(gradient_steps=1, batch_size=BATCH_SIZE)
-    for handle in handles:
-        handle.remove()
-    return total
-
-
-def _grad_factor() -> int:
-    # Forward only under no_grad (targets); forward + input and weight gradients otherwise.
-    return 3 if th.is_grad_enabled() else 1
-
-
 def mac_matched_arch(data: dict[str, np.ndarray], target_macs: int) -> list[int]:
     """Actor widths ``[w, w, w // 2]`` whose update MACs come closest to ``target_macs``."""
     best, best_gap = PAPER_ARCH, float("inf")
@@ -159,12 +124,6 @@ def mac_matched_arch(data: dict[str, np.ndarray], target_macs: int) -> list[int]
         elif gap > best_gap:
             break
     return best
-
-
-def time_steps(model: TD3, steps: int) -> float:
-    start = time.perf_counter()
-    model.train(gradient_steps=steps, batch_size=BATCH_SIZE)
-    return (time.perf_counter() - start) / steps
 
 
 def main() -> None:
