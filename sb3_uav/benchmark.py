@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from envs.config import UAVAoIConfig
 from sb3_uav import plots

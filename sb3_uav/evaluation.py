@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 from gymnasium.utils import seeding
 from scipy import stats
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
