@@ -15,7 +15,6 @@ from stable_baselines3.common.noise import (
     OrnsteinUhlenbeckActionNoise,
     VectorizedActionNoise,
 )
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav import cli
@@ -236,16 +235,7 @@ def test_per_agent_env_is_rejected_with_a_clear_error():
         small_model(policy_kwargs={"share_features_extractor": True})
 
 
-def scalar_tags(log_dir) -> set[str]:
-    tags: set[str] = set()
-    for events in log_dir.rglob("events.out.tfevents.*"):
-        accumulator = EventAccumulator(str(events))
-        accumulator.Reload()
-        tags.update(accumulator.Tags()["scalars"])
-    return tags
-
-
-def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path):
+def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path, scalar_tags):
     run = TrainingRun(
         algo="maddpg",
         config=SMALL,

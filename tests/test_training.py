@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from envs import UAVAoIConfig
 from sb3_uav import cli
@@ -50,17 +49,8 @@ class InterruptAt(BaseCallback):
         return True
 
 
-def scalar_tags(log_dir) -> set[str]:
-    tags: set[str] = set()
-    for events in log_dir.rglob("events.out.tfevents.*"):
-        accumulator = EventAccumulator(str(events))
-        accumulator.Reload()
-        tags.update(accumulator.Tags()["scalars"])
-    return tags
-
-
 @pytest.mark.parametrize("algo", ["cadtc", "ddpg"])
-def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo):
+def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, scalar_tags):
     run = small_run(tmp_path, algo)
     model = train(run, progress_bar=False)
     assert model.num_timesteps == 200
