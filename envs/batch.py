@@ -48,8 +48,16 @@ class UAVAoIBatch:
         self.sensor_positions_m = np.zeros((b, k, 2))
         self.aoi_slots = np.ones((b, k), dtype=np.int64)
         self.remaining_bits = np.full((b, k), self.config.data_size_bits)
+        self._reset_shadows()
         self.time_step = 0
         self._needs_reset = True
+
+    def _reset_shadows(self) -> None:
+        """Shadow copies ``(B, N, K)`` of the SNs' AoI and buffers, copy n without UAV n (used
+        by ``reward_mode="difference"``); at a reset they equal the real ones."""
+        n = self.config.num_uavs
+        self.shadow_aoi_slots = np.repeat(self.aoi_slots[:, None], n, axis=1)
+        self.shadow_remaining_bits = np.repeat(self.remaining_bits[:, None], n, axis=1)
 
     @property
     def observation_size(self) -> int:
@@ -91,6 +99,7 @@ class UAVAoIBatch:
             self.uav_positions_m = self.np_random.uniform(0.0, area, (b, cfg.num_uavs, 2))
         self.aoi_slots = np.ones((b, cfg.num_sensors), dtype=np.int64)
         self.remaining_bits = np.full((b, cfg.num_sensors), cfg.data_size_bits)
+        self._reset_shadows()
         self.time_step = 0
         self._needs_reset = False
         return self.observe()
@@ -159,7 +168,8 @@ class UAVAoIBatch:
             arrays: ``aoi`` (B, K) slots, ``aoi_mean`` (B,), ``energy`` (B, N) as C_n / C_max,
             ``collided`` (B, N), ``served`` (B, N) uploads completed to each UAV,
             ``active`` (B, K), ``serving_uav`` (B, K) (-1 when inactive), ``rate_bps`` (B, K),
-            ``completed`` (B, K).
+            ``completed`` (B, K), ``agent_reward`` (B, N): the reward each UAV is trained on
+            (the team reward in ``reward_mode="team"``, ``r - r_{-n}`` in ``"difference"``).
         """
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not begun)")
@@ -179,29 +189,8 @@ class UAVAoIBatch:
         )
 
         distance_m = physics.pairwise_distance_m(self.uav_positions_m, self.sensor_positions_m)
-        serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
-        # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
-        # transcendental functions for the active ones only.
-        gain = np.zeros_like(nearest_m)
-        gain[active] = physics.channel_gain(
-            nearest_m[active],
-            cfg.altitude_m,
-            cfg.path_loss_exponent,
-            cfg.los_loss_db,
-            cfg.nlos_loss_db,
-            cfg.los_a,
-            cfg.los_b,
-        )
-        rate_bps = physics.tdma_rate_bps(
-            gain, active, cfg.bandwidth_hz, self._tx_power_w, self._noise_power_w
-        )
-        self.remaining_bits, self.aoi_slots, completed = physics.transmit(
-            self.remaining_bits,
-            self.aoi_slots,
-            rate_bps,
-            active,
-            cfg.slot_s,
-            cfg.data_size_bits,
+        serving_uav, active, rate_bps, self.remaining_bits, self.aoi_slots, completed = (
+            self._uplink(distance_m, self.remaining_bits, self.aoi_slots)
         )
         energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
         separation_m = physics.uav_separation_m(self.uav_positions_m)
@@ -209,6 +198,10 @@ class UAVAoIBatch:
         rewards = physics.team_reward(
             self.aoi_slots, energy, collided, cfg.aoi_weight, cfg.collision_penalty
         )
+        if cfg.reward_mode == "difference":
+            agent_rewards = self._difference_rewards(distance_m, separation_m, energy, collided)
+        else:
+            agent_rewards = np.repeat(rewards[:, None], cfg.num_uavs, axis=1)
         # Uploads completed per (env, UAV): count the serving UAV's flat index of each
         # completed SN, instead of comparing every SN with every UAV.
         serving_flat = serving_uav + cfg.num_uavs * np.arange(self.num_envs)[:, None]
@@ -229,5 +222,68 @@ class UAVAoIBatch:
             "serving_uav": np.where(active, serving_uav, -1),
             "rate_bps": rate_bps,
             "completed": completed,
+            "agent_reward": agent_rewards,
         }
         return self.observe(distance_m, separation_m), rewards, truncated, info
+
+    def _uplink(
+        self, distance_m: np.ndarray, remaining_bits: np.ndarray, aoi_slots: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """Association, channel, TDMA rate and eq. (2) for distances ``(..., N, K)``.
+
+        :return: ``(serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed)``,
+            each ``(..., K)``.
+        """
+        cfg = self.config
+        serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
+        # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
+        # transcendental functions for the active ones only.
+        gain = np.zeros_like(nearest_m)
+        gain[active] = physics.channel_gain(
+            nearest_m[active],
+            cfg.altitude_m,
+            cfg.path_loss_exponent,
+            cfg.los_loss_db,
+            cfg.nlos_loss_db,
+            cfg.los_a,
+            cfg.los_b,
+        )
+        rate_bps = physics.tdma_rate_bps(
+            gain, active, cfg.bandwidth_hz, self._tx_power_w, self._noise_power_w
+        )
+        remaining_bits, aoi_slots, completed = physics.transmit(
+            remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
+        )
+        return serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed
+
+    def _difference_rewards(
+        self,
+        distance_m: np.ndarray,
+        separation_m: np.ndarray,
+        energy: np.ndarray,
+        collided: np.ndarray,
+    ) -> np.ndarray:
+        """Advance the N shadow worlds (one without each UAV) and return ``r - r_{-n}`` (B, N).
+
+        All N counterfactuals are one extra batch axis: the distances with UAV n's row at
+        ``inf`` go through the same uplink as the real world.
+        """
+        cfg = self.config
+        *_, self.shadow_remaining_bits, self.shadow_aoi_slots, _ = self._uplink(
+            physics.without_each_uav(distance_m),
+            self.shadow_remaining_bits,
+            self.shadow_aoi_slots,
+        )
+        separation_without = physics.without_each_uav(separation_m)
+        absent = np.arange(cfg.num_uavs)
+        separation_without[..., absent, :, absent] = np.inf
+        collided_without = (separation_without < cfg.collision_distance_m).any(axis=-1)
+        return physics.difference_reward(
+            self.aoi_slots,
+            self.shadow_aoi_slots,
+            energy,
+            collided,
+            collided_without,
+            cfg.aoi_weight,
+            cfg.collision_penalty,
+        )

@@ -49,6 +49,12 @@ class UAVAoIConfig:
     :param episode_length: number of slots T per episode (authors' code: 25).
     :param observed_sensors: M_d^SN, nearest SNs in an observation (paper: 2).
     :param observed_uavs: M_d^UAV, nearest other UAVs in an observation (paper: 2).
+    :param reward_mode: what each UAV is trained on. ``"team"`` (the paper): every UAV gets
+        the team reward r. ``"difference"``: UAV n gets ``r - r_{-n}``, where ``r_{-n}`` is the
+        team reward of a shadow copy of the SNs' AoI and buffers that evolves all episode as
+        if UAV n were absent (its propulsion energy and collisions left out too), so a UAV's
+        reward measures its own contribution. The team reward is always reported in
+        ``info["team_reward"]`` and is what evaluation scores.
     """
 
     area_size_m: float = 200.0
@@ -76,10 +82,18 @@ class UAVAoIConfig:
     episode_length: int = 25
     observed_sensors: int = 2
     observed_uavs: int = 2
+    reward_mode: str = "team"
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
+            if field.name in _CHOICES:
+                if value not in _CHOICES[field.name]:
+                    raise ValueError(
+                        f"UAVAoIConfig.{field.name} must be one of "
+                        f"{list(_CHOICES[field.name])}, got {value!r}"
+                    )
+                continue
             kind, low, high, low_open = _RANGES[field.name]
             _check_field(field.name, value, kind, low, high, low_open)
 
@@ -157,6 +171,10 @@ _RANGES: dict[str, tuple[str, float, float, bool]] = {
     "observed_sensors": ("int", 1, 1_000, False),
     "observed_uavs": ("int", 0, 1_000, False),
 }
+
+
+REWARD_MODES = ("team", "difference")
+_CHOICES: dict[str, tuple[str, ...]] = {"reward_mode": REWARD_MODES}
 
 
 def _check_field(name: str, value: Any, kind: str, low: float, high: float, low_open: bool) -> None:

@@ -192,3 +192,47 @@ def team_reward(
     """
     cost = aoi_weight * aoi_slots.mean(axis=-1) + (1.0 - aoi_weight) * energy_fraction.sum(axis=-1)
     return -cost - collision_penalty * collided.sum(axis=-1)
+
+
+def without_each_uav(values: np.ndarray, fill: float = np.inf) -> np.ndarray:
+    """``(..., N, N, ...)``: N copies of ``values (..., N, ...)``, copy n with UAV n's row set to
+    ``fill`` (``inf`` distances: UAV n is absent, no SN associates with it).
+
+    The UAV axis of ``values`` must be its ``-2`` axis (``(..., N, K)`` distances); the copies
+    are inserted before it, so ``associate`` and the reductions over ``-2``/``-1`` apply as is.
+    """
+    num_uavs = values.shape[-2]
+    copies = np.repeat(values[..., None, :, :], num_uavs, axis=-3)
+    absent = np.arange(num_uavs)
+    copies[..., absent, absent, :] = fill
+    return copies
+
+
+def difference_reward(
+    aoi_slots: np.ndarray,
+    shadow_aoi_slots: np.ndarray,
+    energy_fraction: np.ndarray,
+    collided: np.ndarray,
+    collided_without: np.ndarray,
+    aoi_weight: float,
+    collision_penalty: float,
+) -> np.ndarray:
+    """``r - r_{-n}`` per UAV: the team reward minus that of the world without UAV n.
+
+    ``r_{-n} = -(lambda mean_k AoI^{-n}_k + (1 - lambda) sum_{m != n} C_m / C_max)
+    - penalty * #colliding^{-n}``, so UAV n's own energy enters with weight ``-(1 - lambda)``
+    and the AoI it saves with ``+lambda``.
+
+    :param aoi_slots: ``(..., K)`` the real AoI; :param shadow_aoi_slots: ``(..., N, K)`` AoI of
+        the shadow worlds, row n without UAV n; :param energy_fraction: ``(..., N)``;
+    :param collided: ``(..., N)`` real collisions; :param collided_without: ``(..., N, N)``
+        row n: which UAVs collide when UAV n is absent (column n False).
+    :return: ``(..., N)``.
+    """
+    aoi_saved = shadow_aoi_slots.mean(axis=-1) - aoi_slots.mean(axis=-1)[..., None]
+    collisions_caused = collided.sum(axis=-1)[..., None] - collided_without.sum(axis=-1)
+    return (
+        aoi_weight * aoi_saved
+        - (1.0 - aoi_weight) * energy_fraction
+        - collision_penalty * collisions_caused
+    )

@@ -68,8 +68,15 @@ def test_defaults_are_the_paper_values_and_our_documented_choices():
         "los_b": 0.16,
         "collision_distance_m": 5.0,
         "wind_std_mps": 1.0,
+        "reward_mode": "team",
     }
     assert config.to_dict() == {**paper, **ours}
+
+
+def test_reward_mode_must_be_a_known_choice():
+    assert UAVAoIConfig(reward_mode="difference").reward_mode == "difference"
+    with pytest.raises(ValueError, match=r"reward_mode must be one of \['team', 'difference'\]"):
+        UAVAoIConfig(reward_mode="selfish")
 
 
 @pytest.mark.parametrize(("field", "value", "allowed"), OUT_OF_RANGE)

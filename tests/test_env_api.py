@@ -343,6 +343,7 @@ def test_batch_info_shapes_and_shared_layout_option():
         "serving_uav": (5, 4),
         "rate_bps": (5, 4),
         "completed": (5, 4),
+        "agent_reward": (5, 3),
     }
     assert {key: value.shape for key, value in info.items()} == expected
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from envs import UAVAoIConfig, physics, uav_aoi_v0
+from envs import UAVAoIBatch, UAVAoIConfig, physics, uav_aoi_v0
 
 # The paper's section IV channel and our defaults (W = 1 MHz, Al-Hourani urban a, b).
 ALTITUDE_M = 100.0
@@ -291,9 +291,48 @@ def test_team_reward_hand_built_case_with_collision():
         "collided": True,
         "served": 1,
         "active_sensors": 1,
+        "team_reward": pytest.approx(expected),
     }
     assert infos["uav_1"]["served"] == 0 and infos["uav_1"]["collided"] is True
     assert not any(terminations.values()) and not any(truncations.values())
+
+
+def test_difference_reward_hand_built_case():
+    # UAV 0 hovers above SN 0, UAV 1 far from both SNs. Without UAV 0, SN 0 is not served (AoI
+    # 2 instead of 1); without UAV 1 nothing changes. Each UAV also pays its own energy.
+    env = placed_env(
+        [[50.0, 50.0], [150.0, 150.0]],
+        [[50.0, 50.0], [180.0, 20.0]],
+        aoi_weight=0.5,
+        reward_mode="difference",
+    )
+    _, rewards, _, _, infos = env.step({"uav_0": np.zeros(2), "uav_1": np.zeros(2)})
+    team = -(0.5 * (1 + 2) / 2 + 0.5 * 2 * MIN_ENERGY)
+    assert infos["uav_0"]["team_reward"] == pytest.approx(team)
+    assert rewards["uav_0"] == pytest.approx(0.5 * ((2 + 2) / 2 - 1.5) - 0.5 * MIN_ENERGY)
+    assert rewards["uav_1"] == pytest.approx(-0.5 * MIN_ENERGY)
+    # The shadow world without UAV 0 keeps its own AoI over the episode: SN 0 stays unserved.
+    _, rewards, _, _, _ = env.step({"uav_0": np.zeros(2), "uav_1": np.zeros(2)})
+    assert rewards["uav_0"] == pytest.approx(0.5 * ((3 + 3) / 2 - (1 + 3) / 2) - 0.5 * MIN_ENERGY)
+
+
+def test_difference_reward_counts_the_collisions_a_uav_causes():
+    # UAVs 0 and 1 collide, UAV 2 is far away: removing 0 (or 1) removes both collisions.
+    core = UAVAoIBatch(
+        UAVAoIConfig(num_uavs=3, num_sensors=1, wind_std_mps=0.0, reward_mode="difference"),
+        num_envs=1,
+    )
+    core.reset(
+        options={
+            "uav_positions": [[50.0, 50.0], [51.0, 50.0], [150.0, 150.0]],
+            "sensor_positions": [[10.0, 190.0]],
+        }
+    )
+    _, team, _, info = core.step(np.zeros((1, 3, 2)))
+    energy = (1 - 0.5) * MIN_ENERGY
+    np.testing.assert_allclose(info["agent_reward"][0], [-2 - energy, -2 - energy, -energy])
+    # The team reward is unchanged by the reward mode.
+    assert team[0] == pytest.approx(-(0.5 * 2 + 0.5 * 3 * MIN_ENERGY) - 2)
 
 
 def test_team_reward_formula_directly():

@@ -23,7 +23,9 @@ def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UA
 class UAVAoIParallelEnv(ParallelEnv):
     """Cooperative multi-UAV data collection minimising AoI and propulsion energy.
 
-    Every agent receives the same team reward; episodes end by truncation after
+    Every agent receives the team reward (or, with ``reward_mode="difference"``, its own
+    difference reward; ``infos[agent]["team_reward"]`` always holds the team reward); episodes
+    end by truncation after
     ``config.episode_length`` slots and never terminate.
 
     :param config: the scenario (``None``: the paper's defaults).
@@ -126,12 +128,14 @@ class UAVAoIParallelEnv(ParallelEnv):
                 "collided": bool(info["collided"][n]),
                 "served": int(info["served"][n]),
                 "active_sensors": int(info["active"].sum()),
+                "team_reward": reward,
             }
             for n, agent in enumerate(agents)
         }
         return (
             {agent: obs[n] for n, agent in enumerate(agents)},
-            {agent: reward for agent in agents},
+            # The team reward, or each UAV's difference reward (config.reward_mode).
+            {agent: float(info["agent_reward"][n]) for n, agent in enumerate(agents)},
             {agent: False for agent in agents},
             {agent: done for agent in agents},
             agent_infos,
