@@ -56,7 +56,6 @@ from tqdm import tqdm
 
 from envs.config import UAVAoIConfig
 from sb3_uav import plots
-from sb3_uav.cli import _positive_int
 from sb3_uav.evaluation import METRICS, check_training_seed, evaluate_policy
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.learners import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
@@ -940,32 +939,12 @@ def _number_text(value: float) -> str:
 # --------------------------------------------------------------------------- CLI
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Arguments of ``sb3-uav benchmark``."""
-    parser.add_argument(
-        "--preset",
-        default="quick",
-        metavar="quick|paper|FILE.yaml",
-        help="built-in preset or preset YAML file (default quick)",
-    )
-    parser.add_argument(
-        "--out", type=Path, default=Path("results"), help="output folder (default results/)"
-    )
-    parser.add_argument(
-        "--jobs", type=_positive_int, default=1, help="runs at once, one process each (default 1)"
-    )
-    parser.add_argument(
-        "--replot",
-        action="store_true",
-        help="only redraw the figures and table.md from the CSV tables in --out",
-    )
-    parser.add_argument("--list-presets", action="store_true", help="describe the presets")
-    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
-    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-
-
 def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    """Run ``sb3-uav benchmark`` with parsed arguments; return the exit code."""
+    """Run ``sb3-uav benchmark`` with parsed arguments; return the exit code.
+
+    The arguments are added by ``sb3_uav.cli`` (the parser is built without this module's
+    imports).
+    """
     if args.list_presets:
         for name, values in builtin_presets().items():
             print(f"{name}: {' '.join(str(values.get('description', '')).split())}")

@@ -4,51 +4,52 @@ Subcommands live in a registry (``SUBCOMMANDS``): each is a ``Subcommand`` with 
 adding its arguments and a function running it, registered with ``register_subcommand``.
 Arguments that build the scenario (``--config``, ``--set``, ``--aoi-weight``) come from
 ``add_config_arguments`` / ``config_from_args`` so every subcommand reads configs the same
-way. This module delivers ``evaluate``::
+way. This module delivers ``evaluate``, ``train`` and ``benchmark`` and registers ``tune``
+(``tuning.cli``)::
 
     sb3-uav evaluate --policy greedy --episodes 100 --seed 0 [--json] [--config file.yaml]
                      [--set num_uavs=3 ...] [--aoi-weight 0.5] [--no-progress]
+
+Building the parser imports only light modules (``sb3_uav.cli_args``, ``envs``, the numpy
+heuristics), so ``sb3-uav --help`` and ``sb3-uav COMMAND --help`` need neither torch,
+Stable-Baselines3, matplotlib nor Optuna: each subcommand's run function imports what it
+needs.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import sys
-import typing
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-import yaml
-from rich.console import Console
-from rich.table import Table
-
-from envs.config import UAVAoIConfig, field_names
 from sb3_uav import __version__
-from sb3_uav.evaluation import METRICS, EvaluationResult, evaluate_policy
+from sb3_uav.cli_args import (
+    Subcommand,
+    add_config_arguments,
+    config_from_args,
+    learner_names,
+    non_negative_int,
+    positive_int,
+)
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
+from tuning.cli import TUNE
 
+if TYPE_CHECKING:
+    from sb3_uav.evaluation import EvaluationResult
 
-@dataclass(frozen=True)
-class Subcommand:
-    """One ``sb3-uav`` subcommand.
-
-    :param name: the word on the command line.
-    :param help: one-line description for ``sb3-uav --help``.
-    :param add_arguments: adds the subcommand's arguments to its parser.
-    :param run: runs it with the parsed arguments and its parser (for ``parser.error``);
-        returns the exit code.
-    """
-
-    name: str
-    help: str
-    add_arguments: Callable[[argparse.ArgumentParser], None]
-    run: Callable[[argparse.Namespace, argparse.ArgumentParser], int]
-
+__all__ = [
+    "SUBCOMMANDS",
+    "Subcommand",
+    "add_config_arguments",
+    "build_parser",
+    "config_from_args",
+    "main",
+    "register_subcommand",
+]
 
 SUBCOMMANDS: dict[str, Subcommand] = {}
 
@@ -64,102 +65,6 @@ def register_subcommand(subcommand: Subcommand) -> Subcommand:
     return subcommand
 
 
-def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the scenario arguments shared by every subcommand that builds an env.
-
-    :param parser: the subcommand's parser.
-    """
-    group = parser.add_argument_group("scenario")
-    group.add_argument(
-        "--config", type=Path, metavar="FILE.yaml", help="YAML mapping of UAVAoIConfig fields"
-    )
-    group.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="FIELD=VALUE",
-        help="override one config field, after --config (repeatable), e.g. --set num_uavs=3",
-    )
-    group.add_argument(
-        "--aoi-weight",
-        type=float,
-        metavar="LAMBDA",
-        help="the reward's AoI weight lambda in [0, 1] (applied last)",
-    )
-
-
-def config_from_args(
-    args: argparse.Namespace,
-    parser: argparse.ArgumentParser,
-    base: UAVAoIConfig | None = None,
-) -> UAVAoIConfig:
-    """The scenario: ``base`` (default: the defaults), then ``--config``, then each ``--set``,
-    then ``--aoi-weight``.
-
-    Any problem (missing file, non-mapping YAML, unknown field, bad value) ends through
-    ``parser.error`` (exit code 2) with the reason.
-
-    :param args: parsed arguments of a parser given ``add_config_arguments``.
-    :param parser: that parser.
-    :param base: the configuration the arguments change.
-    """
-    values: dict[str, Any] = {} if base is None else base.to_dict()
-    if args.config is not None:
-        values.update(_read_yaml_config(args.config, parser))
-    for item in args.overrides:
-        name, value = _parse_override(item, parser)
-        values[name] = value
-    if args.aoi_weight is not None:
-        values["aoi_weight"] = args.aoi_weight
-    try:
-        return UAVAoIConfig.from_dict(values)
-    except ValueError as error:
-        parser.error(str(error))
-
-
-def _read_yaml_config(path: Path, parser: argparse.ArgumentParser) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        parser.error(f"cannot read --config {str(path)!r}: {error.strerror or error}")
-    try:
-        # safe_load: a config file is data, never code.
-        values = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        parser.error(f"--config {str(path)!r} is not valid YAML: {error}")
-    if values is None:
-        return {}
-    if not isinstance(values, dict):
-        parser.error(
-            f"--config {str(path)!r} must hold a mapping of UAVAoIConfig fields, "
-            f"got {type(values).__name__}"
-        )
-    return values
-
-
-def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:
-    """``"field=value"`` -> ``(field, value converted to the field's type)``."""
-    name, sep, text = item.partition("=")
-    name, text = name.strip(), text.strip()
-    if not sep or not name:
-        parser.error(f"--set expects FIELD=VALUE, got {item!r}")
-    types = _config_field_types()
-    if name not in types:
-        parser.error(f"--set: unknown UAVAoIConfig field {name!r}; valid fields: {field_names()}")
-    field_type = types[name]
-    try:
-        return name, field_type(text)
-    except ValueError:
-        parser.error(f"--set {name}: {text!r} is not a valid {field_type.__name__}")
-
-
-def _config_field_types() -> dict[str, type]:
-    # The annotations are strings (postponed evaluation); get_type_hints resolves them.
-    hints = typing.get_type_hints(UAVAoIConfig)
-    return {field.name: hints[field.name] for field in dataclasses.fields(UAVAoIConfig)}
-
-
 def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     # What is evaluated: one of a group, so a trained model (--model) can join it later.
     source = parser.add_mutually_exclusive_group(required=True)
@@ -173,11 +78,11 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         help="a model trained by `sb3-uav train` (its scenario comes from NAME.yaml beside it)",
     )
     parser.add_argument(
-        "--episodes", type=_positive_int, default=100, help="held-out episodes (default 100)"
+        "--episodes", type=positive_int, default=100, help="held-out episodes (default 100)"
     )
     parser.add_argument(
         "--seed",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=0,
         help="evaluation seed (layouts from EVAL_SEED_OFFSET + seed; default 0)",
     )
@@ -187,6 +92,8 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_uav.evaluation import evaluate_policy
+
     observation_fn = None
     if args.model is not None:
         from sb3_uav.training import load_model, observation_fn_of
@@ -221,6 +128,11 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 
 def _print_table(result: EvaluationResult, title: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from sb3_uav.evaluation import METRICS
+
     table = Table(
         title=f"{title}: held-out episodes {result.n_episodes}, seed {result.seed}",
         caption="± half-width of the 95% Student-t CI",
@@ -234,27 +146,6 @@ def _print_table(result: EvaluationResult, title: str) -> None:
     Console(file=sys.stdout).print(table)
 
 
-def _positive_int(text: str) -> int:
-    value = _int_argument(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    value = _int_argument(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
-    return value
-
-
-def _int_argument(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-
-
 register_subcommand(
     Subcommand(
         name="evaluate",
@@ -266,12 +157,10 @@ register_subcommand(
 
 
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    from sb3_uav.learners import LEARNERS
-
-    parser.add_argument("--algo", required=True, choices=sorted(LEARNERS), help="the learner")
+    parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
     parser.add_argument(
         "--timesteps",
-        type=_positive_int,
+        type=positive_int,
         default=200_000,
         help=(
             "total SB3 timesteps (default 200000): agent transitions for the per-agent "
@@ -279,11 +168,11 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument(
-        "--seed", type=_non_negative_int, default=0, help="training seed (default 0)"
+        "--seed", type=non_negative_int, default=0, help="training seed (default 0)"
     )
     parser.add_argument(
         "--n-envs",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         help="env copies: N VecEnv slots each, 1 for maddpg/matd3 (default 1)",
     )
@@ -306,19 +195,19 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--checkpoint-freq",
-        type=_positive_int,
+        type=positive_int,
         default=50_000,
         help="timesteps between checkpoints (model + replay buffer; default 50000)",
     )
     parser.add_argument(
         "--eval-freq",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=25_000,
         help="timesteps between held-out evaluations, 0 for none (default 25000)",
     )
     parser.add_argument(
         "--eval-episodes",
-        type=_positive_int,
+        type=positive_int,
         default=20,
         help="held-out layouts per evaluation (default 20)",
     )
@@ -328,6 +217,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    import yaml
+
     from sb3_uav.learners import load_hyperparams
     from sb3_uav.training import TrainingRun, train
 
@@ -370,9 +261,26 @@ register_subcommand(
 
 
 def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
-    from sb3_uav.benchmark import add_arguments
-
-    add_arguments(parser)
+    parser.add_argument(
+        "--preset",
+        default="quick",
+        metavar="quick|paper|FILE.yaml",
+        help="built-in preset or preset YAML file (default quick)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("results"), help="output folder (default results/)"
+    )
+    parser.add_argument(
+        "--jobs", type=positive_int, default=1, help="runs at once, one process each (default 1)"
+    )
+    parser.add_argument(
+        "--replot",
+        action="store_true",
+        help="only redraw the figures and table.md from the CSV tables in --out",
+    )
+    parser.add_argument("--list-presets", action="store_true", help="describe the presets")
+    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def _run_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -390,8 +298,7 @@ register_subcommand(
     )
 )
 
-
-import tuning.cli  # noqa: E402, F401  (registers `sb3-uav tune`)
+register_subcommand(TUNE)
 
 
 def build_parser() -> argparse.ArgumentParser:

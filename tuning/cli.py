@@ -1,8 +1,10 @@
 """``sb3-uav tune``: Optuna studies of a learner's hyperparameters or of the AoI/energy front.
 
-Registered as a ``sb3_uav.cli`` subcommand on import. Only the standard library and
-``sb3_uav.cli`` are imported at module level: Optuna (the ``tuning`` extra) loads when the
-subcommand runs, so ``sb3-uav`` works without it. Example::
+``TUNE`` is the subcommand; ``sb3_uav.cli`` registers it. Only the standard library,
+``sb3_uav.cli_args`` and ``tuning`` (names, no Optuna) are imported at module level: Optuna
+(the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``) and torch load when the subcommand
+runs, so ``sb3-uav`` and ``sb3-uav tune --help`` work without Optuna, and ``sb3-uav tune``
+without it says which extra to install. Example::
 
     sb3-uav tune --algo cadtc --n-trials 50 --timesteps 50000 --seeds-per-trial 2 \\
         --storage postgresql://user:password@db-host/studies --export best.yaml
@@ -14,26 +16,29 @@ TensorBoard runs), ``trials.csv``, ``pareto_front.csv`` (Pareto studies) and ``p
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 from pathlib import Path
 from typing import Any
 
-from sb3_uav.cli import (
+from sb3_uav.cli_args import (
     Subcommand,
-    _non_negative_int,
-    _positive_int,
     add_config_arguments,
     config_from_args,
-    register_subcommand,
+    learner_names,
+    non_negative_int,
+    positive_int,
 )
 from tuning import OBJECTIVES, PRUNERS, SAMPLERS
 
+MISSING_OPTUNA = (
+    "sb3-uav tune needs Optuna, in the tuning extra: pip install 'sb3-uav[tuning]' "
+    '(in a checkout: pip install -e ".[tuning]")'
+)
+"""The one-line error of ``sb3-uav tune`` where Optuna cannot be imported."""
+
 
 def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
-    from sb3_uav.learners import LEARNERS
-
-    parser.add_argument("--algo", required=True, choices=sorted(LEARNERS), help="the learner")
+    parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
     parser.add_argument(
         "--objective",
         default="single",
@@ -59,7 +64,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     )
     study.add_argument(
         "--n-trials",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=20,
         help="the study's target of finished trials, over all workers and earlier calls "
         "(0: only report and export; default 20)",
@@ -68,12 +73,12 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "--timeout", type=_positive_float, metavar="SECONDS", help="stop starting trials after"
     )
     study.add_argument(
-        "--n-jobs", type=_positive_int, default=1, help="parallel trials in this process"
+        "--n-jobs", type=positive_int, default=1, help="parallel trials in this process"
     )
     study.add_argument("--sampler", default="tpe", choices=SAMPLERS, help="(default tpe)")
-    study.add_argument("--sampler-seed", type=_non_negative_int, help="the sampler's seed")
+    study.add_argument("--sampler-seed", type=non_negative_int, help="the sampler's seed")
     study.add_argument(
-        "--population-size", type=_positive_int, default=50, help="nsga2 generation size"
+        "--population-size", type=positive_int, default=50, help="nsga2 generation size"
     )
     study.add_argument(
         "--pruner",
@@ -83,55 +88,55 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     )
     study.add_argument(
         "--pruner-startup-trials",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=5,
         help="median pruner: finished trials before pruning starts (default 5)",
     )
     study.add_argument(
         "--pruner-warmup-steps",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=0,
         help="median pruner: timesteps of a trial before it may be pruned (default 0)",
     )
     workers = parser.add_argument_group("workers (RDB storages)")
     workers.add_argument(
         "--heartbeat-interval",
-        type=_positive_int,
+        type=positive_int,
         default=60,
         help="seconds between a running trial's heartbeats (default 60)",
     )
     workers.add_argument(
         "--grace-period",
-        type=_positive_int,
+        type=positive_int,
         help="seconds without heartbeat before a trial counts as dead (default 2x interval)",
     )
     workers.add_argument(
         "--max-retry",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=3,
         help="times a dead worker's trial is re-queued (default 3)",
     )
     trial = parser.add_argument_group("each trial")
     trial.add_argument(
-        "--timesteps", type=_positive_int, default=20_000, help="timesteps per run (default 20000)"
+        "--timesteps", type=positive_int, default=20_000, help="timesteps per run (default 20000)"
     )
     trial.add_argument(
         "--seeds-per-trial",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         help="training runs per trial, seeds --seed, --seed+1, ... (default 1)",
     )
-    trial.add_argument("--seed", type=_non_negative_int, default=0, help="first seed (default 0)")
-    trial.add_argument("--n-envs", type=_positive_int, default=1, help="env copies (default 1)")
+    trial.add_argument("--seed", type=non_negative_int, default=0, help="first seed (default 0)")
+    trial.add_argument("--n-envs", type=positive_int, default=1, help="env copies (default 1)")
     trial.add_argument(
         "--eval-freq",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=5_000,
         help="timesteps between held-out evaluations reported to the pruner (default 5000)",
     )
     trial.add_argument(
         "--eval-episodes",
-        type=_positive_int,
+        type=positive_int,
         default=20,
         help="held-out layouts per evaluation (default 20)",
     )
@@ -153,7 +158,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     trial.add_argument("--device", default="cpu", help="torch device (default cpu)")
     trial.add_argument(
         "--torch-threads",
-        type=_positive_int,
+        type=positive_int,
         help="torch CPU threads (1 is fastest for small networks and several workers)",
     )
     output = parser.add_argument_group("results")
@@ -171,15 +176,20 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "format of `sb3-uav train --hyperparams`",
     )
     output.add_argument(
-        "--export-trial", type=_non_negative_int, metavar="N", help="export trial N instead"
+        "--export-trial", type=non_negative_int, metavar="N", help="export trial N instead"
     )
     output.add_argument("--no-plots", action="store_true", help="skip the PNG/HTML plots")
     add_config_arguments(parser)
 
 
 def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    if importlib.util.find_spec("optuna") is None:
-        parser.error("sb3-uav tune needs Optuna: pip install 'sb3-uav[tuning]'")
+    try:
+        import optuna  # noqa: F401  (the tuning extra; tuning.study needs it)
+    except ModuleNotFoundError as error:
+        if error.name != "optuna":
+            raise
+        print(f"error: {MISSING_OPTUNA}", file=sys.stderr)
+        return 1
     import yaml
 
     from sb3_uav.learners import load_hyperparams
@@ -314,11 +324,10 @@ def _positive_float(text: str) -> float:
     return value
 
 
-TUNE = register_subcommand(
-    Subcommand(
-        name="tune",
-        help="Optuna study of a learner's hyperparameters or of the AoI/energy Pareto front",
-        add_arguments=_add_tune_arguments,
-        run=_run_tune,
-    )
+TUNE = Subcommand(
+    name="tune",
+    help="Optuna study of a learner's hyperparameters or of the AoI/energy Pareto front",
+    add_arguments=_add_tune_arguments,
+    run=_run_tune,
 )
+"""``sb3-uav tune`` (registered by ``sb3_uav.cli``)."""

@@ -1,0 +1,174 @@
+"""Argument helpers shared by the ``sb3-uav`` subcommands, with no heavy imports.
+
+``sb3_uav.cli`` builds its parser from this module, ``envs.config`` and ``argparse`` only, so
+``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
+Stable-Baselines3, matplotlib or Optuna; a subcommand imports those when it runs. The
+subcommand modules (``sb3_uav.cli``, ``tuning.cli``, ``sb3_uav.benchmark``) import from here
+and never from each other, so there is no import cycle between them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from envs.config import UAVAoIConfig, field_names
+
+BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
+"""The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
+importing it (it imports torch); tests/test_packaging.py checks the two agree."""
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    """One ``sb3-uav`` subcommand.
+
+    :param name: the word on the command line.
+    :param help: one-line description for ``sb3-uav --help``.
+    :param add_arguments: adds the subcommand's arguments to its parser; imports nothing
+        heavy, it runs for every ``sb3-uav`` call.
+    :param run: runs it with the parsed arguments and its parser (for ``parser.error``);
+        returns the exit code. It imports the modules it needs.
+    """
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace, argparse.ArgumentParser], int]
+
+
+def learner_names() -> list[str]:
+    """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.learners.LEARNERS``)
+    once that module is loaded, so learners added with ``register_learner`` are offered;
+    before, the built-in ones (``BUILTIN_LEARNERS``), without importing torch.
+    """
+    learners = getattr(sys.modules.get("sb3_uav.learners"), "LEARNERS", None)
+    return sorted(BUILTIN_LEARNERS if learners is None else learners)
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the scenario arguments shared by every subcommand that builds an env.
+
+    :param parser: the subcommand's parser.
+    """
+    group = parser.add_argument_group("scenario")
+    group.add_argument(
+        "--config", type=Path, metavar="FILE.yaml", help="YAML mapping of UAVAoIConfig fields"
+    )
+    group.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="override one config field, after --config (repeatable), e.g. --set num_uavs=3",
+    )
+    group.add_argument(
+        "--aoi-weight",
+        type=float,
+        metavar="LAMBDA",
+        help="the reward's AoI weight lambda in [0, 1] (applied last)",
+    )
+
+
+def config_from_args(
+    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
+    base: UAVAoIConfig | None = None,
+) -> UAVAoIConfig:
+    """The scenario: ``base`` (default: the defaults), then ``--config``, then each ``--set``,
+    then ``--aoi-weight``.
+
+    Any problem (missing file, non-mapping YAML, unknown field, bad value) ends through
+    ``parser.error`` (exit code 2) with the reason.
+
+    :param args: parsed arguments of a parser given ``add_config_arguments``.
+    :param parser: that parser.
+    :param base: the configuration the arguments change.
+    """
+    values: dict[str, Any] = {} if base is None else base.to_dict()
+    if args.config is not None:
+        values.update(_read_yaml_config(args.config, parser))
+    for item in args.overrides:
+        name, value = _parse_override(item, parser)
+        values[name] = value
+    if args.aoi_weight is not None:
+        values["aoi_weight"] = args.aoi_weight
+    try:
+        return UAVAoIConfig.from_dict(values)
+    except ValueError as error:
+        parser.error(str(error))
+
+
+def _read_yaml_config(path: Path, parser: argparse.ArgumentParser) -> dict[str, Any]:
+    import yaml
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        parser.error(f"cannot read --config {str(path)!r}: {error.strerror or error}")
+    try:
+        # safe_load: a config file is data, never code.
+        values = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        parser.error(f"--config {str(path)!r} is not valid YAML: {error}")
+    if values is None:
+        return {}
+    if not isinstance(values, dict):
+        parser.error(
+            f"--config {str(path)!r} must hold a mapping of UAVAoIConfig fields, "
+            f"got {type(values).__name__}"
+        )
+    return values
+
+
+def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:
+    """``"field=value"`` -> ``(field, value converted to the field's type)``."""
+    name, sep, text = item.partition("=")
+    name, text = name.strip(), text.strip()
+    if not sep or not name:
+        parser.error(f"--set expects FIELD=VALUE, got {item!r}")
+    types = _config_field_types()
+    if name not in types:
+        parser.error(f"--set: unknown UAVAoIConfig field {name!r}; valid fields: {field_names()}")
+    field_type = types[name]
+    try:
+        return name, field_type(text)
+    except ValueError:
+        parser.error(f"--set {name}: {text!r} is not a valid {field_type.__name__}")
+
+
+def _config_field_types() -> dict[str, type]:
+    # The annotations are strings (postponed evaluation); get_type_hints resolves them.
+    hints = typing.get_type_hints(UAVAoIConfig)
+    return {field.name: hints[field.name] for field in dataclasses.fields(UAVAoIConfig)}
+
+
+def positive_int(text: str) -> int:
+    """``type=`` of an integer argument >= 1 (argparse reports anything else)."""
+    value = int_argument(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """``type=`` of an integer argument >= 0 (argparse reports anything else)."""
+    value = int_argument(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def int_argument(text: str) -> int:
+    """``type=`` of an integer argument (argparse reports a non-integer)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None

@@ -1,0 +1,409 @@
+"""Packaging: every third-party import is a declared requirement of sb3-uav, the optional parts
+(the ``tuning`` extra) stay optional, the CLI starts without its heavy modules, and CI installs
+through the README's commands."""
+
+from __future__ import annotations
+
+import ast
+import importlib.metadata
+import json
+import subprocess
+import sys
+import textwrap
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
+
+from sb3_uav.cli_args import BUILTIN_LEARNERS
+
+ROOT = Path(__file__).resolve().parents[1]
+DISTRIBUTION = "sb3-uav"
+PACKAGES = ("envs", "sb3_uav", "tuning")
+PACKAGE_EXTRAS = {"envs": (), "sb3_uav": (), "tuning": ("tuning",)}
+"""The extras whose requirements a package may import besides the core ones."""
+CLI_MODULE = "sb3_uav.cli"
+HEAVY = ("torch", "stable_baselines3", "matplotlib", "optuna")
+"""Modules that ``sb3-uav --help`` and ``sb3-uav COMMAND --help`` must not import."""
+
+
+@dataclass(frozen=True)
+class Import:
+    """One absolute import statement's top-level name.
+
+    :param module: the importing module, dotted (``sb3_uav.evaluation``).
+    :param path: its file.
+    :param line: the statement's line.
+    :param name: the imported top-level name (``scipy`` for ``from scipy import stats``).
+    :param dotted: the whole imported module name (``scipy.stats``).
+    :param lazy: True inside a function (runs when called, not on import).
+    """
+
+    module: str
+    path: Path
+    line: int
+    name: str
+    dotted: str
+    lazy: bool
+
+    def where(self) -> str:
+        return f"{self.path.relative_to(ROOT)}:{self.line}"
+
+
+class _ImportCollector(ast.NodeVisitor):
+    def __init__(self, module: str, path: Path) -> None:
+        self.module, self.path = module, path
+        self.imports: list[Import] = []
+        self._depth = 0
+
+    def _function(self, node: ast.AST) -> None:
+        self._depth += 1
+        self.generic_visit(node)
+        self._depth -= 1
+
+    visit_FunctionDef = visit_AsyncFunctionDef = visit_Lambda = _function
+
+    def _add(self, node: ast.stmt, dotted: str) -> None:
+        self.imports.append(
+            Import(
+                self.module, self.path, node.lineno, dotted.split(".")[0], dotted, self._depth > 0
+            )
+        )
+
+    def visit_Import(self, node: ast.Import) -> None:
+        for alias in node.names:
+            self._add(node, alias.name)
+
+    def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
+        # Relative imports are the project's own modules.
+        if node.level == 0 and node.module:
+            self._add(node, node.module)
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def project_files() -> dict[str, Path]:
+    """Every module of the project's packages, by dotted name."""
+    return {
+        module_name(path): path
+        for package in PACKAGES
+        for path in sorted((ROOT / package).rglob("*.py"))
+    }
+
+
+def imports_of(path: Path) -> list[Import]:
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    collector = _ImportCollector(module_name(path), path)
+    collector.visit(tree)
+    return collector.imports
+
+
+def docstring_of(path: Path) -> str:
+    return ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+
+
+def is_third_party(name: str) -> bool:
+    return name not in sys.stdlib_module_names and name not in PACKAGES
+
+
+def requirements_by_extra(requirements: list[str], extras: list[str]) -> dict[str, set[str]]:
+    """Canonical distribution names per extra (``""``: the core requirements).
+
+    :param requirements: ``Requires-Dist`` lines (``importlib.metadata.requires``).
+    :param extras: the distribution's extras (``Provides-Extra``).
+    """
+    declared: dict[str, set[str]] = {extra: set() for extra in ("", *extras)}
+    for text in requirements:
+        requirement = Requirement(text)
+        for extra in declared:
+            if requirement.marker is None or requirement.marker.evaluate({"extra": extra}):
+                declared[extra].add(canonicalize_name(requirement.name))
+    # A requirement for every extra and for none is a core one; an extra lists what it adds.
+    for extra in extras:
+        declared[extra] -= declared[""]
+    return declared
+
+
+def installed_requirements() -> tuple[list[str], list[str]]:
+    """The installed sb3-uav's ``Requires-Dist`` lines and extras."""
+    metadata = importlib.metadata.metadata(DISTRIBUTION)
+    return importlib.metadata.requires(DISTRIBUTION) or [], metadata.get_all("Provides-Extra") or []
+
+
+def cli_import_closure(files: dict[str, Path]) -> set[str]:
+    """The project modules that ``import sb3_uav.cli`` loads: module-level imports only,
+    parent packages included."""
+    seen: set[str] = set()
+    pending = [CLI_MODULE]
+    while pending:
+        module = pending.pop()
+        parts = module.split(".")
+        for end in range(1, len(parts) + 1):
+            name = ".".join(parts[:end])
+            if name in files and name not in seen:
+                seen.add(name)
+                for found in imports_of(files[name]):
+                    if not found.lazy and found.name in PACKAGES:
+                        pending.append(found.dotted)
+                        # ``from sb3_uav import plots`` imports the module sb3_uav.plots.
+                        pending.extend(
+                            f"{found.dotted}.{alias.name}"
+                            for alias in _from_names(files[name], found.line)
+                        )
+    return seen
+
+
+def _from_names(path: Path, line: int) -> list[ast.alias]:
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.lineno == line:
+            return node.names
+    return []
+
+
+def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
+    """One line per third-party import of envs/, sb3_uav/ or tuning/ that the requirements
+    do not provide where it is imported (empty: all declared).
+
+    envs/ and sb3_uav/ may import core requirements only, tuning/ also the ``tuning`` extra.
+    Besides, a module of sb3_uav that documents an extra (``sb3-uav[EXTRA]`` in its
+    docstring) may import that extra's requirements inside functions, and the modules
+    ``import sb3_uav.cli`` loads may import nothing but core requirements at module level
+    (the CLI must start without any extra).
+    """
+    declared = requirements_by_extra(requirements, extras)
+    providers = importlib.metadata.packages_distributions()
+    files = project_files()
+    cli_modules = cli_import_closure(files)
+    problems = []
+    for module, path in files.items():
+        package = module.split(".")[0]
+        documented = [extra for extra in extras if f"{DISTRIBUTION}[{extra}]" in docstring_of(path)]
+        for found in imports_of(path):
+            if not is_third_party(found.name):
+                continue
+            distributions = {canonicalize_name(d) for d in providers.get(found.name, [])}
+            if not distributions:
+                problems.append(f"{found.where()}: {found.name!r} is not installed")
+                continue
+            allowed = set(declared[""])
+            if not (module in cli_modules and not found.lazy):
+                for extra in PACKAGE_EXTRAS[package]:
+                    allowed |= declared.get(extra, set())
+                if package == "sb3_uav" and found.lazy:
+                    for extra in documented:
+                        allowed |= declared[extra]
+            if not distributions & allowed:
+                scope = "core" if module in cli_modules and not found.lazy else "core, extras"
+                problems.append(
+                    f"{found.where()}: imports {found.name!r} (distribution "
+                    f"{' or '.join(sorted(distributions))}), not a requirement of "
+                    f"{DISTRIBUTION} that {module} may import here ({scope}: "
+                    f"{sorted(allowed - declared[''])})"
+                )
+    return problems
+
+
+def test_every_import_is_a_declared_requirement():
+    problems = undeclared_imports(*installed_requirements())
+    assert not problems, "\n".join(problems)
+
+
+def test_a_missing_requirement_is_found():
+    requirements, extras = installed_requirements()
+    without_scipy = [line for line in requirements if Requirement(line).name != "scipy"]
+    assert len(without_scipy) < len(requirements)
+    problems = undeclared_imports(without_scipy, extras)
+    assert any(
+        line.startswith("sb3_uav/evaluation.py:") and "'scipy'" in line for line in problems
+    ), problems
+    # tuning/ needs its extra: without it, its Optuna imports are undeclared.
+    problems = undeclared_imports(requirements, [e for e in extras if e != "tuning"])
+    assert any(line.startswith("tuning/study.py:") and "'optuna'" in line for line in problems)
+
+
+def test_the_installed_metadata_is_the_pyproject():
+    tomllib = pytest.importorskip("tomllib")
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    extras = sorted(project.get("optional-dependencies", {}))
+
+    def specifiers(lines: list[str]) -> dict[str, str]:
+        parsed = (Requirement(line) for line in lines)
+        return {canonicalize_name(r.name): str(r.specifier) for r in parsed}
+
+    written = {"": specifiers(project["dependencies"])}
+    written.update({e: specifiers(project["optional-dependencies"][e]) for e in extras})
+    requirements, installed_extras = installed_requirements()
+    installed: dict[str, dict[str, str]] = {extra: {} for extra in ("", *installed_extras)}
+    for line in requirements:
+        requirement = Requirement(line)
+        marker = requirement.marker
+        extra = (
+            ""
+            if marker is None
+            else next(e for e in installed_extras if marker.evaluate({"extra": e}))
+        )
+        installed[extra][canonicalize_name(requirement.name)] = str(requirement.specifier)
+    assert installed == written, (
+        'the installed sb3-uav is not the pyproject\'s: rerun pip install -e ".[dev]"'
+    )
+
+
+def test_the_dev_extra_installs_the_tuning_extra():
+    # CI installs ".[dev]" only and runs the tuning tests.
+    requirements, extras = installed_requirements()
+    declared = requirements_by_extra(requirements, extras)
+    assert declared["tuning"] <= declared["dev"], sorted(declared["tuning"] - declared["dev"])
+
+
+def test_envs_never_imports_torch_or_stable_baselines3():
+    found = [
+        f"{item.where()}: {item.dotted}"
+        for module, path in project_files().items()
+        if module.split(".")[0] == "envs"
+        for item in imports_of(path)
+        if item.name in ("torch", "stable_baselines3")
+    ]
+    assert not found
+
+
+def test_the_cli_closure_is_followed():
+    closure = cli_import_closure(project_files())
+    assert {"sb3_uav.cli", "sb3_uav.cli_args", "envs", "envs.config", "tuning.cli"} <= closure
+    assert "tuning.study" not in closure and "sb3_uav.learners" not in closure
+
+
+def run_python(script: str, *argv: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(script), *argv],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_help_imports_no_heavy_module():
+    done = run_python(
+        f"""
+        import contextlib, io, json, sys
+        from sb3_uav.cli import SUBCOMMANDS, build_parser, main
+
+        heavy = {HEAVY!r}
+        build_parser()
+        print(sorted(m for m in heavy if m in sys.modules))
+        helps = {{}}
+        for argv in (["--help"], *([name, "--help"] for name in SUBCOMMANDS)):
+            out = io.StringIO()
+            with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
+                main(argv)
+            helps[" ".join(argv)] = out.getvalue()
+        print(sorted(m for m in heavy if m in sys.modules))
+        print(json.dumps(sorted(name for name, text in helps.items() if "usage: sb3-uav" in text)))
+        """
+    )
+    assert done.returncode == 0, done.stderr
+    after_parser, after_helps, helped = done.stdout.splitlines()
+    assert after_parser == "[]"
+    assert after_helps == "[]"
+    assert set(json.loads(helped)) >= {
+        "--help",
+        "evaluate --help",
+        "train --help",
+        "tune --help",
+        "benchmark --help",
+    }
+
+
+def test_builtin_learner_names_are_the_learners():
+    done = run_python(
+        "import json; from sb3_uav.learners import LEARNERS; print(json.dumps(sorted(LEARNERS)))"
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == sorted(BUILTIN_LEARNERS)
+
+
+def _tuning_only_import_names() -> list[str]:
+    """Import names of the distributions that only the ``tuning`` extra brings."""
+    declared = requirements_by_extra(*installed_requirements())
+    providers = importlib.metadata.packages_distributions()
+    names = {
+        name
+        for name, distributions in providers.items()
+        if {canonicalize_name(d) for d in distributions} <= declared["tuning"]
+        and name.isidentifier()
+    }
+    assert "optuna" in names
+    return sorted(names)
+
+
+WITHOUT_TUNING = """
+import sys
+for name in {names!r}:
+    sys.modules[name] = None  # "import optuna" now raises ModuleNotFoundError
+{body}
+"""
+"""A script run as if the ``tuning`` extra were not installed."""
+
+
+def run_without_tuning(body: str, *argv: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    script = WITHOUT_TUNING.format(names=_tuning_only_import_names(), body=textwrap.dedent(body))
+    return run_python(script, *argv, cwd=cwd)
+
+
+CLI = "from sb3_uav.cli import main\nsys.exit(main(sys.argv[1:]))"
+
+
+def test_core_modules_import_without_the_tuning_extra():
+    modules = [m for m in project_files() if m.split(".")[0] in ("envs", "sb3_uav")]
+    done = run_without_tuning(
+        f"""
+        import importlib
+        for module in {modules!r}:
+            importlib.import_module(module)
+        print("ok")
+        """
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+def test_evaluate_and_train_run_without_the_tuning_extra(tmp_path):
+    evaluate = ["evaluate", "--policy", "greedy", "--episodes", "2", "--json", "--no-progress"]
+    done = run_without_tuning(CLI, *evaluate)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["n_episodes"] == 2
+    out = tmp_path / "models" / "ddpg"
+    train = [
+        "train", "--algo", "ddpg", "--timesteps", "40", "--eval-freq", "0", "--out", str(out),
+        "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
+        "--no-progress",
+    ]  # fmt: skip
+    done = run_without_tuning(CLI, *train, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert out.with_suffix(".zip").exists()
+
+
+def test_tune_without_optuna_names_the_extra(tmp_path):
+    done = run_without_tuning(CLI, "tune", "--algo", "ddpg", "--n-trials", "0", cwd=tmp_path)
+    assert done.returncode != 0
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert "sb3-uav[tuning]" in lines[0] and 'pip install -e ".[tuning]"' in lines[0]
+    assert not list(tmp_path.iterdir())  # no study, no storage file
+
+
+def test_ci_installs_and_tests_through_the_readme_commands():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    ci = {line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()}
+    test_line = next(line for line in readme.splitlines() if line.endswith("python -m pytest -q"))
+    commands = [command.strip() for command in test_line.split("&&")]
+    assert commands[0].startswith("pip install torch==")
+    for command in commands:
+        assert command in ci, f"the README's {command!r} is not a line of .ci/run"
+    assert "python -m pytest -q -m slow" in readme
+    assert "python -m pytest -q -m slow" in ci
