@@ -75,6 +75,7 @@ RESULT_COLUMNS = (
     "eval_episodes",
     *(name for metric in METRICS for name in (metric, f"{metric}_ci95")),
     "train_seconds",
+    "train_cpu_seconds",
     "eval_seconds",
     "wall_seconds",
 )
@@ -85,6 +86,7 @@ CURVE_COLUMNS = (
     "timesteps",
     "env_steps",
     "episodes",
+    "cpu_seconds",
     *(name for metric in METRICS for name in (metric, f"{metric}_ci95")),
     "power_w",
     "power_w_ci95",
@@ -409,6 +411,8 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     per_step = preset.timesteps_per_env_step(job.method)
     curve: list[dict[str, Any]] = []
     start = time.perf_counter()
+    start_cpu = time.process_time()
+    cpu_before = 0.0
     if job.kind == "learner":
         learner = get_learner(job.method)
         timesteps = preset.env_steps * per_step
@@ -429,9 +433,17 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         )
         curve_file = runs / f"{job.name}.curve.jsonl"
         _keep_curve_up_to_checkpoint(curve_file, run)
+        # CPU seconds of this process (one torch thread per worker) plus, for a resumed run,
+        # those its earlier part had spent up to its last kept curve point.
+        kept = _read_curve(curve_file) if curve_file.exists() else []
+        cpu_before = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
 
         def record_point(num_timesteps: int, result: Any) -> bool:
-            point = {"timesteps": int(num_timesteps), "summary": result.summary()}
+            point = {
+                "timesteps": int(num_timesteps),
+                "cpu_seconds": cpu_before + time.process_time() - start_cpu,
+                "summary": result.summary(),
+            }
             with open(curve_file, "a", encoding="utf-8") as handle:
                 handle.write(json.dumps(point) + "\n")
             return True
@@ -445,6 +457,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         policy, observation_fn = make_heuristic(job.method, config, seed=job.seed), None
         model_file = None
     train_seconds = time.perf_counter() - start
+    train_cpu_seconds = cpu_before + time.process_time() - start_cpu
     result = evaluate_policy(
         policy,
         config,
@@ -461,6 +474,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         "timesteps": timesteps,
         "timesteps_per_env_step": per_step,
         "train_seconds": train_seconds,
+        "train_cpu_seconds": train_cpu_seconds,
         "eval_seconds": eval_seconds,
         "wall_seconds": train_seconds + eval_seconds,
         "model": model_file,
@@ -681,6 +695,8 @@ def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Pa
                     )
                 },
                 "train_seconds": record["train_seconds"],
+                # Runs recorded before CPU time was measured have none.
+                "train_cpu_seconds": record.get("train_cpu_seconds", float("nan")),
                 "eval_seconds": record["eval_seconds"],
                 "wall_seconds": record["wall_seconds"],
             }
@@ -696,6 +712,7 @@ def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Pa
                     "timesteps": point["timesteps"],
                     "env_steps": env_steps,
                     "episodes": env_steps / config.episode_length,
+                    "cpu_seconds": point.get("cpu_seconds", float("nan")),
                     **{
                         name: value
                         for metric in METRICS

@@ -8,6 +8,8 @@ or ``centralized`` (one slot sees all agents, for MADDPG).
 from __future__ import annotations
 
 import copy
+import math
+import numbers
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any
@@ -16,11 +18,16 @@ import numpy as np
 import yaml
 from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+)
 from torch import nn
 
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.maddpg import MADDPG, MATD3
+from sb3_uav.noise import ScheduledActionNoise
 
 
 @dataclass(frozen=True)
@@ -87,8 +94,18 @@ def load_hyperparams(path: str) -> dict[str, Any]:
 
 
 def merge_hyperparams(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``changes``, recursing into nested mappings (``policy_kwargs``)."""
+    """``base`` updated by ``changes``, recursing into nested mappings (``policy_kwargs``).
+
+    The update-to-data ratio is given one way: ``changes`` that set ``train_freq`` or
+    ``gradient_steps`` drop ``base``'s ``updates_per_episode``, and ``changes`` that set
+    ``updates_per_episode`` drop ``base``'s ``train_freq`` and ``gradient_steps``.
+    """
     merged = copy.deepcopy(base)
+    if {"train_freq", "gradient_steps"} & set(changes):
+        merged.pop("updates_per_episode", None)
+    if "updates_per_episode" in changes:
+        merged.pop("train_freq", None)
+        merged.pop("gradient_steps", None)
     for key, value in changes.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
             merged[key] = merge_hyperparams(merged[key], value)
@@ -101,26 +118,48 @@ _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": n
 _NOISES = {"normal": NormalActionNoise, "ornstein_uhlenbeck": OrnsteinUhlenbeckActionNoise}
 
 
-def sb3_kwargs(hyperparams: dict[str, Any], action_dim: int = 2) -> dict[str, Any]:
+def sb3_kwargs(
+    hyperparams: dict[str, Any],
+    action_shape: tuple[int, ...] = (2,),
+    env_copies: int = 1,
+    episode_length: int = 25,
+) -> dict[str, Any]:
     """Turn hyperparameter data into SB3 constructor kwargs.
 
-    ``action_noise: {type: normal|ornstein_uhlenbeck, sigma: s}`` becomes an action-noise
-    object and ``policy_kwargs.activation_fn: relu|tanh|elu|leaky_relu`` a torch module class;
-    everything else passes through unchanged.
+    - ``action_noise: {type: normal|ornstein_uhlenbeck, sigma: s}`` becomes an action-noise
+      object of shape ``action_shape``; with ``decay_episodes: E`` (and optionally
+      ``initial_scale``, default 1, and ``final_scale``, default 0) its scale falls linearly
+      over the first E joint episodes (:class:`sb3_uav.noise.ScheduledActionNoise`), the
+      authors' schedule.
+    - ``updates_per_episode: u`` sets the update-to-data ratio in joint episodes: one SB3
+      ``train`` call every ``episode_length`` vector steps (every env copy has then finished
+      one episode) with ``round(u * env_copies)`` gradient steps, i.e. u batch updates per
+      joint episode whatever the number of copies (the authors' regime is u = 1). It replaces
+      ``train_freq`` / ``gradient_steps``, which may not be given with it (``null`` unsets
+      it, as the paper-literal regime file does).
+    - ``policy_kwargs.activation_fn: relu|tanh|elu|leaky_relu`` becomes a torch module class.
+
+    Everything else passes through unchanged.
+
+    :param hyperparams: the resolved hyperparameters (YAML data).
+    :param action_shape: shape of one VecEnv slot's action: ``(2,)`` per UAV, ``(N, 2)`` for
+        the centralized view.
+    :param env_copies: scenario copies stepped in parallel (the ``n_envs`` of training).
+    :param episode_length: slots per episode (``config.episode_length``).
     """
     kwargs = copy.deepcopy(hyperparams)
     noise = kwargs.pop("action_noise", None)
     if noise is not None:
-        if not isinstance(noise, dict) or noise.get("type") not in _NOISES:
-            raise ValueError(
-                f"action_noise must be a mapping with type in {sorted(_NOISES)}, got {noise!r}"
-            )
-        sigma = float(noise.get("sigma", 0.1))
-        if sigma < 0:
-            raise ValueError(f"action_noise.sigma must be >= 0, got {sigma}")
-        kwargs["action_noise"] = _NOISES[noise["type"]](
-            mean=np.zeros(action_dim), sigma=sigma * np.ones(action_dim)
-        )
+        kwargs["action_noise"] = _action_noise(noise, action_shape, env_copies, episode_length)
+    updates = kwargs.pop("updates_per_episode", None)
+    if updates is not None:
+        clash = sorted({"train_freq", "gradient_steps"} & set(kwargs))
+        if clash:
+            raise ValueError(f"updates_per_episode replaces {clash}: give one or the other")
+        if isinstance(updates, bool) or not isinstance(updates, numbers.Real) or updates <= 0:
+            raise ValueError(f"updates_per_episode must be a number > 0, got {updates!r}")
+        kwargs["train_freq"] = (int(episode_length), "step")
+        kwargs["gradient_steps"] = max(1, round(updates * env_copies))
     policy_kwargs = kwargs.get("policy_kwargs") or {}
     activation = policy_kwargs.get("activation_fn")
     if isinstance(activation, str):
@@ -133,3 +172,40 @@ def sb3_kwargs(hyperparams: dict[str, Any], action_dim: int = 2) -> dict[str, An
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     return kwargs
+
+
+_NOISE_KEYS = {"type", "sigma", "decay_episodes", "initial_scale", "final_scale"}
+
+
+def _action_noise(
+    noise: Any, action_shape: tuple[int, ...], env_copies: int, episode_length: int
+) -> ActionNoise:
+    """The ActionNoise described by an ``action_noise`` mapping (see ``sb3_kwargs``)."""
+    if not isinstance(noise, dict) or noise.get("type") not in _NOISES:
+        raise ValueError(
+            f"action_noise must be a mapping with type in {sorted(_NOISES)}, got {noise!r}"
+        )
+    unknown = sorted(set(noise) - _NOISE_KEYS)
+    if unknown:
+        raise ValueError(f"action_noise: unknown key(s) {unknown}; known: {sorted(_NOISE_KEYS)}")
+    sigma = float(noise.get("sigma", 0.1))
+    if not np.isfinite(sigma) or sigma < 0:
+        raise ValueError(f"action_noise.sigma must be a finite number >= 0, got {sigma}")
+    base = _NOISES[noise["type"]](mean=np.zeros(action_shape), sigma=np.full(action_shape, sigma))
+    decay_episodes = noise.get("decay_episodes")
+    if decay_episodes is None:
+        return base
+    if (
+        isinstance(decay_episodes, bool)
+        or not isinstance(decay_episodes, numbers.Real)
+        or decay_episodes <= 0
+    ):
+        raise ValueError(f"action_noise.decay_episodes must be > 0, got {decay_episodes!r}")
+    # One noise call per vector step; each vector step advances every copy by one slot.
+    decay_steps = max(1, math.ceil(decay_episodes * episode_length / env_copies))
+    return ScheduledActionNoise(
+        base,
+        decay_steps,
+        initial_scale=float(noise.get("initial_scale", 1.0)),
+        final_scale=float(noise.get("final_scale", 0.0)),
+    )

@@ -106,7 +106,10 @@ class TrainingRun:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        # ``out`` is a stem: ``models/ddpg_lam0.5`` keeps its ".5"; only a ".zip" is dropped.
         self.out = Path(self.out)
+        if self.out.suffix == ".zip":
+            self.out = self.out.with_suffix("")
         self.resolved_hyperparams = merge_hyperparams(
             default_hyperparams(self.algo), self.hyperparams
         )
@@ -117,11 +120,11 @@ class TrainingRun:
 
     @property
     def model_path(self) -> Path:
-        return self.out.with_suffix(".zip")
+        return self.out.parent / f"{self.out.name}.zip"
 
     @property
     def config_path(self) -> Path:
-        return self.out.with_suffix(".yaml")
+        return self.out.parent / f"{self.out.name}.yaml"
 
     @property
     def checkpoint_dir(self) -> Path:
@@ -160,7 +163,12 @@ def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
 
 def build_model(run: TrainingRun, env: VecEnv) -> BaseAlgorithm:
     """A fresh model of ``run``'s learner with its resolved hyperparameters."""
-    kwargs = sb3_kwargs(run.resolved_hyperparams, action_dim=2)
+    kwargs = sb3_kwargs(
+        run.resolved_hyperparams,
+        action_shape=env.action_space.shape,
+        env_copies=run.n_envs,
+        episode_length=run.config.episode_length,
+    )
     return run.learner.algorithm(
         run.learner.policy,
         env,
@@ -244,7 +252,7 @@ def train(
 def load_run_config(model_path: str | Path) -> dict[str, Any]:
     """The resolved run configuration written beside a trained model (``NAME.yaml``)."""
     model_path = Path(model_path)
-    config_path = model_path.with_suffix(".yaml")
+    config_path = model_path.parent / f"{model_path.name.removesuffix('.zip')}.yaml"
     if not config_path.exists():
         raise ValueError(
             f"{config_path} not found: sb3-uav writes it beside every model it trains; it "

@@ -153,8 +153,11 @@ def test_builtin_presets():
     assert paper.env_steps == 50_000 * 25
     assert paper.aoi_weights == pytest.approx(np.linspace(0.0, 1.0, 11))
     assert len(paper.seeds) > 1
+    # The authors' regime: 32 copies, the learners' default one update per joint episode.
+    assert paper.n_envs == 32 and paper.base_config.reward_mode == "difference"
+    assert set(paper.learners) == {"cadtc", "cadtc-nosc", "ddpg", "maddpg"}
+    assert set(quick.learners) == {"cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3"}
     for preset in (quick, paper):
-        assert set(preset.learners) == {"cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3"}
         assert set(preset.heuristics) == {"random", "greedy", "auction"}
         assert preset.curve_aoi_weight == 0.5
 

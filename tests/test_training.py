@@ -13,7 +13,7 @@ from envs import UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.callbacks import latest_checkpoint
 from sb3_uav.learners import default_hyperparams, sb3_kwargs
-from sb3_uav.training import TrainingRun, load_model, train
+from sb3_uav.training import TrainingRun, load_model, load_run_config, train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
@@ -108,6 +108,16 @@ def test_default_hyperparams_are_the_authors():
     assert kwargs["action_noise"]().shape == (2,)
     with pytest.raises(ValueError, match="action_noise"):
         sb3_kwargs({"action_noise": {"type": "pink"}})
+
+
+def test_out_is_a_stem_even_with_dots_in_the_name(tmp_path):
+    run = TrainingRun("ddpg", out=tmp_path / "ddpg_lam0.5_seed1")
+    assert run.model_path == tmp_path / "ddpg_lam0.5_seed1.zip"
+    assert run.config_path == tmp_path / "ddpg_lam0.5_seed1.yaml"
+    assert run.checkpoint_dir == tmp_path / "ddpg_lam0.5_seed1_checkpoints"
+    assert TrainingRun("ddpg", out=tmp_path / "m.zip").model_path == tmp_path / "m.zip"
+    run.config_path.write_text("algo: ddpg\nscenario: {}\n")
+    assert load_run_config(run.model_path)["algo"] == "ddpg"
 
 
 def test_bad_run_arguments_raise(tmp_path):

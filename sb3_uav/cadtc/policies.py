@@ -14,7 +14,9 @@ validity mask. Its features extractor has the paper's three modules:
    (CADTC-noSC), fed to the policy MLP and a tanh.
 
 The critic is the paper's decentralized ``Q(o_n, a_n)``: its own extractor keeps only the local
-part of the joint observation.
+part of the joint observation. With ``critic_observation="joint"`` it reads the whole joint
+observation instead (``Q(o_n, o_neighbours, a_n)``): training-time information only, the actor
+stays decentralized.
 """
 
 from __future__ import annotations
@@ -25,7 +27,11 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.policies import ContinuousCritic
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    FlattenExtractor,
+    create_mlp,
+)
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
@@ -34,6 +40,7 @@ from envs.uav_aoi.joint_observation import JointObservationLayout
 
 DEFAULT_NUM_NEIGHBOURS = 2
 DEFAULT_NET_ARCH = {"pi": [128, 128, 64], "qf": [128, 128, 64]}
+CRITIC_OBSERVATIONS = ("local", "joint")
 
 
 def joint_layout_of(observation_space: spaces.Space, num_neighbours: int) -> JointObservationLayout:
@@ -203,8 +210,12 @@ class CADTCPolicy(TD3Policy):
     is :class:`CADTCExtractor` (configure it through ``features_extractor_kwargs``:
     ``num_neighbours``, ``encoder_arch``, ``gru_hidden_size``, ``skip_connection``) and
     ``net_arch`` is ``{"pi": [128, 128, 64], "qf": [128, 128, 64]}`` (authors' README). The
-    critics always read the local observation only, through a
-    :class:`LocalObservationExtractor`, so ``share_features_extractor`` must stay False.
+    critics have their own extractor, so ``share_features_extractor`` must stay False.
+
+    :param critic_observation: ``"local"`` (the paper): the critics read the local observation
+        only, through a :class:`LocalObservationExtractor`; ``"joint"``: they read the whole
+        joint observation (own and neighbours' observations and the mask), which gives each
+        critic the information to tell its own action's effect from its neighbours'.
     """
 
     def __init__(
@@ -221,7 +232,14 @@ class CADTCPolicy(TD3Policy):
         optimizer_kwargs: dict[str, Any] | None = None,
         n_critics: int = 2,
         share_features_extractor: bool = False,
+        critic_observation: str = "local",
     ) -> None:
+        if critic_observation not in CRITIC_OBSERVATIONS:
+            raise ValueError(
+                f"CADTCPolicy: critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, "
+                f"got {critic_observation!r}"
+            )
+        self.critic_observation = critic_observation
         if share_features_extractor:
             raise ValueError(
                 "CADTCPolicy: share_features_extractor must be False (the critic reads only "
@@ -249,9 +267,18 @@ class CADTCPolicy(TD3Policy):
     def make_critic(
         self, features_extractor: BaseFeaturesExtractor | None = None
     ) -> ContinuousCritic:
-        local = LocalObservationExtractor(self.observation_space, self.num_neighbours)
-        critic_kwargs = self._update_features_extractor(self.critic_kwargs, local)
+        if self.critic_observation == "joint":
+            extractor: BaseFeaturesExtractor = FlattenExtractor(self.observation_space)
+        else:
+            extractor = LocalObservationExtractor(self.observation_space, self.num_neighbours)
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, extractor)
         return ContinuousCritic(**critic_kwargs).to(self.device)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {
+            **super()._get_constructor_parameters(),
+            "critic_observation": self.critic_observation,
+        }
 
 
 class CADTCnoSCPolicy(CADTCPolicy):

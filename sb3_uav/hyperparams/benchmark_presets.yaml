@@ -44,19 +44,20 @@ quick:
 
 paper:
   description: >-
-    The authors' budget: 50,000 episodes x 25 steps (1.25 M env steps) per run, lambda 0 to
-    1 in steps of 0.1, 5 seeds, every learner at its default hyperparameters (the authors'
-    published settings, one gradient step per agent transition). 330 training runs: at
-    the ~70 ms per env step measured on one CPU thread (docs/algorithms.md) a run takes about
-    a day, so use a big machine and many --jobs; finished runs are kept, so it can be
-    stopped and resumed.
+    The authors' budget and regime: 50,000 episodes x 25 steps (1.25 M env steps) per run,
+    32 env copies stepped together, one batch-1024 update per joint episode, exploration
+    noise decaying from 1 to 0 over the first 20,000 episodes (the learners' defaults), and
+    each UAV trained on its difference reward (the evaluation always scores the team
+    reward). lambda 0 to 1 in steps of 0.1, 3 seeds, CADTC, CADTC-noSC, DDPG and MADDPG.
+    Finished runs are kept, so it can be stopped and resumed; `--aoi-weights 0.5` and
+    `--seeds 0` shrink it (see `sb3-uav benchmark --help`).
   small_budget: false
-  learners: [cadtc, cadtc-nosc, ddpg, td3, maddpg, matd3]
+  learners: [cadtc, cadtc-nosc, ddpg, maddpg]
   heuristics: [random, greedy, auction]
   aoi_weights: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
-  seeds: [0, 1, 2, 3, 4]
+  seeds: [0, 1, 2]
   env_steps: 1250000
-  n_envs: 1
+  n_envs: 32
   learning_starts_env_steps: null
   eval_episodes: 100
   eval_seed: 0
@@ -65,5 +66,5 @@ paper:
   curve_aoi_weight: 0.5
   checkpoint_every_env_steps: 125000
   tensorboard: true
-  scenario: {}
+  scenario: {reward_mode: difference}
   hyperparams: {}

@@ -4,11 +4,12 @@
 # their config file disagree on gamma (0.95 / 0.96) and tau (0.001 / 0.01); we follow the
 # config file, the values their code actually ran with.
 #
-# Update-to-data ratio: the paper's Algorithm 1 makes one gradient step per agent per env
-# step, i.e. one update per agent transition. With the parameter-sharing VecEnv one vector
-# step stores n_envs * N transitions, and SB3's gradient_steps: -1 makes exactly that many
-# updates, so train_freq: 1 with gradient_steps: -1 keeps the paper's ratio of 1 for any
-# n_envs and N.
+# Training regime: the one the authors' code runs (their `steps_per_update: 25`, 50,000
+# episodes): one batch-1024 update per joint episode (`updates_per_episode: 1`: one SB3 train
+# call every episode_length vector steps with one gradient step per env copy), and an
+# exploration noise whose scale falls linearly from 1 to 0 over the first 20,000 joint
+# episodes. The paper's Algorithm 1 read literally (one update per agent transition, constant
+# noise) is sb3_uav/hyperparams/regimes/paper-literal.yaml (`--hyperparams` it).
 #
 # learning_starts and buffer_size count transitions (agent slots), as SB3 does.
 common: &common
@@ -18,11 +19,12 @@ common: &common
   batch_size: 1024
   buffer_size: 100000
   learning_starts: 2500
-  train_freq: 1
-  gradient_steps: -1
+  updates_per_episode: 1
   action_noise:
     type: normal
-    sigma: 0.1
+    sigma: 0.3
+    decay_episodes: 20000
+    final_scale: 0.0
 
 cadtc:
   <<: *common
@@ -47,8 +49,8 @@ td3:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
 
 # MADDPG / MATD3 on the centralized env: one SB3 timestep is one *joint* transition (all N
-# UAVs), so buffer_size and learning_starts count env steps here, and gradient_steps: -1
-# makes one joint update (every agent's actor and critic loss at once) per env step.
+# UAVs), so buffer_size and learning_starts count env steps here; one update is one joint
+# update (every agent's actor and critic loss at once).
 maddpg:
   <<: *common
   policy_kwargs:
