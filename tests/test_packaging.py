@@ -190,20 +190,20 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
             if not distributions:
                 problems.append(f"{found.where()}: {found.name!r} is not installed")
                 continue
+            core_only = module in cli_modules and not found.lazy
+            extras_allowed = [] if core_only else list(PACKAGE_EXTRAS[package])
+            if package == "sb3_uav" and found.lazy:
+                extras_allowed += documented
             allowed = set(declared[""])
-            if not (module in cli_modules and not found.lazy):
-                for extra in PACKAGE_EXTRAS[package]:
-                    allowed |= declared.get(extra, set())
-                if package == "sb3_uav" and found.lazy:
-                    for extra in documented:
-                        allowed |= declared[extra]
+            for extra in extras_allowed:
+                allowed |= declared.get(extra, set())
             if not distributions & allowed:
-                scope = "core" if module in cli_modules and not found.lazy else "core, extras"
                 problems.append(
                     f"{found.where()}: imports {found.name!r} (distribution "
-                    f"{' or '.join(sorted(distributions))}), not a requirement of "
-                    f"{DISTRIBUTION} that {module} may import here ({scope}: "
-                    f"{sorted(allowed - declared[''])})"
+                    f"{' or '.join(sorted(distributions))}), not a core requirement of "
+                    f"{DISTRIBUTION}"
+                    + "".join(f" nor one of its [{extra}] extra" for extra in extras_allowed)
+                    + (" (a module that sb3_uav.cli loads, at module level)" if core_only else "")
                 )
     return problems
 
