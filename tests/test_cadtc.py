@@ -130,6 +130,30 @@ def test_save_load_equal_predictions(tmp_path):
     )
 
 
+def test_joint_critic_reads_the_whole_joint_observation_and_round_trips(tmp_path):
+    env = make_cadtc_vec_env(SMALL, n_envs=1, seed=0)
+    model = DDPG(
+        CADTCPolicy,
+        env,
+        seed=0,
+        learning_starts=32,
+        batch_size=32,
+        device="cpu",
+        policy_kwargs={"critic_observation": "joint"},
+    )
+    model.learn(64)
+    joint_size = env.observation_space.shape[0]
+    assert model.critic.features_extractor.features_dim == joint_size
+    # The actor is unchanged: still the decentralized CADTC extractor.
+    assert isinstance(model.actor.features_extractor, CADTCExtractor)
+    model.save(tmp_path / "joint.zip")
+    loaded = DDPG.load(tmp_path / "joint.zip", device="cpu")
+    assert loaded.policy.critic_observation == "joint"
+    assert loaded.critic.features_extractor.features_dim == joint_size
+    with pytest.raises(ValueError, match="critic_observation must be one of"):
+        DDPG(CADTCPolicy, env, policy_kwargs={"critic_observation": "global"})
+
+
 def test_same_seed_identical_parameters():
     def train() -> list[th.Tensor]:
         env = make_cadtc_vec_env(SMALL, n_envs=1, seed=3)
