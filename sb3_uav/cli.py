@@ -69,7 +69,9 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     # What is evaluated: one of a group, so a trained model (--model) can join it later.
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument(
-        "--policy", choices=sorted(HEURISTICS), help="a baseline that needs no learning"
+        "--policy",
+        choices=sorted(HEURISTICS),
+        help="a baseline that needs no learning (planner: an oracle that sees the whole state)",
     )
     source.add_argument(
         "--model",
@@ -92,7 +94,8 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.evaluation import evaluate_policy
+    from sb3_uav.evaluation import evaluate_policy, sees_state
+    from sb3_uav.planner import ORACLE_NOTE, aoi_lower_bound
 
     observation_fn = None
     if args.model is not None:
@@ -112,6 +115,9 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         policy = make_heuristic(args.policy, config, seed=args.seed)
         label = f"policy {args.policy}"
         description = {"policy": args.policy}
+        if sees_state(policy):
+            label = f"{label} ({ORACLE_NOTE})"
+            description["oracle"] = ORACLE_NOTE
     result = evaluate_policy(
         policy,
         config,
@@ -120,10 +126,13 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         observation_fn=observation_fn,
         progress_bar=not args.no_progress,
     )
+    bound = aoi_lower_bound(config)
     if args.json:
-        print(json.dumps({**description, **result.to_dict()}, indent=2))
+        output = {**description, **result.to_dict(), "lower_bound": bound.to_dict()}
+        print(json.dumps(output, indent=2))
     else:
         _print_table(result, title=label)
+        print(bound.describe())
     return 0
 
 

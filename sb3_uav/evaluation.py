@@ -3,7 +3,8 @@
 ``evaluate_policy`` steps all ``n_episodes`` held-out layouts at once on the batched core
 (``envs.UAVAoIBatch``), so evaluating 100 episodes costs about as much as a few dozen
 single-env episodes. Heuristics (``sb3_uav.heuristics``) and trained SB3 models go through
-the same path.
+the same path. An oracle that sees the whole state (``SeesState``, e.g. the full-information
+planner ``sb3_uav.planner.PlannerPolicy``) is handed the core instead of the observations.
 
 Held-out layouts: evaluation draws its layouts from the seed ``EVAL_SEED_OFFSET + seed``
 while every training seed must lie in ``[0, EVAL_SEED_OFFSET)`` (``check_training_seed``), so
@@ -52,6 +53,29 @@ class PredictsActions(Protocol):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]: ...
+
+
+class SeesState(Protocol):
+    """An oracle that acts on the whole state of the core, not on observations.
+
+    Such a policy is not deployable (no UAV sees the whole state): it is a reference, as the
+    full-information planner. ``evaluate_policy`` recognises it by ``sees_state = True`` and
+    calls ``act_on_state(core)`` each slot instead of ``predict``; it must not change the core.
+    """
+
+    sees_state: bool
+
+    def act_on_state(self, core: UAVAoIBatch) -> np.ndarray:
+        """Normalised velocities ``(B, N, 2)`` for the core's current state."""
+        ...
+
+
+def sees_state(policy: Any) -> bool:
+    """Whether ``policy`` is an oracle acting on the core's state (``sees_state = True``).
+
+    :param policy: a policy given to ``evaluate_policy``.
+    """
+    return getattr(policy, "sees_state", False) is True
 
 
 def check_training_seed(seed: int) -> int:
@@ -165,7 +189,7 @@ class EvaluationResult:
 
 
 def evaluate_policy(
-    policy: PredictsActions,
+    policy: PredictsActions | SeesState,
     config: UAVAoIConfig | None = None,
     n_episodes: int = 100,
     seed: int = 0,
@@ -180,9 +204,13 @@ def evaluate_policy(
     ``UAVAoIBatch`` cores that share one generator seeded with ``EVAL_SEED_OFFSET + seed``
     (so the first batch is exactly ``reset(seed=EVAL_SEED_OFFSET + seed)``). Each slot the
     observations ``(B, N, d)`` are flattened env-copy-major to ``(B * N, d)`` for
-    ``policy.predict`` and its actions reshaped back to ``(B, N, 2)``.
+    ``policy.predict`` and its actions reshaped back to ``(B, N, 2)``. A policy with
+    ``sees_state = True`` (``SeesState``, an oracle) gets ``policy.act_on_state(core)``
+    instead and must return ``(B, N, 2)``; ``observation_fn`` and ``deterministic`` are then
+    unused.
 
-    :param policy: anything with SB3's ``predict`` (heuristic or trained model).
+    :param policy: anything with SB3's ``predict`` (heuristic or trained model), or an
+        oracle with ``sees_state = True`` and ``act_on_state(core)``.
     :param config: the scenario; ``None`` uses the defaults.
     :param n_episodes: number of held-out episodes (>= 1).
     :param seed: evaluation seed (>= 0); the same seed gives the same layouts and results.
@@ -227,7 +255,7 @@ def evaluate_policy(
 
 
 def _run_batch(
-    policy: PredictsActions,
+    policy: PredictsActions | SeesState,
     core: UAVAoIBatch,
     observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None,
     deterministic: bool,
@@ -244,21 +272,30 @@ def _run_batch(
     served = np.zeros(batch_size)
     state = None
     episode_start = np.ones(batch_size * num_uavs, dtype=bool)
+    oracle = sees_state(policy)
     for _ in range(horizon):
-        if observation_fn is not None:
-            obs = _checked_observation(observation_fn(core), batch_size, num_uavs)
-        actions, state = policy.predict(
-            obs.reshape(batch_size * num_uavs, -1),
-            state=state,
-            episode_start=episode_start,
-            deterministic=deterministic,
-        )
-        actions = np.asarray(actions)
-        if actions.size != batch_size * num_uavs * 2:
-            raise ValueError(
-                f"policy.predict returned actions of shape {actions.shape} for "
-                f"{batch_size * num_uavs} observations; expected ({batch_size * num_uavs}, 2)"
+        if oracle:
+            actions = np.asarray(policy.act_on_state(core))
+            if actions.shape != (batch_size, num_uavs, 2):
+                raise ValueError(
+                    f"policy.act_on_state returned actions of shape {actions.shape}; "
+                    f"expected ({batch_size}, {num_uavs}, 2)"
+                )
+        else:
+            if observation_fn is not None:
+                obs = _checked_observation(observation_fn(core), batch_size, num_uavs)
+            actions, state = policy.predict(
+                obs.reshape(batch_size * num_uavs, -1),
+                state=state,
+                episode_start=episode_start,
+                deterministic=deterministic,
             )
+            actions = np.asarray(actions)
+            if actions.size != batch_size * num_uavs * 2:
+                raise ValueError(
+                    f"policy.predict returned actions of shape {actions.shape} for "
+                    f"{batch_size * num_uavs} observations; expected ({batch_size * num_uavs}, 2)"
+                )
         obs, rewards, _, info = core.step(actions.reshape(batch_size, num_uavs, 2))
         aoi_sum += info["aoi_mean"]
         energy_sum += info["energy"].mean(axis=-1)

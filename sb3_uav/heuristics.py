@@ -7,18 +7,27 @@ alike. ``predict`` takes either one UAV's observation ``(obs_dim,)`` or a batch
 ``(n_slots, obs_dim)`` ordered env-copy-major, exactly what a model trained on the
 parameter-sharing VecEnv receives: rows ``[copy 0: uav 0 .. uav N-1, copy 1: uav 0, ...]``.
 A single environment is the batch ``(N, obs_dim)``.
+
+``HEURISTICS`` also registers ``"planner"``, the full-information planner
+(``sb3_uav.planner.PlannerPolicy``). It is an **oracle, not a deployable policy**: it sees the
+whole state of the core (every position, AoI and remaining bits), so it has no ``predict``;
+``evaluate_policy`` hands it the core instead (``sees_state = True``). It is a reference that
+turns the other results into optimality gaps.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from envs.config import UAVAoIConfig
 from envs.observation import SENSOR_FEATURES, ObservationLayout
+
+if TYPE_CHECKING:
+    from sb3_uav.planner import PlannerPolicy
 
 # Features of one observed-SN block of the observation (see envs.observation's layout).
 _SENSOR_OFFSET = slice(0, 2)
@@ -226,17 +235,30 @@ class AuctionPolicy(HeuristicPolicy):
         return np.where(valid, np.argmax(same, axis=-1), -1)
 
 
-HEURISTICS: dict[str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy]] = {
+def _planner(config: UAVAoIConfig, seed: int | None) -> PlannerPolicy:
+    # Imported here: the planner needs scipy, which building the CLI's parser does not.
+    from sb3_uav.planner import PlannerPolicy
+
+    return PlannerPolicy(config)
+
+
+HEURISTICS: dict[str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | PlannerPolicy]] = {
     "random": lambda config, seed: RandomPolicy(config, seed=seed),
     "greedy": lambda config, seed: GreedyPolicy(config),
     "auction": lambda config, seed: AuctionPolicy(config),
+    "planner": _planner,
 }
+"""Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
+deployable policy (see the module docstring)."""
 
 
 def make_heuristic(
     name: str, config: UAVAoIConfig | None = None, seed: int | None = None
-) -> HeuristicPolicy:
-    """Build a baseline by name (``"random"``, ``"greedy"`` or ``"auction"``).
+) -> HeuristicPolicy | PlannerPolicy:
+    """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"`` or ``"planner"``).
+
+    ``"planner"`` is the full-information oracle (``sb3_uav.planner.PlannerPolicy``), which
+    sees the whole state and is not a deployable policy.
 
     :param name: one of ``HEURISTICS``.
     :param config: the scenario; ``None`` uses the defaults.
