@@ -80,7 +80,8 @@ class TrainingRun:
     :param hyperparams: changes to the learner's defaults (``--hyperparams file.yaml``).
     :param out: output path without suffix (``models/NAME``).
     :param tensorboard_log: TensorBoard folder or None.
-    :param checkpoint_freq: timesteps between checkpoints.
+    :param checkpoint_freq: timesteps between checkpoints; ``None``: no checkpoints (an
+        interrupted run then cannot resume).
     :param eval_freq: timesteps between held-out evaluations (<= 0: none).
     :param eval_episodes: held-out layouts per evaluation.
     :param device: torch device.
@@ -94,7 +95,7 @@ class TrainingRun:
     hyperparams: dict[str, Any] = field(default_factory=dict)
     out: Path = Path("models/run")
     tensorboard_log: str | None = None
-    checkpoint_freq: int = 50_000
+    checkpoint_freq: int | None = 50_000
     eval_freq: int = 25_000
     eval_episodes: int = 20
     device: str = "cpu"
@@ -102,7 +103,10 @@ class TrainingRun:
     def __post_init__(self) -> None:
         self.learner: Learner = get_learner(self.algo)
         check_training_seed(self.seed)
-        for name in ("timesteps", "n_envs", "checkpoint_freq", "eval_episodes"):
+        checked = ["timesteps", "n_envs", "eval_episodes"]
+        if self.checkpoint_freq is not None:
+            checked.append("checkpoint_freq")
+        for name in checked:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -212,13 +216,13 @@ def train(
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
 
     num_slots = env.num_envs
-    checkpointer = SafeCheckpointCallback(
-        max(run.checkpoint_freq // num_slots, 1), run.checkpoint_dir, name_prefix=run.name
-    )
-    callbacks: list[BaseCallback] = [
-        UAVMetricsCallback(slots_per_env(run.learner, run.config)),
-        checkpointer,
-    ]
+    callbacks: list[BaseCallback] = [UAVMetricsCallback(slots_per_env(run.learner, run.config))]
+    checkpointer = None
+    if run.checkpoint_freq is not None:
+        checkpointer = SafeCheckpointCallback(
+            max(run.checkpoint_freq // num_slots, 1), run.checkpoint_dir, name_prefix=run.name
+        )
+        callbacks.append(checkpointer)
     if run.eval_freq > 0:
         callbacks.append(
             UAVEvalCallback(
@@ -243,7 +247,8 @@ def train(
             )
         except KeyboardInterrupt:
             # Nothing is lost: the interrupted run resumes from this checkpoint.
-            checkpointer.save_interrupted()
+            if checkpointer is not None:
+                checkpointer.save_interrupted()
             raise
     model.save(run.model_path)
     return model
