@@ -1,28 +1,37 @@
-"""The SB3 parameter-sharing bridge: one VecEnv slot per (env copy, UAV).
+"""Native SB3 VecEnvs over the batched core: one ``UAVAoIBatch`` steps every env copy at once.
 
-A PettingZoo ``ParallelEnv`` with N agents, copied ``n_envs`` times, becomes an SB3 ``VecEnv``
-with ``num_envs = n_envs * N`` slots, so one SB3 policy (TD3, DDPG, SAC, PPO...) acts for every
-UAV with shared parameters. The conversion goes through SuperSuit
-(``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1(..., base_class="stable_baselines3")``)
-and :class:`AgentSlotVecEnv` is the one layer that repairs what SuperSuit 3.11 gets wrong
-(each fix is listed in its docstring).
+:class:`UAVVecEnv` runs ``envs.UAVAoIBatch(config, n_envs)`` (B copies x N UAVs, one numpy
+call per step) as an SB3 ``VecEnv``. A :class:`SlotView` says what one VecEnv slot sees:
 
-Slots are ordered env-copy-major: slot ``s`` is agent ``s % N`` of copy ``s // N``, so an array
-``(n_envs * N, ...)`` reshapes to ``(n_envs, N, ...)`` with :meth:`AgentSlotVecEnv.split_slots`.
+- ``"local"`` (:class:`LocalView`, parameter sharing): one slot per (copy, UAV), slot ``s`` is
+  UAV ``s % N`` of copy ``s // N``; observation = that UAV's local observation, reward = the
+  reward it is trained on, ``info["agent_reward"]`` of the core (the team reward, or its
+  difference reward when ``config.reward_mode == "difference"``);
+- ``"joint"`` (:class:`JointView`, CADTC): the same slots and rewards, observation = the joint
+  observation (own, nearest neighbours' local observations, validity mask; see
+  ``envs.uav_aoi.joint_observation``);
+- ``"centralized"`` (:class:`CentralizedView`, MADDPG): one slot per copy, observation
+  ``(N, d)`` (row n = UAV n's local observation), action ``(N, 2)``, reward = the team reward.
+
+:func:`make_uav_vec_env`, :func:`make_cadtc_vec_env` and :func:`make_centralized_vec_env` build
+them. Any other PettingZoo ParallelEnv goes through the generic SuperSuit bridge,
+:func:`sb3_uav.pettingzoo_vec_env` (:mod:`sb3_uav.pettingzoo_bridge`), which is also what
+``make_uav_vec_env(pettingzoo_wrapper=...)`` uses.
 """
 
 from __future__ import annotations
 
 import numbers
-from collections.abc import Callable, Sequence
+import time
+import warnings
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from copy import deepcopy
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-import supersuit as ss
-from pettingzoo import ParallelEnv
-from pettingzoo.utils.wrappers import BaseParallelWrapper
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecMonitor
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvIndices,
     VecEnvObs,
@@ -30,128 +39,414 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     tile_images,
 )
 
-from envs import UAVAoIConfig, uav_aoi_v0
-from envs.uav_aoi.joint_observation import JointObservationWrapper
+from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
+from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
 
-__all__ = ["AgentSlotVecEnv", "make_cadtc_vec_env", "make_uav_vec_env"]
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from pettingzoo import ParallelEnv
+
+    from envs.uav_aoi.rendering import UAVAoIRenderer
+
+__all__ = [
+    "VIEWS",
+    "CentralizedView",
+    "EnvCopy",
+    "JointView",
+    "LocalView",
+    "SlotView",
+    "UAVVecEnv",
+    "make_cadtc_vec_env",
+    "make_centralized_vec_env",
+    "make_uav_vec_env",
+]
 
 
-class _AutoResetGuard(BaseParallelWrapper):
-    """Protects the end of an episode from SuperSuit's auto-reset, which runs inside ``step``.
+# -- views: what one slot sees ---------------------------------------------------------------
 
-    SuperSuit's ``MarkovVectorEnv`` stores the last observations as ``terminal_observation``
-    and then resets at once, so (1) observations that are views of a buffer the wrapped env
-    reuses would already hold the next episode, and (2) the reset infos are merged over the
-    last step's infos, so a key in both (``aoi_mean`` here) reports the new episode's value.
-    This wrapper copies the observations of the step that ends the episode, returns empty
-    reset infos to SuperSuit and keeps the real ones in ``last_reset_infos`` for
-    :class:`AgentSlotVecEnv` to put in ``reset_infos``, where SB3's own VecEnvs put them.
+
+class SlotView(ABC):
+    """What one VecEnv slot sees of the batched core: its spaces, observation, reward, info.
+
+    A view lays the core's B copies x N UAVs out as ``B * slots_per_copy`` slots, copy-major:
+    the slots of copy i are ``i * slots_per_copy`` to ``(i + 1) * slots_per_copy - 1``.
+
+    :param config: the scenario.
     """
 
-    def __init__(self, env: ParallelEnv) -> None:
-        super().__init__(env)
-        self.last_reset_infos: dict[str, dict[str, Any]] = {}
+    name: ClassVar[str]
+    """The view's name, as ``UAVVecEnv(view=...)`` and ``sb3_uav.training`` call it."""
 
-    def reset(
-        self, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        observations, infos = self.env.reset(seed=seed, options=options)
-        self.last_reset_infos = infos
-        return observations, {agent: {} for agent in infos}
-
-    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        observations, rewards, terminations, truncations, infos = self.env.step(actions)
-        # SuperSuit's own test for "the episode is over, reset now".
-        ended = np.fromiter(terminations.values(), bool) | np.fromiter(truncations.values(), bool)
-        if ended.all():
-            observations = {agent: deepcopy(obs) for agent, obs in observations.items()}
-        return observations, rewards, terminations, truncations, infos
-
-
-class AgentSlotVecEnv(VecEnvWrapper):
-    """SB3 VecEnv with one slot per (copy, agent) of a PettingZoo ParallelEnv, via SuperSuit.
-
-    ``num_envs == n_envs * N``; slot ``s`` is agent ``possible_agents[s % N]`` of copy
-    ``s // N`` (SuperSuit concatenates copies, each listing its agents in order). It wraps
-    SuperSuit 3.11's ``SB3VecEnvWrapper`` and fixes, in this one layer:
-
-    (a) **Seeding.** SB3 calls ``VecEnv.seed``, which SuperSuit forwards to a ``ConcatVecEnv``
-        that has no ``seed`` (``TD3(..., seed=0)`` crashes), and its ``reset`` drops seeds.
-        Here ``seed(s)`` schedules seed ``s + i`` for copy i, used at the next ``reset()``
-        only (SB3's convention since gym 0.26), so seeding then resetting reproduces.
-    (b) **Identical copies.** SuperSuit's copies are cloudpickle clones sharing one RNG state,
-        so unseeded they produce the same data. The constructor always schedules seeds (a
-        random base drawn from ``np.random``, as SB3 does, when ``seed`` is None), so copies
-        differ from the first reset on, and auto-resets continue each copy's own RNG.
-    (c) **Truncation.** SuperSuit's ``step_wait`` merges truncation into ``dones`` and never
-        sets ``info["TimeLimit.truncated"]``, so SB3 does not bootstrap at the time limit.
-        Here ``step_wait`` reads terminations and truncations from the ``ConcatVecEnv`` beneath
-        and sets ``TimeLimit.truncated = truncated and not terminated`` on every done slot.
-        ``info["terminal_observation"]`` (SuperSuit's: the last observation of the episode,
-        before the auto-reset) is copied before that reset, so a wrapper that reuses its
-        observation buffers cannot overwrite it; reset infos go to ``reset_infos`` instead of
-        overwriting the last step's infos (both done by ``_AutoResetGuard``).
-    (d) **Attributes.** SuperSuit's ``get_attr``/``set_attr``/``env_method`` fail and
-        ``env_is_wrapped`` always answers False. Here they act on the ParallelEnv of each
-        slot's copy (the one passed in, wrappers included; wrapper attributes forward to the
-        base env), once per copy, the result repeated for each of its N slots; an unknown
-        attribute raises ``AttributeError`` (so ``has_attr`` answers False).
-        ``env_is_wrapped(cls)`` is True for a slot whose copy's wrapper chain holds a ``cls``.
-    (e) Episode statistics come from SB3's ``VecMonitor`` around this env (see
-        :func:`make_uav_vec_env`); each slot is its own monitored episode. ``unwrapped`` is
-        this env (SuperSuit's answers a gymnasium VectorEnv), so ``venv.unwrapped.reset_infos``
-        and the slot helpers are reachable through such wrappers.
-
-    ``set_options`` takes a dict (every copy), a list of ``n_envs`` dicts (one per copy) or
-    SB3's list of ``num_envs`` dicts (copy i then uses slot ``i * N``'s); like seeds, options
-    apply to the next ``reset()`` only. ``render()`` tiles one frame per copy.
-
-    :param parallel_env: the ParallelEnv to copy (every agent with the same spaces, no agent
-        leaving before the others).
-    :param n_envs: number of independent copies (>= 1).
-    :param seed: base seed: copy i is reset with ``seed + i`` at the first ``reset()``;
-        ``None`` draws the base from ``np.random``.
-    """
-
-    def __init__(self, parallel_env: ParallelEnv, n_envs: int = 1, seed: int | None = None):
-        _check_count("n_envs", n_envs)
-        if not isinstance(parallel_env, ParallelEnv):
-            raise ValueError(
-                f"parallel_env must be a PettingZoo ParallelEnv, got {type(parallel_env).__name__}"
-            )
-        if not parallel_env.possible_agents:
-            raise ValueError("parallel_env has no possible_agents")
-        try:
-            markov = ss.pettingzoo_env_to_vec_env_v1(_AutoResetGuard(parallel_env))
-        except AssertionError as error:
-            raise ValueError(f"SuperSuit cannot vectorise this ParallelEnv: {error}") from error
-        supersuit_venv = ss.concat_vec_envs_v1(
-            markov, int(n_envs), num_cpus=0, base_class="stable_baselines3"
-        )
-        # SuperSuit's gymnasium-style ConcatVecEnv under its SB3 wrapper: the only place that
-        # still has seeds, options and the termination/truncation split.
-        self._concat = supersuit_venv.venv
-        self._copies: list[_AutoResetGuard] = [
-            markov_copy.par_env for markov_copy in self._concat.vec_envs
-        ]
-        self.possible_agents: list[str] = list(parallel_env.possible_agents)
-        self.num_copies = int(n_envs)
-        self.slots_per_env = len(self.possible_agents)
-        self._copy_seeds: list[int | None] = [None] * self.num_copies
-        self._copy_options: list[dict[str, Any]] = [{} for _ in range(self.num_copies)]
-        super().__init__(supersuit_venv)
-        self.seed(seed)
+    def __init__(self, config: UAVAoIConfig) -> None:
+        self.config = config
+        low, high = ObservationLayout.from_config(config).bounds()
+        self.local_space = spaces.Box(low, high, dtype=np.float32)
+        """One UAV's local observation space (that of the PettingZoo env)."""
 
     @property
-    def unwrapped(self) -> AgentSlotVecEnv:
-        """This env: SuperSuit's SB3 wrapper beneath is a base VecEnv in all but name, and its
-        own ``unwrapped`` is a gymnasium VectorEnv. ``venv.unwrapped.reset_infos`` thus reaches
-        the reset infos through SB3 wrappers such as ``VecMonitor``, which keep their own."""
-        return self
+    @abstractmethod
+    def slots_per_copy(self) -> int:
+        """VecEnv slots per env copy."""
+
+    @property
+    @abstractmethod
+    def observation_space(self) -> spaces.Box:
+        """One slot's observation space."""
+
+    @property
+    @abstractmethod
+    def action_space(self) -> spaces.Box:
+        """One slot's action space."""
+
+    @abstractmethod
+    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+        """Slot observations ``(B * slots_per_copy, *observation_space.shape)``.
+
+        :param core: the batch, in the state the observations describe.
+        :param local: its local observations ``(B, N, d)``.
+        """
+
+    @abstractmethod
+    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
+        """Slot rewards ``(B * slots_per_copy,)`` as float32.
+
+        :param team: the team rewards ``(B,)``.
+        :param agent: the reward each UAV is trained on, ``info["agent_reward"]`` ``(B, N)``.
+        """
+
+    @abstractmethod
+    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+        """One fresh info dict per slot from the core's step ``info`` and team rewards."""
+
+    @abstractmethod
+    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
+        """The core's ``(B, N, 2)`` actions from slot actions ``(B * slots_per_copy, ...)``."""
+
+    @abstractmethod
+    def slot_of(self, copy: int, uav: int) -> int:
+        """The slot that acts for UAV ``uav`` of copy ``copy``."""
+
+    @abstractmethod
+    def slot_agent(self, slot: int) -> tuple[int, str | None]:
+        """``(copy, agent name)`` of a slot; the name is None when the slot acts for all UAVs."""
+
+    def reset_infos(self, core: UAVAoIBatch) -> list[dict[str, Any]]:
+        """One info dict per slot after a reset: ``{"aoi_mean": ...}``, as the PettingZoo and
+        centralized envs return from ``reset``."""
+        aoi_mean = np.repeat(core.aoi_slots.mean(axis=-1), self.slots_per_copy).tolist()
+        return [{"aoi_mean": value} for value in aoi_mean]
+
+
+class LocalView(SlotView):
+    """One slot per (copy, UAV): its local observation and the reward it is trained on.
+
+    Infos hold, per slot, what the PettingZoo env gives each agent: ``aoi_mean``, ``energy``
+    (its ``C_n / C_max``), ``collided``, ``served``, ``active_sensors`` and ``team_reward``.
+    """
+
+    name = "local"
+
+    @property
+    def slots_per_copy(self) -> int:
+        return self.config.num_uavs
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        return self.local_space
+
+    @property
+    def action_space(self) -> spaces.Box:
+        return _UNIT_ACTION
+
+    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+        return local.reshape(-1, local.shape[-1])
+
+    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
+        return agent.reshape(-1).astype(np.float32)
+
+    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+        n = self.config.num_uavs
+        # Python scalars, built with one tolist() per key: a dict per slot is the cost here.
+        return [
+            {
+                "aoi_mean": aoi,
+                "energy": energy,
+                "collided": collided,
+                "served": served,
+                "active_sensors": active,
+                "team_reward": reward,
+            }
+            for aoi, energy, collided, served, active, reward in zip(
+                np.repeat(info["aoi_mean"], n).tolist(),
+                info["energy"].ravel().tolist(),
+                info["collided"].ravel().tolist(),
+                info["served"].ravel().tolist(),
+                np.repeat(info["active"].sum(axis=-1), n).tolist(),
+                np.repeat(team, n).tolist(),
+                strict=True,
+            )
+        ]
+
+    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
+        return actions.reshape(-1, self.config.num_uavs, 2)
+
+    def slot_of(self, copy: int, uav: int) -> int:
+        return int(copy) * self.config.num_uavs + int(uav)
+
+    def slot_agent(self, slot: int) -> tuple[int, str | None]:
+        copy, uav = divmod(int(slot), self.config.num_uavs)
+        return copy, f"uav_{uav}"
+
+
+class JointView(LocalView):
+    """:class:`LocalView` whose observation is each UAV's joint observation (CADTC's input):
+    ``[o_n, o_{j_1}, ..., o_{j_M}, valid_1, ..., valid_M]`` with ``M = config.observed_uavs``
+    (``envs.uav_aoi.joint_observation``)."""
+
+    name = "joint"
+
+    def __init__(self, config: UAVAoIConfig) -> None:
+        super().__init__(config)
+        self.layout = JointObservationLayout(self.local_space.shape[0], config.observed_uavs)
+        low, high = self.layout.bounds(self.local_space.low, self.local_space.high)
+        self._joint_space = spaces.Box(low, high, dtype=np.float32)
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        return self._joint_space
+
+    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+        joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
+        return joint.reshape(-1, self.layout.size)
+
+
+class CentralizedView(SlotView):
+    """One slot per copy (MADDPG): observation ``(N, d)``, action ``(N, 2)``, team reward.
+
+    The spaces are those of ``envs.UAVAoICentralizedEnv``; infos hold the core's step arrays
+    of the copy (``aoi`` (K,), ``aoi_mean``, ``energy`` (N,), ``collided`` (N,), ``served``
+    (N,), ``agent_reward`` (N,), ...), as that env's ``step`` returns them.
+    """
+
+    name = "centralized"
+
+    def __init__(self, config: UAVAoIConfig) -> None:
+        super().__init__(config)
+        n = config.num_uavs
+        self._observation_space = spaces.Box(
+            np.tile(self.local_space.low, (n, 1)),
+            np.tile(self.local_space.high, (n, 1)),
+            dtype=np.float32,
+        )
+        self._action_space = spaces.Box(-1.0, 1.0, (n, 2), dtype=np.float32)
+
+    @property
+    def slots_per_copy(self) -> int:
+        return 1
+
+    @property
+    def observation_space(self) -> spaces.Box:
+        return self._observation_space
+
+    @property
+    def action_space(self) -> spaces.Box:
+        return self._action_space
+
+    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+        return local
+
+    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
+        return team.astype(np.float32)
+
+    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+        return [{key: value[copy] for key, value in info.items()} for copy in range(len(team))]
+
+    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
+        return actions
+
+    def slot_of(self, copy: int, uav: int) -> int:
+        return int(copy)
+
+    def slot_agent(self, slot: int) -> tuple[int, str | None]:
+        return int(slot), None
+
+
+_UNIT_ACTION = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+VIEWS: dict[str, type[SlotView]] = {
+    view.name: view for view in (LocalView, JointView, CentralizedView)
+}
+"""The views by name: ``UAVVecEnv(view="local" | "joint" | "centralized")``."""
+
+
+# -- the VecEnv --------------------------------------------------------------------------------
+
+
+class EnvCopy:
+    """One env copy of a :class:`UAVVecEnv`, what ``get_attr``, ``set_attr`` and
+    ``env_method`` reach for its slots (the counterpart of the ParallelEnv behind a slot of the
+    SuperSuit bridge): the scenario, read-only views of the copy's state, ``state()`` and
+    ``render()``. ``set_attr`` stores attributes here, per copy.
+
+    :param venv: the VecEnv.
+    :param index: the copy's index in the batch.
+    """
+
+    metadata = UAVAoIParallelEnv.metadata
+
+    def __init__(self, venv: UAVVecEnv, index: int) -> None:
+        self._venv = venv
+        self.index = index
+
+    @property
+    def config(self) -> UAVAoIConfig:
+        return self._venv.config
+
+    @property
+    def core(self) -> UAVAoIBatch:
+        """The whole batch this copy is row ``index`` of."""
+        return self._venv.core
+
+    @property
+    def render_mode(self) -> str | None:
+        return self._venv._render_mode
+
+    @property
+    def possible_agents(self) -> list[str]:
+        return list(self._venv.possible_agents)
+
+    @property
+    def uav_positions(self) -> np.ndarray:
+        """UAV positions ``(N, 2)`` in metres (read-only copy)."""
+        return _read_only(self.core.uav_positions_m[self.index])
+
+    @property
+    def sensor_positions(self) -> np.ndarray:
+        """SN positions ``(K, 2)`` in metres (read-only copy)."""
+        return _read_only(self.core.sensor_positions_m[self.index])
+
+    @property
+    def aoi(self) -> np.ndarray:
+        """Current AoI of every SN ``(K,)`` in slots (read-only copy)."""
+        return _read_only(self.core.aoi_slots[self.index])
+
+    @property
+    def remaining_bits(self) -> np.ndarray:
+        """Data left in each SN's buffer ``(K,)`` in bits (read-only copy)."""
+        return _read_only(self.core.remaining_bits[self.index])
+
+    def state(self) -> np.ndarray:
+        """Global state, as ``UAVAoIParallelEnv.state``: UAV and SN positions over the area
+        size, then the AoIs over ``episode_length + 1``."""
+        cfg, core, i = self.config, self.core, self.index
+        return np.concatenate(
+            [
+                core.uav_positions_m[i].ravel() / cfg.area_size_m,
+                core.sensor_positions_m[i].ravel() / cfg.area_size_m,
+                core.aoi_slots[i] / (cfg.episode_length + 1),
+            ]
+        ).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        """Draw this copy (``envs/uav_aoi/rendering.py``): an RGB frame in ``rgb_array`` mode,
+        a window in ``human`` mode (None), nothing without a render mode."""
+        return self._venv._render_copy(self.index)
+
+
+class UAVVecEnv(VecEnv):
+    """SB3 VecEnv over ``UAVAoIBatch(config, n_envs)``: all copies stepped in one numpy call.
+
+    ``num_envs == n_envs * view.slots_per_copy``; slot ``s`` belongs to copy
+    ``s // slots_per_env`` (see :class:`SlotView` for what it sees). All copies share one
+    clock: every ``episode_length`` steps they end together, by truncation, and reset at once:
+
+    - ``dones`` is True for every slot, ``infos[s]["TimeLimit.truncated"]`` is True (so SB3
+      bootstraps), ``infos[s]["terminal_observation"]`` is the slot's last observation, and
+      the returned observations are the first ones of the next episode;
+    - with ``monitor``, ``infos[s]["episode"] = {"r", "l", "t"}`` as SB3's ``VecMonitor``
+      adds it: ``r`` is the sum of the slot's own rewards over the episode (the team reward,
+      or its difference reward in ``reward_mode="difference"``; the team reward for the
+      centralized view), ``l`` the episode length, ``t`` the seconds since construction. It
+      fills ``model.ep_info_buffer`` and ``rollout/ep_rew_mean``;
+    - ``reset_infos`` holds each slot's reset info (``{"aoi_mean": ...}``).
+
+    **Seeding.** One generator, the batch's, draws every copy's layout (copies differ) and
+    wind. ``seed(s)`` seeds it with ``s`` at the next ``reset()`` only, SB3's convention since
+    gym 0.26 (``model.set_random_seed`` calls it), so seeding then resetting reproduces;
+    auto-resets continue the generator. ``seed(None)`` draws ``s`` from ``np.random``.
+
+    **Options.** ``set_options`` takes a dict (every copy: positions ``(N, 2)``/``(K, 2)`` or
+    per copy ``(B, N, 2)``/``(B, K, 2)``), a list of ``n_envs`` dicts (one per copy) or SB3's
+    list of ``num_envs`` dicts (copy i uses slot ``i * slots_per_env``'s), with the core's
+    ``uav_positions``/``sensor_positions`` in metres; they apply to the next ``reset()`` only.
+    Copies reset together, so a per-copy option must be given for every copy or for none.
+
+    **Actions** are checked before stepping: shape ``(num_envs, *action_space.shape)`` and
+    finite values, an error naming the slot, copy and agent otherwise.
+
+    ``get_attr``/``set_attr``/``env_method`` act on an :class:`EnvCopy` per copy (once per
+    copy, the result repeated for each of its slots). ``env_is_wrapped`` is always False: the
+    copies are rows of one core, not wrapped envs (wrap this VecEnv with SB3's VecEnvWrappers).
+    ``render()`` tiles one frame per copy (``rgb_array``) or shows copy 0 (``human``, also
+    redrawn at every step and reset).
+
+    :param config: the scenario (``None``: the defaults).
+    :param n_envs: env copies B (>= 1).
+    :param view: what a slot sees: ``"local"``, ``"joint"``, ``"centralized"`` (see
+        :data:`VIEWS`) or a :class:`SlotView` built for ``config``.
+    :param seed: seed of the batch generator at the first ``reset()``; ``None`` draws one from
+        ``np.random``.
+    :param monitor: add ``info["episode"]`` at the end of each episode.
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    """
+
+    def __init__(
+        self,
+        config: UAVAoIConfig | None = None,
+        n_envs: int = 1,
+        view: str | SlotView = "local",
+        seed: int | None = None,
+        monitor: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        _check_count("n_envs", n_envs)
+        render_modes = UAVAoIParallelEnv.metadata["render_modes"]
+        if render_mode is not None and render_mode not in render_modes:
+            raise ValueError(
+                f"render_mode must be None or one of {render_modes}, got {render_mode!r}"
+            )
+        self.core = UAVAoIBatch(config, num_envs=int(n_envs))
+        self.config: UAVAoIConfig = self.core.config
+        self.view = _resolve_view(view, self.config)
+        self.num_copies = int(n_envs)
+        self.slots_per_env = self.view.slots_per_copy
+        self.possible_agents = [f"uav_{n}" for n in range(self.config.num_uavs)]
+        self.monitor = bool(monitor)
+        self._render_mode = render_mode
+        self._copies = [EnvCopy(self, copy) for copy in range(self.num_copies)]
+        # VecEnv.__init__ reads render_mode through get_attr: the copies exist by now.
+        super().__init__(
+            self.num_copies * self.slots_per_env,
+            self.view.observation_space,
+            self.view.action_space,
+        )
+        self._action_shape = (self.num_envs, *self.action_space.shape)
+        self._actions: np.ndarray | None = None
+        self._episode_returns = np.zeros(self.num_envs)
+        self._episode_length = 0
+        self._t_start = time.time()
+        self._pending_seed: int | None = None
+        self._pending_options: dict[str, Any] | None = None
+        self._trail_m: list[np.ndarray] = []
+        self._renderers: dict[int, UAVAoIRenderer] = {}
+        self.seed(seed)
 
     # -- slot bookkeeping ----------------------------------------------------------------------
     def split_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(n_envs * N, ...)`` -> ``(n_envs, N, ...)``: ``out[i, n]`` is agent n of copy i."""
+        """``(num_envs, ...)`` -> ``(n_envs, slots_per_env, ...)``: ``out[i, n]`` is the n-th
+        slot of copy i (UAV n in the per-agent views)."""
         array = np.asarray(array)
         if array.shape[:1] != (self.num_envs,):
             raise ValueError(
@@ -160,144 +455,237 @@ class AgentSlotVecEnv(VecEnvWrapper):
         return array.reshape(self.num_copies, self.slots_per_env, *array.shape[1:])
 
     def merge_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(n_envs, N, ...)`` -> ``(n_envs * N, ...)``, the inverse of :meth:`split_slots`."""
+        """``(n_envs, slots_per_env, ...)`` -> ``(num_envs, ...)``, the inverse of
+        :meth:`split_slots`."""
         array = np.asarray(array)
         if array.shape[:2] != (self.num_copies, self.slots_per_env):
             raise ValueError(
-                f"expected leading dimensions (n_envs, N)=({self.num_copies}, "
+                f"expected leading dimensions (n_envs, slots_per_env)=({self.num_copies}, "
                 f"{self.slots_per_env}), got {array.shape}"
             )
         return array.reshape(self.num_envs, *array.shape[2:])
 
-    def slot_agent(self, slot: int) -> tuple[int, str]:
-        """``(copy index, agent name)`` of a slot."""
+    def slot_agent(self, slot: int) -> tuple[int, str | None]:
+        """``(copy index, agent name)`` of a slot (name None in the centralized view)."""
         if not 0 <= slot < self.num_envs:
             raise ValueError(f"slot must be in [0, {self.num_envs - 1}], got {slot}")
-        copy, agent = divmod(int(slot), self.slots_per_env)
-        return copy, self.possible_agents[agent]
+        return self.view.slot_agent(slot)
 
-    # -- seeding and options (fixes a, b) --------------------------------------------------------
+    # -- seeding and options -------------------------------------------------------------------
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Schedule seed ``seed + i`` for copy i at the next ``reset()``.
+        """Seed the batch generator with ``seed`` at the next ``reset()``.
 
-        :param seed: base seed (integer >= 0); ``None`` draws one from ``np.random``.
-        :return: the seed of each slot (the seed of its copy).
+        :param seed: integer >= 0; ``None`` draws one from ``np.random`` (as SB3's VecEnvs do,
+            so ``set_random_seed`` makes it reproducible).
+        :return: the seed, once per slot (every slot draws from that one generator).
         """
-        if seed is None:
-            # The global RNG, as SB3's VecEnv.seed: SB3's set_random_seed makes it reproducible.
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))  # noqa: NPY002
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
-        self._copy_seeds = [int(seed) + i for i in range(self.num_copies)]
-        return [self._copy_seeds[s // self.slots_per_env] for s in range(self.num_envs)]
+        self._pending_seed = _check_seed(seed)
+        return [self._pending_seed] * self.num_envs
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:
         """Reset options for the next ``reset()``: a dict, ``n_envs`` dicts or ``num_envs``."""
         if options is None or isinstance(options, dict):
-            per_copy = [deepcopy(options or {}) for _ in range(self.num_copies)]
-        elif len(options) == self.num_copies:
-            per_copy = deepcopy(list(options))
+            self._pending_options = deepcopy(options) or None
+            return
+        options = list(options)
+        if len(options) == self.num_copies:
+            per_copy = options
         elif len(options) == self.num_envs:
-            per_copy = deepcopy(list(options[:: self.slots_per_env]))
+            per_copy = options[:: self.slots_per_env]
         else:
             raise ValueError(
                 f"options must be a dict or a list of n_envs={self.num_copies} or "
                 f"num_envs={self.num_envs} dicts, got a list of {len(options)}"
             )
-        self._copy_options = [option or {} for option in per_copy]
+        per_copy = [option or {} for option in per_copy]
+        merged: dict[str, Any] = {}
+        for key in sorted(set().union(*per_copy)):
+            given = sum(key in option for option in per_copy)
+            if given != self.num_copies:
+                raise ValueError(
+                    f"reset option {key!r} is given for {given} of {self.num_copies} copies; "
+                    "the copies reset together: give it for every copy or for none"
+                )
+            try:
+                merged[key] = np.stack([np.asarray(option[key]) for option in per_copy])
+            except ValueError as error:
+                raise ValueError(
+                    f"reset option {key!r} must have the same shape in every copy: {error}"
+                ) from error
+        self._pending_options = merged or None
 
+    # -- reset and step ------------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
-        observations = [
-            markov_copy.reset(seed=seed, options=options or None)[0]
-            for markov_copy, seed, options in zip(
-                self._concat.vec_envs, self._copy_seeds, self._copy_options, strict=True
+        local = self.core.reset(seed=self._pending_seed, options=self._pending_options)
+        self._pending_seed = None
+        self._pending_options = None
+        self._start_episode()
+        return self.view.observations(self.core, local)
+
+    def _start_episode(self) -> None:
+        self._episode_returns[:] = 0.0
+        self._episode_length = 0
+        self.reset_infos = self.view.reset_infos(self.core)
+        if self._render_mode is not None:
+            self._trail_m = [self.core.uav_positions_m.copy()]
+            if self._render_mode == "human":
+                self._render_copy(0)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.shape != self._action_shape:
+            raise ValueError(
+                f"actions must have shape {self._action_shape} (num_envs={self.num_envs} "
+                f"slots x {self.action_space.shape}), got {actions.shape}"
             )
-        ]
-        self._copy_seeds = [None] * self.num_copies
-        self._copy_options = [{} for _ in range(self.num_copies)]
-        self.reset_infos = [
-            copy.last_reset_infos.get(agent, {})
-            for copy in self._copies
-            for agent in self.possible_agents
-        ]
-        return self._concat.concat_obs(observations)
+        joint = self.view.joint_actions(actions)
+        if not np.isfinite(joint).all():
+            copy, uav = np.argwhere(~np.isfinite(joint).all(axis=-1))[0]
+            raise ValueError(
+                f"action of slot {self.view.slot_of(copy, uav)} (copy {copy}, "
+                f"{self.possible_agents[uav]}) is not finite: {joint[copy, uav].tolist()}"
+            )
+        self._actions = joint
 
-    # -- stepping (fix c) ----------------------------------------------------------------------
     def step_wait(self) -> VecEnvStepReturn:
-        observations, rewards, terminations, truncations, infos = self._concat.step_wait()
-        terminated = np.asarray(terminations, dtype=bool)
-        truncated = np.asarray(truncations, dtype=bool)
-        dones = terminated | truncated
-        # Only the slots that finished an episode need their infos touched.
-        for slot in np.flatnonzero(dones):
-            info = infos[slot]
-            info["TimeLimit.truncated"] = bool(truncated[slot] and not terminated[slot])
-            copy, agent = self.slot_agent(slot)
-            self.reset_infos[slot] = self._copies[copy].last_reset_infos.get(agent, {})
-        return observations, rewards, dones, infos
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        actions, self._actions = self._actions, None
+        core, view = self.core, self.view
+        local, team, truncated, info = core.step(actions)
+        observations = view.observations(core, local)
+        rewards = view.rewards(team, info["agent_reward"])
+        infos = view.infos(team, info)
+        self._episode_returns += rewards
+        self._episode_length += 1
+        if self._render_mode is not None:
+            self._trail_m.append(core.uav_positions_m.copy())
+            if self._render_mode == "human":
+                self._render_copy(0)
+        if not truncated[0]:
+            return observations, rewards, np.zeros(self.num_envs, dtype=bool), infos
+        # Every copy ends here: record the episode, then reset them all.
+        episode_t = round(time.time() - self._t_start, 6)
+        returns = self._episode_returns.tolist()
+        for slot, info_s in enumerate(infos):
+            info_s["terminal_observation"] = observations[slot]
+            info_s["TimeLimit.truncated"] = True
+            if self.monitor:
+                info_s["episode"] = {"r": returns[slot], "l": self._episode_length, "t": episode_t}
+        observations = view.observations(core, core.reset())
+        self._start_episode()
+        return observations, rewards, np.ones(self.num_envs, dtype=bool), infos
 
-    # -- attributes and methods of the copies (fix d) --------------------------------------------
-    def _user_env(self, copy: int) -> ParallelEnv:
-        return self._copies[copy].env
-
-    def _copies_of(self, indices: VecEnvIndices) -> tuple[list[int], list[int]]:
-        slots = [int(s) for s in self._get_indices(indices)]
-        bad = [s for s in slots if not 0 <= s < self.num_envs]
+    # -- attributes and methods of the copies --------------------------------------------------
+    def _slots(self, indices: VecEnvIndices) -> list[int]:
+        slots = [int(slot) for slot in self._get_indices(indices)]
+        bad = [slot for slot in slots if not 0 <= slot < self.num_envs]
         if bad:
             raise ValueError(f"slot indices {bad} outside [0, {self.num_envs - 1}]")
-        return slots, sorted({s // self.slots_per_env for s in slots})
+        return slots
+
+    def _per_slot(self, indices: VecEnvIndices, call: Callable[[EnvCopy], Any]) -> list[Any]:
+        """``call(copy)`` once per copy of the slots in ``indices``, repeated per slot."""
+        slots = self._slots(indices)
+        results: dict[int, Any] = {}
+        for copy in sorted({slot // self.slots_per_env for slot in slots}):
+            results[copy] = call(self._copies[copy])
+        return [results[slot // self.slots_per_env] for slot in slots]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        slots, copies = self._copies_of(indices)
-        values = {copy: getattr(self._user_env(copy), attr_name) for copy in copies}
-        return [values[s // self.slots_per_env] for s in slots]
-
-    def has_attr(self, attr_name: str) -> bool:
-        return VecEnv.has_attr(self, attr_name)
+        return self._per_slot(indices, lambda copy: getattr(copy, attr_name))
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for copy in self._copies_of(indices)[1]:
-            setattr(self._user_env(copy), attr_name, value)
+        self._per_slot(indices, lambda copy: setattr(copy, attr_name, value))
 
     def env_method(
         self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
     ) -> list[Any]:
-        slots, copies = self._copies_of(indices)
-        results = {
-            copy: getattr(self._user_env(copy), method_name)(*method_args, **method_kwargs)
-            for copy in copies
-        }
-        return [results[s // self.slots_per_env] for s in slots]
+        return self._per_slot(
+            indices, lambda copy: getattr(copy, method_name)(*method_args, **method_kwargs)
+        )
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        slots, copies = self._copies_of(indices)
-        wrapped = {copy: _chain_has(self._user_env(copy), wrapper_class) for copy in copies}
-        return [wrapped[s // self.slots_per_env] for s in slots]
+        return [False] * len(self._slots(indices))
 
     # -- rendering -----------------------------------------------------------------------------
+    def _render_copy(self, copy: int) -> np.ndarray | None:
+        if self._render_mode is None:
+            return None
+        renderer = self._renderers.get(copy)
+        if renderer is None:
+            from envs.uav_aoi.rendering import UAVAoIRenderer
+
+            renderer = self._renderers[copy] = UAVAoIRenderer(self.config, self._render_mode)
+        core = self.core
+        return renderer.render(
+            uav_positions_m=core.uav_positions_m[copy],
+            sensor_positions_m=core.sensor_positions_m[copy],
+            aoi_slots=core.aoi_slots[copy],
+            trail_m=np.stack([positions[copy] for positions in self._trail_m])
+            if self._trail_m
+            else None,
+            time_step=core.time_step,
+        )
+
     def get_images(self) -> Sequence[np.ndarray | None]:
-        frames = [copy.render() for copy in self._copies]
-        return [frames[s // self.slots_per_env] for s in range(self.num_envs)]
+        if self._render_mode != "rgb_array":
+            warnings.warn(
+                f"the render mode is {self._render_mode!r}, so there are no images; "
+                "build the env with render_mode='rgb_array'",
+                stacklevel=2,
+            )
+            return [None] * self.num_envs
+        frames = [self._render_copy(copy) for copy in range(self.num_copies)]
+        return [frames[slot // self.slots_per_env] for slot in range(self.num_envs)]
 
     def render(self, mode: str | None = None) -> np.ndarray | None:
-        if self.render_mode == "rgb_array" and mode in (None, "rgb_array"):
-            # One frame per copy: the N slots of a copy show the same scene.
-            return tile_images([copy.render() for copy in self._copies])
-        return VecEnv.render(self, mode)
+        if self._render_mode == "rgb_array" and mode in (None, "rgb_array"):
+            # One frame per copy: the slots of a copy show the same scene.
+            return tile_images([self._render_copy(copy) for copy in range(self.num_copies)])
+        if self._render_mode == "human" and mode in (None, "human"):
+            self._render_copy(0)
+            return None
+        return super().render(mode)
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()
 
 
-def _chain_has(env: Any, wrapper_class: type) -> bool:
-    """Whether ``env`` or an env it wraps (through ``.env``) is a ``wrapper_class``."""
-    while env is not None:
-        if isinstance(env, wrapper_class):
-            return True
-        env = vars(env).get("env")
-    return False
+def _resolve_view(view: str | SlotView, config: UAVAoIConfig) -> SlotView:
+    if isinstance(view, SlotView):
+        if view.config != config:
+            raise ValueError("the SlotView was built for another scenario than the env's config")
+        return view
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {sorted(VIEWS)} or a SlotView, got {view!r}")
+    return VIEWS[view](config)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.copy()
+    view.flags.writeable = False
+    return view
+
+
+def _check_seed(seed: Any) -> int:
+    """``seed`` as an int (>= 0); ``None`` draws one from the global ``np.random``, as SB3's
+    ``VecEnv.seed`` does, so SB3's ``set_random_seed`` makes it reproducible."""
+    if seed is None:
+        seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))  # noqa: NPY002
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+    return int(seed)
 
 
 def _check_count(name: str, value: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+# -- factories ---------------------------------------------------------------------------------
 
 
 def make_uav_vec_env(
@@ -309,30 +697,36 @@ def make_uav_vec_env(
     render_mode: str | None = None,
     **overrides: Any,
 ) -> VecEnv:
-    """SB3 VecEnv over ``n_envs`` copies of ``uav_aoi_v0``, one slot per (copy, UAV).
+    """SB3 VecEnv over ``n_envs`` copies of the scenario, one slot per (copy, UAV).
 
-    ``num_envs == n_envs * config.num_uavs``; every slot gets the team reward; episodes end by
-    truncation after ``episode_length`` steps (``info["TimeLimit.truncated"]`` is True there).
-    See :class:`AgentSlotVecEnv` for the slot order and the SuperSuit fixes.
+    ``num_envs == n_envs * config.num_uavs``; slot ``s`` is UAV ``s % N`` of copy ``s // N``;
+    each slot gets the reward its UAV is trained on (``config.reward_mode``) and
+    ``info["team_reward"]``; episodes end by truncation after ``episode_length`` steps
+    (``info["TimeLimit.truncated"]`` is True there). This is the native :class:`UAVVecEnv`
+    with the ``"local"`` view.
 
     :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of independent env copies (>= 1).
-    :param seed: base seed, copy i uses ``seed + i`` at the first reset; SB3's
-        ``model.set_random_seed``/``VecEnv.seed`` reschedule it. ``None``: random, copies
-        still differ.
-    :param pettingzoo_wrapper: applied to the ParallelEnv before vectorising, e.g. one that
-        gives each agent a joint observation; it must keep equal spaces for all agents.
-    :param monitor: wrap in SB3's ``VecMonitor`` so ``model.ep_info_buffer`` fills (each slot
-        is one monitored episode: ``r`` is the episode's sum of team rewards, ``l`` its length).
+    :param n_envs: number of env copies (>= 1).
+    :param seed: seed of the batch generator at the first reset (copies draw different
+        layouts from it); SB3's ``model.set_random_seed``/``VecEnv.seed`` reschedule it.
+        ``None``: drawn from ``np.random``.
+    :param pettingzoo_wrapper: applied to a ``uav_aoi_v0`` ParallelEnv, which then goes
+        through the generic SuperSuit bridge (:func:`sb3_uav.pettingzoo_vec_env`: copy i
+        seeded with ``seed + i``, about 20x slower); it must keep equal spaces for all agents.
+    :param monitor: add ``info["episode"]`` (``r`` = the episode's sum of the slot's rewards,
+        ``l`` its length) at each episode's end so ``model.ep_info_buffer`` fills (with a
+        ``pettingzoo_wrapper``: SB3's ``VecMonitor`` around the bridge).
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
     :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
     """
     _check_count("n_envs", n_envs)
-    parallel_env = uav_aoi_v0.parallel_env(config, render_mode=render_mode, **overrides)
+    config = resolve_config(config, overrides)
     if pettingzoo_wrapper is not None:
-        parallel_env = pettingzoo_wrapper(parallel_env)
-    venv: VecEnv = AgentSlotVecEnv(parallel_env, n_envs=n_envs, seed=seed)
-    return VecMonitor(venv) if monitor else venv
+        from sb3_uav.pettingzoo_bridge import pettingzoo_vec_env
+
+        parallel_env = pettingzoo_wrapper(uav_aoi_v0.parallel_env(config, render_mode=render_mode))
+        return pettingzoo_vec_env(parallel_env, n_envs=n_envs, seed=seed, monitor=monitor)
+    return UAVVecEnv(config, n_envs, "local", seed=seed, monitor=monitor, render_mode=render_mode)
 
 
 def make_cadtc_vec_env(
@@ -342,23 +736,58 @@ def make_cadtc_vec_env(
     monitor: bool = True,
     render_mode: str | None = None,
     **overrides: Any,
-) -> VecEnv:
-    """:func:`make_uav_vec_env` with every agent's joint observation (own + neighbours'),
-    the input of the CADTC policies (``envs.uav_aoi.joint_observation``).
+) -> UAVVecEnv:
+    """:func:`make_uav_vec_env` with every slot's joint observation (own + neighbours'), the
+    input of the CADTC policies: the native :class:`UAVVecEnv` with the ``"joint"`` view.
 
     :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of independent env copies (>= 1).
-    :param seed: base seed, copy i uses ``seed + i`` at the first reset.
-    :param monitor: wrap in SB3's ``VecMonitor``.
+    :param n_envs: number of env copies (>= 1).
+    :param seed: seed of the batch generator at the first reset.
+    :param monitor: add ``info["episode"]`` at each episode's end.
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
     :param overrides: UAVAoIConfig fields to change.
     """
-    return make_uav_vec_env(
-        config,
-        n_envs=n_envs,
-        seed=seed,
-        pettingzoo_wrapper=JointObservationWrapper,
-        monitor=monitor,
-        render_mode=render_mode,
-        **overrides,
+    _check_count("n_envs", n_envs)
+    config = resolve_config(config, overrides)
+    return UAVVecEnv(config, n_envs, "joint", seed=seed, monitor=monitor, render_mode=render_mode)
+
+
+def make_centralized_vec_env(
+    config: UAVAoIConfig | None = None,
+    n_envs: int = 1,
+    seed: int | None = None,
+    monitor: bool = True,
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> UAVVecEnv:
+    """SB3 VecEnv of ``n_envs`` copies of the centralized env, one slot per copy (MADDPG).
+
+    Each slot's observation is the joint ``(N, d)`` (row n = UAV n's local observation), its
+    action the joint ``(N, 2)`` and its reward the team reward; ``info`` holds arrays over the
+    UAVs, as ``envs.UAVAoICentralizedEnv`` gives them. Episodes end by truncation
+    (``info["TimeLimit.truncated"]`` is True there, so SB3 bootstraps). The native
+    :class:`UAVVecEnv` with the ``"centralized"`` view.
+
+    :param config: the scenario (``None``: the defaults).
+    :param n_envs: number of env copies (>= 1).
+    :param seed: seed of the batch generator at the first reset (copies draw different
+        layouts from it); ``None``: drawn from ``np.random``.
+    :param monitor: add ``info["episode"]`` at each episode's end so ``model.ep_info_buffer``
+        fills.
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
+    """
+    _check_count("n_envs", n_envs)
+    config = resolve_config(config, overrides)
+    return UAVVecEnv(
+        config, n_envs, "centralized", seed=seed, monitor=monitor, render_mode=render_mode
     )
+
+
+def __getattr__(name: str) -> Any:
+    # The SuperSuit bridge used to live here: import it on first use only (it loads SuperSuit).
+    if name in ("AgentSlotVecEnv", "pettingzoo_vec_env"):
+        from sb3_uav import pettingzoo_bridge
+
+        return getattr(pettingzoo_bridge, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,7 +8,6 @@ the shared centralized critic (see :mod:`sb3_uav.maddpg.policies`).
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Any, ClassVar
 
 import numpy as np
@@ -24,44 +23,13 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 from stable_baselines3.td3 import TD3
 from torch.nn import functional as F
 
-from envs import UAVAoICentralizedEnv, UAVAoIConfig
 from sb3_uav.maddpg.policies import MADDPGPolicy
-from sb3_uav.vec_env import _check_count
 
-
-def make_centralized_vec_env(
-    config: UAVAoIConfig | None = None,
-    n_envs: int = 1,
-    seed: int | None = None,
-    monitor: bool = True,
-    render_mode: str | None = None,
-    **overrides: Any,
-) -> VecEnv:
-    """SB3 ``DummyVecEnv`` of ``n_envs`` copies of the centralized env, one slot per copy.
-
-    Each slot's observation is the joint ``(N, d)`` (row n = UAV n's local observation), its
-    action the joint ``(N, 2)`` and its reward the team reward; ``info`` holds arrays over the
-    UAVs. Episodes end by truncation (``info["TimeLimit.truncated"]`` is True there, so SB3
-    bootstraps).
-
-    :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of independent env copies (>= 1).
-    :param seed: base seed: copy i is reset with ``seed + i`` at the first reset; ``None``:
-        each copy seeds itself from the OS, so copies still differ.
-    :param monitor: wrap in SB3's ``VecMonitor`` so ``model.ep_info_buffer`` fills.
-    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
-    """
-    _check_count("n_envs", n_envs)
-    make_env = partial(UAVAoICentralizedEnv, config, render_mode=render_mode, **overrides)
-    venv: VecEnv = DummyVecEnv([make_env] * int(n_envs))
-    if seed is not None:
-        venv.seed(seed)
-    return VecMonitor(venv) if monitor else venv
+# The env factory lives with the other VecEnvs; re-exported here, where sb3_uav.maddpg takes it.
+from sb3_uav.vec_env import make_centralized_vec_env as make_centralized_vec_env
 
 
 def per_agent_action_noise(
