@@ -19,6 +19,13 @@ from gymnasium.utils import seeding
 from envs import physics
 from envs.config import UAVAoIConfig
 from envs.observation import ObservationLayout, local_observations
+from envs.validation import check_options, check_seed, real_array
+
+RESET_OPTIONS = ("uav_positions", "sensor_positions")
+"""The reset options the core reads (positions in metres)."""
+
+# The largest finite float64: an action check ``max |a| <= _FLOAT_MAX`` fails for NaN and inf.
+_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 class UAVAoIBatch:
@@ -67,15 +74,18 @@ class UAVAoIBatch:
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> np.ndarray:
         """Place SNs and UAVs and return the observations ``(B, N, obs_dim)`` (float32).
 
-        :param seed: reseeds the single ``np_random`` of the batch when given.
-        :param options: optional ``uav_positions`` and ``sensor_positions`` in metres, shaped
-            ``(N, 2)`` / ``(K, 2)`` (same layout in every env) or ``(B, N, 2)`` / ``(B, K, 2)``;
-            anything not given is drawn uniformly in the area.
+        :param seed: reseeds the single ``np_random`` of the batch when given (an integer
+            >= 0; a bool, float or string raises TypeError).
+        :param options: a dict with optional ``uav_positions`` and ``sensor_positions`` in
+            metres, shaped ``(N, 2)`` / ``(K, 2)`` (same layout in every env) or ``(B, N, 2)``
+            / ``(B, K, 2)``; anything not given is drawn uniformly in the area. A rejected
+            seed or option raises before anything changes.
         """
-        if seed is not None:
-            self.np_random, self.np_random_seed = seeding.np_random(seed)
-        options = dict(options or {})
-        unknown = sorted(set(options) - {"uav_positions", "sensor_positions"})
+        # Every argument is checked before anything changes: a rejected reset leaves the
+        # batch (generator included) as it was.
+        seed = check_seed(seed)
+        options = check_options(options, RESET_OPTIONS)
+        unknown = sorted(map(str, set(options) - set(RESET_OPTIONS)))
         if unknown:
             # A warning, not an error: generic tools (PettingZoo's api tests among them) pass
             # options of their own.
@@ -85,18 +95,22 @@ class UAVAoIBatch:
                 stacklevel=3,
             )
         cfg, b = self.config, self.num_envs
-        area = cfg.area_size_m
-        # Sensors are drawn first so a given UAV layout does not change the sensor draw.
-        self.sensor_positions_m = self._positions_option(
+        sensor_positions = self._positions_option(
             options.get("sensor_positions"), "sensor_positions", cfg.num_sensors
         )
-        if self.sensor_positions_m is None:
-            self.sensor_positions_m = self.np_random.uniform(0.0, area, (b, cfg.num_sensors, 2))
-        self.uav_positions_m = self._positions_option(
+        uav_positions = self._positions_option(
             options.get("uav_positions"), "uav_positions", cfg.num_uavs
         )
-        if self.uav_positions_m is None:
-            self.uav_positions_m = self.np_random.uniform(0.0, area, (b, cfg.num_uavs, 2))
+        if seed is not None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        area = cfg.area_size_m
+        # Sensors are drawn first so a given UAV layout does not change the sensor draw.
+        if sensor_positions is None:
+            sensor_positions = self.np_random.uniform(0.0, area, (b, cfg.num_sensors, 2))
+        self.sensor_positions_m = sensor_positions
+        if uav_positions is None:
+            uav_positions = self.np_random.uniform(0.0, area, (b, cfg.num_uavs, 2))
+        self.uav_positions_m = uav_positions
         self.aoi_slots = np.ones((b, cfg.num_sensors), dtype=np.int64)
         self.remaining_bits = np.full((b, cfg.num_sensors), cfg.data_size_bits)
         self._reset_shadows()
@@ -107,7 +121,7 @@ class UAVAoIBatch:
     def _positions_option(self, value: Any, name: str, count: int) -> np.ndarray | None:
         if value is None:
             return None
-        positions = np.asarray(value, dtype=np.float64)
+        positions = real_array(value, f"reset option {name!r} (positions in metres)")
         b = self.num_envs
         if positions.shape == (count, 2):
             positions = np.broadcast_to(positions, (b, count, 2))
@@ -142,20 +156,27 @@ class UAVAoIBatch:
         )
 
     def validate_actions(self, actions: np.ndarray) -> np.ndarray:
-        """Check shape ``(B, N, 2)`` and finiteness; return the actions as float64."""
-        cfg = self.config
-        expected = (self.num_envs, cfg.num_uavs, 2)
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != expected:
-            raise ValueError(f"actions must have shape {expected}, got {actions.shape}")
-        if not np.isfinite(actions).all():
+        """Check shape ``(B, N, 2)``, real dtype and finiteness; return the actions as float64.
+
+        :raises TypeError: not real numbers (bool, complex, strings, None, objects).
+        :raises ValueError: another shape, or NaN/inf (naming the UAV and env).
+        """
+        return self._checked_actions(actions)[0]
+
+    def _checked_actions(self, actions: Any) -> tuple[np.ndarray, float]:
+        """``validate_actions`` and the largest ``|component|`` (which the projection reuses)."""
+        expected = (self.num_envs, self.config.num_uavs, 2)
+        actions = real_array(actions, "actions", expected)
+        # One reduction finds NaN/inf (the comparison fails for them) and the peak at once.
+        peak = float(np.abs(actions).max())
+        if not peak <= _FLOAT_MAX:
             finite = np.isfinite(actions).all(axis=-1)
             env_idx, uav_idx = np.argwhere(~finite)[0]
             raise ValueError(
                 f"action of UAV {uav_idx} in env {env_idx} is not finite: "
                 f"{actions[env_idx, uav_idx].tolist()}"
             )
-        return actions
+        return actions, peak
 
     def step(
         self, actions: np.ndarray
@@ -163,7 +184,9 @@ class UAVAoIBatch:
         """Advance every env by one slot, in the paper's order (see docs/environment.md).
 
         :param actions: normalised velocities ``(B, N, 2)``; finite values outside the unit
-            disc are projected onto it, NaN/inf raise ``ValueError``.
+            disc (however large) are projected onto it, NaN/inf raise ``ValueError``, values
+            that are not real numbers (bool, complex, strings) ``TypeError``, before anything
+            changes.
         :return: ``(obs (B, N, obs_dim), rewards (B,), truncated (B,), info)``; ``info`` holds
             arrays: ``aoi`` (B, K) slots, ``aoi_mean`` (B,), ``energy`` (B, N) as C_n / C_max,
             ``collided`` (B, N), ``served`` (B, N) uploads completed to each UAV,
@@ -174,7 +197,8 @@ class UAVAoIBatch:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not begun)")
         cfg = self.config
-        velocities = physics.project_to_unit_disc(self.validate_actions(actions))
+        actions, peak = self._checked_actions(actions)
+        velocities = physics.project_to_unit_disc(actions, max_abs=peak)
         if cfg.wind_std_mps > 0:
             wind_mps = self.np_random.normal(0.0, cfg.wind_std_mps, velocities.shape)
         else:

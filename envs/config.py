@@ -144,29 +144,50 @@ def field_names() -> list[str]:
 
 _INF = math.inf
 # field -> (kind, low, high, low_open): allowed range [low, high], or (low, high] if low_open.
+#
+# Every physical field is bounded, generously around physical values, so that no valid
+# config can make a step overflow (an inf/NaN in a position, rate, energy or reward) or
+# warn: the bounds below keep every intermediate finite (see the notes per field). Lower
+# bounds of 0 (open) are kept where a tiny value is harmless.
 _RANGES: dict[str, tuple[str, float, float, bool]] = {
-    "area_size_m": ("float", 0.0, _INF, True),
+    # 1 mm to 1,000 km square: positions, distances and their squares stay far from
+    # overflow, and dividing by the side (the observations) from underflow.
+    "area_size_m": ("float", 1.0e-3, 1.0e6, False),
     "num_uavs": ("int", 1, 10_000, False),
     "num_sensors": ("int", 1, 100_000, False),
-    "altitude_m": ("float", 0.0, _INF, True),
-    "comm_radius_m": ("float", 0.0, _INF, True),
-    "max_speed_mps": ("float", 0.0, _INF, True),
-    "rotor_tip_speed_mps": ("float", 0.0, _INF, True),
-    "blade_power_w": ("float", 0.0, _INF, True),
-    "slot_s": ("float", 0.0, _INF, True),
-    "bandwidth_hz": ("float", 0.0, _INF, True),
-    "data_size_bits": ("float", 0.0, _INF, True),
-    "tx_power_mw": ("float", 0.0, _INF, True),
+    # 1 mm to 100 km: the 3-D distance to an SN is >= H, so d^-alpha <= 1e30 (alpha <= 10).
+    "altitude_m": ("float", 1.0e-3, 1.0e5, False),
+    # Beyond the largest area's diagonal (1.4e6 m) a larger radius changes nothing.
+    "comm_radius_m": ("float", 0.0, 1.0e7, True),
+    # Up to 1 km/s (faster than sound): (V_max / U_tip)^2 <= 1e6 with the tip speed below.
+    "max_speed_mps": ("float", 0.0, 1.0e3, True),
+    # 1 m/s to 1 km/s (real rotors: 100 to 250 m/s); V_max / U_tip would overflow its square
+    # for a tip speed near 0.
+    "rotor_tip_speed_mps": ("float", 1.0, 1.0e3, False),
+    # Up to 10 MW, above any rotorcraft.
+    "blade_power_w": ("float", 0.0, 1.0e7, True),
+    # Up to ~3 hours per slot: a move (V_max + wind) * delta stays finite before the clip.
+    "slot_s": ("float", 0.0, 1.0e4, True),
+    # Up to 1 THz: the rate W log2(1 + SNR) stays below ~1e15 bit/s (SNR <= 1e66).
+    "bandwidth_hz": ("float", 0.0, 1.0e12, True),
+    # Up to a petabit per packet.
+    "data_size_bits": ("float", 0.0, 1.0e15, True),
+    # Up to 1 kW: with d^-alpha <= 1e30 and noise >= 1e-33 W, the SNR is <= 1e66.
+    "tx_power_mw": ("float", 0.0, 1.0e6, True),
     "noise_power_dbm": ("float", -300.0, 100.0, False),
     "path_loss_exponent": ("float", 0.0, 10.0, True),
     "los_loss_db": ("float", -200.0, 0.0, False),
     "nlos_loss_db": ("float", -200.0, 0.0, False),
-    "los_a": ("float", 0.0, 1_000.0, False),
-    "los_b": ("float", 0.0, 100.0, False),
+    # Al-Hourani's fitted constants lie in a in [4.88, 27.23], b in [0.08, 0.43]; with
+    # a <= 100 and b <= 5 the sigmoid's exp(-b (theta - a)) <= exp(500) stays finite.
+    "los_a": ("float", 0.0, 100.0, False),
+    "los_b": ("float", 0.0, 5.0, False),
     "aoi_weight": ("float", 0.0, 1.0, False),
-    "collision_distance_m": ("float", 0.0, _INF, False),
-    "collision_penalty": ("float", 0.0, _INF, False),
-    "wind_std_mps": ("float", 0.0, _INF, False),
+    "collision_distance_m": ("float", 0.0, 1.0e7, False),
+    # Up to 1e6 per colliding UAV: the reward stays far from overflow with 10,000 UAVs.
+    "collision_penalty": ("float", 0.0, 1.0e6, False),
+    # Up to 1 km/s per axis: far above any wind, and a gust times a slot stays finite.
+    "wind_std_mps": ("float", 0.0, 1.0e3, False),
     "episode_length": ("int", 1, 1_000_000, False),
     "observed_sensors": ("int", 1, 1_000, False),
     "observed_uavs": ("int", 0, 1_000, False),
@@ -177,10 +198,17 @@ REWARD_MODES = ("team", "difference")
 _CHOICES: dict[str, tuple[str, ...]] = {"reward_mode": REWARD_MODES}
 
 
+def _format_bound(value: float) -> str:
+    """A range bound as the messages show it: ``0.0``, ``200.0``, ``1e+06``, ``inf``."""
+    if isinstance(value, int) or value == 0 or 1.0e-3 <= abs(value) < 1.0e6:
+        return repr(value)
+    return f"{value:g}"
+
+
 def _check_field(name: str, value: Any, kind: str, low: float, high: float, low_open: bool) -> None:
     bracket = "(" if low_open else "["
     # An infinite upper bound is open: non-finite values are rejected below.
-    allowed = f"{bracket}{low}, {high}{')' if high == _INF else ']'}"
+    allowed = f"{bracket}{_format_bound(low)}, {_format_bound(high)}{')' if high == _INF else ']'}"
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ValueError(f"UAVAoIConfig.{name} must be an integer in {allowed}, got {value!r}")

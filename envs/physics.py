@@ -20,16 +20,44 @@ def dbm_to_w(power_dbm: np.ndarray | float) -> np.ndarray | float:
     return 10.0 ** ((np.asarray(power_dbm, dtype=np.float64) - 30.0) / 10.0)
 
 
-def project_to_unit_disc(actions: np.ndarray) -> np.ndarray:
+def project_to_unit_disc(actions: np.ndarray, max_abs: float | None = None) -> np.ndarray:
     """Scale each 2-D action with norm above 1 back onto the unit circle (``||v|| <= 1``).
 
     Projection (not clipping per axis) keeps the commanded heading, which is the paper's
-    constraint ``||v_n,t|| <= 1``. Input ``(..., 2)``, output the same shape.
+    constraint ``||v_n,t|| <= 1``. Input ``(..., 2)`` (any finite values, however large),
+    output float64 of the same shape; NaN/inf in a row give NaN in that row.
+
+    :param max_abs: the largest ``|component|`` of ``actions``, if the caller has it (the
+        core's action check computes it): saves a pass over the array.
     """
+    actions = np.asarray(actions)
+    if actions.dtype != np.float64:
+        actions = actions.astype(np.float64)
+    if max_abs is None:
+        max_abs = np.abs(actions).max() if actions.size else 0.0
+    # A component above ~1.3e154 would overflow x^2 (the norm would be inf and the action
+    # would become 0, a hover): such rare inputs take the scaled path. One comparison here
+    # is cheaper than np.hypot (no overflow, but ~3x slower on large batches).
+    if max_abs > _SQUARE_SAFE:
+        return _project_huge(actions)
     # sqrt(x^2 + y^2) is what np.linalg.norm computes here, without its reduction over a
     # length-2 axis (slow for many short rows).
     norm = np.sqrt(actions[..., 0] * actions[..., 0] + actions[..., 1] * actions[..., 1])
     return actions / np.maximum(norm, 1.0)[..., None]
+
+
+# Components up to this magnitude square and add without overflow (x^2 + y^2 <= 2e300).
+_SQUARE_SAFE = 1.0e150
+
+
+def _project_huge(actions: np.ndarray) -> np.ndarray:
+    """``project_to_unit_disc`` without overflow: each row outside ``[-1, 1]^2`` is first
+    divided by its largest ``|component|``, so its norm is in ``[1, sqrt 2]`` before the
+    projection; rows inside are projected as they are."""
+    x, y = np.abs(actions[..., 0]), np.abs(actions[..., 1])
+    scaled = actions / np.maximum(np.maximum(x, y), 1.0)[..., None]
+    norm = np.sqrt(scaled[..., 0] * scaled[..., 0] + scaled[..., 1] * scaled[..., 1])
+    return scaled / np.maximum(norm, 1.0)[..., None]
 
 
 def move_uavs(

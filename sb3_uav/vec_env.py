@@ -42,6 +42,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
 from envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
 from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
+from envs.validation import describe
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -383,8 +384,11 @@ class UAVVecEnv(VecEnv):
     ``uav_positions``/``sensor_positions`` in metres; they apply to the next ``reset()`` only.
     Copies reset together, so a per-copy option must be given for every copy or for none.
 
-    **Actions** are checked before stepping: shape ``(num_envs, *action_space.shape)`` and
-    finite values, an error naming the slot, copy and agent otherwise.
+    **Actions** are checked before any copy steps, so a rejected step changes nothing: shape
+    ``(num_envs, *action_space.shape)`` (ValueError with the expected shape, naming the slot
+    whose action is misshapen when the slots are given one by one), real numbers (TypeError
+    for bool, complex, strings, None) and finite values (ValueError naming the slot, copy and
+    agent).
 
     ``get_attr``/``set_attr``/``env_method`` act on an :class:`EnvCopy` per copy (once per
     copy, the result repeated for each of its slots). ``env_is_wrapped`` is always False: the
@@ -487,7 +491,18 @@ class UAVVecEnv(VecEnv):
         if options is None or isinstance(options, dict):
             self._pending_options = deepcopy(options) or None
             return
+        if isinstance(options, str | bytes) or not isinstance(options, Sequence):
+            raise TypeError(
+                f"options must be None, a dict or a list of n_envs={self.num_copies} or "
+                f"num_envs={self.num_envs} dicts, got {describe(options)}"
+            )
         options = list(options)
+        not_dicts = [i for i, option in enumerate(options) if not isinstance(option, dict | None)]
+        if not_dicts:
+            raise TypeError(
+                f"options must be dicts (or None), got {describe(options[not_dicts[0]])} at "
+                f"index {not_dicts[0]}"
+            )
         if len(options) == self.num_copies:
             per_copy = options
         elif len(options) == self.num_envs:
@@ -532,20 +547,62 @@ class UAVVecEnv(VecEnv):
                 self._render_copy(0)
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions)
-        if actions.shape != self._action_shape:
-            raise ValueError(
-                f"actions must have shape {self._action_shape} (num_envs={self.num_envs} "
-                f"slots x {self.action_space.shape}), got {actions.shape}"
+        self._actions = self._checked_actions(actions)
+
+    def _checked_actions(self, actions: Any) -> np.ndarray:
+        """The core's ``(B, N, 2)`` actions from slot actions, checked before any copy steps
+        (a rejected step changes nothing): a ragged or misshapen input raises ValueError with
+        the expected shape (naming the slot at fault when one is), values that are not real
+        numbers (bool, complex, strings, None) TypeError, NaN/inf ValueError naming the slot,
+        copy and agent."""
+        expected = (
+            f"shape {self._action_shape} (num_envs={self.num_envs} slots x "
+            f"{self.action_space.shape})"
+        )
+        try:
+            array = np.asarray(actions)
+        except ValueError:  # a ragged sequence of slot actions
+            self._raise_for_misshapen_slot(actions, expected)
+            raise ValueError(f"actions must have {expected}, got a ragged sequence") from None
+        if array.dtype.kind not in "fiu":
+            if array.dtype == object:
+                self._raise_for_misshapen_slot(actions, expected)
+            raise TypeError(
+                f"actions must be real numbers (floats or integers) of {expected}, got "
+                f"dtype {array.dtype}"
             )
-        joint = self.view.joint_actions(actions)
+        if array.shape != self._action_shape:
+            self._raise_for_misshapen_slot(actions, expected)
+            raise ValueError(f"actions must have {expected}, got {array.shape}")
+        joint = self.view.joint_actions(array)
         if not np.isfinite(joint).all():
             copy, uav = np.argwhere(~np.isfinite(joint).all(axis=-1))[0]
             raise ValueError(
                 f"action of slot {self.view.slot_of(copy, uav)} (copy {copy}, "
                 f"{self.possible_agents[uav]}) is not finite: {joint[copy, uav].tolist()}"
             )
-        self._actions = joint
+        return joint
+
+    def _raise_for_misshapen_slot(self, actions: Any, expected: str) -> None:
+        """If ``actions`` holds ``num_envs`` slot actions, raise ValueError naming the first
+        one whose shape is not the action space's (an error path: the loop is over slots)."""
+        if isinstance(actions, np.ndarray) and actions.ndim == 0:
+            return
+        if not isinstance(actions, Sequence | np.ndarray) or len(actions) != self.num_envs:
+            return
+        slot_shape = self.action_space.shape
+        for slot, action in enumerate(actions):
+            try:
+                shape = np.shape(action)
+            except ValueError:
+                shape = "a ragged sequence"
+            if shape != slot_shape:
+                copy, agent = self.view.slot_agent(slot)
+                owner = f"copy {copy}" if agent is None else f"copy {copy}, {agent}"
+                raise ValueError(
+                    f"action of slot {slot} ({owner}) must have shape {slot_shape}, got "
+                    f"{shape}; actions must have {expected}"
+                )
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:

@@ -10,31 +10,50 @@ import numpy as np
 import pytest
 
 from envs import UAVAoIConfig
-from envs.config import field_names
+from envs.config import _RANGES, field_names
 
 # (field, bad value, the allowed range the message must quote)
 OUT_OF_RANGE = [
     ("num_uavs", 0, "[1, 10000]"),
     ("num_uavs", -3, "[1, 10000]"),
     ("num_sensors", 0, "[1, 100000]"),
-    ("comm_radius_m", 0.0, "(0.0, inf)"),
-    ("comm_radius_m", -5.0, "(0.0, inf)"),
-    ("area_size_m", 0.0, "(0.0, inf)"),
-    ("altitude_m", -1.0, "(0.0, inf)"),
-    ("max_speed_mps", 0.0, "(0.0, inf)"),
-    ("slot_s", 0.0, "(0.0, inf)"),
-    ("bandwidth_hz", -1e6, "(0.0, inf)"),
-    ("data_size_bits", 0.0, "(0.0, inf)"),
+    ("comm_radius_m", 0.0, "(0.0, 1e+07]"),
+    ("comm_radius_m", -5.0, "(0.0, 1e+07]"),
+    ("area_size_m", 0.0, "[0.001, 1e+06]"),
+    ("altitude_m", -1.0, "[0.001, 100000.0]"),
+    ("max_speed_mps", 0.0, "(0.0, 1000.0]"),
+    ("slot_s", 0.0, "(0.0, 10000.0]"),
+    ("bandwidth_hz", -1e6, "(0.0, 1e+12]"),
+    ("data_size_bits", 0.0, "(0.0, 1e+15]"),
     ("aoi_weight", -0.01, "[0.0, 1.0]"),
     ("aoi_weight", 1.5, "[0.0, 1.0]"),
     ("los_loss_db", 3.0, "[-200.0, 0.0]"),
     ("path_loss_exponent", 0.0, "(0.0, 10.0]"),
-    ("collision_distance_m", -1.0, "[0.0, inf)"),
-    ("collision_penalty", -1.0, "[0.0, inf)"),
-    ("wind_std_mps", -0.5, "[0.0, inf)"),
+    ("collision_distance_m", -1.0, "[0.0, 1e+07]"),
+    ("collision_penalty", -1.0, "[0.0, 1e+06]"),
+    ("wind_std_mps", -0.5, "[0.0, 1000.0]"),
     ("episode_length", 0, "[1, 1000000]"),
     ("observed_sensors", 0, "[1, 1000]"),
     ("observed_uavs", -1, "[0, 1000]"),
+    # Finite values that passed before and overflowed at the first step (or warned): every
+    # physical field now has a finite upper bound.
+    ("max_speed_mps", 1e200, "(0.0, 1000.0]"),
+    ("rotor_tip_speed_mps", 1e-200, "[1.0, 1000.0]"),
+    ("rotor_tip_speed_mps", 0.5, "[1.0, 1000.0]"),
+    ("bandwidth_hz", 1e308, "(0.0, 1e+12]"),
+    ("area_size_m", 1e300, "[0.001, 1e+06]"),
+    ("altitude_m", 1e-300, "[0.001, 100000.0]"),
+    ("altitude_m", 2e5, "[0.001, 100000.0]"),
+    ("blade_power_w", 1e300, "(0.0, 1e+07]"),
+    ("slot_s", 1e300, "(0.0, 10000.0]"),
+    ("data_size_bits", 1e300, "(0.0, 1e+15]"),
+    ("tx_power_mw", 1e300, "(0.0, 1e+06]"),
+    ("los_a", 500.0, "[0.0, 100.0]"),
+    ("los_b", 50.0, "[0.0, 5.0]"),
+    ("collision_penalty", 1e308, "[0.0, 1e+06]"),
+    ("wind_std_mps", 1e300, "[0.0, 1000.0]"),
+    ("comm_radius_m", 1e300, "(0.0, 1e+07]"),
+    ("collision_distance_m", 1e300, "[0.0, 1e+07]"),
 ]
 
 
@@ -120,6 +139,20 @@ def test_boundaries_are_inclusive_where_documented():
     UAVAoIConfig(aoi_weight=1.0)
     UAVAoIConfig(collision_distance_m=0.0, wind_std_mps=0.0, observed_uavs=0)
     UAVAoIConfig(num_uavs=1, num_sensors=1, episode_length=1, observed_sensors=1)
+    UAVAoIConfig(altitude_m=1e-3, rotor_tip_speed_mps=1.0, los_a=0.0, los_b=0.0)
+
+
+def test_every_physical_field_has_a_finite_upper_bound():
+    # A finite bound on every float field: a valid config cannot overflow a step (the
+    # property test in tests/test_env_properties.py steps configs from the whole ranges).
+    floats = {name: high for name, (kind, _, high, _) in _RANGES.items() if kind == "float"}
+    assert set(floats) == {
+        f for f in field_names() if isinstance(getattr(UAVAoIConfig(), f), float)
+    }
+    assert all(math.isfinite(high) for high in floats.values())
+    UAVAoIConfig(**floats)
+    fastest = UAVAoIConfig(max_speed_mps=1e3, rotor_tip_speed_mps=1.0, blade_power_w=1e7)
+    assert fastest.speed_ratio_sq == pytest.approx(1e6) and math.isfinite(fastest.max_energy_j)
 
 
 def test_unknown_field_in_replace_and_from_dict():

@@ -12,7 +12,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
-from envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
 from envs.observation import ObservationLayout
 
 # (N, K, observed_sensors, observed_uavs): the defaults, a lone UAV and SN, more UAVs than are
@@ -408,3 +408,171 @@ def test_float32_observations_agree_with_float64_maths():
         nearest = others[np.argsort(np.linalg.norm(uavs[others] - uavs[n], axis=1))[:2]]
         expected = np.column_stack([(uavs[nearest] - uavs[n]) / area, np.ones(2)]).ravel()
         np.testing.assert_allclose(o[layout.uavs_slice], expected, rtol=1e-6, atol=1e-7)
+
+
+# -- bad input names what was expected and changes nothing ------------------------------------
+def core_state(core: UAVAoIBatch) -> dict:
+    """Everything a step or reset changes, copied (the generator's state included)."""
+    return {
+        "uav_positions_m": core.uav_positions_m.copy(),
+        "sensor_positions_m": core.sensor_positions_m.copy(),
+        "aoi_slots": core.aoi_slots.copy(),
+        "remaining_bits": core.remaining_bits.copy(),
+        "shadow_aoi_slots": core.shadow_aoi_slots.copy(),
+        "time_step": core.time_step,
+        "rng": core.np_random.bit_generator.state,
+    }
+
+
+def assert_unchanged(core: UAVAoIBatch, before: dict) -> None:
+    after = core_state(core)
+    for key, value in before.items():
+        np.testing.assert_equal(after[key], value, err_msg=key)
+
+
+def test_aec_refuses_a_bad_action_in_its_own_step_and_stays_usable():
+    # Before: PettingZoo's parallel_to_aec stored uav_0's NaN and raised only when the last
+    # agent stepped, and then at every further step until reset().
+    env = uav_aoi_v0.env(num_uavs=3, episode_length=3)
+    env.reset(seed=0)
+    core = env.unwrapped.core
+    before = core_state(core)
+    with pytest.raises(ValueError, match=r"action of uav_0 is not finite: \[nan, 0.0\]"):
+        env.step(np.array([np.nan, 0.0]))
+    assert env.agent_selection == "uav_0"
+    env.step(np.array([0.5, 0.0]))
+    for bad, error, match in [
+        (np.array([True, False]), TypeError, r"action of uav_1 must be real numbers.*bool"),
+        (["a", "b"], TypeError, r"action of uav_1 must be real numbers of shape \(2,\)"),
+        (np.zeros(3), ValueError, r"action of uav_1 must have shape \(2,\), got \(3,\)"),
+        (None, TypeError, r"action of uav_1 must be real numbers.*None"),
+    ]:
+        with pytest.raises(error, match=match):
+            env.step(bad)
+        assert env.agent_selection == "uav_1"
+    assert_unchanged(core, before)
+    env.step(np.array([0.0, 0.5]))
+    env.step(np.array([-0.5, 0.0]))  # the last agent: the joint step
+    assert core.time_step == 1
+    # The bad attempts left no trace: the same as a clean parallel step from the same seed.
+    clean = uav_aoi_v0.parallel_env(num_uavs=3, episode_length=3)
+    clean.reset(seed=0)
+    clean.step_joint(np.array([[0.5, 0.0], [0.0, 0.5], [-0.5, 0.0]]))
+    np.testing.assert_array_equal(core.uav_positions_m[0], clean.uav_positions)
+
+
+def test_aec_step_after_the_episode_ends_says_what_is_valid():
+    # Before: a bare AssertionError from inside PettingZoo's parallel_to_aec.
+    env = uav_aoi_v0.env(num_uavs=2, episode_length=1)
+    env.reset(seed=0)
+    env.step(np.zeros(2))
+    env.step(np.zeros(2))
+    assert all(env.truncations.values())
+    with pytest.raises(ValueError, match=r"uav_0 is done .* the only valid action is None.*reset"):
+        env.step(np.zeros(2))
+    env.step(None)
+    env.step(None)
+    assert env.agents == []
+    env.reset(seed=1)
+    assert env.agents == ["uav_0", "uav_1"]
+    env.step(np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    ("actions", "error", "match"),
+    [
+        (
+            [np.zeros(2), np.zeros(2)],
+            TypeError,
+            r"actions must be a dict mapping each agent in env.agents to its action of shape "
+            r"\(2,\), got .*\(list\)",
+        ),
+        (None, TypeError, r"must be a dict mapping .*, got None"),
+        (np.zeros((2, 2)), TypeError, r"must be a dict .*step_joint\(\) takes one \(N, 2\) array"),
+        ({"uav_0": ["a", "b"], "uav_1": [0, 0]}, TypeError, r"action of uav_0 must be real"),
+        ({"uav_0": [0, 0], "uav_1": np.array([True, False])}, TypeError, r"uav_1.*dtype bool"),
+        ({"uav_0": np.array([1j, 0]), "uav_1": [0, 0]}, TypeError, r"uav_0.*complex128"),
+        ({"uav_0": np.array(["1", "0"]), "uav_1": [0, 0]}, TypeError, r"uav_0.*<U1"),
+        ({"uav_0": [[0, 1], [0]], "uav_1": [0, 0]}, ValueError, r"action of uav_0 .*ragged"),
+        ({"uav_0": [0, 0], "uav_1": [0, np.inf]}, ValueError, r"action of uav_1 is not finite"),
+        ({"uav_0": [0, 0]}, ValueError, r"missing actions for agents \['uav_1'\]: give one"),
+        ({"uav_0": [0, 0], "uav_1": [0, 0], 3: [0, 0]}, ValueError, r"unknown .*agents \[3\]"),
+    ],
+)
+def test_parallel_step_says_what_it_expected_and_changes_nothing(actions, error, match):
+    env = uav_aoi_v0.parallel_env(num_uavs=2)
+    env.reset(seed=0)
+    before = core_state(env.core)
+    with pytest.raises(error, match=match):
+        env.step(actions)
+    assert_unchanged(env.core, before)
+    env.step({"uav_0": [0.1, 0.0], "uav_1": np.float32([0.0, 0.1])})  # still usable
+    assert env.core.time_step == 1
+
+
+@pytest.mark.parametrize("dtype", [bool, complex, str, object])
+def test_actions_that_are_not_real_numbers_are_rejected_by_every_array_view(dtype):
+    # Before: bool and complex actions were cast silently (complex lost its imaginary part).
+    core = UAVAoIBatch(UAVAoIConfig(num_uavs=2), num_envs=2)
+    core.reset(seed=0)
+    before = core_state(core)
+    with pytest.raises(TypeError, match=r"actions must be real numbers of shape \(2, 2, 2\)"):
+        core.step(np.ones((2, 2, 2), dtype=dtype))
+    assert_unchanged(core, before)
+    centralized = UAVAoICentralizedEnv(num_uavs=2)
+    centralized.reset(seed=0)
+    with pytest.raises(TypeError, match=r"joint action must be real numbers of shape \(2, 2\)"):
+        centralized.step(np.ones((2, 2), dtype=dtype))
+    core.step(np.ones((2, 2, 2), dtype=np.int64))  # integers are real numbers
+
+
+BAD_RESETS = [
+    ({"seed": True}, TypeError, r"seed must be None or an integer >= 0, got True \(bool\)"),
+    ({"seed": 1.5}, TypeError, r"seed must be None or an integer >= 0, got 1.5"),
+    ({"seed": "3"}, TypeError, r"seed must be None or an integer >= 0, got '3'"),
+    ({"seed": -1}, ValueError, r"seed must be None or an integer >= 0, got -1"),
+    (
+        {"options": "x"},
+        TypeError,
+        r"reset options must be None or a dict with keys among \['uav_positions', "
+        r"'sensor_positions'\], got 'x'",
+    ),
+    (
+        {"options": {"uav_positions": [["a", "b"], [1, 1]]}},
+        TypeError,
+        r"reset option 'uav_positions' \(positions in metres\) must be real numbers",
+    ),
+    # A valid sensor layout with an invalid UAV one: before, the sensors had moved already.
+    (
+        {"seed": 5, "options": {"sensor_positions": np.ones((10, 2)), "uav_positions": 1.0}},
+        ValueError,
+        r"'uav_positions' must have shape \(2, 2\)",
+    ),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), BAD_RESETS)
+def test_bad_reset_arguments_raise_before_anything_changes(kwargs, error, match):
+    core = UAVAoIBatch(UAVAoIConfig(num_uavs=2), num_envs=1)
+    parallel = uav_aoi_v0.parallel_env(num_uavs=2)
+    centralized = UAVAoICentralizedEnv(num_uavs=2)
+    for env, env_core in [(core, core), (parallel, parallel.core)]:
+        env.reset(seed=0)
+        before = core_state(env_core)
+        with pytest.raises(error, match=match):
+            env.reset(**kwargs)
+        assert_unchanged(env_core, before)
+    centralized.reset(seed=0)
+    before = core_state(centralized.parallel_env.core)
+    gym_rng = centralized.np_random.bit_generator.state
+    with pytest.raises(error, match=match):
+        centralized.reset(**kwargs)
+    assert_unchanged(centralized.parallel_env.core, before)
+    assert centralized.np_random.bit_generator.state == gym_rng
+
+
+def test_numpy_integer_seeds_are_accepted_like_ints():
+    env = UAVAoICentralizedEnv(num_uavs=2)
+    first, _ = env.reset(seed=np.int64(7))
+    second, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(first, second)

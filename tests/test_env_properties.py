@@ -7,12 +7,15 @@ area, the energy range, the observation Box, the served counts and the reward fo
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from envs.config import _RANGES
 from envs.physics import pairwise_distance_m
 
 MAX_STEPS = 6
@@ -139,3 +142,57 @@ def test_batched_core_invariants(scenario, batch_size):
                 core.uav_positions_m[b],
                 core.sensor_positions_m[b],
             )
+
+
+# -- configs from the whole valid ranges ------------------------------------------------------
+def _whole_range(name: str) -> st.SearchStrategy[float]:
+    """Any valid value of a float field: its bounds, and floats of every magnitude between."""
+    _, low, high, low_open = _RANGES[name]
+    bounds = [high] if low_open else [low, high]
+    return st.one_of(st.sampled_from(bounds), st.floats(low, high, exclude_min=low_open))
+
+
+PHYSICAL_FIELDS = [name for name, (kind, *_) in _RANGES.items() if kind == "float"]
+# Finite actions of any size, out-of-disc and huge ones included (they are projected).
+any_finite = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def whole_range_scenarios(draw) -> tuple[UAVAoIConfig, np.ndarray, int]:
+    values = {name: draw(_whole_range(name)) for name in PHYSICAL_FIELDS}
+    config = UAVAoIConfig(
+        **values,
+        num_uavs=draw(st.integers(1, 4)),
+        num_sensors=draw(st.integers(1, 6)),
+        episode_length=draw(st.sampled_from([1, 3, 1_000_000])),
+        observed_sensors=draw(st.integers(1, 1_000)),
+        observed_uavs=draw(st.integers(0, 1_000)),
+        reward_mode=draw(st.sampled_from(["team", "difference"])),
+    )
+    slots = min(config.episode_length, 3)
+    actions = draw(arrays(np.float64, (slots, 2, config.num_uavs, 2), elements=any_finite))
+    return config, actions, draw(st.integers(0, 2**16))
+
+
+@settings(max_examples=200, **DETERMINISTIC)
+@given(whole_range_scenarios())
+def test_any_valid_config_steps_to_finite_values_inside_the_area(scenario):
+    # Before the physical fields were bounded, max_speed_mps=1e200 or rotor_tip_speed_mps=1e-200
+    # raised OverflowError at the first step and bandwidth_hz=1e308 put inf into the rates.
+    config, actions, seed = scenario
+    core = UAVAoIBatch(config, num_envs=2)
+    low, high = core.observation_low, core.observation_high
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no overflow or invalid value anywhere
+        obs = core.reset(seed=seed)
+        assert np.all((obs >= low) & (obs <= high))
+        for joint in actions:
+            obs, rewards, _, info = core.step(joint)
+            assert obs.dtype == np.float32 and np.all((obs >= low) & (obs <= high))
+            assert np.all(np.isfinite(rewards))
+            for key, value in info.items():
+                assert np.all(np.isfinite(value)), key
+            positions = core.uav_positions_m
+            assert np.all((positions >= 0.0) & (positions <= config.area_size_m))
+            assert np.all(np.isfinite(core.remaining_bits)) and np.all(core.remaining_bits > 0)
+            assert np.all((info["energy"] >= 0.0) & (info["energy"] <= 1.0 + 1e-12))

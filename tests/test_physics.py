@@ -11,6 +11,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from envs import UAVAoIBatch, UAVAoIConfig, physics, uav_aoi_v0
 
@@ -234,6 +237,63 @@ def test_energy_known_values():
 def test_projection_keeps_heading_and_leaves_the_disc_alone():
     got = physics.project_to_unit_disc(np.array([[3.0, 4.0], [0.3, -0.4], [-2.0, 0.0]]))
     np.testing.assert_allclose(got, [[0.6, 0.8], [0.3, -0.4], [-1.0, 0.0]], rtol=1e-12)
+
+
+LARGEST = float(np.finfo(np.float64).max)
+any_finite = st.floats(-LARGEST, LARGEST, allow_nan=False, allow_infinity=False)
+huge = st.floats(1e150, LARGEST) | st.floats(-LARGEST, -1e150)
+
+
+def unit_vectors(actions: np.ndarray) -> np.ndarray:
+    """``a / ||a||`` per row, computed without overflow: rows scaled by their max |component|."""
+    peak = np.abs(actions).max(axis=-1, keepdims=True)
+    scaled = actions / np.where(peak > 0, peak, 1.0)
+    return scaled / np.linalg.norm(scaled, axis=-1, keepdims=True)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 6), st.just(2)), elements=any_finite),
+    st.booleans(),
+)
+def test_projection_of_any_finite_action_keeps_its_direction(actions, with_peak):
+    # Before: a component above ~1.3e154 overflowed x*x, the norm became inf and the action 0.
+    peak = float(np.abs(actions).max()) if with_peak else None  # what the core passes
+    got = physics.project_to_unit_disc(actions, max_abs=peak)
+    assert got.shape == actions.shape and np.all(np.isfinite(got))
+    with np.errstate(over="ignore"):  # inf only above the largest float
+        norm = np.hypot(actions[:, 0], actions[:, 1])
+    assert np.all(np.hypot(got[:, 0], got[:, 1]) <= 1.0 + 1e-15)
+    inside = norm <= 1.0 - 1e-12
+    np.testing.assert_array_equal(got[inside], actions[inside])  # left alone, bit for bit
+    outside = norm > 1.0
+    np.testing.assert_allclose(got[outside], unit_vectors(actions[outside]), rtol=1e-12, atol=1e-15)
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
+@given(huge, any_finite)
+def test_a_huge_action_is_its_unit_vector(big, other):
+    actions = np.array([[big, other], [other, big]])
+    got = physics.project_to_unit_disc(actions)
+    np.testing.assert_allclose(got, unit_vectors(actions), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(np.hypot(got[:, 0], got[:, 1]), 1.0, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("action", "direction"),
+    [
+        ([1e155, 0.0], [1.0, 0.0]),
+        ([-1e300, 1e300], [-math.sqrt(0.5), math.sqrt(0.5)]),
+        ([LARGEST, LARGEST], [math.sqrt(0.5), math.sqrt(0.5)]),
+        ([0.0, -LARGEST], [0.0, -1.0]),
+    ],
+)
+def test_huge_finite_action_flies_at_full_speed(action, direction):
+    # Before: the UAV hovered at [100, 100], charged the hover energy.
+    env = placed_env([[100.0, 100.0]], [[0.0, 0.0]])
+    _, _, _, info = env.step_joint(np.array([action]))
+    np.testing.assert_allclose(env.uav_positions[0], 100.0 + 40.0 * np.array(direction), atol=1e-9)
+    assert info["energy"][0] == pytest.approx(1.0, rel=1e-12)
 
 
 def test_positions_are_clipped_to_the_area():

@@ -550,6 +550,57 @@ def test_actions_are_checked_before_stepping_naming_slot_copy_and_agent():
     assert venv.core.time_step == 0
 
 
+def core_state(core: UAVAoIBatch) -> dict:
+    return {
+        "uav_positions_m": core.uav_positions_m.copy(),
+        "aoi_slots": core.aoi_slots.copy(),
+        "remaining_bits": core.remaining_bits.copy(),
+        "time_step": core.time_step,
+        "rng": core.np_random.bit_generator.state,
+    }
+
+
+@pytest.mark.parametrize("view", sorted(FACTORIES))
+def test_bad_actions_name_slot_and_expected_shape_and_change_nothing(view):
+    venv = FACTORIES[view](n_envs=2, seed=0, **SMALL)
+    venv.reset()
+    shape, slot_shape = (venv.num_envs, *venv.action_space.shape), venv.action_space.shape
+    venv.step(np.zeros(shape, dtype=np.float32))
+    before = core_state(venv.core)
+    last = venv.num_envs - 1
+    owner = r"copy 1" if view == "centralized" else r"copy 1, uav_1"
+    ragged = [np.zeros(slot_shape)] * last + [np.zeros(3)]
+    nan = np.zeros(shape)
+    nan[last, -1] = np.nan
+    expected = rf"shape \({shape[0]}, {', '.join(map(str, slot_shape))}\) \(num_envs="
+    cases = [
+        # Before: bool and complex actions were accepted, strings raised numpy's isfinite error.
+        (np.ones(shape, dtype=bool), TypeError, rf"real numbers .*{expected}.*got dtype bool"),
+        (np.ones(shape, dtype=complex), TypeError, r"got dtype complex128"),
+        (np.full(shape, "a"), TypeError, r"got dtype <U1"),
+        (None, TypeError, r"got dtype object"),
+        (ragged, ValueError, rf"action of slot {last} \({owner}\) must have shape .*got \(3,\)"),
+        (np.zeros((3,)), ValueError, rf"actions must have {expected}.*got \(3,\)"),
+        (nan, ValueError, rf"slot {last} \({'copy 1' if view == 'centralized' else owner}"),
+    ]
+    for actions, error, match in cases:
+        with pytest.raises(error, match=match):
+            venv.step(actions)
+        after = core_state(venv.core)
+        for key, value in before.items():
+            np.testing.assert_equal(after[key], value, err_msg=f"{key} after {actions!r}")
+    venv.step(np.ones(shape, dtype=np.int64))  # integers are fine, and the env still steps
+    assert venv.core.time_step == before["time_step"] + 1
+
+
+def test_set_options_rejects_what_is_not_dicts():
+    venv = small_vec_env()
+    with pytest.raises(TypeError, match=r"options must be None, a dict or a list of n_envs=2"):
+        venv.set_options("x")
+    with pytest.raises(TypeError, match=r"options must be dicts \(or None\), got 3 .* index 1"):
+        venv.set_options([{}, 3])
+
+
 def test_vec_check_nan_passes_clean_data_and_catches_nan_actions():
     venv = VecCheckNan(small_vec_env(), raise_exception=True)
     rollout(venv, steps=6)

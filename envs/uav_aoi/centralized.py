@@ -10,6 +10,7 @@ from gymnasium import spaces
 
 from envs.config import UAVAoIConfig
 from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
+from envs.validation import check_seed
 
 CENTRALIZED_ENV_ID = "UAVAoICentralized-v0"
 
@@ -54,13 +55,18 @@ class UAVAoICentralizedEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
+        seed = check_seed(seed)
         # The simulation draws from the core's single np_random, seeded here by the same seed.
+        # The core checks the options before changing anything, so it goes first: a rejected
+        # reset leaves both generators as they were.
         observations, _ = self.parallel_env.reset(seed=seed, options=options)
+        super().reset(seed=seed)
         joint = np.stack([observations[agent] for agent in self.parallel_env.possible_agents])
         return joint, {"aoi_mean": float(self.parallel_env.aoi.mean())}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One slot with the joint action ``(N, 2)``: real, finite values (TypeError or
+        ValueError naming the agent otherwise; a rejected step changes nothing)."""
         obs, reward, truncated, info = self.parallel_env.step_joint(action)
         return obs, reward, False, truncated, info
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -10,6 +11,7 @@ from pettingzoo import ParallelEnv
 
 from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
+from envs.validation import describe, real_array
 
 
 def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UAVAoIConfig:
@@ -119,6 +121,15 @@ class UAVAoIParallelEnv(ParallelEnv):
         return {agent: obs[n] for n, agent in enumerate(self.agents)}, infos
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        """One slot for every agent.
+
+        :param actions: a dict mapping each agent in ``self.agents`` to its normalised
+            velocity of shape ``(2,)`` (real, finite; one outside the unit disc is projected).
+            A missing or unknown agent, a misshapen or non-finite action raises ValueError, an
+            action that is not real numbers (bool, complex, strings, None) or actions that
+            are not a dict TypeError, each naming the agent and what was expected; a rejected
+            step changes nothing. ``step_joint`` takes one ``(N, 2)`` array instead.
+        """
         agents = self.agents
         obs, reward, done, info = self.step_joint(self.stack_actions(actions))
         agent_infos = {
@@ -148,13 +159,13 @@ class UAVAoIParallelEnv(ParallelEnv):
 
         :return: ``(observations (N, obs_dim), team reward, truncated, info)`` where ``info``
             holds the core's arrays for this env (``aoi`` (K,), ``energy`` (N,), ...).
+        :raises TypeError: the actions are not real numbers (bool, complex, strings, None).
+        :raises ValueError: another shape than ``(N, 2)``, or NaN/inf (naming the agent).
+            A rejected step changes nothing.
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        joint_actions = np.asarray(joint_actions, dtype=np.float64)
-        expected = (self.config.num_uavs, 2)
-        if joint_actions.shape != expected:
-            raise ValueError(f"joint action must have shape {expected}, got {joint_actions.shape}")
+        joint_actions = real_array(joint_actions, "joint action", (self.config.num_uavs, 2))
         not_finite = ~np.isfinite(joint_actions).all(axis=-1)
         if not_finite.any():
             agent = self.possible_agents[int(np.argmax(not_finite))]
@@ -172,22 +183,46 @@ class UAVAoIParallelEnv(ParallelEnv):
 
     def stack_actions(self, actions: dict[str, np.ndarray]) -> np.ndarray:
         """The per-agent dict as one ``(N, 2)`` array; a missing, unknown or misshapen action
-        raises ValueError naming the agent."""
+        raises ValueError naming the agent, an action that is not real numbers TypeError
+        (finiteness is checked by ``step_joint``)."""
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
+        if not isinstance(actions, Mapping):
+            hint = " (step_joint() takes one (N, 2) array)" if hasattr(actions, "shape") else ""
+            raise TypeError(
+                "actions must be a dict mapping each agent in env.agents to its action of "
+                f"shape (2,), got {describe(actions)}{hint}"
+            )
         missing = [agent for agent in self.agents if agent not in actions]
         if missing:
-            raise ValueError(f"missing actions for agents {missing}")
-        extra = sorted(set(actions) - set(self.agents))
+            raise ValueError(
+                f"missing actions for agents {missing}: give one action of shape (2,) per "
+                f"agent in env.agents"
+            )
+        extra = [key for key in actions if key not in self.agents]
         if extra:
-            raise ValueError(f"actions given for unknown or finished agents {extra}")
+            raise ValueError(
+                f"actions given for unknown or finished agents {extra}; agents are {self.agents}"
+            )
         joint = np.empty((self.config.num_uavs, 2), dtype=np.float64)
         for n, agent in enumerate(self.agents):
-            action = np.asarray(actions[agent], dtype=np.float64)
-            if action.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,), got {action.shape}")
-            joint[n] = action
+            joint[n] = real_array(actions[agent], f"action of {agent}", (2,))
         return joint
+
+    def check_action(self, agent: str, action: Any) -> np.ndarray:
+        """One agent's action, checked as ``step`` checks it: shape ``(2,)``, real, finite.
+
+        The AEC view calls it in each agent's own ``step``, so a bad action is refused when
+        it is given, not when the last agent acts.
+
+        :return: the action as float64.
+        :raises TypeError: not real numbers; :raises ValueError: another shape, or not finite.
+        """
+        self._check_agent(agent)
+        action = real_array(action, f"action of {agent}", (2,))
+        if not np.isfinite(action).all():
+            raise ValueError(f"action of {agent} is not finite: {action.tolist()}")
+        return action
 
     def state(self) -> np.ndarray:
         """Global state: all UAV and SN positions over the area size, and the scaled AoIs."""
