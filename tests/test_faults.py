@@ -1,0 +1,523 @@
+"""Bad input never lies: fuzzed actions on every view of the core, and hyperparameter typos.
+
+Every view (the batched core, the PettingZoo ParallelEnv and AEC env, the centralized
+Gymnasium env, the three SB3 VecEnvs) gets drawn actions: finite ones of any size (huge ones
+included), and faulty ones (NaN/inf, wrong shapes, bools, complex numbers, strings, None,
+missing or unknown agents). Each step either succeeds, leaving finite state inside the area,
+or raises ValueError/TypeError naming the agent, env copy or slot at fault and what was
+expected, and then the whole state (generator included) is what it was before.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
+from sb3_uav.learners import (
+    LEARNERS,
+    default_hyperparams,
+    merge_hyperparams,
+    validate_hyperparams,
+)
+from sb3_uav.vec_env import make_cadtc_vec_env, make_centralized_vec_env, make_uav_vec_env
+
+CONFIG = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=3)
+N = CONFIG.num_uavs
+COPIES = 2  # env copies of the core and the VecEnvs (the PettingZoo and Gymnasium views: 1)
+FUZZ = {
+    "deadline": None,
+    "derandomize": True,
+    "database": None,
+    "suppress_health_check": [HealthCheck.too_slow],
+}
+LARGEST = float(np.finfo(np.float64).max)
+any_finite = st.floats(-LARGEST, LARGEST, allow_nan=False, allow_infinity=False)
+# Mostly ordinary actions, some far outside the unit disc.
+action_values = st.one_of(st.floats(-2.0, 2.0), any_finite)
+
+FAULTS = ("none", "nan", "inf", "dtype", "shape", "null", "missing", "extra", "not_a_dict")
+DTYPES = (bool, complex, str, object)
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One drawn step input: a fault (``"none"``: a valid step) at copy ``copy``, UAV ``uav``."""
+
+    kind: str
+    copy: int
+    uav: int
+    dtype: type = bool
+    shape_change: int = 0
+
+
+@st.composite
+def step_inputs(draw, dict_view: bool) -> tuple[np.ndarray, Fault]:
+    kinds = FAULTS if dict_view else FAULTS[:6]
+    # Valid steps weigh more, so episodes end (and VecEnvs auto-reset) within an example.
+    fault = Fault(
+        kind=draw(st.sampled_from(("none", "none", *kinds))),
+        copy=draw(st.integers(0, COPIES - 1)),
+        uav=draw(st.integers(0, N - 1)),
+        dtype=draw(st.sampled_from(DTYPES)),
+        shape_change=draw(st.integers(0, 2)),
+    )
+    return draw(arrays(np.float64, (COPIES, N, 2), elements=action_values)), fault
+
+
+def reshaped(array: np.ndarray, change: int) -> np.ndarray:
+    """``array`` with a wrong shape: an extra column, a missing axis or an extra axis."""
+    if change == 0:
+        return np.concatenate([array, array[..., :1]], axis=-1)
+    if change == 1:
+        return array[..., 0]
+    return array[None]
+
+
+def faulty(array: np.ndarray, fault: Fault, whole: bool) -> Any:
+    """``array`` with ``fault`` applied at (copy, uav) (the whole array for dtype and shape
+    faults of the array views, ``whole``)."""
+    array = array.copy()
+    if fault.kind == "nan":
+        array[fault.copy, fault.uav, 1] = np.nan
+    elif fault.kind == "inf":
+        array[fault.copy, fault.uav, 0] = -np.inf
+    if not whole:
+        return array
+    if fault.kind == "dtype":
+        return array.astype(fault.dtype)
+    if fault.kind == "shape":
+        return reshaped(array, fault.shape_change)
+    if fault.kind == "null":
+        return None
+    return array
+
+
+def agent_action(row: np.ndarray, fault: Fault) -> Any:
+    """One agent's action with ``fault`` applied (the faulty agent of a dict view)."""
+    if fault.kind == "dtype":
+        return row.astype(fault.dtype)
+    if fault.kind == "shape":
+        return reshaped(row, fault.shape_change)
+    if fault.kind == "null":
+        return None
+    return row
+
+
+def core_state(core: UAVAoIBatch) -> dict[str, Any]:
+    """Everything a step changes, copied (the generator's state included)."""
+    return {
+        "uav_positions_m": core.uav_positions_m.copy(),
+        "sensor_positions_m": core.sensor_positions_m.copy(),
+        "aoi_slots": core.aoi_slots.copy(),
+        "remaining_bits": core.remaining_bits.copy(),
+        "shadow_remaining_bits": core.shadow_remaining_bits.copy(),
+        "time_step": core.time_step,
+        "needs_reset": core._needs_reset,
+        "rng": core.np_random.bit_generator.state,
+    }
+
+
+def assert_sound(core: UAVAoIBatch) -> None:
+    """No NaN anywhere and every UAV inside the area."""
+    area = core.config.area_size_m
+    for name in ("uav_positions_m", "sensor_positions_m", "remaining_bits", "shadow_aoi_slots"):
+        assert np.all(np.isfinite(getattr(core, name))), name
+    assert np.all((core.uav_positions_m >= 0) & (core.uav_positions_m <= area))
+    assert np.all(core.aoi_slots >= 1)
+
+
+# -- one adapter per view ----------------------------------------------------------------------
+class View:
+    """A view under test: builds it, feeds a drawn input and says what the error must name."""
+
+    dict_view = False
+    copies = 1
+
+    def __init__(self) -> None:
+        self.env = self.build()
+        self.core: UAVAoIBatch = self.core_of(self.env)
+        self.reset()
+
+    def build(self) -> Any:
+        raise NotImplementedError
+
+    def core_of(self, env: Any) -> UAVAoIBatch:
+        return env.core
+
+    def reset(self) -> None:
+        self.env.reset(seed=0)
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        """Step with ``actions`` ``(COPIES, N, 2)`` (the first ``copies`` rows) and ``fault``."""
+        raise NotImplementedError
+
+    def finished(self) -> bool:
+        return self.core._needs_reset
+
+    def expected(self, fault: Fault) -> str:
+        """A regex the error message must match."""
+        raise NotImplementedError
+
+
+def shape_text(shape: tuple[int, ...]) -> str:
+    return re.escape(str(tuple(shape)))
+
+
+class CoreView(View):
+    copies = COPIES
+
+    def build(self) -> UAVAoIBatch:
+        return UAVAoIBatch(CONFIG, num_envs=COPIES)
+
+    def core_of(self, env: UAVAoIBatch) -> UAVAoIBatch:
+        return env
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        self.env.step(faulty(actions, fault, whole=True))
+
+    def expected(self, fault: Fault) -> str:
+        if fault.kind in ("nan", "inf"):
+            return rf"action of UAV {fault.uav} in env {fault.copy} is not finite"
+        if fault.kind == "shape":
+            return rf"actions must have shape {shape_text((COPIES, N, 2))}"
+        return rf"actions must be real numbers of shape {shape_text((COPIES, N, 2))}"
+
+
+class ParallelView(View):
+    dict_view = True
+
+    def build(self) -> Any:
+        return uav_aoi_v0.parallel_env(CONFIG)
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        rows = faulty(actions, fault, whole=False)[0]
+        agent = f"uav_{fault.uav}"
+        given_actions: Any = {f"uav_{n}": rows[n] for n in range(N)}
+        if fault.kind in ("dtype", "shape", "null"):
+            given_actions[agent] = agent_action(rows[fault.uav], fault)
+        elif fault.kind == "missing":
+            del given_actions[agent]
+        elif fault.kind == "extra":
+            given_actions["uav_9"] = rows[0]
+        elif fault.kind == "not_a_dict":
+            given_actions = [rows[n] for n in range(N)]
+        self.env.step(given_actions)
+
+    def expected(self, fault: Fault) -> str:
+        agent = f"uav_{fault.uav}"
+        return {
+            "nan": rf"action of {agent} is not finite",
+            "inf": rf"action of {agent} is not finite",
+            "dtype": rf"action of {agent} must be real numbers of shape \(2,\)",
+            "null": rf"action of {agent} must be real numbers of shape \(2,\)",
+            "shape": rf"action of {agent} must have shape \(2,\)",
+            "missing": rf"missing actions for agents \['{agent}'\]",
+            "extra": r"unknown or finished agents \['uav_9'\]",
+            "not_a_dict": r"actions must be a dict mapping each agent .* shape \(2,\)",
+        }[fault.kind]
+
+
+class AECView(View):
+    """Agents act in turn; a fault is given by the faulty agent, after the earlier ones."""
+
+    def build(self) -> Any:
+        return uav_aoi_v0.env(CONFIG)
+
+    def core_of(self, env: Any) -> UAVAoIBatch:
+        return env.unwrapped.core
+
+    def reset(self) -> None:
+        self.env.reset(seed=0)
+
+    def finished(self) -> bool:
+        return not self.env.agents or all(self.env.truncations.values())
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        rows = faulty(actions, fault, whole=False)[0]
+        if fault.kind == "none":
+            for n in range(N):
+                self.env.step(rows[n])
+            return
+        for n in range(fault.uav):
+            self.env.step(rows[n])
+        state = core_state(self.core)
+        try:
+            self.env.step(agent_action(rows[fault.uav], fault))
+        except (ValueError, TypeError):
+            assert self.env.agent_selection == f"uav_{fault.uav}"  # the same agent acts again
+            for key, value in state.items():
+                np.testing.assert_equal(core_state(self.core)[key], value, err_msg=key)
+            # The env stays usable: the agent steps with a good action, the rest follow.
+            for _ in range(fault.uav, N):
+                self.env.step(np.zeros(2))
+            raise
+
+    def expected(self, fault: Fault) -> str:
+        return ParallelView.expected(self, fault)
+
+
+class CentralizedView(View):
+    def build(self) -> Any:
+        return UAVAoICentralizedEnv(CONFIG)
+
+    def core_of(self, env: Any) -> UAVAoIBatch:
+        return env.parallel_env.core
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        self.env.step(faulty(actions[:1], fault, whole=True)[0] if fault.kind != "null" else None)
+
+    def expected(self, fault: Fault) -> str:
+        if fault.kind in ("nan", "inf"):
+            return rf"action of uav_{fault.uav} is not finite"
+        if fault.kind == "shape":
+            return rf"joint action must have shape {shape_text((N, 2))}"
+        return rf"joint action must be real numbers of shape {shape_text((N, 2))}"
+
+
+class VecView(View):
+    copies = COPIES
+    factory: Any = None
+    per_agent = True
+
+    def build(self) -> Any:
+        return type(self).factory(CONFIG, n_envs=COPIES, seed=0)
+
+    def reset(self) -> None:
+        self.env.reset()
+
+    def finished(self) -> bool:
+        return False  # the VecEnv resets itself
+
+    def slot_actions(self, joint: Any) -> Any:
+        return joint.reshape(-1, *joint.shape[2:]) if self.per_agent else joint
+
+    def step(self, actions: np.ndarray, fault: Fault) -> None:
+        joint = faulty(actions, fault, whole=False)
+        slots = self.slot_actions(joint)
+        if fault.kind == "dtype":
+            slots = slots.astype(fault.dtype)
+        elif fault.kind == "shape":
+            slots = reshaped(slots, fault.shape_change)
+        elif fault.kind == "null":
+            slots = None
+        self.env.step(slots)
+
+    def expected(self, fault: Fault) -> str:
+        shape = shape_text((self.env.num_envs, *self.env.action_space.shape))
+        if fault.kind in ("nan", "inf"):
+            slot = fault.copy * N + fault.uav if self.per_agent else fault.copy
+            return rf"action of slot {slot} \(copy {fault.copy}, uav_{fault.uav}\) is not finite"
+        if fault.kind == "shape":
+            return rf"must have shape .*{shape}"
+        return rf"actions must be real numbers \(floats or integers\) of shape {shape}"
+
+
+class LocalVecView(VecView):
+    factory = staticmethod(make_uav_vec_env)
+
+
+class JointVecView(VecView):
+    factory = staticmethod(make_cadtc_vec_env)
+
+
+class CentralizedVecView(VecView):
+    factory = staticmethod(make_centralized_vec_env)
+    per_agent = False
+
+
+VIEWS = {
+    "core": CoreView,
+    "parallel": ParallelView,
+    "aec": AECView,
+    "centralized": CentralizedView,
+    "vec-local": LocalVecView,
+    "vec-joint": JointVecView,
+    "vec-centralized": CentralizedVecView,
+}
+
+
+def play(view: View, inputs: list[tuple[np.ndarray, Fault]]) -> None:
+    """Feed ``inputs`` in turn, checking each outcome (resetting finished episodes)."""
+    for actions, fault in inputs:
+        fault = replace(fault, copy=min(fault.copy, view.copies - 1))
+        event(f"fault: {fault.kind}")  # shown by pytest --hypothesis-show-statistics
+        if view.finished():
+            view.reset()
+        before = core_state(view.core)
+        time_step = view.core.time_step
+        try:
+            view.step(actions, fault)
+        except (ValueError, TypeError) as error:
+            assert fault.kind != "none", f"a valid step was refused: {error}"
+            assert re.search(view.expected(fault), str(error)), (fault, str(error))
+            if not isinstance(view, AECView):  # (the AEC view checks this itself, then steps)
+                after = core_state(view.core)
+                for key, value in before.items():
+                    np.testing.assert_equal(after[key], value, err_msg=f"{key} after {fault}")
+        else:
+            assert fault.kind == "none", f"{fault} was accepted"
+            assert view.core.time_step in (time_step + 1, 0)  # 0: a VecEnv's auto-reset
+        assert_sound(view.core)
+
+
+@pytest.mark.parametrize("name", sorted(VIEWS))
+@settings(max_examples=40, **FUZZ)
+@given(data=st.data())
+def test_every_view_refuses_bad_actions_by_name_and_changes_nothing(name, data):
+    view_class = VIEWS[name]
+    inputs = data.draw(st.lists(step_inputs(view_class.dict_view), min_size=1, max_size=6))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no overflow or invalid value
+        play(view_class(), inputs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(VIEWS))
+@settings(max_examples=400, **FUZZ)
+@given(data=st.data())
+def test_every_view_under_long_fuzzing(name, data):
+    view_class = VIEWS[name]
+    inputs = data.draw(st.lists(step_inputs(view_class.dict_view), min_size=1, max_size=12))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        play(view_class(), inputs)
+
+
+# -- hyperparameter typos ----------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("algo", "hyperparams", "match"),
+    [
+        # Before: TypeError "DDPG.__init__() got an unexpected keyword argument 'learning_rat'".
+        (
+            "ddpg",
+            {"learning_rat": 1e-3},
+            r"unknown hyperparameter 'learning_rat' \(not an "
+            r"argument of DDPG\); did you mean 'learning_rate'",
+        ),
+        # Before: TypeError from CADTCExtractor.__init__ deep inside the policy's construction.
+        (
+            "cadtc",
+            {"policy_kwargs": {"features_extractor_kwargs": {"gru_hiden_size": 32}}},
+            r"'policy_kwargs.features_extractor_kwargs.gru_hiden_size' \(not an argument of "
+            r"CADTCExtractor\); did you mean 'gru_hidden_size'",
+        ),
+        # Before: accepted, then a TypeError from torch's optimizer at the first update.
+        (
+            "td3",
+            {"learning_rate": "fast"},
+            r"'learning_rate' must be a finite number > 0 or a "
+            r"schedule \(a callable\), got 'fast'",
+        ),
+        ("ddpg", {"policy_delay": 2}, r"'policy_delay' \(not an argument of DDPG\)"),
+        ("matd3", {"policy_delai": 2}, r"'policy_delai' .*MATD3.*did you mean 'policy_delay'"),
+        (
+            "cadtc-nosc",
+            {"policy_kwargs": {"critic_observatoin": "joint"}},
+            r"'policy_kwargs.critic_observatoin' \(not an argument of CADTCnoSCPolicy\); did you "
+            r"mean 'critic_observation'",
+        ),
+        ("ddpg", {"policy_kwargs": {"net_arc": [64]}}, r"did you mean 'net_arch'"),
+        (
+            "ddpg",
+            {"policy_kwargs": {"features_extractor_kwargs": {"size": 3}}},
+            r"'policy_kwargs.features_extractor_kwargs.size' \(not an argument of "
+            r"FlattenExtractor\) \(FlattenExtractor takes none\)",
+        ),
+        ("ddpg", {"batch_size": 0}, r"'batch_size' must be an integer >= 1, got 0"),
+        ("ddpg", {"batch_size": 256.0}, r"'batch_size' must be an integer >= 1, got 256.0"),
+        ("ddpg", {"buffer_size": True}, r"'buffer_size' must be an integer >= 1, got True"),
+        ("ddpg", {"gamma": 1.5}, r"'gamma' must be a finite number in \[0.0, 1.0\], got 1.5"),
+        ("ddpg", {"tau": "0.01"}, r"'tau' must be a finite number in \[0.0, 1.0\]"),
+        ("ddpg", {"train_freq": [1, "stp"]}, r"'train_freq' must be an integer >= 1 or \[n"),
+        ("ddpg", {"learning_starts": -1}, r"'learning_starts' must be an integer >= 0"),
+        (
+            "ddpg",
+            {"updates_per_episode": 0},
+            r"'updates_per_episode' must be a finite number in "
+            r"\(0.0, inf\)",
+        ),
+        (
+            "ddpg",
+            {"updates_per_episode": 1, "train_freq": 4},
+            r"updates_per_episode replaces \['train_freq'\]",
+        ),
+        (
+            "ddpg",
+            {"policy_kwargs": {"net_arch": [64, "wide"]}},
+            r"'policy_kwargs.net_arch' must "
+            r"be a list of layer sizes",
+        ),
+        (
+            "ddpg",
+            {"policy_kwargs": {"activation_fn": "relu6"}},
+            r"'policy_kwargs.activation_fn' "
+            r"must be one of \['elu', 'leaky_relu', 'relu', 'tanh'\]",
+        ),
+        ("ddpg", {"policy_kwargs": [64, 64]}, r"'policy_kwargs' must be a mapping"),
+        (
+            "ddpg",
+            {"action_noise": {"type": "gaussian"}},
+            r"'action_noise' must be a mapping with "
+            r"type in \['normal', 'ornstein_uhlenbeck'\]",
+        ),
+        (
+            "ddpg",
+            {"action_noise": {"type": "normal", "sigma": "high"}},
+            r"'action_noise.sigma' must be a finite number in \[0.0, inf\), got 'high'",
+        ),
+        (
+            "ddpg",
+            {"action_noise": {"type": "normal", "decay_episode": 10}},
+            r"'action_noise.decay_episode' .*did you mean 'decay_episodes'",
+        ),
+        ("ddpg", {"policy": "MlpPolicy"}, r"'policy' is set by the learner 'ddpg'"),
+    ],
+)
+def test_hyperparameter_mistakes_are_named_with_a_close_match(algo, hyperparams, match):
+    with pytest.raises(ValueError, match=rf"hyperparameters of {algo}: .*{match}"):
+        validate_hyperparams(algo, merge_hyperparams(default_hyperparams(algo), hyperparams))
+
+
+def test_every_problem_is_reported_at_once():
+    with pytest.raises(ValueError) as error:
+        validate_hyperparams("td3", {"learning_rat": 1e-3, "batch_size": -2, "gama": 0.9})
+    message = str(error.value)
+    assert "'learning_rat'" in message and "'batch_size'" in message and "'gama'" in message
+
+
+def test_keys_the_caller_passes_itself_are_reserved():
+    validate_hyperparams("ddpg", {"seed": 3, "device": "cpu"})  # constructor arguments
+    with pytest.raises(ValueError, match=r"'seed' is given by sb3-uav itself"):
+        validate_hyperparams("ddpg", {"seed": 3}, reserved=("seed", "device"))
+
+
+def test_an_unknown_learner_is_named():
+    with pytest.raises(ValueError, match=r"unknown learner 'dqn'"):
+        validate_hyperparams("dqn", {})
+
+
+def test_the_shipped_hyperparameters_are_valid():
+    from importlib import resources
+
+    data = resources.files("sb3_uav").joinpath("hyperparams")
+    literal = yaml.safe_load(data.joinpath("regimes/paper-literal.yaml").read_text())
+    presets = yaml.safe_load(data.joinpath("benchmark_presets.yaml").read_text())
+    for algo in LEARNERS:
+        defaults = default_hyperparams(algo)
+        validate_hyperparams(algo, defaults)
+        validate_hyperparams(algo, merge_hyperparams(defaults, literal))
+        for preset in presets.values():
+            changes = (preset.get("hyperparams") or {}).get("common") or {}
+            validate_hyperparams(algo, merge_hyperparams(defaults, changes))
+    # Schedules and SB3's own objects pass: the data may hold more than YAML can.
+    validate_hyperparams("ddpg", {"learning_rate": lambda progress: 1e-3 * progress})
