@@ -6,10 +6,13 @@ episodes and ``eval/...`` for the held-out evaluation, so TensorBoard shows both
 
 from __future__ import annotations
 
+import json
 import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
@@ -166,18 +169,21 @@ class UAVEvalCallback(BaseCallback):
 
 
 class SafeCheckpointCallback(BaseCallback):
-    """Saves the model and its replay buffer every ``save_freq`` calls, crash-safely.
+    """Saves the model, its replay buffer and the env's RNG state every ``save_freq`` calls,
+    crash-safely.
 
     A checkpoint is written at the end of the rollout in which it falls due, after SB3 has
     stored the step's transitions, so its step count equals the transitions in its buffer
     (SB3 calls ``on_step`` before storing). Each file is written to a temporary name and
     renamed into place, the model last, so a checkpoint zip exists only when its replay
-    buffer is complete: :func:`latest_checkpoint` never picks a half-written one. ``keep``
-    bounds how many checkpoints stay on disk (replay buffers are large).
+    buffer and env RNG state are complete: :func:`latest_checkpoint` never picks a
+    half-written one. The env RNG state (:func:`env_rng_state`, the generator that draws
+    every layout) lets a resumed run draw the layouts the uninterrupted run would have drawn
+    instead of replaying its first ones. ``keep`` bounds how many checkpoints stay on disk
+    (replay buffers are large).
 
     :param save_freq: checkpoint every this many callback calls (vector steps).
-    :param save_path: folder for ``<prefix>_<steps>_steps.zip`` and
-        ``<prefix>_replay_buffer_<steps>_steps.pkl``.
+    :param save_path: folder for the files of :func:`checkpoint_files`.
     :param name_prefix: file name prefix.
     :param keep: number of most recent checkpoints kept (>= 1).
     """
@@ -216,27 +222,77 @@ class SafeCheckpointCallback(BaseCallback):
         return self.save()
 
     def save(self) -> Path:
-        """Write a checkpoint of the current model and buffer now; return the model path."""
+        """Write a checkpoint of the current model, buffer and env RNG now; return the model
+        path."""
         self.save_path.mkdir(parents=True, exist_ok=True)
-        steps = self.model.num_timesteps
-        model_path = self.save_path / f"{self.name_prefix}_{steps}_steps.zip"
-        buffer_path = self.save_path / f"{self.name_prefix}_replay_buffer_{steps}_steps.pkl"
+        files = checkpoint_files(self.save_path, self.name_prefix, self.model.num_timesteps)
         if getattr(self.model, "replay_buffer", None) is not None:
-            temporary = buffer_path.with_suffix(".pkl.tmp")
+            temporary = files.replay_buffer.with_suffix(".pkl.tmp")
             self.model.save_replay_buffer(temporary)
-            os.replace(temporary, buffer_path)
-        temporary = model_path.with_suffix(".tmp.zip")
+            os.replace(temporary, files.replay_buffer)
+        state = env_rng_state(self.training_env)
+        if state is not None:
+            temporary = files.env_rng.with_suffix(".json.tmp")
+            temporary.write_text(json.dumps(state), encoding="utf-8")
+            os.replace(temporary, files.env_rng)
+        temporary = files.model.with_suffix(".tmp.zip")
         self.model.save(temporary)
-        os.replace(temporary, model_path)
+        os.replace(temporary, files.model)
         self._prune()
-        return model_path
+        return files.model
 
     def _prune(self) -> None:
         checkpoints = list_checkpoints(self.save_path, self.name_prefix)
-        for steps, model_path in checkpoints[: -self.keep]:
-            model_path.unlink(missing_ok=True)
-            buffer = self.save_path / f"{self.name_prefix}_replay_buffer_{steps}_steps.pkl"
-            buffer.unlink(missing_ok=True)
+        for steps, _ in checkpoints[: -self.keep]:
+            for path in checkpoint_files(self.save_path, self.name_prefix, steps):
+                path.unlink(missing_ok=True)
+
+
+class StopOnSignal(BaseCallback):
+    """Stops training at the next step once :meth:`request` was called.
+
+    ``request`` is a signal handler (``signal.signal(signal.SIGTERM, stop.request)``): it only
+    records the signal, so training stops between two steps, never inside a gradient update
+    or a checkpoint write, and the caller then writes a checkpoint as for Ctrl-C.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.signum: int | None = None
+
+    def request(self, signum: int, frame: FrameType | None = None) -> None:
+        """Ask training to stop (the signal handler)."""
+        self.signum = signum
+
+    def _on_step(self) -> bool:
+        return self.signum is None
+
+
+@dataclass(frozen=True)
+class CheckpointFiles:
+    """The files of the checkpoint at one step count (``<prefix>_<steps>_steps.zip`` ...).
+
+    :param model: the model zip, written last: the checkpoint exists once it does.
+    :param replay_buffer: the replay buffer pickle.
+    :param env_rng: the env RNG state (JSON, :func:`env_rng_state`).
+    """
+
+    model: Path
+    replay_buffer: Path
+    env_rng: Path
+
+    def __iter__(self) -> Iterator[Path]:
+        return iter((self.model, self.replay_buffer, self.env_rng))
+
+
+def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> CheckpointFiles:
+    """The paths of the checkpoint of ``name_prefix`` at ``steps`` timesteps in ``save_path``."""
+    folder = Path(save_path)
+    return CheckpointFiles(
+        model=folder / f"{name_prefix}_{steps}_steps.zip",
+        replay_buffer=folder / f"{name_prefix}_replay_buffer_{steps}_steps.pkl",
+        env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
+    )
 
 
 def list_checkpoints(save_path: str | Path, name_prefix: str) -> list[tuple[int, Path]]:
@@ -256,5 +312,50 @@ def latest_checkpoint(save_path: str | Path, name_prefix: str) -> tuple[Path, Pa
     if not checkpoints:
         return None
     steps, model_path = checkpoints[-1]
-    buffer = Path(save_path) / f"{name_prefix}_replay_buffer_{steps}_steps.pkl"
+    buffer = checkpoint_files(save_path, name_prefix, steps).replay_buffer
     return model_path, buffer if buffer.exists() else None
+
+
+def _rng_core(env: Any) -> Any:
+    # The native VecEnv (sb3_uav.vec_env.UAVVecEnv) steps every copy in one UAVAoIBatch whose
+    # np_random draws every layout and wind; other VecEnvs have no such single generator.
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    return core if isinstance(getattr(core, "np_random", None), np.random.Generator) else None
+
+
+def env_rng_state(env: Any) -> dict[str, Any] | None:
+    """The state of the generator drawing ``env``'s layouts (JSON-ready), or None.
+
+    :param env: a VecEnv; only the native one (``env.unwrapped.core.np_random``) has one
+        generator for all its copies.
+    """
+    core = _rng_core(env)
+    return None if core is None else core.np_random.bit_generator.state
+
+
+def set_env_rng_state(env: Any, state: dict[str, Any]) -> None:
+    """Restore a state of :func:`env_rng_state`: ``env``'s next draws continue from it.
+
+    :param env: a VecEnv with one generator (ValueError otherwise).
+    :param state: the saved state (ValueError if it is not one of that generator).
+    """
+    core = _rng_core(env)
+    if core is None:
+        raise ValueError(f"{type(env).__name__} has no single env generator to restore")
+    check_rng_state(state, core.np_random.bit_generator)
+    core.np_random.bit_generator.state = state
+
+
+def check_rng_state(state: Any, bit_generator: np.random.BitGenerator | None = None) -> None:
+    """ValueError unless ``state`` is a state ``bit_generator`` (default PCG64) accepts.
+
+    :param state: e.g. read from a checkpoint's env RNG file.
+    :param bit_generator: the generator it is meant for (left unchanged).
+    """
+    kind = type(bit_generator) if bit_generator is not None else np.random.PCG64
+    if not isinstance(state, dict) or state.get("bit_generator") != kind.__name__:
+        raise ValueError(f"not a {kind.__name__} generator state")
+    try:
+        kind().state = state
+    except (TypeError, ValueError, KeyError) as error:
+        raise ValueError(f"not a {kind.__name__} generator state: {error}") from None

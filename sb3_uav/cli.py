@@ -200,7 +200,17 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="writes NAME.zip, NAME.yaml (resolved config) and NAME_checkpoints/",
     )
     parser.add_argument(
-        "--resume", action="store_true", help="continue from the newest checkpoint of --out"
+        "--resume",
+        action="store_true",
+        help="continue from the newest checkpoint of --out that loads, with the settings "
+        "recorded in NAME.yaml (only --timesteps, --checkpoint-freq, --eval-freq, "
+        "--eval-episodes, --tensorboard-log and --device may change)",
+    )
+    parser.add_argument(
+        "--resume-without-buffer",
+        action="store_true",
+        help="with --resume: resume a checkpoint whose replay buffer is missing with an empty "
+        "buffer instead of refusing it",
     )
     parser.add_argument(
         "--checkpoint-freq",
@@ -226,10 +236,13 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    import logging
+    import signal
+
     import yaml
 
     from sb3_uav.learners import load_hyperparams
-    from sb3_uav.training import TrainingRun, train
+    from sb3_uav.training import RunSetupError, TrainingInterrupted, TrainingRun, train
 
     config = config_from_args(args, parser)
     try:
@@ -250,11 +263,37 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         )
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))
+    if args.resume_without_buffer and not args.resume:
+        parser.error("--resume-without-buffer goes with --resume")
+    # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("sb3-uav train: %(message)s"))
+    training_logger = logging.getLogger("sb3_uav.training")
+    level = training_logger.level
+    training_logger.addHandler(handler)
+    training_logger.setLevel(logging.INFO)
     try:
-        model = train(run, resume=args.resume, progress_bar=not args.no_progress)
+        model = train(
+            run,
+            resume=args.resume,
+            progress_bar=not args.no_progress,
+            resume_without_buffer=args.resume_without_buffer,
+        )
+    except RunSetupError as error:
+        parser.error(str(error))
+    except TrainingInterrupted as interrupt:
+        name = signal.Signals(interrupt.signum).name
+        if interrupt.checkpoint is None:
+            print(f"interrupted ({name}): no checkpoint written (checkpoints are off)")
+        else:
+            print(f"interrupted ({name}): checkpoint {interrupt.checkpoint}; rerun with --resume")
+        return 128 + interrupt.signum
     except KeyboardInterrupt:
-        print(f"interrupted: checkpoint saved in {run.checkpoint_dir}; rerun with --resume")
+        print("interrupted before training started: nothing written")
         return 130
+    finally:
+        training_logger.removeHandler(handler)
+        training_logger.setLevel(level)
     print(f"trained {run.algo} for {model.num_timesteps} timesteps: {run.model_path}")
     return 0
 

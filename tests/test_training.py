@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from envs import UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.callbacks import latest_checkpoint
 from sb3_uav.learners import default_hyperparams, sb3_kwargs
-from sb3_uav.training import TrainingRun, load_model, load_run_config, train
+from sb3_uav.training import RunSetupError, TrainingRun, load_model, load_run_config, train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
@@ -157,3 +158,58 @@ def test_cli_train_rejects_bad_hyperparams_file(tmp_path, capsys):
                   str(tmp_path / "m")])  # fmt: skip
     assert exit_info.value.code == 2
     assert "must hold a mapping" in capsys.readouterr().err
+
+
+def test_an_unwritable_out_is_refused_before_anything_is_built(tmp_path, capsys):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    run = small_run(tmp_path, out=blocker / "models" / "run")
+    with pytest.raises(RunSetupError, match="not-a-folder is a file, not a folder"):
+        train(run, progress_bar=False)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algo", "ddpg", "--out", str(blocker / "run"), "--no-progress"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "cannot write the run's outputs" in err and "Traceback" not in err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes to read-only folders")
+def test_a_read_only_out_is_refused(tmp_path):
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o500)
+    try:
+        with pytest.raises(RunSetupError, match="cannot be written: Permission denied"):
+            train(small_run(tmp_path, out=folder / "run"), progress_bar=False)
+    finally:
+        folder.chmod(0o700)
+
+
+def test_evaluate_a_missing_model_says_the_zip_is_missing(tmp_path, capsys):
+    missing = tmp_path / "missing.zip"
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["evaluate", "--model", str(missing), "--no-progress"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{missing} not found: there is no model file there" in err
+    assert "missing.yaml" not in err
+
+
+def test_bad_hyperparams_are_refused_before_anything_is_built(tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"'learning_rat'.*did you mean 'learning_rate'"):
+        small_run(tmp_path, hyperparams={**FAST, "learning_rat": 1e-3})
+    with pytest.raises(ValueError, match="'seed' is given by sb3-uav itself"):
+        small_run(tmp_path, hyperparams={"seed": 3})
+    # The fixed hyperparameters of a tuning study are checked before its first trial.
+    from tuning.objective import TuningSetup
+
+    with pytest.raises(ValueError, match="'batch_sise'"):
+        TuningSetup("ddpg", config=SMALL, hyperparams={"batch_sise": 64})
+    bad = tmp_path / "typo.yaml"
+    bad.write_text("gama: 0.9\n")
+    out = tmp_path / "models" / "m"
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algo", "ddpg", "--hyperparams", str(bad), "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert "'gama'" in capsys.readouterr().err
+    assert not out.parent.exists()

@@ -32,8 +32,19 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_policy
-from sb3_uav.learners import get_learner, merge_hyperparams
-from sb3_uav.training import TrainingRun, observation_fn_of, slots_per_env, train
+from sb3_uav.learners import (
+    default_hyperparams,
+    get_learner,
+    merge_hyperparams,
+    validate_hyperparams,
+)
+from sb3_uav.training import (
+    RESERVED_HYPERPARAMS,
+    TrainingRun,
+    observation_fn_of,
+    slots_per_env,
+    train,
+)
 from tuning import OBJECTIVES
 from tuning.samplers import SearchSpace, load_space, to_hyperparams
 
@@ -105,6 +116,13 @@ class TuningSetup:
             raise ValueError(f"eval_freq must be an integer >= 0, got {self.eval_freq!r}")
         if not self.max_loss > 0:
             raise ValueError(f"max_loss must be > 0, got {self.max_loss!r}")
+        # The fixed hyperparameters, checked before any trial (each trial's sampled ones are
+        # checked by its TrainingRun).
+        validate_hyperparams(
+            self.algo,
+            merge_hyperparams(default_hyperparams(self.algo), self.hyperparams),
+            reserved=RESERVED_HYPERPARAMS,
+        )
         if self.aoi_weight_grid is not None:
             if self.objective != "pareto":
                 raise ValueError("aoi_weight_grid is for the pareto objective only")

@@ -1,0 +1,338 @@
+"""Resuming never lies: corrupt or incomplete checkpoints, changed settings, nothing to
+resume, the env's layout stream, SIGTERM."""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+
+from envs import UAVAoIConfig
+from sb3_uav import cli
+from sb3_uav.callbacks import checkpoint_files, list_checkpoints
+from sb3_uav.training import RunSetupError, TrainingRun, train
+
+# No wind: the env's generator then draws layouts only, one per copy and episode.
+SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5, wind_std_mps=0.0)
+FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
+TIMESTEPS = 240
+"""4 slots (2 copies x 2 UAVs) per step, 20 timesteps per episode: 12 episodes."""
+
+
+def make_run(folder, **changes) -> TrainingRun:
+    values = {
+        "algo": "ddpg",
+        "config": SMALL,
+        "timesteps": TIMESTEPS,
+        "n_envs": 2,
+        "hyperparams": FAST,
+        "out": folder / "models" / "run",
+        "tensorboard_log": None,
+        "checkpoint_freq": 80,
+        "eval_freq": 0,
+        "eval_episodes": 3,
+    }
+    values.update(changes)
+    return TrainingRun(**values)
+
+
+class InterruptAt(BaseCallback):
+    """Raises KeyboardInterrupt once the model reaches ``steps`` timesteps (a user's Ctrl-C)."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.steps:
+            raise KeyboardInterrupt
+        return True
+
+
+class Resumed(Exception):
+    """Raised by :class:`StopAtStart` with the state a run starts training from."""
+
+    def __init__(self, steps: int, buffer: int) -> None:
+        super().__init__(steps, buffer)
+        self.steps = steps
+        self.buffer = buffer
+
+
+class StopAtStart(BaseCallback):
+    """Stops a run as soon as it starts learning, telling from which step and buffer size."""
+
+    def _on_training_start(self) -> None:
+        raise Resumed(self.model.num_timesteps, self.model.replay_buffer.size() * self.model.n_envs)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class RecordLayouts(BaseCallback):
+    """Records the sensor layout of every episode the run starts (all copies)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.layouts: list[np.ndarray] = []
+
+    def _on_training_start(self) -> None:
+        self.layouts.append(self.training_env.core.sensor_positions_m.copy())
+
+    def _on_step(self) -> bool:
+        if np.any(self.locals["dones"]):
+            self.layouts.append(self.training_env.core.sensor_positions_m.copy())
+        return True
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory):
+    """A run interrupted at 200 timesteps: checkpoints at 160 and 196 (80 pruned)."""
+    folder = tmp_path_factory.mktemp("interrupted")
+    with pytest.raises(KeyboardInterrupt):
+        train(make_run(folder), progress_bar=False, extra_callbacks=[InterruptAt(200)])
+    return folder
+
+
+@pytest.fixture
+def copy(interrupted, tmp_path):
+    """A copy of the interrupted run's folder that a test may damage."""
+    target = tmp_path / "copy"
+    shutil.copytree(interrupted, target)
+    return target
+
+
+def steps_of(folder) -> list[int]:
+    return [steps for steps, _ in list_checkpoints(folder / "models" / "run_checkpoints", "run")]
+
+
+def files_of(folder, steps):
+    return checkpoint_files(folder / "models" / "run_checkpoints", "run", steps)
+
+
+def resume(folder, caplog=None, **changes) -> Resumed:
+    if caplog is not None:
+        caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    without_buffer = changes.pop("resume_without_buffer", False)
+    with pytest.raises(Resumed) as resumed:
+        train(
+            make_run(folder, **changes),
+            resume=True,
+            progress_bar=False,
+            extra_callbacks=[StopAtStart()],
+            resume_without_buffer=without_buffer,
+        )
+    return resumed.value
+
+
+def test_checkpoints_hold_the_env_rng_state_and_are_pruned_whole(interrupted):
+    assert steps_of(interrupted) == [160, 196]
+    for steps in (160, 196):
+        files = files_of(interrupted, steps)
+        assert files.replay_buffer.exists()
+        state = yaml.safe_load(files.env_rng.read_text())
+        assert state["bit_generator"] == "PCG64"
+    assert not any(path.exists() for path in files_of(interrupted, 80))
+
+
+def truncate(path):
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+
+CORRUPTIONS = {
+    "truncated zip": lambda files: truncate(files.model),
+    "empty zip": lambda files: files.model.write_bytes(b""),
+    "random-bytes zip": lambda files: files.model.write_bytes(np.random.default_rng(0).bytes(4096)),
+    "truncated replay buffer": lambda files: truncate(files.replay_buffer),
+    "empty env RNG state": lambda files: files.env_rng.write_text(""),
+}
+
+
+@pytest.mark.parametrize("corruption", list(CORRUPTIONS))
+def test_a_corrupt_newest_checkpoint_falls_back_to_the_older_one(copy, caplog, corruption):
+    CORRUPTIONS[corruption](files_of(copy, 196))
+    resumed = resume(copy, caplog)
+    assert (resumed.steps, resumed.buffer) == (160, 160)
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert any("skipping checkpoint" in w and "run_196_steps.zip" in w for w in warnings)
+    assert any("resuming from" in w and "run_160_steps.zip" in w for w in warnings)
+
+
+def test_no_checkpoint_that_loads_is_refused_listing_each(copy):
+    for steps in (160, 196):
+        files_of(copy, steps).model.write_bytes(b"")
+    with pytest.raises(RunSetupError, match=r"no checkpoint in .* loads") as error:
+        train(make_run(copy), resume=True, progress_bar=False)
+    assert "run_196_steps.zip: the model does not load" in str(error.value)
+    assert "run_160_steps.zip: the model does not load" in str(error.value)
+
+
+def test_a_missing_replay_buffer_is_refused_unless_asked_for(copy, caplog):
+    files_of(copy, 196).replay_buffer.unlink()
+    with pytest.raises(RunSetupError, match="no replay buffer") as error:
+        resume(copy)
+    message = str(error.value)
+    assert "--resume-without-buffer" in message
+    assert "run_196_steps.zip" in message and "resume from run_160_steps.zip" in message
+    resumed = resume(copy, caplog, resume_without_buffer=True)
+    assert (resumed.steps, resumed.buffer) == (196, 0)
+    assert "resuming with an empty one, as asked" in caplog.text
+
+
+REFUSED = {
+    "algo": ({"algo": "td3"}, 'algo: recorded "ddpg", given "td3"'),
+    "aoi_weight": (
+        {"config": SMALL.replace(aoi_weight=0.9)},
+        f"scenario.aoi_weight: recorded {SMALL.aoi_weight}, given 0.9",
+    ),
+    "num_uavs": ({"config": SMALL.replace(num_uavs=3)}, "scenario.num_uavs: recorded 2, given 3"),
+    "hyperparams": (
+        {"hyperparams": {**FAST, "batch_size": 64}},
+        "hyperparams.batch_size: recorded 32, given 64",
+    ),
+    "n_envs": ({"n_envs": 1}, "n_envs: recorded 2, given 1"),
+    "seed": ({"seed": 1}, "seed: recorded 0, given 1"),
+}
+
+
+@pytest.mark.parametrize("setting", list(REFUSED))
+def test_resuming_with_other_settings_is_refused_listing_the_difference(copy, setting):
+    changes, line = REFUSED[setting]
+    recorded = (copy / "models" / "run.yaml").read_text()
+    with pytest.raises(RunSetupError, match="recorded vs given") as error:
+        resume(copy, **changes)
+    assert f"  {line}" in str(error.value).splitlines()
+    # Nothing was rewritten with settings the model never trained with.
+    assert (copy / "models" / "run.yaml").read_text() == recorded
+
+
+def test_every_difference_is_listed(copy):
+    with pytest.raises(RunSetupError) as error:
+        resume(copy, seed=3, n_envs=1, config=SMALL.replace(num_uavs=3, aoi_weight=0.9))
+    listed = [line for line in str(error.value).splitlines() if line.startswith("  ")]
+    assert [line.split(":")[0].strip() for line in listed] == [
+        "n_envs",
+        "scenario.aoi_weight",
+        "scenario.num_uavs",
+        "seed",
+    ]
+
+
+def test_settings_safe_on_resume_are_accepted_and_said(copy, caplog):
+    resumed = resume(
+        copy, caplog, timesteps=400, eval_freq=40, eval_episodes=2, checkpoint_freq=120
+    )
+    assert resumed.steps == 196
+    assert "timesteps: recorded 240, given 400" in caplog.text
+    assert "eval_episodes: recorded 3, given 2" in caplog.text
+    assert yaml.safe_load((copy / "models" / "run.yaml").read_text())["timesteps"] == 400
+
+
+def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
+    hyperparams = copy / "fast.yaml"
+    hyperparams.write_text(yaml.safe_dump(FAST))
+    args = [
+        "train", "--algo", "ddpg", "--timesteps", str(TIMESTEPS), "--n-envs", "2",
+        "--hyperparams", str(hyperparams), "--out", str(copy / "models" / "run"),
+        "--eval-freq", "0", "--checkpoint-freq", "80", "--eval-episodes", "3", "--resume",
+        "--set", "num_uavs=3", "--set", "num_sensors=3", "--set", "episode_length=5",
+        "--set", "wind_std_mps=0", "--no-progress",
+    ]  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(args)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "scenario.num_uavs: recorded 2, given 3" in err
+    assert "Traceback" not in err
+
+
+def test_resume_without_checkpoint_says_so_and_never_overwrites_a_finished_model(tmp_path, caplog):
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    handler = signal.getsignal(signal.SIGTERM)
+    run = make_run(tmp_path, timesteps=40, checkpoint_freq=None)
+    train(run, resume=True, progress_bar=False)
+    assert "no checkpoint of run" in caplog.text and "training from scratch" in caplog.text
+    # train's SIGTERM handler is gone again.
+    assert signal.getsignal(signal.SIGTERM) is handler
+    finished = run.model_path.read_bytes()
+    with pytest.raises(RunSetupError, match="is a finished run of 40 timesteps") as error:
+        train(make_run(tmp_path, timesteps=80, checkpoint_freq=None), resume=True)
+    assert "overwrite" in str(error.value)
+    caplog.clear()
+    model = train(run, resume=True, progress_bar=False)
+    assert model.num_timesteps == 40
+    assert "nothing to resume, it is left as it is" in caplog.text
+    assert run.model_path.read_bytes() == finished
+
+
+def test_a_resumed_run_goes_on_drawing_the_layouts_of_the_uninterrupted_one(interrupted, tmp_path):
+    uninterrupted = RecordLayouts()
+    train(make_run(tmp_path / "whole"), progress_bar=False, extra_callbacks=[uninterrupted])
+    # 13 layouts: the first, then one per finished episode.
+    assert len(uninterrupted.layouts) == 13
+    copy = tmp_path / "copy"
+    shutil.copytree(interrupted, copy)
+    after = RecordLayouts()
+    train(make_run(copy), resume=True, progress_bar=False, extra_callbacks=[after])
+    # The checkpoint at 196 timesteps was written after the interrupted step had drawn the
+    # 11th layout (index 10): the resumed run goes on with the 12th, then the 13th...
+    for index, layout in enumerate(after.layouts[:2]):
+        np.testing.assert_array_equal(layout, uninterrupted.layouts[11 + index])
+    # ...and replays none of the layouts the run started with.
+    for layout in after.layouts:
+        for earlier in uninterrupted.layouts[:11]:
+            assert not np.array_equal(layout, earlier)
+
+
+WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
+    hyperparams = tmp_path / "fast.yaml"
+    hyperparams.write_text(yaml.safe_dump(FAST))
+    out = tmp_path / "models" / "run"
+    # No periodic checkpoint ever falls due: only the interrupt can write one.
+    args = [
+        "train", "--algo", "ddpg", "--timesteps", "100000000", "--n-envs", "1",
+        "--hyperparams", str(hyperparams), "--out", str(out), "--eval-freq", "0",
+        "--checkpoint-freq", "100000000", "--no-progress",
+        "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    process = subprocess.Popen(
+        [sys.executable, "-c", WORKER, *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        # NAME.yaml is written just before learning starts.
+        while not (tmp_path / "models" / "run.yaml").exists():
+            assert process.poll() is None, process.communicate()[0]
+            assert time.monotonic() < deadline, "training never started"
+            time.sleep(0.1)
+        time.sleep(1.0)
+        process.send_signal(signal.SIGTERM)
+        output, _ = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 128 + signal.SIGTERM, output
+    assert "interrupted (SIGTERM): checkpoint" in output
+    (steps, _), *_ = list_checkpoints(out.parent / "run_checkpoints", "run")
+    assert steps > 0
+    files = checkpoint_files(out.parent / "run_checkpoints", "run", steps)
+    assert files.replay_buffer.exists() and files.env_rng.exists()
+    assert not (out.parent / "run.zip").exists()
