@@ -18,7 +18,10 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
+from envs import UAVAoIConfig
+from tuning.objective import TuningSetup
 from tuning.storage import make_storage
+from tuning.study import open_study, write_plots
 
 URL = os.environ.get("SB3_UAV_TEST_POSTGRES_URL")
 
@@ -73,6 +76,35 @@ def wait(process, tmp_path, name, timeout=150):
 
 def load(url, study):
     return optuna.load_study(study_name=study, storage=make_storage(url))
+
+
+def tune(tmp_path, url, study, n_trials, sampler_seed, hyperparams, *extra) -> str:
+    """Run one `sb3-uav tune` call to its end; return its output."""
+    worker = start_worker(tmp_path, url, study, n_trials, sampler_seed, hyperparams, *extra)
+    wait(worker, tmp_path, f"worker{sampler_seed}.log")
+    return (tmp_path / f"worker{sampler_seed}.log").read_text()
+
+
+def kill_in_its_trial(url, study, victim) -> tuple[int, float]:
+    """SIGKILL ``victim`` once it runs a trial of ``study``: ``(trial number, when)``."""
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        try:
+            running = load(url, study).get_trials(states=(TrialState.RUNNING,))
+        except KeyError:  # the study does not exist yet
+            running = []
+        for trial in running:
+            if trial.user_attrs.get("worker", "").endswith(f":{victim.pid}"):
+                victim.send_signal(signal.SIGKILL)
+                assert victim.wait(timeout=10) == -signal.SIGKILL
+                return trial.number, time.monotonic()
+        time.sleep(0.05)
+    victim.kill()
+    raise AssertionError("the victim never ran a trial")
+
+
+def states(url, study) -> dict[int, TrialState]:
+    return {trial.number: trial.state for trial in load(url, study).get_trials()}
 
 
 def test_two_workers_share_one_study(tmp_path, postgres_url, fast_hyperparams):
@@ -130,3 +162,83 @@ def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
     # Nothing is left running or waiting: every other trial finished.
     others = [t for n, t in trials.items() if n != killed]
     assert all(t.state == TrialState.COMPLETE for t in others)
+
+
+# Heartbeat every second, stale after 2 s, trials of about a second.
+HEARTBEAT = ["--heartbeat-interval", "1", "--grace-period", "2", "--timesteps", "600"]
+
+
+def test_a_trial_killed_as_the_study_ends_is_not_left_running(
+    tmp_path, postgres_url, fast_hyperparams
+):
+    study = f"last-{uuid.uuid4().hex[:8]}"
+    victim = start_worker(tmp_path, postgres_url, study, 1, 1, fast_hyperparams, *HEARTBEAT)
+    killed, when = kill_in_its_trial(postgres_url, study, victim)
+    # Another worker completes the study's one trial meanwhile; its long grace period keeps
+    # it from failing the victim's trial (as when it ran before the grace period was over).
+    output = tune(
+        tmp_path, postgres_url, study, 1, 2, fast_hyperparams, *HEARTBEAT, "--grace-period", "600"
+    )
+    assert "trials: 1 complete, 1 running" in output
+    time.sleep(max(0.0, when + 3 - time.monotonic()))
+    # Rerunning the command: the study has its trial, but the dead worker's is failed.
+    output = tune(tmp_path, postgres_url, study, 1, 3, fast_hyperparams, *HEARTBEAT)
+    assert f"failed 1 stale trial(s) of dead workers (no heartbeat for over 2 s): {killed}" in (
+        output
+    )
+    assert "not re-queued" in output
+    assert "trials: 1 complete, 1 fail" in output
+    assert states(postgres_url, study)[killed] == TrialState.FAIL
+    assert TrialState.RUNNING not in states(postgres_url, study).values()
+    assert TrialState.WAITING not in states(postgres_url, study).values()
+
+
+def test_cleanup_fails_a_dead_workers_trial_and_the_next_call_retries_it(
+    tmp_path, postgres_url, fast_hyperparams
+):
+    study = f"cleanup-{uuid.uuid4().hex[:8]}"
+    victim = start_worker(tmp_path, postgres_url, study, 1, 1, fast_hyperparams, *HEARTBEAT)
+    killed, when = kill_in_its_trial(postgres_url, study, victim)
+    time.sleep(max(0.0, when + 3 - time.monotonic()))
+    output = tune(tmp_path, postgres_url, study, 1, 2, fast_hyperparams, *HEARTBEAT, "--cleanup")
+    assert (
+        f"failed 1 stale trial(s) of dead workers (no heartbeat for over 2 s): {killed}; "
+        "re-queued" in output
+    )
+    assert "trials: 1 fail, 1 waiting" in output
+    assert not (tmp_path / "runs" / study / "trials.csv").exists()  # it ran and wrote nothing
+    # The next call runs the re-queued trial first, with the killed trial's parameters.
+    tune(tmp_path, postgres_url, study, 1, 3, fast_hyperparams, *HEARTBEAT)
+    trials = {trial.number: trial for trial in load(postgres_url, study).get_trials()}
+    (retry,) = [t for t in trials.values() if t.system_attrs.get("failed_trial") == killed]
+    assert retry.state == TrialState.COMPLETE
+    assert retry.params == trials[killed].params
+    assert {t.state for t in trials.values()} == {TrialState.FAIL, TrialState.COMPLETE}
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def storage_url(request, tmp_path):
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'studies.db'}"
+    return request.getfixturevalue("postgres_url")
+
+
+@pytest.mark.parametrize(
+    ("objective", "names"),
+    [("single", ["held-out return"]), ("pareto", ["mean AoI", "mean energy"])],
+)
+def test_the_objective_values_are_named_in_the_storage_and_the_plots(
+    tmp_path, storage_url, objective, names
+):
+    config = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
+    setup = TuningSetup("ddpg", objective=objective, config=config, timesteps=40)
+    study_name = f"names-{uuid.uuid4().hex[:8]}"
+    study = open_study(setup, study_name, make_storage(storage_url))
+    # What optuna-dashboard and the plots read: the names stored with the study.
+    assert load(storage_url, study_name).metric_names == names
+    if objective == "single":
+        for value in (1.0, 2.0):
+            study.add_trial(optuna.trial.create_trial(value=value))
+        write_plots(study, tmp_path / "plots")
+        html = (tmp_path / "plots" / "optimization_history.html").read_text()
+        assert "held-out return" in html and "Objective Value" not in html

@@ -16,6 +16,7 @@ TensorBoard runs), ``trials.csv``, ``pareto_front.csv`` (Pareto studies) and ``p
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -116,6 +117,13 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         default=3,
         help="times a dead worker's trial is re-queued (default 3)",
     )
+    workers.add_argument(
+        "--cleanup",
+        action="store_true",
+        help="only fail the trials of dead workers (RUNNING without a heartbeat for the grace "
+        "period; every call does it at its start and end), report them and the study; "
+        "re-queued if the study has fewer than --n-trials finished",
+    )
     trial = parser.add_argument_group("each trial")
     trial.add_argument(
         "--timesteps", type=positive_int, default=20_000, help="timesteps per run (default 20000)"
@@ -197,6 +205,8 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from tuning.storage import Heartbeat, make_storage, redact
     from tuning.study import (
         default_study_name,
+        fail_stale_trials,
+        finished_trials,
         make_pruner,
         make_sampler,
         open_study,
@@ -244,6 +254,20 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     where = redact(args.storage) if args.storage else "the default SQLite file"
     print(f"study {study_name!r} in {where}: algo {args.algo}, objective {args.objective}")
     folder = args.log_dir / study_name
+    grace = heartbeat.grace_period or 2 * heartbeat.interval
+
+    def clean_up() -> None:
+        # A trial whose worker died stays RUNNING until someone fails it: do it at the start
+        # and end of every call, re-queued while the study has trials left to run.
+        retry = finished_trials(study) < args.n_trials
+        _print_stale(fail_stale_trials(study, retry=retry), retry, grace, args.n_trials)
+
+    clean_up()
+    if args.cleanup:
+        if not _has_heartbeat(study):
+            print("--cleanup: this storage keeps no heartbeat: dead workers cannot be told")
+        print(f"trials: {_counts(study)}")
+        return 0
     try:
         run_study(
             study,
@@ -252,10 +276,38 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             timeout=args.timeout,
             n_jobs=args.n_jobs,
         )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
         print(f"interrupted: rerun the same command to resume study {study_name!r}")
-        return 130
+        return 128 + getattr(interrupt, "signum", signal.SIGINT)
+    clean_up()
     return _report(study, folder, args)
+
+
+def _counts(study: Any) -> str:
+    from tuning.study import state_counts
+
+    counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(state_counts(study).items()))
+    return counts or "none"
+
+
+def _has_heartbeat(study: Any) -> bool:
+    from optuna.storages._heartbeat import is_heartbeat_enabled
+
+    return is_heartbeat_enabled(study._storage)
+
+
+def _print_stale(trials: list[Any], retried: bool, grace: int, n_trials: int) -> None:
+    if not trials:
+        return
+    numbers = ", ".join(str(trial.number) for trial in trials)
+    if retried:
+        after = "re-queued (up to --max-retry times): the study has trials left to run"
+    else:
+        after = f"not re-queued: the study has reached its {n_trials} finished trials"
+    print(
+        f"failed {len(trials)} stale trial(s) of dead workers (no heartbeat for over "
+        f"{grace} s): {numbers}; {after}"
+    )
 
 
 def _report(study: Any, folder: Path, args: argparse.Namespace) -> int:
@@ -264,14 +316,12 @@ def _report(study: Any, folder: Path, args: argparse.Namespace) -> int:
         export_hyperparams,
         is_pareto,
         pareto_rows,
-        state_counts,
         trial_rows,
         write_csv,
         write_plots,
     )
 
-    counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(state_counts(study).items()))
-    print(f"trials: {counts or 'none'}")
+    print(f"trials: {_counts(study)}")
     write_csv(trial_rows(study), folder / "trials.csv")
     code = 0
     try:

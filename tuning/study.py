@@ -11,6 +11,7 @@ or the Pareto front, CSV tables, the best hyperparameters as a ``sb3-uav train
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -25,6 +26,7 @@ import yaml
 from optuna.pruners import BasePruner
 from optuna.samplers import BaseSampler
 from optuna.storages import BaseStorage
+from optuna.storages._heartbeat import BaseHeartbeat, is_heartbeat_enabled
 from optuna.study import MaxTrialsCallback
 from optuna.trial import FrozenTrial, TrialState
 
@@ -38,6 +40,9 @@ FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 
 SETUP_ATTR = "sb3_uav_setup"
 """Study user attribute holding ``TuningSetup.to_dict()``."""
+
+METRIC_NAMES = {"single": ["held-out return"], "pareto": ["mean AoI", "mean energy"]}
+"""The names of each objective's values, set on the study for its plots and the dashboard."""
 
 _STUDY_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$")
 
@@ -123,7 +128,9 @@ def open_study(
     """Create study ``study_name`` in ``storage`` or join the existing one.
 
     A study remembers the setup it was created with; joining it with another setup raises
-    ValueError naming the settings that differ (a study must compare like with like).
+    ValueError naming the settings that differ (a study must compare like with like). Its
+    values are named (:data:`METRIC_NAMES`), so plots and optuna-dashboard say "held-out
+    return" rather than "Objective Value".
 
     :param setup: the study's shared settings.
     :param study_name: see :func:`check_study_name`.
@@ -158,7 +165,44 @@ def open_study(
             f"study {study_name!r} was created with other settings ({', '.join(changed)} "
             f"differ): use the same settings to resume or join it, or another --study-name"
         )
+    names = METRIC_NAMES[setup.objective]
+    if study.metric_names != names:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.set_metric_names(names)
     return study
+
+
+def fail_stale_trials(study: optuna.Study, retry: bool = True) -> list[FrozenTrial]:
+    """Fail the trials of dead workers; return them (an empty list without a heartbeat).
+
+    A stale trial is RUNNING without a heartbeat for the storage's grace period (RDB storages
+    with a heartbeat, :func:`tuning.storage.make_storage`): its worker was killed or lost.
+    Optuna fails such trials only when a worker starts a trial, so a study whose last trial
+    died would keep it RUNNING forever; ``sb3-uav tune`` calls this at its start and end.
+
+    :param study: the study.
+    :param retry: also re-queue each failed trial through the storage's stale-trial callback
+        (``RetryHeartbeatStaleTrialCallback``, up to its ``max_retry``): right while the study
+        has trials left to run, not once it reached its target (the retry would wait forever).
+    """
+    storage = study._storage
+    if not isinstance(storage, BaseHeartbeat) or not is_heartbeat_enabled(storage):
+        return []
+    failed = []
+    # Optuna's own optuna.storages.fail_stale_trials, with a choice whether to retry and the
+    # trials it failed returned.
+    for trial_id in storage._get_stale_trial_ids(study._study_id):
+        try:
+            if storage.set_trial_state_values(trial_id, state=TrialState.FAIL):
+                failed.append(storage.get_trial(trial_id))
+        except optuna.exceptions.UpdateFinishedTrialError:
+            pass  # another worker failed it first
+    callback = storage.get_heartbeat_stale_trial_callback()
+    if retry and callback is not None:
+        for trial in failed:
+            callback(study, copy.deepcopy(trial))
+    return failed
 
 
 def finished_trials(study: optuna.Study) -> int:
@@ -390,7 +434,7 @@ def write_plots(study: optuna.Study, folder: str | Path) -> tuple[list[Path], li
     folder.mkdir(parents=True, exist_ok=True)
     plots: list[tuple[str, str, dict[str, Any]]]
     if is_pareto(study):
-        labels = ["mean AoI", "mean energy"]
+        labels = study.metric_names or METRIC_NAMES["pareto"]
         plots = [("pareto_front", "plot_pareto_front", {"target_names": labels})]
         for index, (target, label) in enumerate(zip(PARETO_TARGETS, labels, strict=True)):
             plots.append(
@@ -401,8 +445,9 @@ def write_plots(study: optuna.Study, folder: str | Path) -> tuple[list[Path], li
                 )
             )
     else:
+        label = (study.metric_names or METRIC_NAMES["single"])[0]
         plots = [
-            ("optimization_history", "plot_optimization_history", {}),
+            ("optimization_history", "plot_optimization_history", {"target_name": label}),
             ("param_importances", "plot_param_importances", {}),
             ("intermediate_values", "plot_intermediate_values", {}),
         ]
