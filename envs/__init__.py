@@ -1,7 +1,9 @@
 """UAV-aided sensor-network environments (numpy only: no torch, no SB3).
 
 ``from envs import uav_aoi_v0, UAVAoIConfig, UAVAoIBatch``. Importing this package registers
-the centralized Gymnasium view as ``gymnasium.make("UAVAoICentralized-v0")``.
+the centralized Gymnasium view as ``gymnasium.make("UAVAoICentralized-v0")`` (``register_envs``);
+in a process that has not imported it, ``gymnasium.make("envs:UAVAoICentralized-v0")`` imports
+it first (Gymnasium 1.x has no plugin entry points: a ``module:`` prefix is its way).
 """
 
 import gymnasium
@@ -12,12 +14,25 @@ from envs.observation import ObservationLayout
 from envs.uav_aoi import uav_aoi_v0
 from envs.uav_aoi.centralized import CENTRALIZED_ENV_ID, UAVAoICentralizedEnv
 
-if CENTRALIZED_ENV_ID not in gymnasium.registry:
+
+def register_envs() -> None:
+    """Register ``UAVAoICentralized-v0`` with Gymnasium; a second call does nothing.
+
+    ``max_episode_steps`` is the default ``episode_length`` (Gymnasium's ``TimeLimit``; the env
+    also truncates by itself): ``gymnasium.make(ID, episode_length=L, max_episode_steps=L)``
+    for another episode length.
+    """
+    if CENTRALIZED_ENV_ID in gymnasium.registry:
+        return
     gymnasium.register(
         id=CENTRALIZED_ENV_ID,
         entry_point="envs.uav_aoi.centralized:UAVAoICentralizedEnv",
+        max_episode_steps=UAVAoIConfig().episode_length,
         disable_env_checker=False,
     )
+
+
+register_envs()
 
 __all__ = [
     "CENTRALIZED_ENV_ID",
@@ -25,5 +40,6 @@ __all__ = [
     "UAVAoIBatch",
     "UAVAoICentralizedEnv",
     "UAVAoIConfig",
+    "register_envs",
     "uav_aoi_v0",
 ]

@@ -39,6 +39,7 @@ from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from tuning.cli import TUNE
 
 if TYPE_CHECKING:
+    from envs.config import UAVAoIConfig
     from sb3_uav.evaluation import EvaluationResult
 
 __all__ = [
@@ -77,7 +78,9 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "--model",
         type=Path,
         metavar="NAME.zip",
-        help="a model trained by `sb3-uav train` (its scenario comes from NAME.yaml beside it)",
+        help="a saved SB3 model: trained by `sb3-uav train` (learner and scenario from NAME.yaml "
+        "beside it, changed by --config/--set) or saved from Python (learner read from the zip, "
+        "scenario from the defaults or --config/--set)",
     )
     parser.add_argument(
         "--episodes", type=positive_int, default=100, help="held-out episodes (default 100)"
@@ -89,25 +92,48 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         help="evaluation seed (layouts from EVAL_SEED_OFFSET + seed; default 0)",
     )
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument(
+        "--per-episode",
+        action="store_true",
+        help="with --json, also each metric's per-episode values (default: the summary only)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.evaluation import evaluate_policy, sees_state
+    from sb3_uav.evaluation import evaluate_on_heldout, sees_state
     from sb3_uav.planner import ORACLE_NOTE, aoi_lower_bound
 
-    observation_fn = None
+    notes: list[str] = []
+    trained_config = None
     if args.model is not None:
-        from sb3_uav.training import load_model, observation_fn_of
+        from sb3_uav.evaluation import check_model
+        from sb3_uav.training import load_model
 
         try:
             policy, learner, trained_config = load_model(args.model)
         except (ValueError, FileNotFoundError) as error:
             parser.error(f"--model: {error}")
-        observation_fn = observation_fn_of(learner)
-        # The trained scenario, changed only where the command line says so.
-        config = config_from_args(args, parser, base=trained_config)
+        if trained_config is None:
+            # A model saved from Python: the zip names its learner, nothing its scenario.
+            config = config_from_args(args, parser)
+            given = args.config is not None or args.overrides or args.aoi_weight is not None
+            source = "the defaults changed by the command line" if given else "the defaults"
+            notes.append(
+                f"no run configuration beside {args.model}: learner {learner.name} read from "
+                f"the zip; scenario: {source} (the one it was trained on is not recorded)"
+            )
+        else:
+            # The trained scenario, changed only where the command line says so.
+            config = config_from_args(args, parser, base=trained_config)
+        try:
+            if trained_config is not None:
+                # The zip against its recorded configuration, then against this scenario.
+                check_model(policy, trained_config)
+            notes.extend(check_model(policy, config, trained_config).notes)
+        except ValueError as error:
+            parser.error(f"--model {args.model}: {error}")
         label = f"model {args.model} ({learner.name})"
         description = {"model": str(args.model), "algo": learner.name}
     else:
@@ -118,22 +144,38 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         if sees_state(policy):
             label = f"{label} ({ORACLE_NOTE})"
             description["oracle"] = ORACLE_NOTE
-    result = evaluate_policy(
+    result = evaluate_on_heldout(
         policy,
         config,
         n_episodes=args.episodes,
         seed=args.seed,
-        observation_fn=observation_fn,
+        trained_config=trained_config,
         progress_bar=not args.no_progress,
     )
     bound = aoi_lower_bound(config)
     if args.json:
-        output = {**description, **result.to_dict(), "lower_bound": bound.to_dict()}
+        output = {
+            **description,
+            **result.to_dict(episodes=args.per_episode),
+            "notes": notes,
+            "lower_bound": bound.to_dict(),
+        }
         print(json.dumps(output, indent=2))
     else:
+        for note in notes:
+            print(f"note: {note}")
         _print_table(result, title=label)
         print(bound.describe())
     return 0
+
+
+def _scenario_lines(config: UAVAoIConfig) -> str:
+    """The scenario as evaluation tables title it: N, K, lambda, T and what a UAV observes."""
+    return (
+        f"N={config.num_uavs} UAVs, K={config.num_sensors} SNs, lambda={config.aoi_weight:g}, "
+        f"T={config.episode_length}\nobserved: {config.observed_sensors} SNs, "
+        f"{config.observed_uavs} UAVs"
+    )
 
 
 def _print_table(result: EvaluationResult, title: str) -> None:
@@ -143,7 +185,10 @@ def _print_table(result: EvaluationResult, title: str) -> None:
     from sb3_uav.evaluation import METRICS
 
     table = Table(
-        title=f"{title}: held-out episodes {result.n_episodes}, seed {result.seed}",
+        title=(
+            f"{title}\nheld-out episodes {result.n_episodes}, seed {result.seed}\n"
+            f"{_scenario_lines(result.config)}"
+        ),
         caption="± half-width of the 95% Student-t CI",
     )
     table.add_column("metric")

@@ -1,10 +1,14 @@
 """Evaluation of any policy with SB3's ``predict`` over held-out layouts.
 
-``evaluate_policy`` steps all ``n_episodes`` held-out layouts at once on the batched core
-(``envs.UAVAoIBatch``), so evaluating 100 episodes costs about as much as a few dozen
-single-env episodes. Heuristics (``sb3_uav.heuristics``) and trained SB3 models go through
-the same path. An oracle that sees the whole state (``SeesState``, e.g. the full-information
-planner ``sb3_uav.planner.PlannerPolicy``) is handed the core instead of the observations.
+``evaluate_on_heldout(model_or_policy, config, n_episodes, seed)`` steps all ``n_episodes``
+held-out layouts of the scenario ``config`` at once on the batched core (``envs.UAVAoIBatch``),
+so evaluating 100 episodes costs about as much as a few dozen single-env episodes. Heuristics
+(``sb3_uav.heuristics``) and trained SB3 models go through the same path. A trained model's
+input is read from its observation space (``check_model``): the local observation, the joint
+one (own and neighbours', CADTC) or the centralized ``(N, d)`` (MADDPG), so a CADTC model
+trained in plain Python evaluates as it is. An oracle that sees the whole state
+(``SeesState``, e.g. the full-information planner ``sb3_uav.planner.PlannerPolicy``) is handed
+the core instead of the observations. ``evaluate_policy`` is the former, deprecated name.
 
 Held-out layouts: evaluation draws its layouts from the seed ``EVAL_SEED_OFFSET + seed``
 while every training seed must lie in ``[0, EVAL_SEED_OFFSET)`` (``check_training_seed``), so
@@ -14,6 +18,8 @@ no evaluation layout comes from a seed any training run used.
 from __future__ import annotations
 
 import math
+import sys
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -25,6 +31,8 @@ from tqdm import tqdm
 
 from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
+from envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
+from envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,
@@ -59,7 +67,7 @@ class SeesState(Protocol):
     """An oracle that acts on the whole state of the core, not on observations.
 
     Such a policy is not deployable (no UAV sees the whole state): it is a reference, as the
-    full-information planner. ``evaluate_policy`` recognises it by ``sees_state = True`` and
+    full-information planner. ``evaluate_on_heldout`` recognises it by ``sees_state = True`` and
     calls ``act_on_state(core)`` each slot instead of ``predict``; it must not change the core.
     """
 
@@ -73,7 +81,7 @@ class SeesState(Protocol):
 def sees_state(policy: Any) -> bool:
     """Whether ``policy`` is an oracle acting on the core's state (``sees_state = True``).
 
-    :param policy: a policy given to ``evaluate_policy``.
+    :param policy: a policy given to ``evaluate_on_heldout``.
     """
     return getattr(policy, "sees_state", False) is True
 
@@ -172,33 +180,192 @@ class EvaluationResult:
             for name in METRICS
         }
 
-    def to_dict(self) -> dict[str, Any]:
-        """A JSON-friendly dict: summary, per-episode values, seed and config (NaN -> None)."""
+    def to_dict(self, episodes: bool = True) -> dict[str, Any]:
+        """A JSON-friendly dict: summary, per-episode values, seed and config (NaN -> None).
+
+        :param episodes: include ``"episodes"``, each metric's per-episode values.
+        """
         summary = {
             name: {key: (None if math.isnan(value) else value) for key, value in entry.items()}
             for name, entry in self.summary().items()
         }
-        return {
+        data: dict[str, Any] = {
             "n_episodes": self.n_episodes,
             "seed": self.seed,
             "env_seed": evaluation_seed(self.seed),
             "summary": summary,
-            "episodes": {name: getattr(self, name).tolist() for name in METRICS},
-            "config": self.config.to_dict(),
         }
+        if episodes:
+            data["episodes"] = {name: getattr(self, name).tolist() for name in METRICS}
+        data["config"] = self.config.to_dict()
+        return data
 
 
-def evaluate_policy(
-    policy: PredictsActions | SeesState,
-    config: UAVAoIConfig | None = None,
+VIEWS = ("local", "joint", "centralized")
+"""What a trained model reads each slot: a UAV's local observation ``(d,)``, its joint one
+``(J,)`` (own and its neighbours' local observations and a mask, CADTC's input) or every
+UAV's at once ``(N, d)`` (the centralized view of MADDPG/MATD3)."""
+
+
+@dataclass(frozen=True)
+class ModelCheck:
+    """How a policy reads a scenario (:func:`check_model`).
+
+    :param view: ``"local"``, ``"joint"``, ``"centralized"`` (see :data:`VIEWS`) or
+        ``"state"`` for an oracle (``SeesState``).
+    :param observation_fn: builds the policy's input from the core (``None``: the local
+        observations), what ``evaluate_on_heldout`` uses.
+    :param notes: notices for the reader, e.g. that this is a transfer evaluation (another
+        team size or sensor count than the model was trained on).
+    """
+
+    view: str
+    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None
+    notes: tuple[str, ...] = ()
+
+
+def observation_shapes(config: UAVAoIConfig) -> dict[str, tuple[int, ...]]:
+    """The observation shape of each view (:data:`VIEWS`) in scenario ``config``.
+
+    :param config: the scenario.
+    """
+    local = ObservationLayout.from_config(config).size
+    joint = JointObservationLayout(local, config.observed_uavs).size
+    return {"local": (local,), "joint": (joint,), "centralized": (config.num_uavs, local)}
+
+
+def check_model(
+    policy: Any, config: UAVAoIConfig, trained_config: UAVAoIConfig | None = None
+) -> ModelCheck:
+    """Which view ``policy`` reads, from its observation space, and whether it fits ``config``.
+
+    A model with a 2-D observation space ``(N', d)`` reads the centralized view; a 1-D one
+    ``(s,)`` reads the local view when ``s`` is the scenario's local size and the joint view
+    when it is the joint size (a CADTC policy must be joint). A policy without an observation
+    space (a heuristic) reads the local observations; an oracle (``sees_state``) the state.
+    A per-agent policy serves any team size and sensor count whose observation size it reads:
+    when that differs from the training scenario's (``trained_config``, or ``N'`` for the
+    centralized view) the result carries a transfer-evaluation notice.
+
+    Raises ValueError, saying which counts differ, when the observation sizes do not match.
+
+    :param policy: a trained SB3 model or policy, a heuristic, or an oracle.
+    :param config: the scenario to evaluate on.
+    :param trained_config: the scenario the model was trained on, if known.
+    """
+    if sees_state(policy):
+        return ModelCheck("state")
+    shape = getattr(getattr(policy, "observation_space", None), "shape", None)
+    if shape is None:
+        return ModelCheck("local")
+    shape = tuple(int(size) for size in shape)
+    shapes = observation_shapes(config)
+    if len(shape) == 2:
+        view = "centralized" if shape[1] == shapes["local"][0] else None
+    else:
+        view = next((name for name in ("local", "joint") if shapes[name] == shape), None)
+    cadtc = _is_cadtc(policy)
+    if cadtc and view == "local" and shapes["joint"] == shape:
+        view = "joint"
+    if view is None or (cadtc and view != "joint"):
+        raise ValueError(_shape_mismatch(shape, config, trained_config, cadtc))
+    trained = _trained_counts(shape, view, trained_config)
+    notes = ()
+    if trained is not None and trained != (config.num_uavs, config.num_sensors):
+        notes = (
+            f"transfer evaluation: the model was trained with N={trained[0]} UAVs"
+            + (f", K={trained[1]} sensors" if trained[1] is not None else "")
+            + f" and is evaluated with N={config.num_uavs}, K={config.num_sensors} (the same "
+            f"observation size, so its policy can act, on a team or sensor count it did not "
+            "train on)",
+        )
+    observation_fn = core_joint_observations if view == "joint" else None
+    return ModelCheck(view, observation_fn, notes)
+
+
+def _is_cadtc(policy: Any) -> bool:
+    # Looked up, not imported: a CADTC model exists only once its module (and torch) is loaded.
+    module = sys.modules.get("sb3_uav.cadtc.policies")
+    if module is None:
+        return False
+    return isinstance(getattr(policy, "policy", policy), module.CADTCPolicy)
+
+
+def _trained_counts(
+    shape: tuple[int, ...], view: str, trained_config: UAVAoIConfig | None
+) -> tuple[int, int | None] | None:
+    """``(N, K)`` of the training scenario, as far as it is known (K: None if unknown)."""
+    if trained_config is not None:
+        return trained_config.num_uavs, trained_config.num_sensors
+    if view == "centralized":
+        return shape[0], None
+    return None
+
+
+def _shape_mismatch(
+    shape: tuple[int, ...],
+    config: UAVAoIConfig,
+    trained_config: UAVAoIConfig | None,
+    cadtc: bool,
+) -> str:
+    shapes = observation_shapes(config)
+    if len(shape) == 2:
+        expected = f"centralized {shapes['centralized']}"
+    elif cadtc:
+        expected = f"joint {shapes['joint']} (a CADTC policy reads the joint view)"
+    else:
+        expected = f"local {shapes['local']} or joint {shapes['joint']}"
+    message = (
+        f"the model reads observations of shape {shape} but the scenario (observed_sensors="
+        f"{config.observed_sensors}, observed_uavs={config.observed_uavs}) gives {expected}"
+    )
+    if trained_config is not None:
+        changed = [
+            f"{name}={getattr(trained_config, name)} (here {getattr(config, name)})"
+            for name in ("observed_sensors", "observed_uavs")
+            if getattr(trained_config, name) != getattr(config, name)
+        ]
+        if changed:
+            return f"{message}; it was trained with {', '.join(changed)}: evaluate it with those"
+        return (
+            f"{message}; its recorded training scenario gives the same: the zip does not match it"
+        )
+    fitting = _fitting_counts(shape, config.observed_uavs)
+    if fitting:
+        return f"{message}; its size fits {fitting}: set those (--set FIELD=VALUE)"
+    return message
+
+
+def _fitting_counts(shape: tuple[int, ...], observed_uavs: int) -> str | None:
+    """The observed_sensors that gives an observation of ``shape`` with ``observed_uavs``."""
+    size, neighbours = shape[-1], observed_uavs
+    views = [("local", size)]
+    if len(shape) == 1 and (size - neighbours) % (neighbours + 1) == 0:
+        views.append(("joint", (size - neighbours) // (neighbours + 1)))
+    for view, local in views:
+        sensors, rest = divmod(local - OWN_FEATURES - UAV_FEATURES * neighbours, SENSOR_FEATURES)
+        if sensors >= 1 and rest == 0:
+            name = "centralized" if len(shape) == 2 else view
+            return f"observed_sensors={sensors} with observed_uavs={neighbours} ({name} view)"
+    return None
+
+
+def evaluate_on_heldout(
+    model_or_policy: PredictsActions | SeesState,
+    config: UAVAoIConfig,
     n_episodes: int = 100,
     seed: int = 0,
     observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None,
+    trained_config: UAVAoIConfig | None = None,
     progress_bar: bool = False,
     deterministic: bool = True,
     max_envs_per_batch: int = MAX_ENVS_PER_BATCH,
 ) -> EvaluationResult:
-    """Run ``n_episodes`` held-out episodes of ``policy`` and collect per-episode metrics.
+    """Run ``n_episodes`` held-out episodes of scenario ``config``; per-episode metrics.
+
+    The policy's input is found by :func:`check_model` from its observation space (local,
+    joint or centralized view) unless ``observation_fn`` is given; a model that cannot read
+    this scenario raises ValueError before anything runs.
 
     The episodes are stepped together, at most ``max_envs_per_batch`` at a time, on
     ``UAVAoIBatch`` cores that share one generator seeded with ``EVAL_SEED_OFFSET + seed``
@@ -209,19 +376,21 @@ def evaluate_policy(
     instead and must return ``(B, N, 2)``; ``observation_fn`` and ``deterministic`` are then
     unused.
 
-    :param policy: anything with SB3's ``predict`` (heuristic or trained model), or an
-        oracle with ``sees_state = True`` and ``act_on_state(core)``.
-    :param config: the scenario; ``None`` uses the defaults.
+    :param model_or_policy: a trained SB3 model (or its policy), anything with SB3's
+        ``predict`` (a heuristic), or an oracle with ``sees_state = True`` and
+        ``act_on_state(core)``.
+    :param config: the scenario evaluated.
     :param n_episodes: number of held-out episodes (>= 1).
     :param seed: evaluation seed (>= 0); the same seed gives the same layouts and results.
     :param observation_fn: ``observation_fn(core) -> (B, N, d)`` builds the policy's input
-        from the core's state after each reset and step; ``None`` uses the local observations
-        (``core.observe()``).
+        from the core's state after each reset and step; ``None``: the one of the view the
+        model reads (:func:`check_model`).
+    :param trained_config: the model's training scenario, if known (only for the checks).
     :param progress_bar: show a tqdm bar over the slots stepped.
     :param deterministic: passed to ``policy.predict``.
     :param max_envs_per_batch: largest batch of episodes stepped at once (>= 1).
     """
-    config = config if config is not None else UAVAoIConfig()
+    policy = model_or_policy
     if not isinstance(config, UAVAoIConfig):
         raise ValueError(f"config must be a UAVAoIConfig, got {type(config).__name__}")
     _check_int("n_episodes", n_episodes)
@@ -230,6 +399,8 @@ def evaluate_policy(
     _check_int("max_envs_per_batch", max_envs_per_batch)
     if max_envs_per_batch < 1:
         raise ValueError(f"max_envs_per_batch must be an integer >= 1, got {max_envs_per_batch}")
+    if observation_fn is None:
+        observation_fn = check_model(policy, config, trained_config).observation_fn
     rng, _ = seeding.np_random(evaluation_seed(seed))
 
     full, rest = divmod(int(n_episodes), int(max_envs_per_batch))
@@ -251,6 +422,46 @@ def evaluate_policy(
         **{name: np.concatenate(values) for name, values in parts.items()},
         seed=int(seed),
         config=config,
+    )
+
+
+def evaluate_policy(
+    policy: PredictsActions | SeesState,
+    config: UAVAoIConfig | None = None,
+    n_episodes: int = 100,
+    seed: int = 0,
+    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None,
+    progress_bar: bool = False,
+    deterministic: bool = True,
+    max_envs_per_batch: int = MAX_ENVS_PER_BATCH,
+) -> EvaluationResult:
+    """Deprecated name of :func:`evaluate_on_heldout` (whose ``config`` is required);
+    ``config=None`` here means the default scenario.
+
+    :param policy: see :func:`evaluate_on_heldout` (``model_or_policy``).
+    :param config: the scenario; ``None`` uses the defaults.
+    :param n_episodes: number of held-out episodes (>= 1).
+    :param seed: evaluation seed (>= 0).
+    :param observation_fn: the policy's input builder (``None``: from its observation space).
+    :param progress_bar: show a tqdm bar over the slots stepped.
+    :param deterministic: passed to ``policy.predict``.
+    :param max_envs_per_batch: largest batch of episodes stepped at once (>= 1).
+    """
+    warnings.warn(
+        "sb3_uav.evaluation.evaluate_policy is deprecated: use evaluate_on_heldout(model, "
+        "config, n_episodes, seed), which takes the scenario explicitly",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return evaluate_on_heldout(
+        policy,
+        config if config is not None else UAVAoIConfig(),
+        n_episodes=n_episodes,
+        seed=seed,
+        observation_fn=observation_fn,
+        progress_bar=progress_bar,
+        deterministic=deterministic,
+        max_envs_per_batch=max_envs_per_batch,
     )
 
 

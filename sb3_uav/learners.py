@@ -2,7 +2,8 @@
 
 A learner is an SB3 algorithm, a policy and the observation view it needs: ``local`` (each
 slot sees its local observation), ``joint`` (each slot also sees its neighbours', for CADTC)
-or ``centralized`` (one slot sees all agents, for MADDPG).
+or ``centralized`` (one slot sees all agents, for MADDPG). ``make_model(name, ...)`` builds
+one as a stock SB3 model with the project's defaults, the same one ``sb3-uav train`` trains.
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ from stable_baselines3.common.noise import (
     NormalActionNoise,
     OrnsteinUhlenbeckActionNoise,
 )
+from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
+from envs.config import UAVAoIConfig
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
@@ -502,3 +505,76 @@ def _action_noise(
         initial_scale=float(noise.get("initial_scale", 1.0)),
         final_scale=float(noise.get("final_scale", 0.0)),
     )
+
+
+def make_model(
+    name: str,
+    env: VecEnv | None = None,
+    config: UAVAoIConfig | None = None,
+    n_envs: int | None = None,
+    seed: int | None = 0,
+    hyperparams: dict[str, Any] | None = None,
+    **overrides: Any,
+) -> BaseAlgorithm:
+    """A fresh stock SB3 model of learner ``name`` with the project's defaults.
+
+    What ``sb3-uav train --algo NAME`` builds: the learner's algorithm and policy
+    (``LEARNERS[name]``) with ``default_hyperparams(name)`` (sb3_uav/hyperparams/defaults.yaml)
+    changed by ``hyperparams`` and then ``overrides`` (``merge_hyperparams``), turned into SB3
+    kwargs by ``sb3_kwargs`` for this env's action shape, env copies and episode length. So
+    ``make_model("cadtc", n_envs=32)`` is the same learner as ``--algo cadtc --n-envs 32``::
+
+        model = make_model("cadtc", n_envs=32, seed=0)
+        model.learn(200_000)
+
+    :param name: learner name (``sb3_uav.learners.LEARNERS``: cadtc, cadtc-nosc, ddpg, td3,
+        maddpg, matd3).
+    :param env: the training VecEnv; ``None`` builds the learner's view (local, joint or
+        centralized :class:`sb3_uav.vec_env.UAVVecEnv`) of ``config`` with ``n_envs`` copies,
+        seeded with ``seed``.
+    :param config: the scenario; ``None``: ``env.config`` when ``env`` has one, else the
+        defaults.
+    :param n_envs: env copies (``None``: ``env.num_copies`` when ``env`` has it, else 1).
+    :param seed: seed of the model (and of the env built here).
+    :param hyperparams: changes to the defaults as YAML data (what ``--hyperparams FILE``
+        holds), e.g. ``{"batch_size": 256}``.
+    :param overrides: more changes, applied last: hyperparameters (``learning_starts=100``,
+        ``updates_per_episode=2``) and SB3 constructor arguments (``tensorboard_log=``,
+        ``device=``, ``verbose=``).
+    """
+    learner = get_learner(name)
+    if env is not None:
+        env_config = getattr(env, "config", None)
+        if config is None:
+            config = env_config
+        elif env_config is not None and env_config != config:
+            raise ValueError("config differs from env.config: give one of them")
+        view = getattr(getattr(env, "view", None), "name", None)
+        if view is not None and view != learner.observation:
+            raise ValueError(
+                f"{name} reads the {learner.observation!r} observation view but env gives "
+                f"{view!r}: leave env out, or build it with the {learner.observation!r} view"
+            )
+        copies = getattr(env, "num_copies", None)
+        if n_envs is None:
+            n_envs = copies if copies is not None else 1
+        elif copies is not None and copies != n_envs:
+            raise ValueError(f"n_envs={n_envs} but env has {copies} env copies")
+    config = config if config is not None else UAVAoIConfig()
+    n_envs = 1 if n_envs is None else n_envs
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    if env is None:
+        # Imported here: sb3_uav.training builds on this module.
+        from sb3_uav.training import make_vec_env
+
+        env = make_vec_env(learner, config, n_envs=n_envs, seed=seed)
+    resolved = merge_hyperparams(default_hyperparams(name), hyperparams or {})
+    resolved = merge_hyperparams(resolved, overrides)
+    kwargs = sb3_kwargs(
+        resolved,
+        action_shape=env.action_space.shape,
+        env_copies=n_envs,
+        episode_length=config.episode_length,
+    )
+    return learner.algorithm(learner.policy, env, seed=seed, **kwargs)

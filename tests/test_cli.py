@@ -25,7 +25,8 @@ def usage_error(capsys, argv: list[str]) -> str:
 
 
 def test_evaluate_json(capsys):
-    assert cli.main(["evaluate", "--policy", "greedy", "--episodes", "3", "--json"]) == 0
+    argv = ["evaluate", "--policy", "greedy", "--episodes", "3", "--json", "--per-episode"]
+    assert cli.main(argv) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["policy"] == "greedy"
     assert data["n_episodes"] == 3 and data["seed"] == 0

@@ -1,4 +1,5 @@
-"""evaluate_policy: hand-checked metrics, confidence intervals, seeding and input checks."""
+"""evaluate_on_heldout: hand-checked metrics, confidence intervals, seeding, input checks, the
+view read from the model, the checks and output of `sb3-uav evaluate --model`."""
 
 from __future__ import annotations
 
@@ -7,18 +8,29 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from envs import UAVAoIBatch, UAVAoIConfig
+from envs.uav_aoi.joint_observation import core_joint_observations
+from sb3_uav import cli
 from sb3_uav.evaluation import (
     EVAL_SEED_OFFSET,
     METRICS,
     EvaluationResult,
+    check_model,
     check_training_seed,
     confidence_half_width,
+    evaluate_on_heldout,
     evaluate_policy,
     evaluation_seed,
 )
 from sb3_uav.heuristics import GreedyPolicy, RandomPolicy
+from sb3_uav.learners import make_model
+from sb3_uav.planner import PlannerPolicy
+from sb3_uav.training import TrainingRun, load_model, zip_learner
+
+SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
+TINY = {"buffer_size": 500}
 
 
 class Hover:
@@ -39,7 +51,7 @@ def test_hand_checked_episode_of_a_hovering_uav():
     config = UAVAoIConfig(
         area_size_m=1.0, num_uavs=1, num_sensors=1, wind_std_mps=0.0, data_size_bits=4.0e7
     )
-    result = evaluate_policy(Hover(), config, n_episodes=3, seed=0)
+    result = evaluate_on_heldout(Hover(), config, n_episodes=3, seed=0)
     energy = config.min_energy_fraction
     np.testing.assert_allclose(result.mean_aoi, 38 / 25)
     np.testing.assert_allclose(result.mean_energy, energy)
@@ -54,7 +66,7 @@ def test_hand_checked_episode_of_a_hovering_uav():
 def test_collisions_count_uav_slots():
     # Two hovering UAVs 1 m apart (collision distance 5 m) collide in all 25 slots: 50.
     config = UAVAoIConfig(area_size_m=1.0, num_uavs=2, num_sensors=1, wind_std_mps=0.0)
-    result = evaluate_policy(Hover(), config, n_episodes=2)
+    result = evaluate_on_heldout(Hover(), config, n_episodes=2)
     np.testing.assert_array_equal(result.collisions, 2 * config.episode_length)
 
 
@@ -96,17 +108,17 @@ def test_summary_and_json_dict():
 
 def test_same_seed_same_results_and_seeds_differ():
     config = UAVAoIConfig()
-    first = evaluate_policy(RandomPolicy(config, seed=1), config, n_episodes=4, seed=3)
-    again = evaluate_policy(RandomPolicy(config, seed=1), config, n_episodes=4, seed=3)
+    first = evaluate_on_heldout(RandomPolicy(config, seed=1), config, n_episodes=4, seed=3)
+    again = evaluate_on_heldout(RandomPolicy(config, seed=1), config, n_episodes=4, seed=3)
     for name in METRICS:
         np.testing.assert_array_equal(getattr(first, name), getattr(again, name))
-    other = evaluate_policy(RandomPolicy(config, seed=1), config, n_episodes=4, seed=4)
+    other = evaluate_on_heldout(RandomPolicy(config, seed=1), config, n_episodes=4, seed=4)
     assert not np.array_equal(first.mean_aoi, other.mean_aoi)
 
 
 def test_layouts_come_from_the_offset_seed():
     config = UAVAoIConfig()
-    result = evaluate_policy(GreedyPolicy(config), config, n_episodes=3, seed=5)
+    result = evaluate_on_heldout(GreedyPolicy(config), config, n_episodes=3, seed=5)
     core = UAVAoIBatch(config, num_envs=3)
     obs = core.reset(seed=EVAL_SEED_OFFSET + 5)
     aoi_sum = np.zeros(3)
@@ -120,10 +132,10 @@ def test_layouts_come_from_the_offset_seed():
 def test_batches_are_chunked():
     config = UAVAoIConfig(num_uavs=2, num_sensors=3)
     hover = Hover()
-    evaluate_policy(hover, config, n_episodes=5, max_envs_per_batch=2)
+    evaluate_on_heldout(hover, config, n_episodes=5, max_envs_per_batch=2)
     assert hover.calls == 3 * config.episode_length
-    result = evaluate_policy(GreedyPolicy(config), config, n_episodes=5, max_envs_per_batch=2)
-    again = evaluate_policy(GreedyPolicy(config), config, n_episodes=5, max_envs_per_batch=2)
+    result = evaluate_on_heldout(GreedyPolicy(config), config, n_episodes=5, max_envs_per_batch=2)
+    again = evaluate_on_heldout(GreedyPolicy(config), config, n_episodes=5, max_envs_per_batch=2)
     assert result.n_episodes == 5
     np.testing.assert_array_equal(result.episode_return, again.episode_return)
     # Different layouts in every episode, including across chunks.
@@ -138,12 +150,12 @@ def test_observation_fn_feeds_the_policy():
         shapes.append(core.uav_positions_m.shape)
         return core.observe()
 
-    default = evaluate_policy(GreedyPolicy(config), config, n_episodes=2)
-    custom = evaluate_policy(GreedyPolicy(config), config, n_episodes=2, observation_fn=local)
+    default = evaluate_on_heldout(GreedyPolicy(config), config, n_episodes=2)
+    custom = evaluate_on_heldout(GreedyPolicy(config), config, n_episodes=2, observation_fn=local)
     np.testing.assert_array_equal(default.mean_aoi, custom.mean_aoi)
     assert shapes == [(2, config.num_uavs, 2)] * config.episode_length
     with pytest.raises(ValueError, match="observation_fn must return"):
-        evaluate_policy(Hover(), config, n_episodes=2, observation_fn=lambda core: np.zeros(3))
+        evaluate_on_heldout(Hover(), config, n_episodes=2, observation_fn=lambda core: np.zeros(3))
 
 
 def test_seeds_are_disjoint_from_training_seeds():
@@ -159,22 +171,163 @@ def test_seeds_are_disjoint_from_training_seeds():
 def test_bad_arguments_raise():
     config = UAVAoIConfig()
     with pytest.raises(ValueError, match="n_episodes"):
-        evaluate_policy(Hover(), config, n_episodes=0)
+        evaluate_on_heldout(Hover(), config, n_episodes=0)
     with pytest.raises(ValueError, match="evaluation seed"):
-        evaluate_policy(Hover(), config, n_episodes=1, seed=-1)
+        evaluate_on_heldout(Hover(), config, n_episodes=1, seed=-1)
     with pytest.raises(ValueError, match="max_envs_per_batch"):
-        evaluate_policy(Hover(), config, n_episodes=1, max_envs_per_batch=0)
+        evaluate_on_heldout(Hover(), config, n_episodes=1, max_envs_per_batch=0)
     with pytest.raises(ValueError, match="config must be a UAVAoIConfig"):
-        evaluate_policy(Hover(), config={"num_uavs": 2})
+        evaluate_on_heldout(Hover(), config={"num_uavs": 2})
 
     class WrongShape:
         def predict(self, observation, state=None, episode_start=None, deterministic=True):
             return np.zeros((1, 2)), None
 
     with pytest.raises(ValueError, match="expected \\(5, 2\\)"):
-        evaluate_policy(WrongShape(), config, n_episodes=1)
+        evaluate_on_heldout(WrongShape(), config, n_episodes=1)
 
 
 def test_progress_bar_runs(capsys):
-    evaluate_policy(Hover(), UAVAoIConfig(), n_episodes=1, progress_bar=True)
+    evaluate_on_heldout(Hover(), UAVAoIConfig(), n_episodes=1, progress_bar=True)
     assert "evaluate" in capsys.readouterr().err
+
+
+def test_summary_only_without_episodes():
+    result = evaluate_on_heldout(Hover(), SMALL, n_episodes=2)
+    assert "episodes" not in result.to_dict(episodes=False)
+    assert len(result.to_dict()["episodes"]["mean_aoi"]) == 2
+
+
+def test_evaluate_policy_is_a_deprecated_alias():
+    with pytest.warns(DeprecationWarning, match="use evaluate_on_heldout"):
+        old = evaluate_policy(GreedyPolicy(UAVAoIConfig()), n_episodes=2, seed=1)
+    new = evaluate_on_heldout(GreedyPolicy(UAVAoIConfig()), UAVAoIConfig(), n_episodes=2, seed=1)
+    np.testing.assert_array_equal(old.episode_return, new.episode_return)
+
+
+def test_the_view_comes_from_the_model():
+    # A CADTC model made in plain Python evaluates without an observation_fn.
+    cadtc = make_model("cadtc", config=SMALL, **TINY)
+    check = check_model(cadtc, SMALL)
+    assert check.view == "joint" and check.observation_fn is core_joint_observations
+    inferred = evaluate_on_heldout(cadtc, SMALL, n_episodes=3, seed=2)
+    given = evaluate_on_heldout(
+        cadtc, SMALL, n_episodes=3, seed=2, observation_fn=core_joint_observations
+    )
+    np.testing.assert_array_equal(inferred.episode_return, given.episode_return)
+    assert check_model(cadtc.policy, SMALL).view == "joint"
+    ddpg = make_model("ddpg", config=SMALL, **TINY)
+    assert check_model(ddpg, SMALL) == check_model(GreedyPolicy(SMALL), SMALL)
+    assert check_model(ddpg, SMALL).view == "local"
+    maddpg = make_model("maddpg", config=SMALL, **TINY)
+    assert check_model(maddpg, SMALL).view == "centralized"
+    assert evaluate_on_heldout(maddpg, SMALL, n_episodes=2).n_episodes == 2
+    # The oracle still gets the core.
+    assert check_model(PlannerPolicy(SMALL), SMALL).view == "state"
+    assert evaluate_on_heldout(PlannerPolicy(SMALL), SMALL, n_episodes=2).n_episodes == 2
+
+
+def test_observation_size_mismatches_and_transfers_are_named():
+    ddpg = make_model("ddpg", config=SMALL, **TINY)
+    more = SMALL.replace(observed_sensors=3)
+    with pytest.raises(ValueError, match="fits observed_sensors=2 with observed_uavs=2"):
+        evaluate_on_heldout(ddpg, more, n_episodes=1)
+    with pytest.raises(ValueError, match=r"trained with observed_sensors=2 \(here 3\)"):
+        check_model(ddpg, more, trained_config=SMALL)
+    cadtc = make_model("cadtc", config=SMALL, **TINY)
+    with pytest.raises(ValueError, match="a CADTC policy reads the joint view"):
+        check_model(cadtc, more)
+    # Another team size and sensor count with the same observation size: a transfer.
+    bigger = SMALL.replace(num_uavs=3, num_sensors=6)
+    notes = check_model(ddpg, bigger, trained_config=SMALL).notes
+    assert len(notes) == 1 and "transfer evaluation" in notes[0]
+    assert "N=2 UAVs, K=3 sensors" in notes[0] and "evaluated with N=3, K=6" in notes[0]
+    assert check_model(ddpg, bigger).notes == ()  # training scenario unknown
+    maddpg = make_model("maddpg", config=SMALL, **TINY)
+    (note,) = check_model(maddpg, bigger).notes  # N is in its (N, d) observation space
+    assert "trained with N=2 UAVs and is evaluated with N=3" in note
+    assert evaluate_on_heldout(maddpg, bigger, n_episodes=2).n_episodes == 2
+
+
+# sb3-uav evaluate --model ---------------------------------------------------------------------
+
+SCENARIO = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
+
+
+def saved(tmp_path, algo, yaml_algo=None, name=None):
+    """An (untrained) model saved as from Python; with ``yaml_algo``, a run YAML beside it."""
+    path = tmp_path / f"{name or algo}.zip"
+    make_model(algo, config=SMALL, **TINY).save(path)
+    if yaml_algo is not None:
+        run = TrainingRun(algo=yaml_algo, config=SMALL, out=path.with_suffix(""))
+        run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
+    return path
+
+
+def evaluate(capsys, path, *extra):
+    code = cli.main(["evaluate", "--model", str(path), "--episodes", "2", "--no-progress", *extra])
+    assert code == 0
+    return capsys.readouterr().out
+
+
+def usage_error(capsys, path, *extra):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["evaluate", "--model", str(path), "--episodes", "1", *extra])
+    assert exit_info.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_cli_evaluates_a_model_saved_from_python(tmp_path, capsys):
+    path = saved(tmp_path, "cadtc")
+    assert zip_learner(path).name == "cadtc"
+    _, learner, trained = load_model(path)
+    assert learner.name == "cadtc" and trained is None
+    out = evaluate(capsys, path, *SCENARIO)
+    assert "no run configuration beside" in out and "learner cadtc read from the zip" in out
+    assert "scenario: the defaults changed by the command line" in out
+    # The table's title states the scenario it ran.
+    assert "N=2 UAVs, K=3 SNs, lambda=0.5, T=5" in out and "observed: 2 SNs, 2 UAVs" in out
+    data = json.loads(evaluate(capsys, path, *SCENARIO, "--json"))
+    assert data["algo"] == "cadtc" and data["config"]["num_uavs"] == 2
+    assert "episodes" not in data and set(data["summary"]) == set(METRICS)
+    assert "learner cadtc read from the zip" in data["notes"][0]
+    data = json.loads(evaluate(capsys, path, *SCENARIO, "--json", "--per-episode"))
+    assert len(data["episodes"]["mean_aoi"]) == 2
+
+
+def test_cli_learner_of_a_zip_tells_shared_policies_apart(tmp_path):
+    for algo in ("ddpg", "td3", "maddpg", "matd3", "cadtc-nosc"):
+        assert zip_learner(saved(tmp_path, algo)).name == algo
+
+
+def test_cli_refuses_an_observation_size_the_model_cannot_read(tmp_path, capsys):
+    path = saved(tmp_path, "ddpg", yaml_algo="ddpg")
+    err = usage_error(capsys, path, "--set", "observed_sensors=3")
+    assert "reads observations of shape (16,)" in err
+    assert "trained with observed_sensors=2 (here 3)" in err
+
+
+def test_cli_notices_a_transfer_evaluation(tmp_path, capsys):
+    path = saved(tmp_path, "ddpg", yaml_algo="ddpg")
+    out = evaluate(capsys, path, "--set", "num_uavs=3")
+    assert "transfer evaluation" in out and "N=3 UAVs" in out
+    assert "transfer evaluation" not in evaluate(capsys, path)
+
+
+@pytest.mark.parametrize(("algo", "label"), [("ddpg", "maddpg"), ("maddpg", "ddpg")])
+def test_cli_refuses_a_zip_its_yaml_labels_as_another_learner(tmp_path, capsys, algo, label):
+    path = saved(tmp_path, algo, yaml_algo=label)
+    err = usage_error(capsys, path)
+    assert f"labels the model {label}" in err and "holds a" in err
+    assert "do not belong together" in err
+
+
+def test_cli_refuses_an_invalid_yaml_beside_the_model(tmp_path, capsys):
+    path = saved(tmp_path, "ddpg")
+    config_path = path.with_suffix(".yaml")
+    config_path.write_text("algo: ddpg\nscenario: [unclosed\n")
+    assert "is not valid YAML" in usage_error(capsys, path)
+    config_path.write_text("- a\n- list\n")
+    assert "is not an sb3-uav run configuration" in usage_error(capsys, path)
+    config_path.write_text("algo: ddpg\nscenario: {num_uavs: 0}\n")
+    assert "scenario: " in usage_error(capsys, path)
