@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import json
 import math
+import os
 
 import numpy as np
 import optuna
@@ -29,7 +31,7 @@ from sb3_uav.training import TrainingRun, train
 from tuning import PRUNERS, SAMPLERS
 from tuning.objective import DivergenceGuard, Objective, TuningSetup
 from tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
-from tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage
+from tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage, normalise_url
 from tuning.study import (
     SETUP_ATTR,
     export_hyperparams,
@@ -457,6 +459,35 @@ def test_bad_storage_urls_give_clear_errors(url, message, capsys):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert message in err and "s3cret" not in err
+
+
+def test_the_readmes_postgresql_url_uses_the_installed_psycopg2(monkeypatch):
+    # SQLAlchemy 2.1 maps a driver-less postgresql:// to psycopg 3; the extra installs psycopg2.
+    readme = "postgresql://user:pass@host/db"
+    assert normalise_url(readme) == "postgresql+psycopg2://user:pass@host/db"
+    for url in ("postgresql+psycopg://u:p@h/db", "sqlite:///x.db", "mysql+pymysql://u@h/db"):
+        assert normalise_url(url) == url
+    # Nothing listens on port 1: the error is the refused connection, not a missing driver.
+    with pytest.raises(StorageError) as error:
+        make_storage("postgresql://user:pass@127.0.0.1:1/db")
+    assert "cannot open --storage" in str(error.value)
+    assert "Connection refused" in str(error.value)  # not "Failed to import DB access module"
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *args: None)
+    assert normalise_url(readme) == readme  # without psycopg2: SQLAlchemy's own choice
+
+
+@pytest.mark.skipif(
+    not os.environ.get("SB3_UAV_TEST_POSTGRES_URL"),
+    reason='SB3_UAV_TEST_POSTGRES_URL is unset: eval "$(bash .ci/postgres.sh start)"',
+)
+def test_the_readmes_postgresql_url_form_opens_the_test_server(tmp_path):
+    from sqlalchemy.engine import make_url
+
+    url = make_url(os.environ["SB3_UAV_TEST_POSTGRES_URL"]).set(drivername="postgresql")
+    readme_form = url.render_as_string(hide_password=False)
+    assert readme_form.startswith("postgresql://")
+    storage = make_storage(readme_form)
+    open_study(small_setup("ddpg"), f"readme-url-{os.getpid()}", storage)
 
 
 def test_default_storage_is_a_sqlite_file_in_the_working_directory(tmp_path, monkeypatch):

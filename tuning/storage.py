@@ -3,15 +3,18 @@
 - ``None`` / ``""``: the SQLite file :data:`DEFAULT_STORAGE_FILE` in the working directory,
   created on first use and resumed by the next call with the same study name.
 - ``sqlite:///FILE``, ``postgresql://USER:PASSWORD@HOST:PORT/DB`` (any SQLAlchemy URL of the
-  dialects in :data:`RDB_SCHEMES`): Optuna's ``RDBStorage`` with a heartbeat, so a trial whose
-  worker died (SIGKILL, lost machine) is failed after ``grace_period`` seconds by the next
-  worker that starts a trial, and re-queued by ``RetryHeartbeatStaleTrialCallback``.
+  dialects in :data:`RDB_SCHEMES`; a ``postgresql://`` URL without a driver uses psycopg2, the
+  one the ``tuning`` extra installs, see :func:`normalise_url`): Optuna's ``RDBStorage`` with
+  a heartbeat, so a trial whose worker died (SIGKILL, lost machine) is failed after
+  ``grace_period`` seconds by the next worker that starts a trial, and re-queued by
+  ``RetryHeartbeatStaleTrialCallback``.
 - ``journal:///PATH``: ``JournalStorage`` on a local append-only file, for many processes on
   one host without a database server (no heartbeat: see docs/tuning.md).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import time
 import warnings
 from dataclasses import dataclass
@@ -89,6 +92,22 @@ def redact(url: str) -> str:
         return url
 
 
+def normalise_url(url: str) -> str:
+    """``url`` with the PostgreSQL driver made explicit where SQLAlchemy would pick another.
+
+    SQLAlchemy 2.1 maps a driver-less ``postgresql://`` to psycopg 3, while the ``tuning``
+    extra installs psycopg2 (``psycopg2-binary``): ``postgresql://...`` becomes
+    ``postgresql+psycopg2://...`` when psycopg2 is importable. A URL naming its driver
+    (``postgresql+psycopg://``) and every other URL are returned unchanged.
+
+    :param url: a ``--storage`` URL.
+    """
+    scheme, separator, rest = url.partition("://")
+    if separator and scheme == "postgresql" and importlib.util.find_spec("psycopg2") is not None:
+        return f"postgresql+psycopg2://{rest}"
+    return url
+
+
 def make_storage(url: str | None, heartbeat: Heartbeat | None = None) -> BaseStorage:
     """The Optuna storage named by ``url`` (see the module docstring); StorageError if none.
 
@@ -117,7 +136,7 @@ def make_storage(url: str | None, heartbeat: Heartbeat | None = None) -> BaseSto
     failure: Exception | None = None
     for attempt in range(_CREATE_ATTEMPTS):
         try:
-            return _rdb_storage(url, engine_kwargs, heartbeat)
+            return _rdb_storage(normalise_url(url), engine_kwargs, heartbeat)
         except ModuleNotFoundError as error:
             raise StorageError(
                 f"--storage {redact(url)!r} needs the Python driver {error.name!r}, which is "
