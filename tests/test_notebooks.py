@@ -39,8 +39,9 @@ def test_stored_without_outputs_and_with_public_api_only(path):
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
-def test_notebook_runs(path, monkeypatch):
+def test_notebook_runs(path, monkeypatch, tmp_path):
     monkeypatch.setenv("SB3_UAV_NOTEBOOK_FAST", "1")
+    monkeypatch.setenv("SB3_UAV_NOTEBOOK_OUTPUT", str(tmp_path))  # not the source tree
     notebook = nbformat.read(path, as_version=4)
     client = NotebookClient(
         notebook,
