@@ -8,7 +8,7 @@ The public API, importable from the package (each name is loaded on first use, s
 
     config = UAVAoIConfig()
     model = make_model("cadtc", config=config, n_envs=32, seed=0)  # = sb3-uav train --algo cadtc
-    model.learn(2_000)
+    model.learn(4_000)
     print(evaluate_on_heldout(model, config, n_episodes=100, seed=0).summary())
 
 - learners: ``make_model``, ``LEARNERS``, ``CADTCPolicy``, ``CADTCnoSCPolicy``, ``MADDPG``,
