@@ -571,6 +571,7 @@ def make_model(
         env = make_vec_env(learner, config, n_envs=n_envs, seed=seed)
     resolved = merge_hyperparams(default_hyperparams(name), hyperparams or {})
     resolved = merge_hyperparams(resolved, overrides)
+    validate_hyperparams(name, resolved, reserved=("env", "policy", "seed"))
     kwargs = sb3_kwargs(
         resolved,
         action_shape=env.action_space.shape,

@@ -122,6 +122,8 @@ def test_make_model_overrides_and_given_envs():
         make_model("cadtc", env, config=UAVAoIConfig(), **TINY)
     with pytest.raises(ValueError, match="unknown learner 'ppo'"):
         make_model("ppo")
+    with pytest.raises(ValueError, match="did you mean 'batch_size'"):
+        make_model("ddpg", config=SMALL, batch_sise=32)
 
 
 def test_gym_make_works_in_a_fresh_process_and_registers_once():
