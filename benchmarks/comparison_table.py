@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from envs import UAVAoIConfig
-from sb3_uav.evaluation import evaluate_policy
+from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 
 LEARNER_ORDER = ["cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3"]
@@ -51,7 +51,7 @@ def main(folder: str) -> None:
         print(row(algo, result["summary"]))
     for name in sorted(HEURISTICS):
         policy = make_heuristic(name, config, seed=seed)
-        summary = evaluate_policy(policy, config, n_episodes=episodes, seed=seed).summary()
+        summary = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed).summary()
         print(row(name, summary))
 
 

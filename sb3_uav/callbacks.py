@@ -20,7 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
-from sb3_uav.evaluation import EvaluationResult, evaluate_policy
+from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
 
 EPISODE_METRICS = ("aoi_mean", "energy_mean", "collisions", "served")
 """Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``."""
@@ -93,7 +93,7 @@ class UAVMetricsCallback(BaseCallback):
 class UAVEvalCallback(BaseCallback):
     """Evaluates the model every ``eval_freq`` calls on held-out layouts; logs ``eval/...``.
 
-    Uses :func:`sb3_uav.evaluation.evaluate_policy` (the path heuristics use too) and logs
+    Uses :func:`sb3_uav.evaluation.evaluate_on_heldout` (the path heuristics use too) and logs
     ``eval/aoi_mean``, ``eval/energy_mean``, ``eval/collisions``, ``eval/served``,
     ``eval/mean_reward`` and their 95% CI half-widths (``eval/aoi_mean_ci95``...).
 
@@ -137,7 +137,7 @@ class UAVEvalCallback(BaseCallback):
 
     def evaluate(self) -> bool:
         """Run one evaluation now and log it; returns whether training should go on."""
-        result = evaluate_policy(
+        result = evaluate_on_heldout(
             self.model,
             self.config,
             n_episodes=self.n_eval_episodes,

@@ -2,7 +2,7 @@
 
 Every policy decides from the UAVs' *local* observations only (layout in
 ``envs.observation``) and exposes Stable-Baselines3's ``predict`` signature, so one
-evaluation path (``sb3_uav.evaluation.evaluate_policy``) serves heuristics and trained models
+evaluation path (``sb3_uav.evaluation.evaluate_on_heldout``) serves heuristics and trained models
 alike. ``predict`` takes either one UAV's observation ``(obs_dim,)`` or a batch
 ``(n_slots, obs_dim)`` ordered env-copy-major, exactly what a model trained on the
 parameter-sharing VecEnv receives: rows ``[copy 0: uav 0 .. uav N-1, copy 1: uav 0, ...]``.
@@ -11,7 +11,7 @@ A single environment is the batch ``(N, obs_dim)``.
 ``HEURISTICS`` also registers ``"planner"``, the full-information planner
 (``sb3_uav.planner.PlannerPolicy``). It is an **oracle, not a deployable policy**: it sees the
 whole state of the core (every position, AoI and remaining bits), so it has no ``predict``;
-``evaluate_policy`` hands it the core instead (``sees_state = True``). It is a reference that
+``evaluate_on_heldout`` hands it the core instead (``sees_state = True``). It is a reference that
 turns the other results into optimality gaps.
 """
 

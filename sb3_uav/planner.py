@@ -6,7 +6,7 @@ policy can beat, however well informed.
 
 ``PlannerPolicy`` sees the whole state of the core (every UAV and SN position, every SN's
 AoI and remaining bits) and plans by simulating the rest of the episode.
-``sb3_uav.evaluation.evaluate_policy`` recognises it by ``sees_state = True`` and hands it
+``sb3_uav.evaluation.evaluate_on_heldout`` recognises it by ``sees_state = True`` and hands it
 the core instead of the UAVs' observations. It is registered as ``"planner"`` in
 ``sb3_uav.heuristics.HEURISTICS``, so ``sb3-uav evaluate --policy planner`` runs it.
 """
@@ -90,7 +90,7 @@ class PlannerPolicy:
     """
 
     sees_state = True
-    """Marks an oracle: ``evaluate_policy`` calls ``act_on_state(core)``, not ``predict``."""
+    """Marks an oracle: ``evaluate_on_heldout`` calls ``act_on_state(core)``, not ``predict``."""
 
     def __init__(
         self,

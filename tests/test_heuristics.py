@@ -7,7 +7,7 @@ import pytest
 
 from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
 from envs.observation import SENSOR_FEATURES, local_observations
-from sb3_uav.evaluation import evaluate_policy
+from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.heuristics import (
     AuctionPolicy,
     GreedyPolicy,
@@ -34,9 +34,9 @@ def nearest_sensor(core: UAVAoIBatch, points_m: np.ndarray) -> np.ndarray:
 
 def test_heuristics_beat_random_on_mean_aoi():
     config = UAVAoIConfig()
-    random_aoi = evaluate_policy(RandomPolicy(config, seed=0), config, n_episodes=50).mean_aoi
+    random_aoi = evaluate_on_heldout(RandomPolicy(config, seed=0), config, n_episodes=50).mean_aoi
     for policy in (GreedyPolicy(config), AuctionPolicy(config)):
-        aoi = evaluate_policy(policy, config, n_episodes=50, seed=0).mean_aoi
+        aoi = evaluate_on_heldout(policy, config, n_episodes=50, seed=0).mean_aoi
         assert aoi.mean() < random_aoi.mean(), type(policy).__name__
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from envs import UAVAoIBatch, UAVAoIConfig, physics
 from sb3_uav import cli
-from sb3_uav.evaluation import evaluate_policy, sees_state
+from sb3_uav.evaluation import evaluate_on_heldout, sees_state
 from sb3_uav.heuristics import AuctionPolicy, make_heuristic
 from sb3_uav.planner import (
     HOVER,
@@ -108,7 +108,7 @@ def test_bound_is_attained_by_a_hovering_uav_over_a_lone_sensor():
     assert bound.mean_aoi == pytest.approx(38 / 25)
     # Stopping at the radius (20 m), the UAV never moves in the 1 m area: hovering energy.
     planner = PlannerPolicy(config, approach_m=config.comm_radius_m)
-    result = evaluate_policy(planner, config, n_episodes=2)
+    result = evaluate_on_heldout(planner, config, n_episodes=2)
     np.testing.assert_allclose(result.mean_aoi, 38 / 25)
     np.testing.assert_allclose(result.episode_return, bound.episode_return)
 
@@ -217,7 +217,7 @@ def test_rollout_of_hovering_uavs_by_hand():
 
 def test_planner_within_bounds_and_never_changes_the_core():
     bound = aoi_lower_bound(SMALL)
-    result = evaluate_policy(PlannerPolicy(SMALL), SMALL, n_episodes=6, seed=1)
+    result = evaluate_on_heldout(PlannerPolicy(SMALL), SMALL, n_episodes=6, seed=1)
     assert (result.mean_aoi >= bound.mean_aoi).all()
     assert (result.episode_return <= bound.episode_return).all()
 
@@ -242,10 +242,10 @@ def test_planner_within_bounds_and_never_changes_the_core():
 
 def test_planner_is_deterministic_for_a_seed():
     planner = PlannerPolicy(SMALL)
-    first = evaluate_policy(planner, SMALL, n_episodes=4, seed=3)
+    first = evaluate_on_heldout(planner, SMALL, n_episodes=4, seed=3)
     # The same planner again (its memory of the last slot must not leak) and a fresh one.
-    again = evaluate_policy(planner, SMALL, n_episodes=4, seed=3)
-    fresh = evaluate_policy(PlannerPolicy(SMALL), SMALL, n_episodes=4, seed=3)
+    again = evaluate_on_heldout(planner, SMALL, n_episodes=4, seed=3)
+    fresh = evaluate_on_heldout(PlannerPolicy(SMALL), SMALL, n_episodes=4, seed=3)
     for result in (again, fresh):
         np.testing.assert_array_equal(result.episode_return, first.episode_return)
         np.testing.assert_array_equal(result.mean_aoi, first.mean_aoi)
@@ -253,8 +253,8 @@ def test_planner_is_deterministic_for_a_seed():
 
 def test_planner_beats_the_auction():
     config = UAVAoIConfig(episode_length=15)
-    planner = evaluate_policy(PlannerPolicy(config), config, n_episodes=8, seed=0)
-    auction = evaluate_policy(AuctionPolicy(config), config, n_episodes=8, seed=0)
+    planner = evaluate_on_heldout(PlannerPolicy(config), config, n_episodes=8, seed=0)
+    auction = evaluate_on_heldout(AuctionPolicy(config), config, n_episodes=8, seed=0)
     assert planner.episode_return.mean() > auction.episode_return.mean() + 5.0
     assert planner.mean_aoi.mean() < auction.mean_aoi.mean()
 
@@ -287,7 +287,7 @@ class WrongShapeOracle:
 
 def test_evaluate_checks_the_oracle_actions():
     with pytest.raises(ValueError, match="act_on_state returned actions of shape"):
-        evaluate_policy(WrongShapeOracle(), SMALL, n_episodes=2)
+        evaluate_on_heldout(WrongShapeOracle(), SMALL, n_episodes=2)
 
 
 SMALL_ARGS = ["--set", "num_uavs=2", "--set", "num_sensors=4", "--set", "episode_length=10"]

@@ -2,7 +2,7 @@
 
 A trial samples its learner's search space (:mod:`tuning.samplers`), trains one run per seed
 with :func:`sb3_uav.training.train` and scores the final models on held-out layouts with the
-evaluation path every sb3-uav policy uses (:func:`sb3_uav.evaluation.evaluate_policy`):
+evaluation path every sb3-uav policy uses (:func:`sb3_uav.evaluation.evaluate_on_heldout`):
 
 - ``single``: the mean held-out return, averaged over the seeds (maximised). Every periodic
   held-out evaluation is reported to the trial (step = timesteps done by the trial so far,
@@ -31,7 +31,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from envs.config import UAVAoIConfig
-from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_policy
+from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.learners import (
     default_hyperparams,
     get_learner,
@@ -303,7 +303,7 @@ class Objective:
             # pruner can also stop a trial between its seeds.
             reporter(
                 model.num_timesteps,
-                evaluate_policy(
+                evaluate_on_heldout(
                     model,
                     config,
                     n_episodes=setup.eval_episodes,
