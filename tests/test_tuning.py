@@ -265,8 +265,9 @@ def test_median_pruner_also_prunes_between_seeds(tmp_path):
 
 
 def test_diverged_trials_fail_with_their_reason_and_the_study_goes_on(tmp_path):
-    # An infinite learning rate turns the parameters into inf/NaN at the first update.
-    setup = small_setup("td3", hyperparams={**FAST, "learning_rate": float("inf")})
+    # A learning rate of 1e30 (an infinite one is refused up front) turns the parameters into
+    # inf/NaN at the first update.
+    setup = small_setup("td3", hyperparams={**FAST, "learning_rate": 1e30})
     study = new_study(tmp_path, setup)
     assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2
     for trial in study.trials:
