@@ -9,9 +9,11 @@ lint:
 format:
 	ruff format . && ruff check --fix .
 
+# The default suite: smoke budgets, minutes on two cores.
 test:
 	python -m pytest -q
 
+# The tests marked slow: full training budgets, notebook runs, training subprocesses.
 test-slow:
 	python -m pytest -q -m slow
 

@@ -1,15 +1,27 @@
-"""Fixtures shared by the test files."""
+"""Fixtures shared by the test files.
+
+Collection imports every test module, so none imports torch, Stable-Baselines3, Optuna,
+matplotlib or nbclient at module level where a test can import it itself: ``pytest -q
+--collect-only`` and ``pytest -m slow`` pay for what they run, not for every module.
+"""
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+# Tiny networks on a shared 2-core machine: one torch thread is several times faster than
+# two. Set before anything imports torch (it reads the variable once), and inherited by the
+# subprocesses the tests start; an explicit setting of the caller wins.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def _scalar_tags(log_dir: Path) -> set[str]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
     tags: set[str] = set()
     for events in Path(log_dir).rglob("events.out.tfevents.*"):
         accumulator = EventAccumulator(str(events))

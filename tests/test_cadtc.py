@@ -99,15 +99,25 @@ def test_layout_from_size_rejects_a_local_observation():
         JointObservationLayout.from_observation_size(16, 2)
 
 
+@pytest.mark.parametrize(
+    ("timesteps", "learning_starts"),
+    [pytest.param(256, 64, marks=pytest.mark.slow, id="full"), pytest.param(64, 32, id="smoke")],
+)
 @pytest.mark.parametrize("algorithm", [TD3, DDPG])
 @pytest.mark.parametrize("policy", [CADTCPolicy, CADTCnoSCPolicy])
-def test_learn_short(algorithm, policy):
+def test_learn_short(algorithm, policy, timesteps, learning_starts):
     env = make_cadtc_vec_env(SMALL, n_envs=2, seed=0)
     model = algorithm(
-        policy, env, seed=0, learning_starts=64, batch_size=32, buffer_size=2_000, device="cpu"
+        policy,
+        env,
+        seed=0,
+        learning_starts=learning_starts,
+        batch_size=32,
+        buffer_size=2_000,
+        device="cpu",
     )
-    model.learn(256)
-    assert model.num_timesteps >= 256
+    model.learn(timesteps)
+    assert model.num_timesteps >= timesteps
     extractor = model.actor.features_extractor
     assert isinstance(extractor, CADTCExtractor)
     assert extractor.skip_connection is (policy is CADTCPolicy)
@@ -187,8 +197,11 @@ def test_local_observation_env_is_rejected():
         TD3(CADTCPolicy, make_uav_vec_env(SMALL, n_envs=1, seed=0), device="cpu")
 
 
-def test_cadtc_learns_to_beat_random_on_a_small_scenario():
-    """Seeded, so deterministic: a few thousand steps bring CADTC's AoI clearly below random's."""
+def learned_and_random_aoi(
+    timesteps: int, learning_starts: int, batch_size: int, n_episodes: int
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Mean AoI summaries of DDPG + CADTC trained for ``timesteps`` and of random, both on
+    the same ``n_episodes`` held-out layouts of a small scenario."""
     from stable_baselines3.common.noise import NormalActionNoise
 
     from envs.uav_aoi.joint_observation import core_joint_observations
@@ -200,24 +213,42 @@ def test_cadtc_learns_to_beat_random_on_a_small_scenario():
         CADTCPolicy,
         make_cadtc_vec_env(config, n_envs=4, seed=0),
         seed=0,
-        learning_starts=400,
-        batch_size=128,
+        learning_starts=learning_starts,
+        batch_size=batch_size,
         gradient_steps=2,
         gamma=0.95,
         tau=0.01,
         action_noise=NormalActionNoise(np.zeros(2), 0.2 * np.ones(2)),
         device="cpu",
     )
-    model.learn(4_000)
+    model.learn(timesteps)
+    assert model.num_timesteps == timesteps
     learned = evaluate_policy(
-        model, config, n_episodes=50, seed=0, observation_fn=core_joint_observations
-    ).summary()["mean_aoi"]
-    random = evaluate_policy(RandomPolicy(config, seed=0), config, n_episodes=50, seed=0)
-    random_aoi = random.summary()["mean_aoi"]
+        model, config, n_episodes=n_episodes, seed=0, observation_fn=core_joint_observations
+    )
+    random = evaluate_policy(RandomPolicy(config, seed=0), config, n_episodes=n_episodes, seed=0)
+    assert learned.n_episodes == random.n_episodes == n_episodes
+    return learned.summary()["mean_aoi"], random.summary()["mean_aoi"]
+
+
+@pytest.mark.slow
+def test_cadtc_learns_to_beat_random_on_a_small_scenario():
+    """Seeded, so deterministic: a few thousand steps bring CADTC's AoI clearly below random's."""
+    learned, random_aoi = learned_and_random_aoi(4_000, 400, 128, n_episodes=50)
     # The intervals do not overlap: the gap is not evaluation noise.
     assert learned["mean"] + learned["ci95"] < random_aoi["mean"] - random_aoi["ci95"]
 
 
+def test_the_learning_check_runs_on_a_tiny_budget():
+    """The smoke version of the test above: the same training and evaluation, 64 steps."""
+    learned, random_aoi = learned_and_random_aoi(64, 32, 32, n_episodes=2)
+    for summary in (learned, random_aoi):
+        # An AoI is at least one slot; two layouts give a finite interval.
+        assert summary["mean"] >= 1.0 and np.isfinite(summary["mean"])
+        assert 0.0 <= summary["ci95"] < np.inf
+
+
+@pytest.mark.slow
 def test_load_in_a_fresh_process_without_custom_objects(tmp_path):
     import subprocess
     import sys

@@ -93,13 +93,17 @@ def test_agent_values_are_the_critic_on_own_first_rolled_inputs():
         th.testing.assert_close(q_own[:, n], expected[:, 0])
 
 
+@pytest.mark.parametrize(
+    "timesteps",
+    [pytest.param(256, marks=pytest.mark.slow, id="full"), pytest.param(64, id="smoke")],
+)
 @pytest.mark.parametrize("algorithm", [MADDPG, MATD3])
-def test_learn_short(algorithm):
+def test_learn_short(algorithm, timesteps):
     noise = NormalActionNoise(np.zeros(2), 0.1 * np.ones(2))
     model = small_model(algorithm, n_envs=2, action_noise=noise)
     before = [p.detach().clone() for p in model.policy.parameters()]
-    model.learn(256)
-    assert model.num_timesteps == 256
+    model.learn(timesteps)
+    assert model.num_timesteps == timesteps
     assert model.replay_buffer.observations.shape[1:] == (2, SMALL.num_uavs, 16)
     changed = [not th.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=True)]
     assert all(changed)
@@ -158,10 +162,13 @@ def test_predict_rejects_a_wrong_row_size():
         model.predict(np.zeros((SMALL.num_uavs, 5), dtype=np.float32))
 
 
-def test_same_seed_identical_parameters():
+@pytest.mark.parametrize(
+    "timesteps", [pytest.param(96, marks=pytest.mark.slow, id="full"), pytest.param(48, id="smoke")]
+)
+def test_same_seed_identical_parameters(timesteps):
     def trained() -> list[th.Tensor]:
         model = small_model(MATD3, n_envs=2, seed=3)
-        model.learn(96)
+        model.learn(timesteps)
         return [p.detach().clone() for p in model.policy.parameters()]
 
     for first, second in zip(trained(), trained(), strict=True):
@@ -178,6 +185,19 @@ print(type(model.policy).__name__, len(model.critic.q_networks), model.policy_de
 """
 
 
+def test_save_load_equal_predictions(tmp_path):
+    """The in-process (smoke) version of the fresh-process test below."""
+    model = small_model(MATD3)
+    model.learn(40)
+    model.save(tmp_path / "model.zip")
+    loaded = MATD3.load(tmp_path / "model.zip", device="cpu")
+    assert type(loaded.policy) is MADDPGPolicy
+    assert (len(loaded.critic.q_networks), loaded.policy_delay) == (2, 2)
+    obs, _ = sample_joint(model, 6)
+    np.testing.assert_array_equal(loaded.predict(obs.numpy())[0], model.predict(obs.numpy())[0])
+
+
+@pytest.mark.slow
 def test_save_load_in_a_fresh_process_equal_predictions(tmp_path):
     model = small_model(MATD3)
     model.learn(64)

@@ -372,6 +372,7 @@ def test_core_modules_import_without_the_tuning_extra():
     assert done.stdout.strip() == "ok"
 
 
+@pytest.mark.slow
 def test_evaluate_and_train_run_without_the_tuning_extra(tmp_path):
     evaluate = ["evaluate", "--policy", "greedy", "--episodes", "2", "--json", "--no-progress"]
     done = run_without_tuning(CLI, *evaluate)

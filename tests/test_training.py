@@ -8,7 +8,6 @@ import os
 import numpy as np
 import pytest
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback
 
 from envs import UAVAoIConfig
 from sb3_uav import cli
@@ -37,24 +36,33 @@ def small_run(tmp_path, algo="ddpg", **changes) -> TrainingRun:
     return TrainingRun(**values)
 
 
-class InterruptAt(BaseCallback):
-    """Raises KeyboardInterrupt once the model reaches ``steps`` timesteps (a user's Ctrl-C)."""
+def interrupt_at(steps: int):
+    """A callback raising KeyboardInterrupt once the model reaches ``steps`` timesteps (a
+    user's Ctrl-C)."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    def __init__(self, steps: int) -> None:
-        super().__init__()
-        self.steps = steps
+    class InterruptAt(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= steps:
+                raise KeyboardInterrupt
+            return True
 
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.steps:
-            raise KeyboardInterrupt
-        return True
+    return InterruptAt()
 
 
+# Each training test runs on the budget it was written for (slow) and, in the default suite,
+# on a smoke budget: the same code path and assertions, a few dozen timesteps.
+SMOKE = {"timesteps": 64, "checkpoint_freq": 32, "eval_freq": 32, "eval_episodes": 1}
+
+
+@pytest.mark.parametrize(
+    "budget", [pytest.param({}, marks=pytest.mark.slow, id="full"), pytest.param(SMOKE, id="smoke")]
+)
 @pytest.mark.parametrize("algo", ["cadtc", "ddpg"])
-def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, scalar_tags):
-    run = small_run(tmp_path, algo)
+def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, budget, scalar_tags):
+    run = small_run(tmp_path, algo, **budget)
     model = train(run, progress_bar=False)
-    assert model.num_timesteps == 200
+    assert model.num_timesteps == run.timesteps
     assert run.model_path.exists()
     written = yaml.safe_load(run.config_path.read_text())
     assert written["algo"] == algo
@@ -67,14 +75,26 @@ def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, s
         assert f"eval/{key}" in tags
 
 
-def test_interrupted_run_resumes_without_losing_anything(tmp_path):
-    run = small_run(tmp_path, timesteps=240)
+@pytest.mark.parametrize(
+    ("timesteps", "interrupt", "checkpoint_freq"),
+    [
+        pytest.param(240, 120, 80, marks=pytest.mark.slow, id="full"),
+        pytest.param(64, 40, 16, id="smoke"),
+    ],
+)
+def test_interrupted_run_resumes_without_losing_anything(
+    tmp_path, timesteps, interrupt, checkpoint_freq
+):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    run = small_run(tmp_path, timesteps=timesteps, checkpoint_freq=checkpoint_freq)
     with pytest.raises(KeyboardInterrupt):
-        train(run, progress_bar=False, extra_callbacks=[InterruptAt(120)])
+        train(run, progress_bar=False, extra_callbacks=[interrupt_at(interrupt)])
     model_path, buffer_path = latest_checkpoint(run.checkpoint_dir, run.name)
-    # SB3 calls callbacks before storing a step, so the interrupted step is not in the
-    # checkpoint, neither in its buffer nor in its step count.
-    assert model_path.name == "run_116_steps.zip"
+    # SB3 calls callbacks before storing a step, so the interrupted step (one step of the
+    # 2 x 2 slots) is not in the checkpoint, neither in its buffer nor in its step count.
+    stored = interrupt - 4
+    assert model_path.name == f"run_{stored}_steps.zip"
     assert buffer_path is not None
 
     resumed_from = {}
@@ -88,14 +108,18 @@ def test_interrupted_run_resumes_without_losing_anything(tmp_path):
             return True
 
     model = train(run, resume=True, progress_bar=False, extra_callbacks=[RecordStart()])
-    assert resumed_from == {"steps": 116, "buffer": 116}
-    assert model.num_timesteps == 240
-    assert model.replay_buffer.size() * model.n_envs == 240
+    assert resumed_from == {"steps": stored, "buffer": stored}
+    assert model.num_timesteps == timesteps
+    assert model.replay_buffer.size() * model.n_envs == timesteps
 
 
-def test_same_seed_same_parameters(tmp_path):
-    first = train(small_run(tmp_path / "a", eval_freq=0), progress_bar=False)
-    second = train(small_run(tmp_path / "b", eval_freq=0), progress_bar=False)
+@pytest.mark.parametrize(
+    "timesteps",
+    [pytest.param(200, marks=pytest.mark.slow, id="full"), pytest.param(64, id="smoke")],
+)
+def test_same_seed_same_parameters(tmp_path, timesteps):
+    first = train(small_run(tmp_path / "a", timesteps=timesteps, eval_freq=0), progress_bar=False)
+    second = train(small_run(tmp_path / "b", timesteps=timesteps, eval_freq=0), progress_bar=False)
     for a, b in zip(first.policy.parameters(), second.policy.parameters(), strict=True):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
 
@@ -128,12 +152,16 @@ def test_bad_run_arguments_raise(tmp_path):
         small_run(tmp_path, seed=10**7)
 
 
-def test_cli_train_then_evaluate_model(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("timesteps", "episodes"),
+    [pytest.param(120, 4, marks=pytest.mark.slow, id="full"), pytest.param(48, 1, id="smoke")],
+)
+def test_cli_train_then_evaluate_model(tmp_path, capsys, timesteps, episodes):
     hyperparams = tmp_path / "fast.yaml"
     hyperparams.write_text(yaml.safe_dump(FAST))
     out = tmp_path / "models" / "cli"
     args = [
-        "train", "--algo", "cadtc-nosc", "--timesteps", "120", "--n-envs", "1",
+        "train", "--algo", "cadtc-nosc", "--timesteps", str(timesteps), "--n-envs", "1",
         "--hyperparams", str(hyperparams), "--out", str(out), "--eval-freq", "0",
         "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
         "--no-progress",
@@ -142,11 +170,11 @@ def test_cli_train_then_evaluate_model(tmp_path, capsys):
     capsys.readouterr()
     _, learner, config = load_model(out.with_suffix(".zip"))
     assert learner.name == "cadtc-nosc" and config.num_uavs == 2
-    assert cli.main(["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes", "4",
-                     "--json", "--no-progress"]) == 0  # fmt: skip
+    assert cli.main(["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes",
+                     str(episodes), "--json", "--no-progress"]) == 0  # fmt: skip
     result = json.loads(capsys.readouterr().out)
     assert result["algo"] == "cadtc-nosc"
-    assert result["n_episodes"] == 4
+    assert result["n_episodes"] == episodes
     assert result["config"]["num_uavs"] == 2
 
 

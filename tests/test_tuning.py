@@ -47,6 +47,15 @@ SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
 SCENARIO_ARGS = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
 BUDGET_ARGS = ["--timesteps", "200", "--n-envs", "2", "--eval-freq", "80", "--eval-episodes", "3"]
+# The study tests run on the budget above (slow) and, in the default suite, on a smoke budget:
+# the same code path and assertions, a few dozen timesteps per trial.
+SMOKE = {"timesteps": 64, "eval_freq": 32, "eval_episodes": 1}
+SMOKE_BUDGET_ARGS = [
+    "--timesteps", "64", "--n-envs", "2", "--eval-freq", "32", "--eval-episodes", "1",
+]  # fmt: skip
+FULL_OR_SMOKE = pytest.mark.parametrize(
+    "budget", [pytest.param({}, marks=pytest.mark.slow, id="full"), pytest.param(SMOKE, id="smoke")]
+)
 ALL_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
 
 
@@ -189,11 +198,15 @@ def test_unknown_learner_or_missing_space_file(tmp_path):
 # Studies ---------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize(
+    ("budget", "train_timesteps"),
+    [pytest.param({}, 120, marks=pytest.mark.slow, id="full"), pytest.param(SMOKE, 64, id="smoke")],
+)
 @pytest.mark.parametrize("algo", ALL_LEARNERS)
-def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo):
+def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo, budget, train_timesteps):
     if algo not in LEARNERS:
         pytest.skip(f"learner {algo!r} is not registered in sb3_uav.learners.LEARNERS")
-    setup = small_setup(algo)
+    setup = small_setup(algo, **budget)
     study = new_study(tmp_path, setup)
     assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2
     trials = study.get_trials()
@@ -212,13 +225,13 @@ def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo):
     run = TrainingRun(
         algo=algo,
         config=SMALL,
-        timesteps=120,
+        timesteps=train_timesteps,
         n_envs=2,
         hyperparams=exported,
         out=tmp_path / "models" / "best",
         eval_freq=0,
     )
-    assert train(run, progress_bar=False).num_timesteps >= 120
+    assert train(run, progress_bar=False).num_timesteps >= train_timesteps
 
 
 def test_median_pruner_prunes_a_trial_reporting_a_bad_value(tmp_path):
@@ -300,8 +313,11 @@ def test_divergence_guard_stops_on_a_huge_loss():
         guard.on_rollout_start()
 
 
-def test_interrupted_sqlite_study_resumes_and_reaches_its_trial_count(tmp_path, monkeypatch):
-    setup = small_setup("ddpg")
+@FULL_OR_SMOKE
+def test_interrupted_sqlite_study_resumes_and_reaches_its_trial_count(
+    tmp_path, monkeypatch, budget
+):
+    setup = small_setup("ddpg", **budget)
     calls = []
 
     def interrupted_train(*args, **kwargs):
@@ -333,8 +349,9 @@ def test_a_study_refuses_to_be_resumed_with_other_settings(tmp_path):
         new_study(tmp_path, small_setup("ddpg", timesteps=300), storage=storage)
 
 
-def test_pareto_study_with_searched_aoi_weight(tmp_path):
-    setup = small_setup("ddpg", objective="pareto")
+@FULL_OR_SMOKE
+def test_pareto_study_with_searched_aoi_weight(tmp_path, budget):
+    setup = small_setup("ddpg", objective="pareto", **budget)
     study = new_study(tmp_path, setup, sampler="tpe")
     assert study.directions == [optuna.study.StudyDirection.MINIMIZE] * 2
     run_study(study, Objective(setup, tmp_path / "runs"), n_trials=3)
@@ -354,7 +371,14 @@ def test_pareto_study_with_searched_aoi_weight(tmp_path):
     assert {"pareto_front.png", "pareto_front.html"} <= names, skipped
 
 
-def test_pareto_study_from_the_cli_with_a_grid(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "budget_args",
+    [
+        pytest.param(BUDGET_ARGS, marks=pytest.mark.slow, id="full"),
+        pytest.param(SMOKE_BUDGET_ARGS, id="smoke"),
+    ],
+)
+def test_pareto_study_from_the_cli_with_a_grid(tmp_path, capsys, budget_args):
     code, out = run_tune(
         [
             "--algo", "ddpg", "--objective", "pareto", "--aoi-weight-grid", "0.2,0.8",
@@ -362,7 +386,7 @@ def test_pareto_study_from_the_cli_with_a_grid(tmp_path, capsys):
             "--n-trials", "3", "--storage", f"sqlite:///{tmp_path / 's.db'}",
             "--hyperparams", str(write_yaml(tmp_path / "fast.yaml", FAST)),
             "--log-dir", str(tmp_path / "runs"), "--export", str(tmp_path / "front.yaml"),
-            *BUDGET_ARGS, *SCENARIO_ARGS,
+            *budget_args, *SCENARIO_ARGS,
         ],
         capsys,
     )  # fmt: skip
@@ -386,14 +410,23 @@ def write_yaml(path, values):
     return path
 
 
-def test_single_study_from_the_cli_exports_a_file_train_reads(tmp_path, capsys):
+@pytest.mark.parametrize(
+    ("budget_args", "train_timesteps"),
+    [
+        pytest.param(BUDGET_ARGS, "120", marks=pytest.mark.slow, id="full"),
+        pytest.param(SMOKE_BUDGET_ARGS, "64", id="smoke"),
+    ],
+)
+def test_single_study_from_the_cli_exports_a_file_train_reads(
+    tmp_path, capsys, budget_args, train_timesteps
+):
     storage = f"sqlite:///{tmp_path / 's.db'}"
     argv = [
         "--algo", "cadtc", "--n-trials", "2", "--sampler", "random", "--sampler-seed", "0",
         "--seeds-per-trial", "2", "--storage", storage, "--study-name", "cli",
         "--hyperparams", str(write_yaml(tmp_path / "fast.yaml", FAST)),
         "--log-dir", str(tmp_path / "runs"), "--export", str(tmp_path / "best.yaml"),
-        *BUDGET_ARGS, *SCENARIO_ARGS,
+        *budget_args, *SCENARIO_ARGS,
     ]  # fmt: skip
     code, out = run_tune(argv, capsys)
     assert code == 0, out.err
@@ -408,7 +441,8 @@ def test_single_study_from_the_cli_exports_a_file_train_reads(tmp_path, capsys):
         "seed_1_1",
     ]
     code = cli.main(
-        ["train", "--algo", "cadtc", "--timesteps", "120", "--n-envs", "2", "--eval-freq", "0",
+        ["train", "--algo", "cadtc", "--timesteps", train_timesteps, "--n-envs", "2",
+         "--eval-freq", "0",
          "--hyperparams", str(tmp_path / "best.yaml"), "--out", str(tmp_path / "models" / "b"),
          "--no-progress", *SCENARIO_ARGS]
     )  # fmt: skip
@@ -499,7 +533,13 @@ def test_default_storage_is_a_sqlite_file_in_the_working_directory(tmp_path, mon
     assert storage.get_heartbeat_interval() == 60
 
 
-def test_journal_storage_runs_and_resumes_a_study(tmp_path):
+@pytest.mark.parametrize(
+    # Every journal write is an fsync'd append under a file lock, many per trial: seconds per
+    # trial at nice 19 on a busy machine. The smoke version resumes a one-trial study.
+    ("first", "total", "n_jobs"),
+    [pytest.param(2, 5, 2, marks=pytest.mark.slow, id="full"), pytest.param(1, 2, 1, id="smoke")],
+)
+def test_journal_storage_runs_and_resumes_a_study(tmp_path, first, total, n_jobs):
     url = f"journal:///{tmp_path / 'journal.log'}"
     setup = small_setup("ddpg")
 
@@ -507,10 +547,10 @@ def test_journal_storage_runs_and_resumes_a_study(tmp_path):
         return setup.space.sample(trial)["learning_rate"]
 
     study = new_study(tmp_path, setup, storage=make_storage(url))
-    assert run_study(study, objective, n_trials=2) == 2
+    assert run_study(study, objective, n_trials=first) == first
     study = new_study(tmp_path, setup, storage=make_storage(url))
-    assert run_study(study, objective, n_trials=5, n_jobs=2) >= 3
-    assert len(study.get_trials(states=(TrialState.COMPLETE,))) >= 5
+    assert run_study(study, objective, n_trials=total, n_jobs=n_jobs) >= total - first
+    assert len(study.get_trials(states=(TrialState.COMPLETE,))) >= total
 
 
 def test_the_study_opens_in_optuna_dashboard(tmp_path):

@@ -107,6 +107,7 @@ def states(url, study) -> dict[int, TrialState]:
     return {trial.number: trial.state for trial in load(url, study).get_trials()}
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_study(tmp_path, postgres_url, fast_hyperparams):
     study = f"two-workers-{uuid.uuid4().hex[:8]}"
     workers = [
@@ -123,6 +124,26 @@ def test_two_workers_share_one_study(tmp_path, postgres_url, fast_hyperparams):
     assert pids == {str(worker.pid) for worker in workers}
 
 
+def test_two_workers_share_one_study_smoke(tmp_path, postgres_url, fast_hyperparams):
+    """The smoke version of the test above: two workers, two trials of 64 timesteps."""
+    study = f"two-workers-smoke-{uuid.uuid4().hex[:8]}"
+    tiny = ["--timesteps", "64", "--eval-freq", "32", "--eval-episodes", "1"]
+    workers = [
+        start_worker(tmp_path, postgres_url, study, 2, seed, fast_hyperparams, *tiny)
+        for seed in (1, 2)
+    ]
+    for seed, worker in zip((1, 2), workers, strict=True):
+        wait(worker, tmp_path, f"worker{seed}.log")
+    trials = load(postgres_url, study).get_trials()
+    assert sorted(trial.number for trial in trials) == list(range(len(trials)))
+    assert len(trials) >= 2
+    assert all(trial.state == TrialState.COMPLETE for trial in trials)
+    # Either worker may have run every trial: each ran by one of them.
+    pids = {trial.user_attrs["worker"].rsplit(":", 1)[1] for trial in trials}
+    assert pids <= {str(worker.pid) for worker in workers}
+
+
+@pytest.mark.slow
 def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
     tmp_path, postgres_url, fast_hyperparams
 ):
