@@ -216,6 +216,7 @@ def test_cli_usage_errors(tmp_path, capsys):
 # --------------------------------------------------------------- end to end
 
 
+@pytest.mark.slow
 def test_benchmark_end_to_end_resume_and_replot(tmp_path, monkeypatch, capsys):
     preset_file = write_preset(tmp_path)
     out = tmp_path / "results"
