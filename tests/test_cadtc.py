@@ -205,7 +205,7 @@ def learned_and_random_aoi(
     from stable_baselines3.common.noise import NormalActionNoise
 
     from envs.uav_aoi.joint_observation import core_joint_observations
-    from sb3_uav.evaluation import evaluate_policy
+    from sb3_uav.evaluation import evaluate_on_heldout
     from sb3_uav.heuristics import RandomPolicy
 
     config = UAVAoIConfig(num_uavs=2, num_sensors=3, area_size_m=100.0)
@@ -223,10 +223,12 @@ def learned_and_random_aoi(
     )
     model.learn(timesteps)
     assert model.num_timesteps == timesteps
-    learned = evaluate_policy(
+    learned = evaluate_on_heldout(
         model, config, n_episodes=n_episodes, seed=0, observation_fn=core_joint_observations
     )
-    random = evaluate_policy(RandomPolicy(config, seed=0), config, n_episodes=n_episodes, seed=0)
+    random = evaluate_on_heldout(
+        RandomPolicy(config, seed=0), config, n_episodes=n_episodes, seed=0
+    )
     assert learned.n_episodes == random.n_episodes == n_episodes
     return learned.summary()["mean_aoi"], random.summary()["mean_aoi"]
 

@@ -18,7 +18,7 @@ from stable_baselines3.common.noise import (
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav import cli
-from sb3_uav.evaluation import evaluate_policy
+from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.maddpg import (
     MADDPG,
     MATD3,
@@ -224,11 +224,11 @@ def test_centralized_rows_are_the_cores_local_observations():
         np.testing.assert_array_equal(env.step(actions)[0][0], core.step(actions)[0][0])
 
 
-def test_evaluate_policy_runs_a_maddpg_model_through_the_common_path():
+def test_evaluate_on_heldout_runs_a_maddpg_model_through_the_common_path():
     model = small_model()
-    result = evaluate_policy(model, SMALL, n_episodes=3, seed=0)
+    result = evaluate_on_heldout(model, SMALL, n_episodes=3, seed=0)
     assert result.n_episodes == 3
-    again = evaluate_policy(model, SMALL, n_episodes=3, seed=0)
+    again = evaluate_on_heldout(model, SMALL, n_episodes=3, seed=0)
     np.testing.assert_array_equal(result.mean_aoi, again.mean_aoi)
 
 
