@@ -1,5 +1,8 @@
 """Render the README's picture: one held-out episode of the auction baseline, last frame.
 
+The frame is the env's ``rgb_array`` rendering (``envs/uav_aoi/rendering.py``): UAVs with
+their range and trail, sensors coloured by their AoI, and a legend naming the marks.
+
 Run: ``python benchmarks/render_readme_figure.py docs/images/auction_episode.png``
 """
 

@@ -21,10 +21,12 @@ runs of the same scenario.
 Figures (each function returns a ``matplotlib.figure.Figure``, made without pyplot so a
 long benchmark never accumulates open figures):
 
-- ``plot_learning_curves``: Fig. 3 of the paper, held-out mean AoI and propulsion power
-  against training episodes at one lambda;
+- ``plot_learning_curves``: Fig. 3 of the paper, held-out mean AoI and mean energy
+  (C / C_max, the unit of Fig. 4 and the tables) against training episodes and against CPU
+  time at one lambda, mean and 95% CI over the seeds;
 - ``plot_pareto``: Fig. 4, mean AoI against mean energy over the lambda grid, 95% CI error
-  bars, non-dominated points filled and joined;
+  bars, each point labelled with its lambda, non-dominated points filled and joined,
+  dominated ones hollow;
 - ``plot_hypervolume``: one bar per method, the hypervolume of its front.
 
 Rows are plain dicts as read from the benchmark's CSV files (``sb3_uav.benchmark``).
@@ -231,63 +233,159 @@ def hypervolumes(
     return out
 
 
+CURVE_METRICS = {
+    "mean_aoi": "held-out mean AoI (slots)",
+    "mean_energy": "held-out mean energy per UAV-slot (C / C_max)",
+}
+"""The metrics of Fig. 3 and their axis labels (energy in the unit of Fig. 4 and the tables)."""
+
+
 def plot_learning_curves(
     curves: Iterable[Row],
     aoi_weight: float = 0.5,
     methods: Sequence[str] = FIG3_METHODS,
     fig: Figure | None = None,
 ) -> Figure:
-    """Fig. 3: held-out mean AoI and propulsion power against training episodes.
+    """Fig. 3: held-out mean AoI and mean energy against training episodes and CPU time.
 
-    One line per method, the mean over seeds of each evaluation point. The band is the 95%
-    CI over the seeds with several seeds, else the evaluation's own 95% CI over its layouts.
+    Four panels: mean AoI (slots) and mean energy per UAV-slot (C / C_max, the unit of
+    Fig. 4 and the tables), each against training episodes (top) and against the training
+    process's CPU time (bottom). One line per method (:func:`learning_curve`): at each
+    evaluation point the mean over the seeds, placed on the CPU-time panels at the seeds'
+    mean CPU time up to that point. The band is the 95% Student-t CI over the seeds where
+    several seeds reached the point, else the evaluation's own 95% CI over its held-out
+    layouts; the title says which. Points without a CPU time (``curves.csv`` written before
+    it was recorded: NaN) are left out of the CPU-time panels only. One legend serves the
+    whole figure.
 
     :param curves: the benchmark's ``curves.csv`` rows (``method``, ``aoi_weight``, ``seed``,
-        ``episodes``, ``mean_aoi``, ``mean_aoi_ci95``, ``power_w``, ``power_w_ci95``).
+        ``episodes``, ``cpu_seconds``, ``mean_aoi``, ``mean_energy`` and their ``_ci95``).
     :param aoi_weight: the lambda drawn (the paper's Fig. 3 uses 0.5).
     :param methods: the learners drawn, where present.
     :param fig: a figure to draw into (default: a new one).
     """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     rows = [r for r in curves if math.isclose(float(r["aoi_weight"]), aoi_weight, abs_tol=1e-9)]
-    fig = fig if fig is not None else Figure(figsize=(10, 4), layout="constrained")
-    axes = fig.subplots(1, 2)
-    panels = (("mean_aoi", "held-out mean AoI (slots)"), ("power_w", "propulsion power (W)"))
+    fig = fig if fig is not None else Figure(figsize=(11, 8), layout="constrained")
+    axes = fig.subplots(2, 2, sharey="col", squeeze=False)
     drawn = [m for m in methods if any(r["method"] == m for r in rows)]
-    for ax, (metric, label) in zip(axes, panels, strict=True):
+    series = {
+        (method, metric): learning_curve(rows, method, metric)
+        for method in drawn
+        for metric in CURVE_METRICS
+    }
+    timed = [s["cpu_seconds"][np.isfinite(s["cpu_seconds"])] for s in series.values()]
+    cpu_max = max((float(t.max()) for t in timed if t.size), default=math.nan)
+    scale, unit = _time_unit(cpu_max)
+    seeds = {int(n) for s in series.values() for n in s["n_seeds"]}
+    over_seeds = "mean over seeds" if max(seeds, default=1) > 1 else "one seed"
+    for column, (metric, label) in enumerate(CURVE_METRICS.items()):
+        top, bottom = axes[0, column], axes[1, column]
         for index, method in enumerate(drawn):
-            x, mean, band = _curve(rows, method, metric)
+            curve = series[(method, metric)]
             color = METHOD_COLORS.get(method, f"C{index}")
-            ax.plot(x, mean, color=color, marker=".", label=method)
-            ax.fill_between(x, mean - band, mean + band, color=color, alpha=0.2, linewidth=0)
-        ax.set_xlabel("training episodes")
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    if drawn:
-        axes[0].legend()
-    else:
-        for ax in axes:
-            ax.text(
-                0.5, 0.5, "no learning curves at this lambda", ha="center", transform=ax.transAxes
+            low, high = curve["mean"] - curve["band"], curve["mean"] + curve["band"]
+            top.plot(curve["episodes"], curve["mean"], color=color, marker=".")
+            top.fill_between(curve["episodes"], low, high, color=color, alpha=0.2, linewidth=0)
+            keep = np.isfinite(curve["cpu_seconds"])
+            cpu = curve["cpu_seconds"][keep] / scale
+            bottom.plot(cpu, curve["mean"][keep], color=color, marker=".")
+            bottom.fill_between(cpu, low[keep], high[keep], color=color, alpha=0.2, linewidth=0)
+        top.set_xlabel("training episodes")
+        bottom.set_xlabel(f"training CPU time ({unit}; {over_seeds})")
+        for ax in (top, bottom):
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+        if not drawn:
+            top.text(
+                0.5, 0.5, "no learning curves at this lambda", ha="center", transform=top.transAxes
             )
-    fig.suptitle(f"Learning curves at λ = {aoi_weight:g} (held-out layouts)")
+        elif math.isnan(cpu_max):
+            bottom.text(
+                0.5,
+                0.5,
+                "no CPU times in curves.csv\n(written before they were recorded)",
+                ha="center",
+                va="center",
+                transform=bottom.transAxes,
+            )
+    fig.suptitle(
+        f"Learning curves at λ = {aoi_weight:g} (held-out layouts)\n{_band_text(seeds)}",
+        fontsize="medium",
+    )
+    if drawn:
+        handles = [
+            Line2D([], [], color=METHOD_COLORS.get(m, f"C{i}"), marker=".", label=m)
+            for i, m in enumerate(drawn)
+        ]
+        band = "95% CI over the seeds" if min(seeds) > 1 else "95% CI (see the title)"
+        handles.append(Patch(color="0.5", alpha=0.3, linewidth=0, label=f"band: {band}"))
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles))
     return fig
 
 
-def _curve(rows: list[Row], method: str, metric: str) -> tuple[np.ndarray, ...]:
+def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, np.ndarray]:
+    """One method's learning curve of ``metric``, one entry per evaluation point.
+
+    Points are grouped by training episodes (the same for every seed of a run). ``mean`` is
+    the mean over the seeds; ``band`` the half-width of the 95% Student-t CI over the seeds
+    with several seeds, else the evaluation's own ``<metric>_ci95`` over its layouts (0 where
+    NaN); ``cpu_seconds`` the mean over the seeds of their finite CPU times (NaN if none);
+    ``n_seeds`` the number of seeds at the point.
+
+    :param rows: ``curves.csv`` rows at one lambda.
+    :param method: the learner.
+    :param metric: a metric column, e.g. ``mean_aoi``.
+    """
     by_x: dict[float, list[Row]] = {}
     for row in rows:
         if row["method"] == method:
             by_x.setdefault(float(row["episodes"]), []).append(row)
-    x = np.array(sorted(by_x))
-    mean = np.array([np.mean([float(r[metric]) for r in by_x[v]]) for v in x])
-    band = []
-    for v in x:
-        points = by_x[v]
+    episodes = sorted(by_x)
+    mean, band, cpu, n_seeds = [], [], [], []
+    for x in episodes:
+        points = by_x[x]
+        values = np.array([float(r[metric]) for r in points])
+        mean.append(float(values.mean()))
         if len(points) > 1:
-            band.append(confidence_half_width(np.array([float(r[metric]) for r in points])))
+            band.append(confidence_half_width(values))
         else:
             band.append(float(points[0][f"{metric}_ci95"]))
-    return x, mean, np.nan_to_num(np.array(band))
+        seconds = np.array([float(r.get("cpu_seconds", math.nan)) for r in points])
+        seconds = seconds[np.isfinite(seconds)]
+        cpu.append(float(seconds.mean()) if seconds.size else math.nan)
+        n_seeds.append(len(points))
+    return {
+        "episodes": np.array(episodes, dtype=np.float64),
+        "mean": np.array(mean, dtype=np.float64),
+        "band": np.nan_to_num(np.array(band, dtype=np.float64)),
+        "cpu_seconds": np.array(cpu, dtype=np.float64),
+        "n_seeds": np.array(n_seeds, dtype=np.int64),
+    }
+
+
+def _time_unit(seconds: float) -> tuple[float, str]:
+    """``(seconds per unit, unit)`` for an axis reaching ``seconds``: s, min or h."""
+    if not math.isfinite(seconds) or seconds < 120:
+        return 1.0, "s"
+    if seconds < 2 * 3600:
+        return 60.0, "min"
+    return 3600.0, "h"
+
+
+def _band_text(seeds: set[int]) -> str:
+    """What Fig. 3's lines and bands are, given the numbers of seeds at its points."""
+    if not seeds or max(seeds) == 1:
+        return "one seed: line = its evaluation, band = 95% CI over the evaluation's layouts"
+    if min(seeds) > 1:
+        counts = "-".join(str(n) for n in sorted({min(seeds), max(seeds)}))
+        return f"line = mean over {counts} seeds, band = 95% Student-t CI over the seeds"
+    return (
+        "line = mean over the seeds, band = 95% Student-t CI over the seeds (at points one seed "
+        "reached only: 95% CI over its evaluation's layouts)"
+    )
 
 
 def plot_pareto(
@@ -298,17 +396,29 @@ def plot_pareto(
     """Fig. 4: mean AoI against mean energy over the lambda grid, one series per method.
 
     Error bars are the 95% CIs over the held-out layouts (``<metric>_ci95`` of
-    :func:`aggregate`). Each method's non-dominated points are filled and joined by its front;
-    dominated points are hollow.
+    :func:`aggregate`), and each point is labelled with its lambda. A method's non-dominated
+    points are filled and joined by its front; dominated ones (another lambda of the same
+    method is no worse in both objectives and better in one) are hollow. The legend, beside
+    the axes, names the methods and explains the markers and labels.
 
     :param aggregated: rows of :func:`aggregate`.
     :param methods: the methods drawn (default: all, in first-seen order).
     :param fig: a figure to draw into (default: a new one).
     """
+    from matplotlib.lines import Line2D
+    from matplotlib.patheffects import withStroke
+
     aggregated = list(aggregated)
     methods = method_order(aggregated) if methods is None else list(methods)
-    fig = fig if fig is not None else Figure(figsize=(7.5, 5.5), layout="constrained")
+    fig = fig if fig is not None else Figure(figsize=(10.5, 6), layout="constrained")
     ax = fig.subplots()
+    handles = []
+    # Points closer than 1.5% of the axes' spans share one lambda label (else they overprint).
+    drawn = np.array(
+        [[r["mean_energy"], r["mean_aoi"]] for r in aggregated if r["method"] in methods]
+    )
+    spans = np.ptp(drawn, axis=0) if len(drawn) else np.zeros(2)
+    close = (0.015 * float(spans[0]), 0.015 * float(spans[1]))
     for index, method in enumerate(methods):
         rows = sorted(
             (r for r in aggregated if r["method"] == method), key=lambda r: r["aoi_weight"]
@@ -330,21 +440,85 @@ def plot_pareto(
             alpha=0.6,
             capsize=2,
         )
-        ax.scatter(energy[~mask], aoi[~mask], marker=marker, facecolors="none", edgecolors=color)
-        order = np.argsort(energy[mask])
-        ax.plot(
-            energy[mask][order],
-            aoi[mask][order],
-            color=color,
-            marker=marker,
-            label=f"{method} ({int(mask.sum())}/{len(rows)} non-dominated)",
+        ax.scatter(
+            energy[~mask], aoi[~mask], marker=marker, facecolors="none", edgecolors=color, zorder=3
         )
+        order = np.argsort(energy[mask])
+        ax.plot(energy[mask][order], aoi[mask][order], color=color, marker=marker, zorder=3)
+        for text, (x, y) in lambda_labels(rows, close):
+            ax.annotate(
+                text,
+                (x, y),
+                xytext=(4, 3),
+                textcoords="offset points",
+                fontsize=7,
+                color=color,
+                # A white outline keeps the label readable over error bars and lines.
+                path_effects=[withStroke(linewidth=2, foreground="white")],
+            )
+        label = f"{method} ({int(mask.sum())}/{len(rows)} non-dominated)"
+        handles.append(Line2D([], [], color=color, marker=marker, label=label))
+    key = "0.3"
+    handles += [
+        Line2D([], [], color=key, marker="o", label="filled, joined: non-dominated\n(the front)"),
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="o",
+            markerfacecolor="none",
+            markeredgecolor=key,
+            label="hollow: dominated by another\nλ of the same method",
+        ),
+        Line2D(
+            [],
+            [],
+            linestyle="none",
+            marker="$0.5$",
+            markersize=13,
+            color=key,
+            label="number beside a point: its λ",
+        ),
+    ]
     ax.set_xlabel("mean energy per UAV-slot (C / C_max)")
     ax.set_ylabel("mean AoI (slots)")
-    ax.set_title("AoI / energy trade-off over λ (held-out layouts, 95% CI)")
+    ax.set_title("AoI / energy trade-off over λ (held-out layouts, error bars: 95% CI)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
+    fig.legend(handles=handles, loc="outside right upper", fontsize="small")
     return fig
+
+
+def lambda_labels(
+    rows: Sequence[Row], close: tuple[float, float] = (0.0, 0.0)
+) -> list[tuple[str, tuple[float, float]]]:
+    """Fig. 4's point labels of one method: ``(text, (energy, AoI))`` per group of points.
+
+    Lambdas whose points coincide (a heuristic ignores lambda: one point for the whole grid)
+    or lie within ``close`` of the group's first point share one label at that point,
+    ``"0, 0.5"``; ``"all λ"`` when the method has one point for more than two lambdas.
+
+    :param rows: one method's rows of :func:`aggregate`, sorted by lambda.
+    :param close: the largest (energy, AoI) distances at which two points share a label.
+    """
+    groups: list[tuple[tuple[float, float], list[float]]] = []
+    tolerance = np.asarray(close, dtype=np.float64) + 1e-12
+    points = [(float(row["mean_energy"]), float(row["mean_aoi"])) for row in rows]
+    for row, point in zip(rows, points, strict=True):
+        for where, weights in groups:
+            if (np.abs(np.subtract(where, point)) <= tolerance).all():
+                weights.append(float(row["aoi_weight"]))
+                break
+        else:
+            groups.append((point, [float(row["aoi_weight"])]))
+    identical = len(set(points)) == 1
+    labels = []
+    for point, weights in groups:
+        if len(weights) > 2 and identical:
+            text = "all λ"
+        else:
+            text = ", ".join(f"{w:g}" for w in weights)
+        labels.append((text, point))
+    return labels
 
 
 def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figure:
@@ -356,6 +530,8 @@ def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figur
     :param volumes: rows of :func:`hypervolumes`.
     :param fig: a figure to draw into (default: a new one).
     """
+    from matplotlib.patheffects import withStroke
+
     volumes = list(volumes)
     fig = fig if fig is not None else Figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -368,12 +544,23 @@ def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figur
         if len(seeds) > 1:
             ax.scatter(np.full(len(seeds), i), seeds, color="black", s=10, zorder=3)
             ax.errorbar(i, volume["seed_mean"], yerr=volume["seed_ci95"], color="black", capsize=4)
-        ax.text(i, volume["hypervolume"], f"{volume['hypervolume']:.3f}", ha="center", va="bottom")
+        # Beside the seeds' error bar, not on it.
+        ax.annotate(
+            f"{volume['hypervolume']:.3f}",
+            (i, volume["hypervolume"]),
+            xytext=(6, 2),
+            textcoords="offset points",
+            ha="left",
+            va="bottom",
+            path_effects=[withStroke(linewidth=2, foreground="white")],
+        )
     ax.set_xticks(x, [v["method"] for v in volumes], rotation=30, ha="right")
     ax.set_ylabel("normalised hypervolume (higher is better)")
+    several = any(len(v["seed_hypervolumes"]) > 1 for v in volumes)
     ax.set_title(
-        "Hypervolume of each method's AoI/energy front\n"
-        f"(normalised objectives; reference point {REFERENCE_MARGIN:.0%} beyond the worst corner)",
+        "Hypervolume of each method's AoI/energy front (bar: the seed-averaged front)\n"
+        f"normalised objectives; reference point {REFERENCE_MARGIN:.0%} beyond the worst corner"
+        + ("\ndots: each seed's own front; error bar: 95% CI over the seeds" if several else ""),
         fontsize="medium",
     )
     ax.grid(axis="y", alpha=0.3)

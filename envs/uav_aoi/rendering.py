@@ -1,7 +1,8 @@
 """Rendering of a layout (matplotlib, off-screen for ``rgb_array``) and animated GIFs.
 
 Sensors are coloured by their AoI (scale 1 .. T + 1), each UAV carries a circle of radius
-``comm_radius_m`` (the SNs it can serve lie inside) and the trail of its past positions.
+``comm_radius_m`` (the SNs it can serve lie inside) and the trail of its past positions; a
+legend under the map names the marks.
 """
 
 from __future__ import annotations
@@ -53,12 +54,14 @@ class UAVAoIRenderer:
 
         :param trail_m: past UAV positions ``(T_so_far, N, 2)`` or ``None``.
         """
+        from matplotlib.lines import Line2D
         from matplotlib.patches import Circle
 
         cfg = self.config
         fig = self._figure
         fig.clear()
-        ax = fig.add_axes((0.08, 0.08, 0.74, 0.84))
+        # Figure fractions: room on the left for the y label and below for the legend.
+        ax = fig.add_axes((0.12, 0.21, 0.7, 0.7))
         ax.set_xlim(0, cfg.area_size_m)
         ax.set_ylim(0, cfg.area_size_m)
         ax.set_aspect("equal")
@@ -92,9 +95,53 @@ class UAVAoIRenderer:
             marker="o",
             edgecolors="k",
             zorder=2,
+            clip_on=False,
         )
-        colorbar_ax = fig.add_axes((0.85, 0.08, 0.03, 0.84))
+        colorbar_ax = fig.add_axes((0.85, 0.21, 0.03, 0.7))
         fig.colorbar(points, cax=colorbar_ax, label="sensor AoI (slots)")
+        middle = points.cmap(points.norm((1 + cfg.episode_length + 1) / 2))
+        handles = [
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker="^",
+                ms=9,
+                mfc="0.6",
+                mec="k",
+                label="UAV (one colour each)",
+            ),
+            Line2D([], [], color="0.4", alpha=0.6, label="UAV trail"),
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker="o",
+                ms=14,
+                mfc="0.6",
+                mec="none",
+                alpha=0.3,
+                label=f"UAV range ({cfg.comm_radius_m:g} m)",
+            ),
+            Line2D(
+                [],
+                [],
+                ls="none",
+                marker="o",
+                ms=7,
+                mfc=middle,
+                mec="k",
+                label="sensor (colour: AoI)",
+            ),
+        ]
+        fig.legend(
+            handles=handles,
+            loc="lower center",
+            ncol=2,
+            fontsize="small",
+            frameon=False,
+            bbox_to_anchor=(0.5, 0.0),
+        )
         if self.render_mode == "human":
             fig.canvas.draw_idle()
             fig.canvas.flush_events()
