@@ -374,10 +374,49 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list-presets", action="store_true", help="describe the presets")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    overrides = parser.add_argument_group(
+        "preset overrides",
+        "change the preset's values without a preset file (OUT/preset.yaml and the budget "
+        "line record what was overridden), e.g. --preset paper --episodes 2000 --seeds 0 1 "
+        "--aoi-weights 0.5 --learners cadtc ddpg --heuristics auction",
+    )
+    overrides.add_argument(
+        "--episodes",
+        type=positive_int,
+        metavar="N",
+        help="training episodes per learner run: env_steps = N x episode_length",
+    )
+    overrides.add_argument(
+        "--seeds", type=non_negative_int, nargs="+", metavar="SEED", help="training seeds"
+    )
+    overrides.add_argument(
+        "--aoi-weights",
+        type=float,
+        nargs="+",
+        metavar="LAMBDA",
+        help="the lambda grid, each in [0, 1] (Fig. 3 moves to the closest one if the "
+        "preset's is not among them)",
+    )
+    overrides.add_argument(
+        "--learners",
+        nargs="*",
+        metavar="NAME",
+        help=f"learners trained ({', '.join(learner_names())}); none if given without a name",
+    )
+    overrides.add_argument(
+        "--heuristics",
+        nargs="*",
+        metavar="NAME",
+        help=f"heuristics evaluated ({', '.join(sorted(HEURISTICS))}); none if given "
+        "without a name",
+    )
+    overrides.add_argument(
+        "--n-envs", type=positive_int, metavar="N", help="env copies per training run"
+    )
 
 
 def _run_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.benchmark import run
+    from sb3_uav.benchmark.command import run
 
     return run(args, parser)
 

@@ -3,8 +3,12 @@ end-to-end run of a tiny preset, resume without retraining, and replotting from 
 
 from __future__ import annotations
 
+import ast
 import csv
+import json
 import math
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,10 +16,17 @@ import yaml
 
 from envs import UAVAoIConfig
 from sb3_uav import benchmark, cli, plots
-from sb3_uav.benchmark import BenchmarkError, BenchmarkPreset, load_preset
+from sb3_uav.benchmark import (
+    FIGURES,
+    BenchmarkError,
+    BenchmarkPreset,
+    load_preset,
+    load_results,
+    override_preset,
+    runner,
+)
 from sb3_uav.training import TrainingRun
 
-FIGURES = ("fig3_learning_curves.png", "fig4_pareto.png", "hypervolume.png")
 OUTPUTS = ("results.csv", "curves.csv", "episodes.csv", "table.md", "preset.yaml", *FIGURES)
 
 TINY = {
@@ -52,6 +63,50 @@ def write_preset(tmp_path, **changes) -> str:
 def read_rows(path) -> list[dict]:
     with open(path, newline="") as handle:
         return list(csv.DictReader(handle))
+
+
+# --------------------------------------------------------------- the package
+
+
+def test_the_package_layers_import_only_those_below_and_no_private_name():
+    # preset <- report <- runner <- command <- __init__: no cycle, nothing private shared.
+    layers = ["preset", "report", "runner", "command"]
+    folder = Path(benchmark.__file__).parent
+    for index, layer in enumerate(layers):
+        tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                "sb3_uav.benchmark"
+            ):
+                imported = node.module.removeprefix("sb3_uav.benchmark.")
+                assert imported in layers[:index], f"{layer} imports {node.module}"
+                assert not [a.name for a in node.names if a.name.startswith("_")], layer
+    # Every name the package exports exists, and what code imported from the old module
+    # still comes from the package.
+    assert all(hasattr(benchmark, name) for name in benchmark.__all__)
+    assert {"Job", "run", "run_job", "run_benchmark", "load_results", "markdown_table"} <= set(
+        benchmark.__all__
+    )
+
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "docs" / "benchmark-data"
+
+
+def test_the_results_notebook_reads_the_shipped_tables_and_git_keeps_them():
+    notebook = json.loads((ROOT / "notebooks" / "results.ipynb").read_text(encoding="utf-8"))
+    code = "".join("".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code")
+    assert 'RESULTS = Path(os.environ.get("SB3_UAV_RESULTS", "../docs/benchmark-data"))' in code
+    assert (SHIPPED / "README.md").is_file()
+    # `.gitignore` ignores every results/ folder: the shipped tables must not be ignored.
+    names = [str(SHIPPED / name) for name in ("results.csv", "curves.csv", "preset.yaml")]
+    ignored = subprocess.run(
+        ["git", "check-ignore", *names], cwd=ROOT, capture_output=True, text=True
+    )
+    assert ignored.returncode == 1 and ignored.stdout == "", ignored.stdout
+    if (SHIPPED / "results.csv").exists():
+        loaded = load_results(SHIPPED)
+        assert loaded.results and loaded.episodes and loaded.methods
 
 
 # --------------------------------------------------------------- Pareto and hypervolume
@@ -201,11 +256,124 @@ def test_preset_round_trip():
     assert BenchmarkPreset.from_dict("quick", preset.to_dict()) == preset
 
 
+# --------------------------------------------------------------- overrides
+
+
+def test_each_override_changes_the_preset_and_is_recorded():
+    paper = load_preset("paper")
+    assert paper.overrides == {} and "overridden" not in paper.budget_line()
+
+    shorter = override_preset(paper, episodes=2000)
+    assert shorter.env_steps == 2000 * 25 and shorter.small_budget
+    assert shorter.overrides == {
+        "episodes": {"value": 2000, "preset": 50_000},
+        "small_budget": {"value": True, "preset": False},
+    }
+    assert "overridden: --episodes 2,000 (preset paper: 50,000; small budget)" in (
+        shorter.budget_line()
+    )
+    assert shorter.budget_line().startswith("50,000 env steps (2,000 episodes of 25)")
+
+    seeds = override_preset(paper, seeds=[0, 1])
+    assert seeds.seeds == (0, 1)
+    assert seeds.overrides == {"seeds": {"value": [0, 1], "preset": [0, 1, 2]}}
+    assert "--seeds 0 1 (preset paper: 0 1 2)" in seeds.budget_line()
+    assert [job.seed for job in seeds.jobs()] == [0, 1] * (7 * 11)
+
+    weights = override_preset(paper, aoi_weights=[0.5])
+    assert weights.aoi_weights == (0.5,) and weights.curve_aoi_weight == 0.5
+    assert set(weights.overrides) == {"aoi_weights"}
+    # Fig. 3's lambda 0.5 is not in the grid: the closest, the smaller on a tie (0.2 and 0.8
+    # are both 0.3 away), takes its place.
+    moved = override_preset(paper, aoi_weights=[0.8, 0.2])
+    assert moved.curve_aoi_weight == 0.2
+    assert moved.overrides["curve_aoi_weight"] == {"value": 0.2, "preset": 0.5}
+    assert "Fig. 3 at λ = 0.2 (preset paper: 0.5" in moved.budget_line()
+    assert override_preset(paper, aoi_weights=[0, 1]).aoi_weights == (0.0, 1.0)
+
+    methods = override_preset(paper, learners=["cadtc", "ddpg"], heuristics=["auction"])
+    assert [(job.method, job.kind) for job in methods.jobs()][:: 11 * 3] == [
+        ("cadtc", "learner"),
+        ("ddpg", "learner"),
+        ("auction", "heuristic"),
+    ]
+    no_heuristic = override_preset(paper, heuristics=[])
+    assert no_heuristic.heuristics == () and len(no_heuristic.jobs()) == 4 * 11 * 3
+    # Checked together: no learner is fine once a heuristic is given, even from a preset
+    # without heuristics.
+    only = override_preset(no_heuristic, learners=[], heuristics=["auction"])
+    assert {job.method for job in only.jobs()} == {"auction"}
+
+    copies = override_preset(paper, n_envs=4)
+    assert copies.settings(copies.jobs()[0])["n_envs"] == 4
+    assert "--n-envs 4 (preset paper: 32)" in copies.budget_line()
+
+    # A value equal to the preset's overrides nothing; all at once: every one recorded, and
+    # the resolved preset (as written to OUT/preset.yaml) keeps them.
+    assert override_preset(paper, seeds=[0, 1, 2], n_envs=32) == paper
+    every = override_preset(
+        paper, episodes=2000, seeds=[0, 1], aoi_weights=[0.5], learners=["cadtc"], n_envs=8
+    )
+    assert set(every.overrides) == {
+        "episodes",
+        "small_budget",
+        "seeds",
+        "aoi_weights",
+        "learners",
+        "n_envs",
+    }
+    assert BenchmarkPreset.from_dict("paper", yaml.safe_load(yaml.safe_dump(every.to_dict()))) == (
+        every
+    )
+    # Overriding an overridden preset keeps the value of the preset as written.
+    again = override_preset(shorter, episodes=100)
+    assert again.overrides["episodes"] == {"value": 100, "preset": 50_000}
+    # The quick preset is a small budget already: more episodes do not make it a full one.
+    longer = override_preset(load_preset("quick"), episodes=1000)
+    assert longer.small_budget and set(longer.overrides) == {"episodes"}
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"episodes": 0}, "--episodes: the number of episodes must be an integer >= 1, got 0"),
+        ({"episodes": 2.5}, "--episodes: the number of episodes must be an integer"),
+        ({"seeds": [-1]}, "--seeds: preset 'paper': training seed must be in"),
+        ({"seeds": [0, 0]}, "--seeds: preset 'paper': seeds must be distinct"),
+        ({"seeds": []}, "--seeds: preset 'paper': seeds must be distinct integers, at least one"),
+        ({"aoi_weights": [0.5, 1.5]}, "--aoi-weights: preset 'paper': every aoi_weight must be"),
+        ({"aoi_weights": [0.5, 0.5]}, "--aoi-weights: preset 'paper': aoi_weights must be"),
+        ({"learners": ["ppo"]}, "--learners: preset 'paper': unknown learners ['ppo']"),
+        ({"learners": ["ddpg", "ddpg"]}, "--learners: preset 'paper': learners lists a method"),
+        ({"heuristics": ["oracle"]}, "--heuristics: preset 'paper': unknown heuristics"),
+        (
+            {"learners": [], "heuristics": []},
+            "--learners, --heuristics: preset 'paper': learners and heuristics are both empty",
+        ),
+        ({"n_envs": 0}, "--n-envs: preset 'paper': n_envs must be an integer >= 1, got 0"),
+    ],
+)
+def test_bad_overrides_raise_clear_errors(changes, message):
+    with pytest.raises(BenchmarkError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        override_preset(load_preset("paper"), **changes)
+
+
 def test_cli_usage_errors(tmp_path, capsys):
     for argv, message in (
         (["--preset", "nope"], "unknown preset 'nope'"),
         (["--replot", "--out", str(tmp_path)], "not a benchmark output folder"),
         (["--jobs", "0"], "must be an integer >= 1"),
+        (["--episodes", "0"], "argument --episodes: must be an integer >= 1, got 0"),
+        (["--episodes", "many"], "argument --episodes: must be an integer, got 'many'"),
+        (["--seeds"], "argument --seeds: expected at least one argument"),
+        (["--seeds", "0", "x"], "argument --seeds: must be an integer, got 'x'"),
+        (["--aoi-weights", "half"], "argument --aoi-weights: invalid float value: 'half'"),
+        (["--aoi-weights", "1.5"], "--aoi-weights: preset 'quick': every aoi_weight must be"),
+        (["--learners", "ppo"], "--learners: preset 'quick': unknown learners ['ppo']"),
+        (["--learners", "--heuristics"], "--learners, --heuristics: preset 'quick': learners"),
+        (["--n-envs", "0"], "argument --n-envs: must be an integer >= 1, got 0"),
+        (["--replot", "--seeds", "1", "--out", str(tmp_path)], "--seeds: no effect with --replot"),
+        (["--list-presets", "--episodes", "5"], "--episodes: no effect with --list-presets"),
     ):
         with pytest.raises(SystemExit) as exit_info:
             cli.main(["benchmark", *argv])
@@ -262,13 +430,13 @@ def test_benchmark_end_to_end_resume_and_replot(tmp_path, monkeypatch, capsys):
     run_files = sorted((out / "runs").glob("*.json"))
     mtimes = [path.stat().st_mtime_ns for path in run_files]
     calls = []
-    original = benchmark.run_job
+    original = runner.run_job
 
     def counting_run_job(*args, **kwargs):
         calls.append(args[1].name)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(benchmark, "run_job", counting_run_job)
+    monkeypatch.setattr(runner, "run_job", counting_run_job)
     assert cli.main([*argv, "--jobs", "1"]) == 0
     assert "0 runs done, 8 reused" in capsys.readouterr().out
     assert calls == []
@@ -298,17 +466,75 @@ def test_benchmark_end_to_end_resume_and_replot(tmp_path, monkeypatch, capsys):
         assert (out / name).stat().st_size > 0, name
     assert (out / "table.md").read_text() == table
 
+    # Every learning-curve point and learner run has its CPU seconds; tables written before
+    # they were recorded load with NaN there and still redraw.
+    loaded = load_results(out)
+    assert all(r["cpu_seconds"] > 0 for r in loaded.curves)
+    learners = [r for r in loaded.results if r["kind"] == "learner"]
+    assert all(r["train_cpu_seconds"] > 0 for r in learners)
+    for name, column in (("curves.csv", "cpu_seconds"), ("results.csv", "train_cpu_seconds")):
+        rows = read_rows(out / name)
+        with open(out / name, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=[c for c in rows[0] if c != column])
+            writer.writeheader()
+            writer.writerows({k: v for k, v in row.items() if k != column} for row in rows)
+    old = load_results(out)
+    assert all(math.isnan(r["cpu_seconds"]) for r in old.curves)
+    assert all(math.isnan(r["train_cpu_seconds"]) for r in old.results)
+    assert [r["mean_aoi"] for r in old.curves] == [r["mean_aoi"] for r in loaded.curves]
+    assert cli.main(["benchmark", "--replot", "--out", str(out)]) == 0
+    assert (out / "table.md").read_text() == table
+
+
+def test_override_flags_end_to_end(tmp_path, capsys):
+    out = tmp_path / "results"
+    argv = ["benchmark", "--preset", write_preset(tmp_path), "--out", str(out), "--no-progress"]
+    flags = ["--episodes", "3", "--seeds", "1", "--aoi-weights", "1", "--learners", "maddpg"]
+    assert cli.main([*argv, *flags, "--heuristics", "greedy", "--n-envs", "2"]) == 0
+    printed = capsys.readouterr().out
+    (budget,) = [line for line in printed.splitlines() if line.startswith("budget: ")]
+    # T = 10 in the tiny scenario: 3 episodes = 30 env steps (the tiny preset has 60 = 6).
+    assert budget.startswith("budget: 30 env steps (3 episodes of 10)")
+    for part in (
+        "--episodes 3 (preset tiny: 6)",
+        "--seeds 1 (preset tiny: 0)",
+        "--aoi-weights 1 (preset tiny: 0 0.5)",
+        "Fig. 3 at λ = 1 (preset tiny: 0.5, not among --aoi-weights)",
+        "--learners maddpg (preset tiny: ddpg maddpg)",
+        "--heuristics greedy (preset tiny: greedy random)",
+        "--n-envs 2 (preset tiny: 1)",
+    ):
+        assert part in budget, part
+    assert "2 runs done, 0 reused" in printed
+    resolved = yaml.safe_load((out / "preset.yaml").read_text())
+    assert resolved["env_steps"] == 30 and resolved["seeds"] == [1]
+    assert resolved["learners"] == ["maddpg"] and resolved["n_envs"] == 2
+    assert resolved["overrides"]["episodes"] == {"value": 3, "preset": 6}
+    assert sorted(path.name for path in (out / "runs").glob("*.json")) == [
+        "greedy_lam1_seed1.json",
+        "maddpg_lam1_seed1.json",
+    ]
+    loaded = load_results(out)
+    assert loaded.preset.overrides == resolved["overrides"]
+    assert {(r["method"], r["aoi_weight"], r["seed"], r["env_steps"]) for r in loaded.results} == {
+        ("maddpg", 1.0, 1, 30),
+        ("greedy", 1.0, 1, 0),
+    }
+    # One learning-curve point (every 30 env steps), drawn at the moved Fig. 3 lambda.
+    assert [(r["aoi_weight"], r["env_steps"]) for r in loaded.curves] == [(1.0, 30.0)]
+    assert "overridden: --episodes 3" in (out / "table.md").read_text()
+
 
 def test_a_failing_run_does_not_stop_the_others(tmp_path, monkeypatch, capsys):
     preset_file = write_preset(tmp_path, learners=[], aoi_weights=[0.5])
-    original = benchmark.run_job
+    original = runner.run_job
 
     def failing_for_random(preset, job, out, device="cpu"):
         if job.method == "random":
             raise RuntimeError("boom")
         return original(preset, job, out, device)
 
-    monkeypatch.setattr(benchmark, "run_job", failing_for_random)
+    monkeypatch.setattr(runner, "run_job", failing_for_random)
     out = tmp_path / "results"
     code = cli.main(["benchmark", "--preset", preset_file, "--out", str(out), "--no-progress"])
     assert code == 1
@@ -328,12 +554,12 @@ def test_a_restarted_run_keeps_only_the_curve_points_of_its_checkpoint(tmp_path)
 
     # No checkpoint: the run starts again from scratch, so every point goes.
     curve_file.write_text(points)
-    benchmark._keep_curve_up_to_checkpoint(curve_file, run)
+    runner._keep_curve_up_to_checkpoint(curve_file, run)
     assert not curve_file.exists()
 
     # A checkpoint at 40 timesteps: the points up to it stay, later ones are redone.
     run.checkpoint_dir.mkdir(parents=True)
     (run.checkpoint_dir / f"{run.name}_40_steps.zip").write_bytes(b"")
     curve_file.write_text(points)
-    benchmark._keep_curve_up_to_checkpoint(curve_file, run)
-    assert [p["timesteps"] for p in benchmark._read_curve(curve_file)] == [20, 40]
+    runner._keep_curve_up_to_checkpoint(curve_file, run)
+    assert [p["timesteps"] for p in runner._read_curve(curve_file)] == [20, 40]

@@ -9,6 +9,12 @@
 #
 # A preset file of your own (`--preset my.yaml`) holds one such mapping; `base: quick`
 # starts it from a built-in preset and changes only the keys it gives.
+#
+# Without a file, flags override a preset's values: `--episodes N` (env_steps = N x the
+# scenario's episode_length), `--seeds`, `--aoi-weights`, `--learners`, `--heuristics`,
+# `--n-envs`; e.g. `--preset paper --episodes 2000 --seeds 0 1 --aoi-weights 0.5`. The
+# resolved preset (OUT/preset.yaml) lists them under `overrides` (given value and the
+# preset's own), and the budget line printed at the start says what was overridden.
 
 quick:
   description: >-

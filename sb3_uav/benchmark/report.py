@@ -1,0 +1,369 @@
+"""Benchmark tables and report: the CSV tables, reading them back, the figures and table.md.
+
+:func:`write_tables` writes, from the run records, ``results.csv`` (one row per method x
+lambda x seed: means, 95% CI half-widths over the layouts, budget, wall and CPU time),
+``episodes.csv`` (every evaluated layout) and ``curves.csv`` (learning-curve points, with the
+CPU seconds spent up to each). :func:`load_results` reads a benchmark's folder back (tables
+written before a column existed load with NaN in it), and :func:`draw` writes the figures
+(:mod:`sb3_uav.plots`) and ``table.md`` (:func:`markdown_table`) from the tables alone, which
+is what ``sb3-uav benchmark --replot`` runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from envs.config import UAVAoIConfig
+from sb3_uav import plots
+from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
+from sb3_uav.evaluation import METRICS
+
+__all__ = [
+    "CURVE_COLUMNS",
+    "EPISODE_COLUMNS",
+    "FIGURES",
+    "RESULT_COLUMNS",
+    "BenchmarkResults",
+    "draw",
+    "load_results",
+    "markdown_table",
+    "read_csv",
+    "read_invocations",
+    "write_tables",
+]
+
+RESULT_COLUMNS = (
+    "method",
+    "kind",
+    "aoi_weight",
+    "seed",
+    "env_steps",
+    "timesteps",
+    "timesteps_per_env_step",
+    "episodes_trained",
+    "eval_episodes",
+    *(name for metric in METRICS for name in (metric, f"{metric}_ci95")),
+    "train_seconds",
+    "train_cpu_seconds",
+    "eval_seconds",
+    "wall_seconds",
+)
+CURVE_COLUMNS = (
+    "method",
+    "aoi_weight",
+    "seed",
+    "timesteps",
+    "env_steps",
+    "episodes",
+    "cpu_seconds",
+    *(name for metric in METRICS for name in (metric, f"{metric}_ci95")),
+    "power_w",
+    "power_w_ci95",
+)
+EPISODE_COLUMNS = ("method", "aoi_weight", "seed", "episode", *METRICS)
+FIGURES = ("fig3_learning_curves.png", "fig4_pareto.png", "hypervolume.png")
+"""The figures :func:`draw` writes into a benchmark's folder."""
+
+
+def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Path) -> None:
+    """Write ``results.csv``, ``episodes.csv`` and ``curves.csv`` from run records."""
+    config = preset.base_config
+    watts = config.max_energy_j / config.slot_s
+    results, episodes, curves = [], [], []
+    for record in records:
+        key = {k: record[k] for k in ("method", "aoi_weight", "seed")}
+        summary = record["evaluation"]["summary"]
+        values = record["evaluation"]["episodes"]
+        results.append(
+            {
+                **key,
+                "kind": record["kind"],
+                "env_steps": record["env_steps"],
+                "timesteps": record["timesteps"],
+                "timesteps_per_env_step": record["timesteps_per_env_step"],
+                "episodes_trained": record["env_steps"] / config.episode_length,
+                "eval_episodes": len(values["mean_aoi"]),
+                **{
+                    name: value
+                    for metric in METRICS
+                    for name, value in (
+                        (metric, summary[metric]["mean"]),
+                        (f"{metric}_ci95", summary[metric]["ci95"]),
+                    )
+                },
+                "train_seconds": record["train_seconds"],
+                # Runs recorded before CPU time was measured have none.
+                "train_cpu_seconds": record.get("train_cpu_seconds", float("nan")),
+                "eval_seconds": record["eval_seconds"],
+                "wall_seconds": record["wall_seconds"],
+            }
+        )
+        for episode in range(len(values["mean_aoi"])):
+            episodes.append({**key, "episode": episode, **{m: values[m][episode] for m in METRICS}})
+        for point in record["curve"]:
+            env_steps = point["timesteps"] / record["timesteps_per_env_step"]
+            point_summary = point["summary"]
+            curves.append(
+                {
+                    **key,
+                    "timesteps": point["timesteps"],
+                    "env_steps": env_steps,
+                    "episodes": env_steps / config.episode_length,
+                    "cpu_seconds": point.get("cpu_seconds", float("nan")),
+                    **{
+                        name: value
+                        for metric in METRICS
+                        for name, value in (
+                            (metric, point_summary[metric]["mean"]),
+                            (f"{metric}_ci95", point_summary[metric]["ci95"]),
+                        )
+                    },
+                    "power_w": point_summary["mean_energy"]["mean"] * watts,
+                    "power_w_ci95": point_summary["mean_energy"]["ci95"] * watts,
+                }
+            )
+    _write_csv(out / "results.csv", RESULT_COLUMNS, results)
+    _write_csv(out / "episodes.csv", EPISODE_COLUMNS, episodes)
+    _write_csv(out / "curves.csv", CURVE_COLUMNS, curves)
+
+
+def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+    temporary = path.with_suffix(".csv.tmp")
+    with open(temporary, "w", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(temporary, path)
+
+
+def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Rows of a benchmark CSV, numbers converted (``method``/``kind`` stay strings).
+
+    :param path: the CSV file.
+    :param columns: columns every row must have: those the file lacks (a table written
+        before the column existed, e.g. ``cpu_seconds``) are NaN.
+    """
+    with open(path, newline="", encoding="utf-8") as handle:
+        rows = [
+            {
+                key: value if key in ("method", "kind") else _number(value)
+                for key, value in row.items()
+            }
+            for row in csv.DictReader(handle)
+        ]
+    for row in rows:
+        for column in columns:
+            row.setdefault(column, math.nan)
+    return rows
+
+
+def _number(text: str) -> int | float:
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
+@dataclass
+class BenchmarkResults:
+    """A benchmark's tables, as read back by :func:`load_results`.
+
+    :param results: ``results.csv`` rows (one per method x lambda x seed).
+    :param episodes: ``episodes.csv`` rows (one per evaluated layout).
+    :param curves: ``curves.csv`` rows (learning-curve points).
+    :param preset: the preset that made them.
+    :param invocations: the summary of every call that ran runs (``summary.json``).
+    """
+
+    results: list[dict[str, Any]]
+    episodes: list[dict[str, Any]]
+    curves: list[dict[str, Any]]
+    preset: BenchmarkPreset
+    invocations: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def config(self) -> UAVAoIConfig:
+        """The scenario (at the default lambda; only lambda varies across runs)."""
+        return self.preset.base_config
+
+    @property
+    def methods(self) -> list[str]:
+        """Methods present, learners first in the preset's order."""
+        return plots.method_order(self.results, (*self.preset.learners, *self.preset.heuristics))
+
+    def aggregated(self) -> list[dict[str, Any]]:
+        """Per method and lambda over seeds (:func:`sb3_uav.plots.aggregate`)."""
+        return plots.aggregate(self.episodes)
+
+    def hypervolumes(self) -> list[dict[str, Any]]:
+        """Per method, its front's normalised hypervolume (:func:`sb3_uav.plots.hypervolumes`)."""
+        volumes = plots.hypervolumes(self.aggregated(), self.config, self.results)
+        order = self.methods
+        return sorted(volumes, key=lambda v: order.index(v["method"]))
+
+
+def load_results(out: str | Path) -> BenchmarkResults:
+    """Read a benchmark's output folder (the CSV tables and ``preset.yaml``)."""
+    out = Path(out)
+    needed = ("results.csv", "episodes.csv", "curves.csv", "preset.yaml")
+    missing = [name for name in needed if not (out / name).exists()]
+    if missing:
+        raise BenchmarkError(
+            f"{out} is not a benchmark output folder: {', '.join(missing)} not found "
+            "(run `sb3-uav benchmark --out` there first)"
+        )
+    values = yaml.safe_load((out / "preset.yaml").read_text(encoding="utf-8"))
+    preset = BenchmarkPreset.from_dict(values.pop("name"), values)
+    return BenchmarkResults(
+        results=read_csv(out / "results.csv", RESULT_COLUMNS),
+        episodes=read_csv(out / "episodes.csv", EPISODE_COLUMNS),
+        curves=read_csv(out / "curves.csv", CURVE_COLUMNS),
+        preset=preset,
+        invocations=read_invocations(out),
+    )
+
+
+def read_invocations(out: str | Path) -> list[dict[str, Any]]:
+    """The ``BenchmarkSummary`` of every call that ran runs into ``out`` (``summary.json``)."""
+    path = Path(out) / "summary.json"
+    if not path.exists():
+        return []
+    return json.loads(path.read_text(encoding="utf-8"))["invocations"]
+
+
+def draw(out: str | Path) -> BenchmarkResults:
+    """Write the three figures and ``table.md`` from the tables in ``out``."""
+    out = Path(out)
+    loaded = load_results(out)
+    aggregated = loaded.aggregated()
+    order = loaded.methods
+    fig3, fig4, hypervolume = FIGURES
+    figures = {
+        fig3: plots.plot_learning_curves(
+            loaded.curves, loaded.preset.curve_aoi_weight, methods=plots.FIG3_METHODS
+        ),
+        fig4: plots.plot_pareto(aggregated, methods=order),
+        hypervolume: plots.plot_hypervolume(loaded.hypervolumes()),
+    }
+    for name, figure in figures.items():
+        figure.savefig(out / name, dpi=120)
+    (out / "table.md").write_text(markdown_table(loaded), encoding="utf-8")
+    return loaded
+
+
+def markdown_table(loaded: BenchmarkResults) -> str:
+    """The markdown report: budget, per method and lambda over seeds, hypervolumes."""
+    preset, config = loaded.preset, loaded.config
+    aggregated = loaded.aggregated()
+    order = loaded.methods
+    many_seeds = any(row["n_seeds"] > 1 for row in aggregated)
+    lines = [f"# Benchmark: preset `{preset.name}`", ""]
+    if preset.small_budget:
+        lines += [
+            "**Small budget**: far below the paper's 50,000 training episodes per run; "
+            "these numbers check the pipeline, they do not reproduce the paper.",
+            "",
+        ]
+    lines += [
+        f"- budget: {preset.budget_line()}",
+        f"- lambdas: {', '.join(f'{w:g}' for w in preset.aoi_weights)}; seeds: "
+        f"{', '.join(str(s) for s in preset.seeds)}",
+        f"- evaluation: the same {preset.eval_episodes} held-out layouts for every method "
+        f"(evaluation seed {preset.eval_seed}); scenario N = {config.num_uavs} UAVs, "
+        f"K = {config.num_sensors} SNs, T = {config.episode_length} slots",
+    ]
+    if loaded.invocations:
+        last = loaded.invocations[-1]
+        wall = sum(call["wall_seconds"] for call in loaded.invocations)
+        total = sum(float(r["wall_seconds"]) for r in loaded.results)
+        lines.append(
+            f"- wall time: {wall:.0f} s in {len(loaded.invocations)} invocation(s) (the last: "
+            f"{last['wall_seconds']:.0f} s with {last['jobs']} job(s), {last['trained']} runs "
+            f"done, {last['skipped']} reused); sum of the runs' own times: {total:.0f} s"
+        )
+    lines += [
+        "",
+        "Mean over seeds ± half-width of the 95% CI over the held-out layouts (each layout's "
+        "value averaged over the seeds first)."
+        + (" The `seeds ±` columns are the 95% CI over the seeds' means." if many_seeds else ""),
+        "",
+    ]
+    header = [
+        "method",
+        "λ",
+        "seeds",
+        "mean AoI (slots)",
+        "energy (C/C_max)",
+        "collisions",
+        "return",
+    ]
+    if many_seeds:
+        header += ["AoI seeds ±", "energy seeds ±"]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for method in order:
+        for row in sorted(
+            (r for r in aggregated if r["method"] == method), key=lambda r: r["aoi_weight"]
+        ):
+            cells = [
+                method,
+                f"{row['aoi_weight']:g}",
+                str(row["n_seeds"]),
+                *(
+                    _with_ci(row[m], row[f"{m}_ci95"])
+                    for m in ("mean_aoi", "mean_energy", "collisions", "episode_return")
+                ),
+            ]
+            if many_seeds:
+                cells += [
+                    _number_text(row["mean_aoi_seed_ci95"]),
+                    _number_text(row["mean_energy_seed_ci95"]),
+                ]
+            lines.append("| " + " | ".join(cells) + " |")
+    ideal, worst = plots.objective_bounds(config)
+    reference = plots.hypervolume_reference(config)
+    lines += [
+        "",
+        "## Hypervolume of each method's AoI/energy front",
+        "",
+        f"Objectives normalised so that the ideal (AoI {ideal[0]:g} slot, energy C_min/C_max "
+        f"= {ideal[1]:.4f}) is 0 and the worst corner (AoI {worst[0]:g} slots = 1 + (T+1)/2, "
+        "no SN ever served; energy 1, full speed every slot) is 1. The common reference point "
+        f"lies {plots.REFERENCE_MARGIN:.0%} of the range beyond the worst corner (AoI "
+        f"{reference[0]:.4g}, energy {reference[1]:.4g}); hypervolume = the area the front "
+        "dominates over the area of the box from the ideal to the reference point, in [0, 1].",
+        "",
+        "| method | hypervolume | non-dominated λ |"
+        + (" per-seed mean ± 95% CI |" if many_seeds else ""),
+        "|---|---|---|" + ("---|" if many_seeds else ""),
+    ]
+    for volume in loaded.hypervolumes():
+        cells = [
+            volume["method"],
+            f"{volume['hypervolume']:.4f}",
+            ", ".join(f"{w:g}" for w in volume["front_aoi_weights"]),
+        ]
+        if many_seeds:
+            cells.append(_with_ci(volume["seed_mean"], volume["seed_ci95"]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _with_ci(mean: float, half_width: float) -> str:
+    if math.isnan(half_width):
+        return _number_text(mean)
+    # Round-off of a constant sample (e.g. greedy's full-speed energy) is shown as 0.
+    half_width = 0.0 if half_width <= 1e-9 * max(1.0, abs(mean)) else half_width
+    return f"{mean:.4g} ± {half_width:.2g}"
+
+
+def _number_text(value: float) -> str:
+    return "n/a" if math.isnan(value) else f"{value:.4g}"

@@ -1,0 +1,325 @@
+"""Benchmark runs: one (method, lambda, seed) job at a time, resumable, in worker processes.
+
+:func:`run_job` trains a learner with :func:`sb3_uav.training.train` (whose held-out
+evaluation hook gives the learning-curve points, with the CPU seconds spent so far) or takes
+a heuristic, evaluates it with :func:`sb3_uav.evaluation.evaluate_on_heldout` on the preset's
+held-out layouts and writes ``OUT/runs/<method>_lam<lambda>_seed<seed>.json``
+(:func:`run_path`). A finished run is never redone, so a crashed or interrupted benchmark
+resumes where it stopped (a learner with mid-run checkpoints resumes from its newest one).
+:func:`run_benchmark` runs every unfinished job of a preset, in this process or in ``jobs``
+spawned processes on one torch thread each, then writes the tables and figures
+(:mod:`sb3_uav.benchmark.report`).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import shutil
+import time
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from tqdm import tqdm
+
+from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
+from sb3_uav.benchmark.report import draw, read_invocations, write_tables
+from sb3_uav.evaluation import METRICS, evaluate_on_heldout
+from sb3_uav.heuristics import make_heuristic
+from sb3_uav.learners import get_learner
+
+__all__ = ["BenchmarkSummary", "run_benchmark", "run_job", "run_path"]
+
+# Seconds per run of the quick preset, measured on the idle 2-core machine: only used to
+# start the longest runs first, which shortens the total wall time with several jobs.
+_RELATIVE_COST = {
+    "cadtc": 95,
+    "cadtc-nosc": 94,
+    "matd3": 83,
+    "maddpg": 77,
+    "td3": 32,
+    "ddpg": 30,
+}
+
+
+def run_path(out: Path, job: Job) -> Path:
+    """The result file of a finished ``job``."""
+    return Path(out) / "runs" / f"{job.name}.json"
+
+
+def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "cpu") -> dict:
+    """Train (learners) and evaluate one run; write and return its record.
+
+    The record goes to :func:`run_path` atomically (temporary file, then rename), so a run
+    file exists only for a finished run. Mid-run checkpoints are deleted at the end.
+
+    :param preset: the benchmark's preset.
+    :param job: the run.
+    :param out: the output folder.
+    :param device: torch device of the learners.
+    """
+    from sb3_uav.training import TrainingRun, observation_fn_of, train
+
+    out = Path(out)
+    runs = out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    config = preset.config(job.aoi_weight)
+    per_step = preset.timesteps_per_env_step(job.method)
+    curve: list[dict[str, Any]] = []
+    start = time.perf_counter()
+    start_cpu = time.process_time()
+    cpu_before = 0.0
+    if job.kind == "learner":
+        learner = get_learner(job.method)
+        timesteps = preset.env_steps * per_step
+        checkpoint_every = preset.checkpoint_every_env_steps * per_step
+        run = TrainingRun(
+            algo=job.method,
+            config=config,
+            timesteps=timesteps,
+            seed=job.seed,
+            n_envs=preset.n_envs,
+            hyperparams=preset.learner_hyperparams(job.method),
+            out=runs / "models" / job.name,
+            tensorboard_log=str(out / "tensorboard") if preset.tensorboard else None,
+            checkpoint_freq=checkpoint_every if checkpoint_every > 0 else timesteps + 1,
+            eval_freq=preset.curve_every_env_steps * per_step,
+            eval_episodes=preset.curve_episodes,
+            device=device,
+        )
+        curve_file = runs / f"{job.name}.curve.jsonl"
+        _keep_curve_up_to_checkpoint(curve_file, run)
+        # CPU seconds of this process (one torch thread per worker) plus, for a resumed run,
+        # those its earlier part had spent up to its last kept curve point.
+        kept = _read_curve(curve_file) if curve_file.exists() else []
+        cpu_before = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
+
+        def record_point(num_timesteps: int, result: Any) -> bool:
+            point = {
+                "timesteps": int(num_timesteps),
+                "cpu_seconds": cpu_before + time.process_time() - start_cpu,
+                "summary": result.summary(),
+            }
+            with open(curve_file, "a", encoding="utf-8") as handle:
+                handle.write(json.dumps(point) + "\n")
+            return True
+
+        model = train(run, resume=True, progress_bar=False, on_eval=record_point)
+        curve = _read_curve(curve_file)
+        policy, observation_fn = model, observation_fn_of(learner)
+        model_file: str | None = str(run.model_path.relative_to(out))
+    else:
+        timesteps = 0
+        policy, observation_fn = make_heuristic(job.method, config, seed=job.seed), None
+        model_file = None
+    train_seconds = time.perf_counter() - start
+    train_cpu_seconds = cpu_before + time.process_time() - start_cpu
+    result = evaluate_on_heldout(
+        policy,
+        config,
+        n_episodes=preset.eval_episodes,
+        seed=preset.eval_seed,
+        observation_fn=observation_fn,
+    )
+    eval_seconds = time.perf_counter() - start - train_seconds
+    record = {
+        **asdict(job),
+        "name": job.name,
+        "settings": preset.settings(job),
+        "env_steps": preset.env_steps if job.kind == "learner" else 0,
+        "timesteps": timesteps,
+        "timesteps_per_env_step": per_step,
+        "train_seconds": train_seconds,
+        "train_cpu_seconds": train_cpu_seconds,
+        "eval_seconds": eval_seconds,
+        "wall_seconds": train_seconds + eval_seconds,
+        "model": model_file,
+        "evaluation": {
+            "summary": result.summary(),
+            "episodes": {name: getattr(result, name).tolist() for name in METRICS},
+        },
+        "curve": curve,
+    }
+    path = run_path(out, job)
+    temporary = path.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(record, indent=1), encoding="utf-8")
+    os.replace(temporary, path)
+    if job.kind == "learner":
+        # Replay-buffer checkpoints are large and only serve an unfinished run.
+        shutil.rmtree(run.checkpoint_dir, ignore_errors=True)
+        (runs / f"{job.name}.curve.jsonl").unlink(missing_ok=True)
+    return record
+
+
+def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> None:
+    """Drop curve points a restarted run will evaluate again (all of them without a
+    checkpoint to resume from, else those after the checkpoint's step)."""
+    from sb3_uav.callbacks import list_checkpoints
+
+    if not curve_file.exists():
+        return
+    checkpoints = list_checkpoints(run.checkpoint_dir, run.name)
+    if not checkpoints:
+        curve_file.unlink()
+        return
+    steps = checkpoints[-1][0]
+    kept = [p for p in _read_curve(curve_file) if p["timesteps"] <= steps]
+    curve_file.write_text("".join(json.dumps(p) + "\n" for p in kept), encoding="utf-8")
+
+
+def _read_curve(curve_file: Path) -> list[dict[str, Any]]:
+    if not curve_file.exists():
+        return []
+    points: dict[int, dict[str, Any]] = {}
+    for line in curve_file.read_text(encoding="utf-8").splitlines():
+        if line.strip():
+            point = json.loads(line)
+            points[point["timesteps"]] = point
+    return [points[steps] for steps in sorted(points)]
+
+
+def _init_worker() -> None:
+    import torch
+
+    # K workers on K cores: one thread each avoids oversubscription.
+    torch.set_num_threads(1)
+
+
+@dataclass
+class BenchmarkSummary:
+    """What one ``run_benchmark`` call did.
+
+    :param preset: the preset's name.
+    :param jobs: worker processes.
+    :param runs: runs in the preset.
+    :param trained: runs done by this call.
+    :param skipped: finished runs found and reused.
+    :param failed: ``{run name: error}`` of the runs that raised.
+    :param wall_seconds: wall time of the call.
+    """
+
+    preset: str
+    jobs: int
+    runs: int
+    trained: int
+    skipped: int
+    failed: dict[str, str]
+    wall_seconds: float
+
+
+def run_benchmark(
+    preset: BenchmarkPreset,
+    out: str | Path,
+    jobs: int = 1,
+    progress_bar: bool = True,
+    device: str = "cpu",
+) -> BenchmarkSummary:
+    """Run every unfinished run of ``preset`` into ``out`` and write all outputs.
+
+    A run whose file exists is skipped; if that file was made with other settings (budget,
+    scenario, hyperparameters, evaluation) BenchmarkError is raised before anything runs, so
+    results of different settings are never mixed. With ``jobs == 1`` the runs execute in this
+    process (on one torch thread, restored afterwards), else in ``jobs`` spawned processes.
+
+    :param preset: what to run.
+    :param out: the output folder.
+    :param jobs: runs at once (>= 1).
+    :param progress_bar: show a progress bar over the runs.
+    :param device: torch device of the learners.
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise BenchmarkError(f"jobs must be an integer >= 1, got {jobs!r}")
+    out = Path(out)
+    start = time.perf_counter()
+    all_jobs = preset.jobs()
+    pending = []
+    for job in all_jobs:
+        path = run_path(out, job)
+        if path.exists():
+            _check_settings(preset, job, path)
+        else:
+            pending.append(job)
+    pending.sort(key=lambda job: -_RELATIVE_COST.get(job.method, 0))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "preset.yaml").write_text(
+        yaml.safe_dump({"name": preset.name, **preset.to_dict()}, sort_keys=False),
+        encoding="utf-8",
+    )
+    failed: dict[str, str] = {}
+    bar = tqdm(total=len(pending), desc="benchmark runs", unit="run", disable=not progress_bar)
+    try:
+        if jobs == 1:
+            import torch
+
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                for job in pending:
+                    try:
+                        run_job(preset, job, out, device)
+                    except Exception as error:  # one bad run must not stop the others
+                        failed[job.name] = f"{type(error).__name__}: {error}"
+                    bar.set_postfix_str(job.name)
+                    bar.update(1)
+            finally:
+                torch.set_num_threads(threads)
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker) as pool:
+                futures: dict[Future, Job] = {
+                    pool.submit(run_job, preset, job, out, device): job for job in pending
+                }
+                try:
+                    for future in as_completed(futures):
+                        job = futures[future]
+                        error = future.exception()
+                        if error is not None:
+                            failed[job.name] = f"{type(error).__name__}: {error}"
+                        bar.set_postfix_str(job.name)
+                        bar.update(1)
+                except KeyboardInterrupt:
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+    finally:
+        bar.close()
+    summary = BenchmarkSummary(
+        preset=preset.name,
+        jobs=jobs,
+        runs=len(all_jobs),
+        trained=len(pending) - len(failed),
+        skipped=len(all_jobs) - len(pending),
+        failed=failed,
+        wall_seconds=time.perf_counter() - start,
+    )
+    if pending:
+        # A call that only reused finished runs adds nothing to the record of the work done.
+        invocations = [*read_invocations(out), asdict(summary)]
+        (out / "summary.json").write_text(
+            json.dumps({"invocations": invocations}, indent=1), encoding="utf-8"
+        )
+    records = [
+        json.loads(run_path(out, job).read_text(encoding="utf-8"))
+        for job in all_jobs
+        if run_path(out, job).exists()
+    ]
+    write_tables(records, preset, out)
+    if records:
+        draw(out)
+    return summary
+
+
+def _check_settings(preset: BenchmarkPreset, job: Job, path: Path) -> None:
+    record = json.loads(path.read_text(encoding="utf-8"))
+    expected = preset.settings(job)
+    found = record.get("settings", {})
+    if found != expected:
+        differing = sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
+        raise BenchmarkError(
+            f"{path} was made with other settings than preset {preset.name!r} (differing: "
+            f"{', '.join(differing)}); use another --out folder, or delete that file to redo "
+            "the run"
+        )
