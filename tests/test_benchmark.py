@@ -93,20 +93,25 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "docs" / "benchmark-data"
 
 
-def test_the_results_notebook_reads_the_shipped_tables_and_git_keeps_them():
+def test_the_results_notebook_reads_the_shipped_tables():
     notebook = json.loads((ROOT / "notebooks" / "results.ipynb").read_text(encoding="utf-8"))
     code = "".join("".join(c["source"]) for c in notebook["cells"] if c["cell_type"] == "code")
     assert 'RESULTS = Path(os.environ.get("SB3_UAV_RESULTS", "../docs/benchmark-data"))' in code
     assert (SHIPPED / "README.md").is_file()
-    # `.gitignore` ignores every results/ folder: the shipped tables must not be ignored.
+    if (SHIPPED / "results.csv").exists():
+        loaded = load_results(SHIPPED)
+        assert loaded.results and loaded.episodes and loaded.methods
+
+
+def test_git_does_not_ignore_the_shipped_tables():
+    # `.gitignore` ignores every results/ folder; the shipped tables must stay versioned.
     names = [str(SHIPPED / name) for name in ("results.csv", "curves.csv", "preset.yaml")]
     ignored = subprocess.run(
         ["git", "check-ignore", *names], cwd=ROOT, capture_output=True, text=True
     )
+    if ignored.returncode == 128:
+        pytest.skip(f"not a git checkout: {ignored.stderr.strip()}")
     assert ignored.returncode == 1 and ignored.stdout == "", ignored.stdout
-    if (SHIPPED / "results.csv").exists():
-        loaded = load_results(SHIPPED)
-        assert loaded.results and loaded.episodes and loaded.methods
 
 
 # --------------------------------------------------------------- Pareto and hypervolume
