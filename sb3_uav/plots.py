@@ -326,10 +326,15 @@ def plot_learning_curves(
     return fig
 
 
+_SAME_POINT_EPISODES = 2.0
+"""Evaluation points of different seeds this close (in episodes, or 0.1%) are one point."""
+
+
 def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, np.ndarray]:
     """One method's learning curve of ``metric``, one entry per evaluation point.
 
-    Points are grouped by training episodes (the same for every seed of a run). ``mean`` is
+    Points are grouped by training episodes (the same for every seed of a run, up to a vector
+    step or two for a resumed run: points within 2 episodes or 0.1% are one). ``mean`` is
     the mean over the seeds; ``band`` the half-width of the 95% Student-t CI over the seeds
     with several seeds, else the evaluation's own ``<metric>_ci95`` over its layouts (0 where
     NaN); ``cpu_seconds`` the mean over the seeds of their finite CPU times (NaN if none);
@@ -339,14 +344,19 @@ def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, n
     :param method: the learner.
     :param metric: a metric column, e.g. ``mean_aoi``.
     """
-    by_x: dict[float, list[Row]] = {}
-    for row in rows:
-        if row["method"] == method:
-            by_x.setdefault(float(row["episodes"]), []).append(row)
-    episodes = sorted(by_x)
+    mine = sorted((r for r in rows if r["method"] == method), key=lambda r: float(r["episodes"]))
+    # One evaluation point per group of seeds: a resumed run evaluates a vector step or two
+    # off the grid (a few episodes of 32 copies), which is the same point of its curve.
+    groups: list[list[Row]] = []
+    for row in mine:
+        x = float(row["episodes"])
+        if groups and x - float(groups[-1][0]["episodes"]) <= max(_SAME_POINT_EPISODES, 1e-3 * x):
+            groups[-1].append(row)
+        else:
+            groups.append([row])
+    episodes = [float(np.mean([float(r["episodes"]) for r in group])) for group in groups]
     mean, band, cpu, n_seeds = [], [], [], []
-    for x in episodes:
-        points = by_x[x]
+    for points in groups:
         values = np.array([float(r[metric]) for r in points])
         mean.append(float(values.mean()))
         if len(points) > 1:

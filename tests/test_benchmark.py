@@ -37,6 +37,7 @@ TINY = {
     "aoi_weights": [0, 0.5],
     "seeds": [0],
     "env_steps": 60,
+    "n_envs": 1,
     "learning_starts_env_steps": 20,
     "eval_episodes": 4,
     "curve_every_env_steps": 30,

@@ -48,6 +48,15 @@ def test_learning_curve_mean_and_ci_over_seeds():
     assert energy["mean"] == pytest.approx([0.905, 0.9])
 
 
+def test_a_resumed_seeds_points_a_vector_step_off_the_grid_join_the_others():
+    # A resumed run evaluates 1.3 episodes (one vector step of 32 copies) after the grid.
+    rows = [curve_row(0, 5000.0, 4.0, 1.0), curve_row(1, 4998.72, 6.0, 1.0)]
+    rows.append(curve_row(0, 6000.0, 3.0, 2.0))
+    curve = plots.learning_curve(rows, "ddpg", "mean_aoi")
+    assert curve["episodes"] == pytest.approx([4999.36, 6000.0])
+    assert curve["n_seeds"].tolist() == [2, 1] and curve["mean"].tolist() == [5.0, 3.0]
+
+
 def lines_of(ax) -> list[tuple[list[float], list[float]]]:
     return [(list(line.get_xdata()), list(line.get_ydata())) for line in ax.get_lines()]
 

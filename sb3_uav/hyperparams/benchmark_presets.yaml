@@ -18,35 +18,36 @@
 
 quick:
   description: >-
-    Small-budget smoke reproduction for a 2-core machine: about 11 minutes with --jobs 2
-    when nothing else runs (13 to 25 minutes measured while other jobs shared the cores);
-    3 lambdas, 1 seed, 6,000 env steps (240 episodes) per learner, one batch-256 gradient
-    step per env step. The paper trains 50,000 episodes: expect the ranking of methods to be
-    noisy and far from the paper's curves.
+    Small-budget smoke reproduction for a 2-core machine, in the regime that won the
+    comparison of docs/results.md (the authors': 32 env copies, one batch-1024 update per
+    joint episode, noise decaying over the first 800 episodes) with difference rewards:
+    3 lambdas, 1 seed, 2,000 episodes per learner. From the per-episode CPU costs measured
+    there (CADTC 73 ms, DDPG 16 ms, MADDPG 61 ms) the 18 learner runs need about 1,900
+    CPU-seconds of training, some 16 minutes with --jobs 2 on an idle machine. The paper
+    trains 50,000 episodes and the learners' curves flatten after about 5,000: expect noisy
+    rankings.
   small_budget: true
   learners: [cadtc, cadtc-nosc, ddpg, td3, maddpg, matd3]
   heuristics: [random, greedy, auction]
   aoi_weights: [0.0, 0.5, 1.0]
   seeds: [0]
-  env_steps: 6000
-  n_envs: 1
+  env_steps: 50000
+  n_envs: 32
   learning_starts_env_steps: 500
   # Held-out evaluation of every final model and heuristic: the same layouts for all.
   eval_episodes: 50
   eval_seed: 0
   # Learning-curve points (Fig. 3): an evaluation every this many env steps.
-  curve_every_env_steps: 1000
+  curve_every_env_steps: 5000
   curve_episodes: 10
   curve_aoi_weight: 0.5
   # 0: no mid-run checkpoints (a crashed run restarts from scratch).
   checkpoint_every_env_steps: 0
   tensorboard: true
-  scenario: {}
+  scenario: {reward_mode: difference}
   hyperparams:
     common:
-      batch_size: 256
-      train_freq: 1
-      gradient_steps: 1
+      action_noise: {type: normal, sigma: 0.3, decay_episodes: 800, final_scale: 0.0}
 
 paper:
   description: >-
