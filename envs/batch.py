@@ -28,6 +28,43 @@ RESET_OPTIONS = ("uav_positions", "sensor_positions")
 _FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
+def uplink(
+    config: UAVAoIConfig,
+    distance_m: np.ndarray,
+    remaining_bits: np.ndarray,
+    aoi_slots: np.ndarray,
+) -> tuple[np.ndarray, ...]:
+    """Association, channel, TDMA rate and eq. (2) for UAV-to-SN distances ``(..., N, K)``.
+
+    The uplink of one slot, shared by the core, its shadow worlds and the planner's rollouts;
+    the inputs are not changed.
+
+    :return: ``(serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed)``, each
+        ``(..., K)``.
+    """
+    cfg = config
+    serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
+    # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
+    # transcendental functions for the active ones only.
+    gain = np.zeros_like(nearest_m)
+    gain[active] = physics.channel_gain(
+        nearest_m[active],
+        cfg.altitude_m,
+        cfg.path_loss_exponent,
+        cfg.los_loss_db,
+        cfg.nlos_loss_db,
+        cfg.los_a,
+        cfg.los_b,
+    )
+    rate_bps = physics.tdma_rate_bps(
+        gain, active, cfg.bandwidth_hz, cfg.tx_power_w, cfg.noise_power_w
+    )
+    remaining_bits, aoi_slots, completed = physics.transmit(
+        remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
+    )
+    return serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed
+
+
 class UAVAoIBatch:
     """B independent copies of the UAV/SN scenario, stepped in one vectorised call.
 
@@ -47,9 +84,6 @@ class UAVAoIBatch:
         self.layout = ObservationLayout.from_config(self.config)
         self.observation_low, self.observation_high = self.layout.bounds()
         self.np_random, self.np_random_seed = seeding.np_random(None)
-        # Derived channel constants, converted once (dBm/mW -> W).
-        self._tx_power_w = self.config.tx_power_mw / 1000.0
-        self._noise_power_w = float(physics.dbm_to_w(self.config.noise_power_dbm))
         n, k, b = self.config.num_uavs, self.config.num_sensors, self.num_envs
         self.uav_positions_m = np.zeros((b, n, 2))
         self.sensor_positions_m = np.zeros((b, k, 2))
@@ -213,8 +247,8 @@ class UAVAoIBatch:
         )
 
         distance_m = physics.pairwise_distance_m(self.uav_positions_m, self.sensor_positions_m)
-        serving_uav, active, rate_bps, self.remaining_bits, self.aoi_slots, completed = (
-            self._uplink(distance_m, self.remaining_bits, self.aoi_slots)
+        serving_uav, active, rate_bps, self.remaining_bits, self.aoi_slots, completed = uplink(
+            self.config, distance_m, self.remaining_bits, self.aoi_slots
         )
         energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
         separation_m = physics.uav_separation_m(self.uav_positions_m)
@@ -250,36 +284,6 @@ class UAVAoIBatch:
         }
         return self.observe(distance_m, separation_m), rewards, truncated, info
 
-    def _uplink(
-        self, distance_m: np.ndarray, remaining_bits: np.ndarray, aoi_slots: np.ndarray
-    ) -> tuple[np.ndarray, ...]:
-        """Association, channel, TDMA rate and eq. (2) for distances ``(..., N, K)``.
-
-        :return: ``(serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed)``,
-            each ``(..., K)``.
-        """
-        cfg = self.config
-        serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
-        # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
-        # transcendental functions for the active ones only.
-        gain = np.zeros_like(nearest_m)
-        gain[active] = physics.channel_gain(
-            nearest_m[active],
-            cfg.altitude_m,
-            cfg.path_loss_exponent,
-            cfg.los_loss_db,
-            cfg.nlos_loss_db,
-            cfg.los_a,
-            cfg.los_b,
-        )
-        rate_bps = physics.tdma_rate_bps(
-            gain, active, cfg.bandwidth_hz, self._tx_power_w, self._noise_power_w
-        )
-        remaining_bits, aoi_slots, completed = physics.transmit(
-            remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
-        )
-        return serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed
-
     def _difference_rewards(
         self,
         distance_m: np.ndarray,
@@ -293,7 +297,8 @@ class UAVAoIBatch:
         ``inf`` go through the same uplink as the real world.
         """
         cfg = self.config
-        *_, self.shadow_remaining_bits, self.shadow_aoi_slots, _ = self._uplink(
+        *_, self.shadow_remaining_bits, self.shadow_aoi_slots, _ = uplink(
+            cfg,
             physics.without_each_uav(distance_m),
             self.shadow_remaining_bits,
             self.shadow_aoi_slots,

@@ -14,6 +14,8 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from envs import physics
+
 
 @dataclass(frozen=True)
 class UAVAoIConfig:
@@ -130,6 +132,16 @@ class UAVAoIConfig:
     def min_energy_fraction(self) -> float:
         """C_min / C_max: the normalised energy of a slot spent hovering."""
         return 1.0 / (1.0 + 3.0 * self.speed_ratio_sq)
+
+    @property
+    def tx_power_w(self) -> float:
+        """The SN transmit power P in watts."""
+        return self.tx_power_mw / 1000.0
+
+    @property
+    def noise_power_w(self) -> float:
+        """The noise power sigma^2 in watts."""
+        return float(physics.dbm_to_w(self.noise_power_dbm))
 
     @property
     def speed_ratio_sq(self) -> float:

@@ -21,7 +21,7 @@ from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from envs import physics
-from envs.batch import UAVAoIBatch
+from envs.batch import UAVAoIBatch, uplink
 from envs.config import UAVAoIConfig
 
 ORACLE_NOTE = "oracle: sees the whole state, not a deployable policy"
@@ -114,8 +114,6 @@ class PlannerPolicy:
         self.distance_weight = float(distance_weight)
         self.approach_m = float(approach_m)
         self.sweeps = int(sweeps)
-        self._tx_power_w = self.config.tx_power_mw / 1000.0
-        self._noise_power_w = float(physics.dbm_to_w(self.config.noise_power_dbm))
         # The targets chosen in the last call, with the slot they were chosen in.
         self._last: tuple[int, np.ndarray] | None = None
 
@@ -252,23 +250,7 @@ class PlannerPolicy:
             uav_positions_m, velocities, 0.0, cfg.max_speed_mps, cfg.slot_s, cfg.area_size_m
         )
         distance_m = physics.pairwise_distance_m(positions, sensor_positions_m)
-        _, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
-        gain = np.zeros_like(nearest_m)
-        gain[active] = physics.channel_gain(
-            nearest_m[active],
-            cfg.altitude_m,
-            cfg.path_loss_exponent,
-            cfg.los_loss_db,
-            cfg.nlos_loss_db,
-            cfg.los_a,
-            cfg.los_b,
-        )
-        rate_bps = physics.tdma_rate_bps(
-            gain, active, cfg.bandwidth_hz, self._tx_power_w, self._noise_power_w
-        )
-        bits, aoi, completed = physics.transmit(
-            remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
-        )
+        *_, bits, aoi, completed = uplink(cfg, distance_m, remaining_bits, aoi_slots)
         energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
         collided = physics.collisions(positions, cfg.collision_distance_m)
         rewards = physics.team_reward(aoi, energy, collided, cfg.aoi_weight, cfg.collision_penalty)
@@ -392,7 +374,7 @@ def max_uplink_rate_bps(config: UAVAoIConfig) -> float:
         gain = cfg.altitude_m ** (-cfg.path_loss_exponent) * float(
             physics.db_to_linear(cfg.nlos_loss_db)
         )
-    snr = cfg.tx_power_mw / 1000.0 * gain / float(physics.dbm_to_w(cfg.noise_power_dbm))
+    snr = cfg.tx_power_w * gain / cfg.noise_power_w
     return cfg.bandwidth_hz * math.log2(1.0 + snr)
 
 
