@@ -94,7 +94,10 @@ def kill_in_its_trial(url, study, victim) -> tuple[int, float]:
         except KeyError:  # the study does not exist yet
             running = []
         for trial in running:
-            if trial.user_attrs.get("worker", "").endswith(f":{victim.pid}"):
+            # "hyperparams" is set once every parameter is sampled: a kill before it would
+            # leave a trial with some parameters, whose retry samples the rest.
+            mine = trial.user_attrs.get("worker", "").endswith(f":{victim.pid}")
+            if mine and "hyperparams" in trial.user_attrs:
                 victim.send_signal(signal.SIGKILL)
                 assert victim.wait(timeout=10) == -signal.SIGKILL
                 return trial.number, time.monotonic()
@@ -163,7 +166,10 @@ def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
         except KeyError:  # the study does not exist yet
             running = []
         for trial in running:
-            if trial.user_attrs.get("worker", "").endswith(f":{victim.pid}"):
+            # "hyperparams" is set once every parameter is sampled: a kill before it would
+            # leave a trial with some parameters, whose retry samples the rest.
+            mine = trial.user_attrs.get("worker", "").endswith(f":{victim.pid}")
+            if mine and "hyperparams" in trial.user_attrs:
                 victim.send_signal(signal.SIGKILL)
                 killed = trial.number
                 break
