@@ -1,7 +1,7 @@
 """Training throughput (env steps/s including gradient updates) of the learners at defaults.
 
 Each learner trains on the default scenario with its default hyperparameters
-(sb3_uav/hyperparams/defaults.yaml: batch 1024, one gradient step per transition) from a
+(sb3_uav/hyperparams/defaults.yaml: batch 1024, the authors' one update per joint episode) from a
 replay buffer already past ``learning_starts``, so the figure is steady-state training
 speed. Reported per learner: SB3 timesteps (agent transitions) per second and joint env
 steps per second (one joint step = N transitions), measured one learner after the other in
