@@ -67,8 +67,9 @@ def build_model(name: str, config: UAVAoIConfig, data: dict) -> BaseAlgorithm:
     if learner.observation != "centralized":
         # The parameter-sharing buffer holds `size` rows for each of its N slots.
         changes["buffer_size"] = size * num_uavs
-    kwargs = sb3_kwargs(merge_hyperparams(default_hyperparams(name), changes))
     env = make_vec_env(learner, config, n_envs=1, seed=0)
+    hyperparams = merge_hyperparams(default_hyperparams(name), changes)
+    kwargs = sb3_kwargs(hyperparams, action_shape=env.action_space.shape)
     model = learner.algorithm(learner.policy, env, seed=0, device="cpu", **kwargs)
     buffer = model.replay_buffer
     slots = buffer.observations.shape[1]

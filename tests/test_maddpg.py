@@ -10,22 +10,18 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
-from stable_baselines3.common.noise import (
-    NormalActionNoise,
-    OrnsteinUhlenbeckActionNoise,
-    VectorizedActionNoise,
-)
+from stable_baselines3.common.noise import NormalActionNoise
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.evaluation import evaluate_on_heldout
+from sb3_uav.learners import sb3_kwargs
 from sb3_uav.maddpg import (
     MADDPG,
     MATD3,
     CentralizedCritic,
     MADDPGPolicy,
     make_centralized_vec_env,
-    per_agent_action_noise,
 )
 from sb3_uav.training import TrainingRun, load_model, observation_fn_of, train
 from sb3_uav.vec_env import make_uav_vec_env
@@ -99,7 +95,8 @@ def test_agent_values_are_the_critic_on_own_first_rolled_inputs():
 )
 @pytest.mark.parametrize("algorithm", [MADDPG, MATD3])
 def test_learn_short(algorithm, timesteps):
-    noise = NormalActionNoise(np.zeros(2), 0.1 * np.ones(2))
+    shape = (SMALL.num_uavs, 2)
+    noise = NormalActionNoise(np.zeros(shape), 0.1 * np.ones(shape))
     model = small_model(algorithm, n_envs=2, action_noise=noise)
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(timesteps)
@@ -232,20 +229,20 @@ def test_evaluate_on_heldout_runs_a_maddpg_model_through_the_common_path():
     np.testing.assert_array_equal(result.mean_aoi, again.mean_aoi)
 
 
-def test_per_agent_action_noise_draws_independently_per_agent():
+def test_noise_from_the_spec_draws_per_agent_and_one_agents_noise_is_rejected():
     shape = (SMALL.num_uavs, 2)
-    normal = per_agent_action_noise(NormalActionNoise(np.zeros(2), np.ones(2)), shape)
-    draw = normal()
-    assert draw.shape == shape and not np.allclose(draw, draw[:1])
-    ou = per_agent_action_noise(OrnsteinUhlenbeckActionNoise(np.zeros(2), np.ones(2)), shape)
-    assert ou().shape == shape
-    vectorized = per_agent_action_noise(
-        VectorizedActionNoise(NormalActionNoise(np.zeros(2), np.ones(2)), 4), shape
-    )
-    assert vectorized().shape == (4, *shape)
-    assert per_agent_action_noise(normal, shape) is normal
-    with pytest.raises(ValueError, match="action_noise has shape"):
-        per_agent_action_noise(NormalActionNoise(np.zeros(3), np.ones(3)), shape)
+    spec = {"action_noise": {"type": "ornstein_uhlenbeck", "sigma": 0.3, "decay_episodes": 10}}
+    model = small_model(n_envs=2, **sb3_kwargs(spec, action_shape=shape))
+    model.learn(FAST["learning_starts"] + 2)
+    draw = model.action_noise()
+    assert draw.shape == (2, *shape) and not np.allclose(draw, draw[:, :1])
+    one_agents = small_model(action_noise=NormalActionNoise(np.zeros(2), np.ones(2)))
+    # SB3's noises draw from the global RNG: probing the noise's shape leaves it as it was.
+    _, keys, position, *_ = np.random.get_state()  # noqa: NPY002
+    with pytest.raises(ValueError, match=r"draws shape \(2,\); MADDPG needs the joint"):
+        one_agents.learn(1)
+    _, keys_after, position_after, *_ = np.random.get_state()  # noqa: NPY002
+    assert position_after == position and np.array_equal(keys_after, keys)
 
 
 def test_per_agent_env_is_rejected_with_a_clear_error():

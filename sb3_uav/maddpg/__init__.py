@@ -1,11 +1,6 @@
 """MADDPG and MATD3 on the centralized env: decentralized shared actor, centralized critic."""
 
-from sb3_uav.maddpg.maddpg import (
-    MADDPG,
-    MATD3,
-    make_centralized_vec_env,
-    per_agent_action_noise,
-)
+from sb3_uav.maddpg.maddpg import MADDPG, MATD3, make_centralized_vec_env
 from sb3_uav.maddpg.policies import (
     CentralizedCritic,
     DecentralizedActor,
@@ -24,5 +19,4 @@ __all__ = [
     "MlpPolicy",
     "agent_spaces",
     "make_centralized_vec_env",
-    "per_agent_action_noise",
 ]

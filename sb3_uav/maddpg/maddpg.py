@@ -8,18 +8,14 @@ the shared centralized critic (see :mod:`sb3_uav.maddpg.policies`).
 
 from __future__ import annotations
 
+import copy
 from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.noise import (
-    ActionNoise,
-    NormalActionNoise,
-    OrnsteinUhlenbeckActionNoise,
-    VectorizedActionNoise,
-)
+from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import polyak_update
@@ -32,49 +28,36 @@ from sb3_uav.maddpg.policies import MADDPGPolicy
 from sb3_uav.vec_env import make_centralized_vec_env as make_centralized_vec_env
 
 
-def per_agent_action_noise(
-    noise: ActionNoise | None, action_shape: tuple[int, ...]
-) -> ActionNoise | None:
-    """``noise`` drawing independently for every agent: shape ``(N, a)`` instead of ``(a,)``.
+def _check_action_noise(noise: ActionNoise | None, action_shape: tuple[int, ...]) -> None:
+    """ValueError unless ``noise`` draws in the joint action's shape ``(N, a)``.
 
-    SB3 adds ``action_noise()`` to the ``(n_envs, N, a)`` actions. A per-agent ``(a,)`` noise
-    (what ``sb3_kwargs`` builds) would broadcast one draw to all agents (n_envs = 1) or fail
-    (n_envs > 1), so SB3's Gaussian and Ornstein-Uhlenbeck noises of shape ``(a,)`` are rebuilt
-    with their mean and sigma repeated per agent; a ``VectorizedActionNoise`` has its base
-    noise rebuilt. Noises already of shape ``(N, a)`` and other ActionNoise types (whose shape
-    cannot be read) are returned unchanged.
+    SB3 adds ``action_noise()`` to the ``(n_envs, N, a)`` actions, so one agent's ``(a,)``
+    noise would give every agent the same draw (n_envs = 1) or fail to broadcast (n_envs > 1).
+    An ``ActionNoise`` does not expose its shape, so one draw of a copy tells it; the global
+    NumPy state SB3's noises draw from is restored, so the probe leaves the run's random
+    stream as it was.
 
-    :param noise: the action noise or None.
+    :param noise: the action noise or None (a ``VectorizedActionNoise``: its base noise).
     :param action_shape: the joint action shape ``(N, a)``.
     """
     if isinstance(noise, VectorizedActionNoise):
-        base = per_agent_action_noise(noise.base_noise, action_shape)
-        return noise if base is noise.base_noise else VectorizedActionNoise(base, noise.n_envs)
-    if not isinstance(noise, NormalActionNoise | OrnsteinUhlenbeckActionNoise):
-        return noise
-    shape = np.shape(noise._mu)
-    if shape == tuple(action_shape):
-        return noise
-    if shape != tuple(action_shape[-1:]):
+        noise = noise.base_noise
+    if noise is None:
+        return
+    state = np.random.get_state()  # noqa: NPY002 (SB3's noises draw from the global RNG)
+    try:
+        shape = np.shape(copy.deepcopy(noise)())
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+    if shape != tuple(action_shape):
         raise ValueError(
-            f"action_noise has shape {shape}; MADDPG needs one agent's {tuple(action_shape[-1:])} "
-            f"or the joint {tuple(action_shape)}"
+            f"action_noise draws shape {shape}; MADDPG needs the joint action's "
+            f"{tuple(action_shape)}, one independent draw per agent: build it in that shape "
+            f"(e.g. NormalActionNoise(np.zeros({tuple(action_shape)}), sigma * "
+            f"np.ones({tuple(action_shape)}))) or give it as hyperparameter data "
+            "(action_noise: {type: normal, sigma: s}), which sb3_uav.learners.sb3_kwargs builds "
+            "in the env's action shape"
         )
-
-    def repeat(values: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(values, action_shape).copy()
-
-    if isinstance(noise, NormalActionNoise):
-        return NormalActionNoise(repeat(noise._mu), repeat(noise._sigma), dtype=noise._dtype)
-    initial = None if noise.initial_noise is None else repeat(noise.initial_noise)
-    return OrnsteinUhlenbeckActionNoise(
-        repeat(noise._mu),
-        repeat(noise._sigma),
-        theta=noise._theta,
-        dt=noise._dt,
-        initial_noise=initial,
-        dtype=noise._dtype,
-    )
 
 
 class MADDPG(TD3):
@@ -95,8 +78,8 @@ class MADDPG(TD3):
     TD3 ingredients are flags: ``policy_kwargs=dict(n_critics=2)`` (twin critics),
     ``policy_delay=2`` (delayed policy updates) and ``target_policy_noise=0.2`` with
     ``target_noise_clip=0.5`` (target policy smoothing): all three together are MATD3
-    (:class:`MATD3`). Action noise of one agent's shape ``(a,)`` is repeated so that every agent
-    explores with its own independent draw (:func:`per_agent_action_noise`).
+    (:class:`MATD3`). Action noise has the joint action's shape ``(N, a)``, as in SB3 the
+    action space's, so that every agent explores with its own independent draw.
 
     :param policy: the policy (``"MlpPolicy"`` = :class:`MADDPGPolicy`).
     :param env: the centralized VecEnv (:func:`make_centralized_vec_env`).
@@ -108,7 +91,7 @@ class MADDPG(TD3):
     :param gamma: discount factor.
     :param train_freq: update every ``train_freq`` steps (or ``(n, "step"|"episode")``).
     :param gradient_steps: gradient steps per update; -1: one per joint transition collected.
-    :param action_noise: exploration noise, per agent ``(a,)`` or joint ``(N, a)``.
+    :param action_noise: exploration noise of the joint action's shape ``(N, a)``.
     :param replay_buffer_class: replay buffer class (None: SB3's choice).
     :param replay_buffer_kwargs: its keyword arguments.
     :param optimize_memory_usage: SB3's memory-efficient replay buffer.
@@ -204,8 +187,8 @@ class MADDPG(TD3):
         tb_log_name: str = "run",
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
-        # Before SB3 wraps the noise per env copy, make it draw per agent.
-        self.action_noise = per_agent_action_noise(self.action_noise, self.action_space.shape)
+        # Checked here, not in the constructor: load() and users set action_noise afterwards.
+        _check_action_noise(self.action_noise, self.action_space.shape)
         return super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
