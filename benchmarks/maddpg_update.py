@@ -35,7 +35,7 @@ from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
 from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.learners import default_hyperparams, get_learner, merge_hyperparams, sb3_kwargs
-from sb3_uav.training import make_vec_env
+from sb3_uav.training import make_vec_env, slots_per_env
 
 NAMES = ("td3", "ddpg", "maddpg", "matd3")
 
@@ -62,11 +62,10 @@ def collect_joint_transitions(config: UAVAoIConfig, num: int, seed: int = 0) -> 
 def build_model(name: str, config: UAVAoIConfig, data: dict) -> BaseAlgorithm:
     """The learner ``name`` at its defaults, its replay buffer filled with ``data``."""
     learner = get_learner(name)
-    size, num_uavs = data["obs"].shape[:2]
-    changes = {"batch_size": BATCH_SIZE, "buffer_size": size, "learning_starts": 0}
-    if learner.observation != "centralized":
-        # The parameter-sharing buffer holds `size` rows for each of its N slots.
-        changes["buffer_size"] = size * num_uavs
+    size = data["obs"].shape[0]
+    # The buffer holds `size` rows for each slot of the copy: N parameter-sharing slots, or one.
+    buffer_size = size * slots_per_env(learner, config)
+    changes = {"batch_size": BATCH_SIZE, "buffer_size": buffer_size, "learning_starts": 0}
     env = make_vec_env(learner, config, n_envs=1, seed=0)
     hyperparams = merge_hyperparams(default_hyperparams(name), changes)
     kwargs = sb3_kwargs(hyperparams, action_shape=env.action_space.shape)
@@ -116,10 +115,7 @@ def main() -> None:
     ratio_to_ddpg = statistics.median(
         a / b for a, b in zip(timings["maddpg"], timings["ddpg"], strict=True)
     )
-    steps_per_env_step = {
-        name: 1 if get_learner(name).observation == "centralized" else config.num_uavs
-        for name in NAMES
-    }
+    steps_per_env_step = {name: slots_per_env(get_learner(name), config) for name in NAMES}
 
     print(
         f"torch {th.__version__}, {th.get_num_threads()} threads, batch {BATCH_SIZE}, "

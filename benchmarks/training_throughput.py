@@ -20,7 +20,7 @@ import torch as th
 
 from envs import UAVAoIConfig
 from sb3_uav.learners import LEARNERS
-from sb3_uav.training import TrainingRun, build_model, make_vec_env
+from sb3_uav.training import TrainingRun, build_model, make_vec_env, slots_per_env
 
 
 def measure(algo: str, timesteps: int, n_envs: int) -> dict[str, float]:
@@ -33,7 +33,7 @@ def measure(algo: str, timesteps: int, n_envs: int) -> dict[str, float]:
     model.learn(timesteps, reset_num_timesteps=False)
     seconds = time.perf_counter() - start
     transitions_per_s = timesteps / seconds
-    slots_per_joint_step = 1 if run.learner.observation == "centralized" else config.num_uavs
+    slots_per_joint_step = slots_per_env(run.learner, config)
     return {
         "transitions_per_s": transitions_per_s,
         "env_steps_per_s": transitions_per_s / slots_per_joint_step,

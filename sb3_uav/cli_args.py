@@ -45,8 +45,8 @@ class Subcommand:
 
 def learner_names() -> list[str]:
     """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.learners.LEARNERS``)
-    once that module is loaded, so learners added with ``register_learner`` are offered;
-    before, the built-in ones (``BUILTIN_LEARNERS``), without importing torch.
+    once that module is loaded, so learners added to ``LEARNERS`` are offered; before, the
+    built-in ones (``BUILTIN_LEARNERS``), without importing torch.
     """
     learners = getattr(sys.modules.get("sb3_uav.learners"), "LEARNERS", None)
     return sorted(BUILTIN_LEARNERS if learners is None else learners)

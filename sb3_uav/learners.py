@@ -1,9 +1,11 @@
 """The learners sb3-uav trains, their default hyperparameters, and SB3 kwargs from YAML data.
 
-A learner is an SB3 algorithm, a policy and the observation view it needs: ``local`` (each
-slot sees its local observation), ``joint`` (each slot also sees its neighbours', for CADTC)
-or ``centralized`` (one slot sees all agents, for MADDPG). ``make_model(name, ...)`` builds
-one as a stock SB3 model with the project's defaults, the same one ``sb3-uav train`` trains.
+A learner is an SB3 algorithm, a policy and the observation view it needs (a
+:class:`sb3_uav.vec_env.SlotView`): ``LocalView`` (each slot sees its local observation),
+``JointView`` (each slot also sees its neighbours', for CADTC) or ``CentralizedView`` (one
+slot sees all agents, for MADDPG). Adding a learner is one :data:`LEARNERS` entry.
+``make_model(name, ...)`` builds one as a stock SB3 model with the project's defaults, the
+same one ``sb3-uav train`` trains.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from envs.config import UAVAoIConfig
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
+from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
 
 
 @dataclass(frozen=True)
@@ -43,36 +46,33 @@ class Learner:
     :param name: CLI name (``--algo``).
     :param algorithm: the SB3 algorithm class.
     :param policy: policy class or SB3 alias.
-    :param observation: ``"local"``, ``"joint"`` or ``"centralized"``.
+    :param view: the observation view its VecEnv gives a slot (``LocalView``, ``JointView``
+        or ``CentralizedView`` of :mod:`sb3_uav.vec_env`): the env training builds, the
+        slots per env copy and the evaluation input all follow from it.
     :param description: one line for ``--help`` and tables.
     """
 
     name: str
     algorithm: type[BaseAlgorithm]
     policy: type | str
-    observation: str
+    view: type[SlotView]
     description: str
 
 
 LEARNERS: dict[str, Learner] = {
     # CADTC's Algorithm 1 is a DDPG update (one critic, no target smoothing); only the actor
     # differs from the DDPG baseline, which isolates the effect of communication.
-    "cadtc": Learner("cadtc", DDPG, CADTCPolicy, "joint", "CADTC (DDPG + messages, skip)"),
+    "cadtc": Learner("cadtc", DDPG, CADTCPolicy, JointView, "CADTC (DDPG + messages, skip)"),
     "cadtc-nosc": Learner(
-        "cadtc-nosc", DDPG, CADTCnoSCPolicy, "joint", "CADTC without skip connection"
+        "cadtc-nosc", DDPG, CADTCnoSCPolicy, JointView, "CADTC without skip connection"
     ),
-    "ddpg": Learner("ddpg", DDPG, "MlpPolicy", "local", "DDPG, shared independent learners"),
-    "td3": Learner("td3", TD3, "MlpPolicy", "local", "TD3, shared independent learners"),
+    "ddpg": Learner("ddpg", DDPG, "MlpPolicy", LocalView, "DDPG, shared independent learners"),
+    "td3": Learner("td3", TD3, "MlpPolicy", LocalView, "TD3, shared independent learners"),
     "maddpg": Learner(
-        "maddpg", MADDPG, "MlpPolicy", "centralized", "MADDPG, centralized critic, shared"
+        "maddpg", MADDPG, "MlpPolicy", CentralizedView, "MADDPG, centralized critic, shared"
     ),
-    "matd3": Learner("matd3", MATD3, "MlpPolicy", "centralized", "MATD3 (MADDPG + TD3 tricks)"),
+    "matd3": Learner("matd3", MATD3, "MlpPolicy", CentralizedView, "MATD3 (MADDPG + TD3 tricks)"),
 }
-
-
-def register_learner(learner: Learner) -> None:
-    """Add a learner (used by algorithm packages such as sb3_uav.maddpg)."""
-    LEARNERS[learner.name] = learner
 
 
 def get_learner(name: str) -> Learner:
@@ -529,9 +529,9 @@ def make_model(
 
     :param name: learner name (``sb3_uav.learners.LEARNERS``: cadtc, cadtc-nosc, ddpg, td3,
         maddpg, matd3).
-    :param env: the training VecEnv; ``None`` builds the learner's view (local, joint or
-        centralized :class:`sb3_uav.vec_env.UAVVecEnv`) of ``config`` with ``n_envs`` copies,
-        seeded with ``seed``.
+    :param env: the training VecEnv; ``None`` builds the learner's view (``learner.view``:
+        local, joint or centralized :class:`sb3_uav.vec_env.UAVVecEnv`) of ``config`` with
+        ``n_envs`` copies, seeded with ``seed``.
     :param config: the scenario; ``None``: ``env.config`` when ``env`` has one, else the
         defaults.
     :param n_envs: env copies (``None``: ``env.num_copies`` when ``env`` has it, else 1).
@@ -549,11 +549,12 @@ def make_model(
             config = env_config
         elif env_config is not None and env_config != config:
             raise ValueError("config differs from env.config: give one of them")
-        view = getattr(getattr(env, "view", None), "name", None)
-        if view is not None and view != learner.observation:
+        view = getattr(env, "view", None)
+        if isinstance(view, SlotView) and type(view) is not learner.view:
+            wanted = learner.view.name
             raise ValueError(
-                f"{name} reads the {learner.observation!r} observation view but env gives "
-                f"{view!r}: leave env out, or build it with the {learner.observation!r} view"
+                f"{name} reads the {wanted!r} observation view but env gives {view.name!r}: "
+                f"leave env out, or build it with the {wanted!r} view"
             )
         copies = getattr(env, "num_copies", None)
         if n_envs is None:

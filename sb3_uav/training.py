@@ -33,7 +33,6 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
-from envs.uav_aoi.joint_observation import core_joint_observations
 from sb3_uav.callbacks import (
     CheckpointFiles,
     SafeCheckpointCallback,
@@ -55,9 +54,8 @@ from sb3_uav.learners import (
     merge_hyperparams,
     validate_hyperparams,
 )
-from sb3_uav.maddpg import make_centralized_vec_env
 from sb3_uav.run_logging import RunConfigCallback
-from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env
+from sb3_uav.vec_env import UAVVecEnv
 
 logger = logging.getLogger(__name__)
 """Resume decisions (checkpoints skipped, settings changed, nothing to resume) go here."""
@@ -95,32 +93,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.checkpoint = checkpoint
         where = f"checkpoint {checkpoint}" if checkpoint else "no checkpoint (checkpoints are off)"
         super().__init__(f"{signal.Signals(self.signum).name}: {where}")
-
-
-VEC_ENV_FACTORIES: dict[str, Callable[..., VecEnv]] = {
-    "local": make_uav_vec_env,
-    "joint": make_cadtc_vec_env,
-    "centralized": make_centralized_vec_env,
-}
-"""Observation view -> VecEnv factory ``(config, n_envs=, seed=) -> VecEnv``."""
-
-OBSERVATION_FNS: dict[str, Callable[[UAVAoIBatch], np.ndarray] | None] = {
-    "local": None,
-    "joint": core_joint_observations,
-    # The centralized observation's rows are the local observations: the core's own.
-    "centralized": None,
-}
-"""Observation view -> evaluation input builder (``None``: the core's local observations)."""
-
-
-def register_view(
-    name: str,
-    vec_env_factory: Callable[..., VecEnv],
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None,
-) -> None:
-    """Add an observation view (e.g. the centralized one of sb3_uav.maddpg)."""
-    VEC_ENV_FACTORIES[name] = vec_env_factory
-    OBSERVATION_FNS[name] = observation_fn
 
 
 @dataclass
@@ -209,18 +181,19 @@ class TrainingRun:
 
 
 def make_vec_env(learner: Learner, config: UAVAoIConfig, n_envs: int, seed: int) -> VecEnv:
-    """The training VecEnv of ``learner``'s observation view."""
-    return VEC_ENV_FACTORIES[learner.observation](config, n_envs=n_envs, seed=seed)
+    """The training VecEnv of ``learner``'s observation view (``learner.view``)."""
+    return UAVVecEnv(config, n_envs, learner.view(config), seed=seed)
 
 
 def observation_fn_of(learner: Learner) -> Callable[[UAVAoIBatch], np.ndarray] | None:
-    """The evaluation input builder of ``learner``'s observation view."""
-    return OBSERVATION_FNS[learner.observation]
+    """The evaluation input builder of ``learner``'s observation view (``None``: the core's
+    local observations)."""
+    return learner.view.core_observations
 
 
 def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
     """VecEnv slots per env copy: N for the per-agent views, 1 for the centralized one."""
-    return 1 if learner.observation == "centralized" else config.num_uavs
+    return learner.view(config).slots_per_copy
 
 
 def build_model(run: TrainingRun, env: VecEnv) -> BaseAlgorithm:

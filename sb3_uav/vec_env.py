@@ -25,7 +25,7 @@ import numbers
 import time
 import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from copy import deepcopy
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -40,7 +40,11 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
-from envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
+from envs.uav_aoi.joint_observation import (
+    JointObservationLayout,
+    core_joint_observations,
+    joint_observations,
+)
 from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
 from envs.validation import describe
 
@@ -78,7 +82,12 @@ class SlotView(ABC):
     """
 
     name: ClassVar[str]
-    """The view's name, as ``UAVVecEnv(view=...)`` and ``sb3_uav.training`` call it."""
+    """The view's name, as ``UAVVecEnv(view=...)`` calls it."""
+
+    core_observations: ClassVar[Callable[[UAVAoIBatch], np.ndarray] | None] = None
+    """What a model trained on this view reads in evaluation, ``(B, N, d')`` from a core's
+    state (``observation_fn`` of ``sb3_uav.evaluation.evaluate_on_heldout``); None: the core's
+    local observations."""
 
     def __init__(self, config: UAVAoIConfig) -> None:
         self.config = config
@@ -207,6 +216,7 @@ class JointView(LocalView):
     (``envs.uav_aoi.joint_observation``)."""
 
     name = "joint"
+    core_observations = staticmethod(core_joint_observations)
 
     def __init__(self, config: UAVAoIConfig) -> None:
         super().__init__(config)

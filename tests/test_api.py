@@ -78,7 +78,7 @@ def test_make_model_builds_each_learner_with_the_project_defaults(name):
         else learner.policy
     )
     assert type(model.policy) is policy_class
-    assert model.env.view.name == learner.observation and model.env.num_copies == 3
+    assert type(model.env.view) is learner.view and model.env.num_copies == 3
     # The authors' regime of defaults.yaml: one batch-1024 update per joint episode.
     assert model.batch_size == 1024 and model.learning_starts == 2500
     assert (model.train_freq.frequency, model.gradient_steps) == (SMALL.episode_length, 3)
