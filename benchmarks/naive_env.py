@@ -192,7 +192,7 @@ class NaiveUAVAoIEnv:
         truncated = self.time_step >= cfg.episode_length
         info = {
             "aoi": list(self.aoi),
-            "aoi_mean": aoi_mean,
+            "mean_aoi": aoi_mean,
             "energy": energy,
             "collided": collided,
             "served": served,

@@ -222,7 +222,7 @@ class UAVAoIBatch:
             that are not real numbers (bool, complex, strings) ``TypeError``, before anything
             changes.
         :return: ``(obs (B, N, obs_dim), rewards (B,), truncated (B,), info)``; ``info`` holds
-            arrays: ``aoi`` (B, K) slots, ``aoi_mean`` (B,), ``energy`` (B, N) as C_n / C_max,
+            arrays: ``aoi`` (B, K) slots, ``mean_aoi`` (B,), ``energy`` (B, N) as C_n / C_max,
             ``collided`` (B, N), ``served`` (B, N) uploads completed to each UAV,
             ``active`` (B, K), ``serving_uav`` (B, K) (-1 when inactive), ``rate_bps`` (B, K),
             ``completed`` (B, K), ``agent_reward`` (B, N): the reward each UAV is trained on
@@ -272,7 +272,7 @@ class UAVAoIBatch:
         self._needs_reset = bool(truncated[0])
         info = {
             "aoi": self.aoi_slots.copy(),
-            "aoi_mean": self.aoi_slots.mean(axis=-1),
+            "mean_aoi": self.aoi_slots.mean(axis=-1),
             "energy": energy,
             "collided": collided,
             "served": served,

@@ -22,18 +22,19 @@ from envs.batch import UAVAoIBatch
 from envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
 
-EPISODE_METRICS = ("aoi_mean", "energy_mean", "collisions", "served")
-"""Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``."""
+EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")
+"""Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``: the
+names of :data:`sb3_uav.evaluation.METRICS`, as the results and their CSV columns spell them."""
 
 
 class UAVMetricsCallback(BaseCallback):
-    """Logs ``uav/aoi_mean``, ``uav/energy_mean``, ``uav/collisions``, ``uav/served`` per
+    """Logs ``uav/mean_aoi``, ``uav/mean_energy``, ``uav/collisions``, ``uav/served`` per
     finished training episode (averaged by SB3's logger over each logging interval).
 
     Works with the parameter-sharing VecEnv (``slots_per_env`` = N slots per env copy, each
     info holding that UAV's scalars) and with the centralized env (one slot per copy, infos
-    holding arrays over the UAVs). ``aoi_mean`` is the episode's mean AoI over slots and SNs,
-    ``energy_mean`` its mean ``C_n / C_max`` over slots and UAVs, ``collisions`` its colliding
+    holding arrays over the UAVs). ``mean_aoi`` is the episode's mean AoI over slots and SNs,
+    ``mean_energy`` its mean ``C_n / C_max`` over slots and UAVs, ``collisions`` its colliding
     UAV-slots and ``served`` its completed uploads, the same definitions as the evaluation.
 
     :param slots_per_env: VecEnv slots per env copy (N for the parameter-sharing view, 1 for
@@ -64,7 +65,7 @@ class UAVMetricsCallback(BaseCallback):
         dones = np.asarray(self.locals["dones"], dtype=bool)
         sums = self._sums
         for slot, info in enumerate(infos):
-            sums["aoi"][slot] += info["aoi_mean"]
+            sums["aoi"][slot] += info["mean_aoi"]
             sums["energy"][slot] += np.sum(info["energy"])
             sums["uavs"][slot] += np.size(info["energy"])
             sums["collisions"][slot] += np.sum(info["collided"])
@@ -76,9 +77,9 @@ class UAVMetricsCallback(BaseCallback):
             per_copy = {k: v.reshape(-1, self.slots_per_env) for k, v in sums.items()}
             steps = self._steps.reshape(-1, self.slots_per_env)[:, 0]
             for copy in np.flatnonzero(finished):
-                self.logger.record_mean("uav/aoi_mean", per_copy["aoi"][copy, 0] / steps[copy])
+                self.logger.record_mean("uav/mean_aoi", per_copy["aoi"][copy, 0] / steps[copy])
                 self.logger.record_mean(
-                    "uav/energy_mean", per_copy["energy"][copy].sum() / per_copy["uavs"][copy].sum()
+                    "uav/mean_energy", per_copy["energy"][copy].sum() / per_copy["uavs"][copy].sum()
                 )
                 self.logger.record_mean("uav/collisions", per_copy["collisions"][copy].sum())
                 self.logger.record_mean("uav/served", per_copy["served"][copy].sum())
@@ -94,8 +95,9 @@ class UAVEvalCallback(BaseCallback):
     """Evaluates the model every ``eval_freq`` calls on held-out layouts; logs ``eval/...``.
 
     Uses :func:`sb3_uav.evaluation.evaluate_on_heldout` (the path heuristics use too) and logs
-    ``eval/aoi_mean``, ``eval/energy_mean``, ``eval/collisions``, ``eval/served``,
-    ``eval/mean_reward`` and their 95% CI half-widths (``eval/aoi_mean_ci95``...).
+    ``eval/mean_aoi``, ``eval/mean_energy``, ``eval/collisions``, ``eval/served``,
+    ``eval/episode_return`` and their 95% CI half-widths (``eval/mean_aoi_ci95``...), the
+    names of the evaluation results.
 
     :param config: the scenario to evaluate on.
     :param eval_freq: evaluate every this many callback calls (vector steps); <= 0 disables.
@@ -126,7 +128,7 @@ class UAVEvalCallback(BaseCallback):
         self.observation_fn = observation_fn
         self.best_model_path = Path(best_model_path) if best_model_path else None
         self.on_result = on_result
-        self.best_mean_reward = -np.inf
+        self.best_episode_return = -np.inf
         self.last_result: EvaluationResult | None = None
         self.history: list[tuple[int, dict[str, dict[str, float]]]] = []
 
@@ -147,19 +149,12 @@ class UAVEvalCallback(BaseCallback):
         summary = result.summary()
         self.last_result = result
         self.history.append((self.num_timesteps, summary))
-        names = {
-            "aoi_mean": "mean_aoi",
-            "energy_mean": "mean_energy",
-            "collisions": "collisions",
-            "served": "served",
-            "mean_reward": "episode_return",
-        }
-        for key, metric in names.items():
-            self.logger.record(f"eval/{key}", summary[metric]["mean"])
-            self.logger.record(f"eval/{key}_ci95", summary[metric]["ci95"])
-        mean_reward = summary["episode_return"]["mean"]
-        if mean_reward > self.best_mean_reward:
-            self.best_mean_reward = mean_reward
+        for metric in (*EPISODE_METRICS, "episode_return"):
+            self.logger.record(f"eval/{metric}", summary[metric]["mean"])
+            self.logger.record(f"eval/{metric}_ci95", summary[metric]["ci95"])
+        episode_return = summary["episode_return"]["mean"]
+        if episode_return > self.best_episode_return:
+            self.best_episode_return = episode_return
             if self.best_model_path is not None:
                 self.model.save(self.best_model_path)
         self.logger.dump(self.num_timesteps)

@@ -508,7 +508,7 @@ def _run_batch(
                     f"{batch_size * num_uavs} observations; expected ({batch_size * num_uavs}, 2)"
                 )
         obs, rewards, _, info = core.step(actions.reshape(batch_size, num_uavs, 2))
-        aoi_sum += info["aoi_mean"]
+        aoi_sum += info["mean_aoi"]
         energy_sum += info["energy"].mean(axis=-1)
         collisions += info["collided"].sum(axis=-1)
         returns += rewards

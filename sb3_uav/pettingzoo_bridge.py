@@ -46,7 +46,7 @@ class _AutoResetGuard(BaseParallelWrapper):
     SuperSuit's ``MarkovVectorEnv`` stores the last observations as ``terminal_observation``
     and then resets at once, so (1) observations that are views of a buffer the wrapped env
     reuses would already hold the next episode, and (2) the reset infos are merged over the
-    last step's infos, so a key in both (``aoi_mean`` here) reports the new episode's value.
+    last step's infos, so a key in both (``mean_aoi`` here) reports the new episode's value.
     This wrapper copies the observations of the step that ends the episode, returns empty
     reset infos to SuperSuit and keeps the real ones in ``last_reset_infos`` for
     :class:`AgentSlotVecEnv` to put in ``reset_infos``, where SB3's own VecEnvs put them.

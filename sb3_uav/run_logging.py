@@ -21,7 +21,7 @@ CONFIG_TAG = "config/run"
 
 HPARAMS_TAG = "hparams"
 
-HPARAM_METRICS = ("eval/mean_reward", "eval/aoi_mean", "rollout/ep_rew_mean")
+HPARAM_METRICS = ("eval/episode_return", "eval/mean_aoi", "rollout/ep_rew_mean")
 """Scalar tags the HPARAMS tab shows beside each run's settings (logged by the training)."""
 
 

@@ -143,16 +143,16 @@ class SlotView(ABC):
         """``(copy, agent name)`` of a slot; the name is None when the slot acts for all UAVs."""
 
     def reset_infos(self, core: UAVAoIBatch) -> list[dict[str, Any]]:
-        """One info dict per slot after a reset: ``{"aoi_mean": ...}``, as the PettingZoo and
+        """One info dict per slot after a reset: ``{"mean_aoi": ...}``, as the PettingZoo and
         centralized envs return from ``reset``."""
-        aoi_mean = np.repeat(core.aoi_slots.mean(axis=-1), self.slots_per_copy).tolist()
-        return [{"aoi_mean": value} for value in aoi_mean]
+        mean_aoi = np.repeat(core.aoi_slots.mean(axis=-1), self.slots_per_copy).tolist()
+        return [{"mean_aoi": value} for value in mean_aoi]
 
 
 class LocalView(SlotView):
     """One slot per (copy, UAV): its local observation and the reward it is trained on.
 
-    Infos hold, per slot, what the PettingZoo env gives each agent: ``aoi_mean``, ``energy``
+    Infos hold, per slot, what the PettingZoo env gives each agent: ``mean_aoi``, ``energy``
     (its ``C_n / C_max``), ``collided``, ``served``, ``active_sensors`` and ``team_reward``.
     """
 
@@ -181,7 +181,7 @@ class LocalView(SlotView):
         # Python scalars, built with one tolist() per key: a dict per slot is the cost here.
         return [
             {
-                "aoi_mean": aoi,
+                "mean_aoi": aoi,
                 "energy": energy,
                 "collided": collided,
                 "served": served,
@@ -189,7 +189,7 @@ class LocalView(SlotView):
                 "team_reward": reward,
             }
             for aoi, energy, collided, served, active, reward in zip(
-                np.repeat(info["aoi_mean"], n).tolist(),
+                np.repeat(info["mean_aoi"], n).tolist(),
                 info["energy"].ravel().tolist(),
                 info["collided"].ravel().tolist(),
                 info["served"].ravel().tolist(),
@@ -237,7 +237,7 @@ class CentralizedView(SlotView):
     """One slot per copy (MADDPG): observation ``(N, d)``, action ``(N, 2)``, team reward.
 
     The spaces are those of ``envs.UAVAoICentralizedEnv``; infos hold the core's step arrays
-    of the copy (``aoi`` (K,), ``aoi_mean``, ``energy`` (N,), ``collided`` (N,), ``served``
+    of the copy (``aoi`` (K,), ``mean_aoi``, ``energy`` (N,), ``collided`` (N,), ``served``
     (N,), ``agent_reward`` (N,), ...), as that env's ``step`` returns them.
     """
 
@@ -381,7 +381,7 @@ class UAVVecEnv(VecEnv):
       or its difference reward in ``reward_mode="difference"``; the team reward for the
       centralized view), ``l`` the episode length, ``t`` the seconds since construction. It
       fills ``model.ep_info_buffer`` and ``rollout/ep_rew_mean``;
-    - ``reset_infos`` holds each slot's reset info (``{"aoi_mean": ...}``).
+    - ``reset_infos`` holds each slot's reset info (``{"mean_aoi": ...}``).
 
     **Seeding.** One generator, the batch's, draws every copy's layout (copies differ) and
     wind. ``seed(s)`` seeds it with ``s`` at the next ``reset()`` only, SB3's convention since

@@ -44,9 +44,9 @@ def step(callback, infos, dones) -> None:
     assert callback.on_step() is True
 
 
-def uav(aoi_mean, energy, collided, served) -> dict:
+def uav(mean_aoi, energy, collided, served) -> dict:
     """One parameter-sharing slot's info: that UAV's scalars."""
-    return {"aoi_mean": aoi_mean, "energy": energy, "collided": collided, "served": served}
+    return {"mean_aoi": mean_aoi, "energy": energy, "collided": collided, "served": served}
 
 
 def uav_metrics(dump: dict[str, float]) -> dict[str, float]:
@@ -83,7 +83,7 @@ def test_parameter_sharing_slots_log_each_copys_episode_when_it_ends():
     # Copy 0, steps 1-2: AoI (2 + 4) / 2 slots; energy (0.5 + 0.7 + 0.3 + 0.9) / 4 UAV-slots;
     # both UAVs collided in step 1; uploads 1 + 1.
     assert uav_metrics(dumps[-1]) == pytest.approx(
-        {"uav/aoi_mean": 3.0, "uav/energy_mean": 0.6, "uav/collisions": 2.0, "uav/served": 2.0}
+        {"uav/mean_aoi": 3.0, "uav/mean_energy": 0.6, "uav/collisions": 2.0, "uav/served": 2.0}
     )
 
     step(
@@ -100,7 +100,7 @@ def test_parameter_sharing_slots_log_each_copys_episode_when_it_ends():
     # Copy 1, steps 1-3: AoI (1 + 3 + 8) / 3; energy (0.2 + 0.4 + 0.6 + 0.8 + 0.5 + 0.5) / 6;
     # one collision (step 3); uploads 2 + 1 + 1.
     assert uav_metrics(dumps[-1]) == pytest.approx(
-        {"uav/aoi_mean": 4.0, "uav/energy_mean": 0.5, "uav/collisions": 1.0, "uav/served": 4.0}
+        {"uav/mean_aoi": 4.0, "uav/mean_energy": 0.5, "uav/collisions": 1.0, "uav/served": 4.0}
     )
 
     step(
@@ -117,7 +117,7 @@ def test_parameter_sharing_slots_log_each_copys_episode_when_it_ends():
     # Copy 0's second episode, steps 3-4 only: AoI (1 + 3) / 2; energy (0.1 + 0.1 + 0.2 +
     # 0.4) / 4; one collision; uploads 1 + 1.
     assert uav_metrics(dumps[-1]) == pytest.approx(
-        {"uav/aoi_mean": 2.0, "uav/energy_mean": 0.2, "uav/collisions": 1.0, "uav/served": 2.0}
+        {"uav/mean_aoi": 2.0, "uav/mean_energy": 0.2, "uav/collisions": 1.0, "uav/served": 2.0}
     )
     assert callback.episodes_logged == 3
 
@@ -127,8 +127,8 @@ def test_centralized_infos_over_the_uavs_and_episodes_averaged_over_a_dump():
     # the UAVs. Both copies end a 2-step episode together; the dump averages the two.
     callback, dumps = callback_on(num_slots=2, slots_per_env=1)
 
-    def joint(aoi_mean, energy, collided, served) -> dict:
-        return uav(aoi_mean, np.array(energy), np.array(collided), np.array(served))
+    def joint(mean_aoi, energy, collided, served) -> dict:
+        return uav(mean_aoi, np.array(energy), np.array(collided), np.array(served))
 
     step(
         callback,
@@ -153,7 +153,7 @@ def test_centralized_infos_over_the_uavs_and_episodes_averaged_over_a_dump():
     # Copy 0: AoI (1 + 5) / 2 = 3, energy 3.0 / 6 = 0.5, 2 collisions, 4 uploads.
     # Copy 1: AoI (2 + 6) / 2 = 4, energy 0.6 / 6 = 0.1, 1 collision, 1 upload.
     assert uav_metrics(dumps[-1]) == pytest.approx(
-        {"uav/aoi_mean": 3.5, "uav/energy_mean": 0.3, "uav/collisions": 1.5, "uav/served": 2.5}
+        {"uav/mean_aoi": 3.5, "uav/mean_energy": 0.3, "uav/collisions": 1.5, "uav/served": 2.5}
     )
     assert callback.episodes_logged == 2
 

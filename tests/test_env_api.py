@@ -172,10 +172,10 @@ def test_info_keys_per_agent():
     _, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
     assert set(infos) == {"uav_0", "uav_1", "uav_2"}
     for info in infos.values():
-        assert {"aoi_mean", "energy", "collided", "served"} <= set(info)
-        assert isinstance(info["aoi_mean"], float) and isinstance(info["energy"], float)
+        assert {"mean_aoi", "energy", "collided", "served"} <= set(info)
+        assert isinstance(info["mean_aoi"], float) and isinstance(info["energy"], float)
         assert isinstance(info["collided"], bool) and isinstance(info["served"], int)
-        assert info["aoi_mean"] == pytest.approx(env.aoi.mean())
+        assert info["mean_aoi"] == pytest.approx(env.aoi.mean())
 
 
 def test_episode_ends_by_truncation_and_stepping_after_raises():
@@ -335,7 +335,7 @@ def test_batch_info_shapes_and_shared_layout_option():
     assert rewards.shape == (5,) and truncated.shape == (5,)
     expected = {
         "aoi": (5, 4),
-        "aoi_mean": (5,),
+        "mean_aoi": (5,),
         "energy": (5, 3),
         "collided": (5, 3),
         "served": (5, 3),

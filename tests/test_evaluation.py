@@ -125,7 +125,7 @@ def test_layouts_come_from_the_offset_seed():
     for _ in range(config.episode_length):
         actions, _ = GreedyPolicy(config).predict(obs.reshape(-1, obs.shape[-1]))
         obs, _, _, info = core.step(actions.reshape(3, config.num_uavs, 2))
-        aoi_sum += info["aoi_mean"]
+        aoi_sum += info["mean_aoi"]
     np.testing.assert_allclose(result.mean_aoi, aoi_sum / config.episode_length)
 
 

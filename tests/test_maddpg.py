@@ -270,7 +270,7 @@ def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path, scalar_tags
     assert model.num_timesteps == 80
     assert observation_fn_of(run.learner) is None
     tags = scalar_tags(tmp_path / "runs")
-    for key in ("aoi_mean", "energy_mean", "collisions", "served"):
+    for key in ("mean_aoi", "mean_energy", "collisions", "served"):
         assert f"uav/{key}" in tags
         assert f"eval/{key}" in tags
     loaded, learner, config = load_model(run.model_path)

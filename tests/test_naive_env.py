@@ -54,7 +54,7 @@ def _assert_same_step(core, core_out, naive, naive_out) -> None:
     np.testing.assert_allclose(np.asarray(naive_obs, dtype=np.float32), obs[0], rtol=0, atol=1e-6)
     for key in ("aoi", "collided", "served", "active", "serving_uav", "completed"):
         np.testing.assert_array_equal(naive_info[key], info[key][0], err_msg=key)
-    for key in ("aoi_mean", "energy", "rate_bps"):
+    for key in ("mean_aoi", "energy", "rate_bps"):
         np.testing.assert_allclose(naive_info[key], info[key][0], rtol=1e-12, err_msg=key)
 
 

@@ -165,7 +165,7 @@ def test_aoi_under_a_hovering_uav_vs_an_uncovered_sn():
         assert env.aoi.tolist() == [1, 1 + t]
         assert info["completed"].tolist() == [True, False]
         assert env.remaining_bits.tolist() == [2.0e7, 2.0e7]
-        assert info["aoi_mean"] == pytest.approx((1 + 1 + t) / 2)
+        assert info["mean_aoi"] == pytest.approx((1 + 1 + t) / 2)
 
 
 @pytest.mark.parametrize("slots_needed", [2, 3])
@@ -346,7 +346,7 @@ def test_team_reward_hand_built_case_with_collision():
     expected = -(0.5 * mean_aoi + 0.5 * energy_sum) - 1.0 * 2
     assert rewards == {"uav_0": pytest.approx(expected), "uav_1": pytest.approx(expected)}
     assert infos["uav_0"] == {
-        "aoi_mean": pytest.approx(1.5),
+        "mean_aoi": pytest.approx(1.5),
         "energy": pytest.approx(MIN_ENERGY),
         "collided": True,
         "served": 1,

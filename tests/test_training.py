@@ -70,7 +70,7 @@ def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, b
     assert written["hyperparams"]["batch_size"] == 32
     assert latest_checkpoint(run.checkpoint_dir, run.name) is not None
     tags = scalar_tags(tmp_path / "runs")
-    for key in ("aoi_mean", "energy_mean", "collisions", "served"):
+    for key in ("mean_aoi", "mean_energy", "collisions", "served"):
         assert f"uav/{key}" in tags
         assert f"eval/{key}" in tags
 

@@ -192,7 +192,7 @@ def test_rewards_and_episode_return_by_hand(reward_mode):
         expected = team if reward_mode == "team" else -0.5 * e0
         np.testing.assert_allclose(rewards, np.full(4, expected, dtype=np.float32), rtol=1e-6)
         assert [info["team_reward"] for info in infos] == pytest.approx([team] * 4)
-        assert [info["aoi_mean"] for info in infos] == [1.0 + t] * 4
+        assert [info["mean_aoi"] for info in infos] == [1.0 + t] * 4
         assert [info["energy"] for info in infos] == pytest.approx([e0] * 4)
         assert [info["served"] for info in infos] == [0] * 4
         assert [info["active_sensors"] for info in infos] == [0] * 4
@@ -284,7 +284,7 @@ def test_time_limit_sets_truncated_terminal_observation_and_keeps_step_infos():
     core = UAVAoIBatch(UAVAoIConfig(**SMALL), num_envs=2)
     core.reset(seed=0)
     obs = venv.reset()
-    assert venv.reset_infos == [{"aoi_mean": 1.0}] * 4
+    assert venv.reset_infos == [{"mean_aoi": 1.0}] * 4
     rng = np.random.default_rng(0)
     for t in range(SMALL["episode_length"]):
         actions = random_actions(rng, venv)
@@ -300,11 +300,11 @@ def test_time_limit_sets_truncated_terminal_observation_and_keeps_step_infos():
     terminal = np.stack([info["terminal_observation"] for info in infos])
     np.testing.assert_array_equal(terminal, core_obs.reshape(4, -1))
     np.testing.assert_array_equal(obs, core.reset().reshape(4, -1))
-    # The last step's own aoi_mean, not the value after the reset.
-    final_aoi = np.repeat(core_info["aoi_mean"], N).tolist()
+    # The last step's own mean_aoi, not the value after the reset.
+    final_aoi = np.repeat(core_info["mean_aoi"], N).tolist()
     assert min(final_aoi) > 1.0
-    assert [info["aoi_mean"] for info in infos] == final_aoi
-    assert venv.reset_infos == [{"aoi_mean": 1.0}] * 4
+    assert [info["mean_aoi"] for info in infos] == final_aoi
+    assert venv.reset_infos == [{"mean_aoi": 1.0}] * 4
 
 
 def test_infos_have_the_keys_of_the_previous_vec_envs():
@@ -329,11 +329,11 @@ def test_reset_infos_reachable_through_vec_monitor():
     venv = VecMonitor(small_vec_env(monitor=False))
     assert isinstance(venv.unwrapped, UAVVecEnv)
     venv.reset()
-    assert venv.unwrapped.reset_infos == [{"aoi_mean": 1.0}] * 4
+    assert venv.unwrapped.reset_infos == [{"mean_aoi": 1.0}] * 4
     bridge = small_bridge()
     assert isinstance(bridge, VecMonitor) and isinstance(bridge.unwrapped, AgentSlotVecEnv)
     bridge.reset()
-    assert [info["aoi_mean"] for info in bridge.unwrapped.reset_infos] == [1.0] * 4
+    assert [info["mean_aoi"] for info in bridge.unwrapped.reset_infos] == [1.0] * 4
 
 
 # -- attributes, methods, wrappers -------------------------------------------------------------

@@ -20,7 +20,7 @@ class UAVAoICentralizedEnv(gym.Env):
 
     Row n of the observation is UAV n's local observation and row n of the action is UAV n's
     normalised velocity; the reward is the team reward. Episodes are truncated after
-    ``episode_length`` slots and never terminate. ``info`` holds arrays: ``aoi_mean``,
+    ``episode_length`` slots and never terminate. ``info`` holds arrays: ``mean_aoi``,
     ``energy`` (N,), ``collided`` (N,), ``served`` (N,), ``aoi`` (K,) and the rest of the
     core's per-step quantities.
 
@@ -62,7 +62,7 @@ class UAVAoICentralizedEnv(gym.Env):
         observations, _ = self.parallel_env.reset(seed=seed, options=options)
         super().reset(seed=seed)
         joint = np.stack([observations[agent] for agent in self.parallel_env.possible_agents])
-        return joint, {"aoi_mean": float(self.parallel_env.aoi.mean())}
+        return joint, {"mean_aoi": float(self.parallel_env.aoi.mean())}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One slot with the joint action ``(N, 2)``: real, finite values (TypeError or

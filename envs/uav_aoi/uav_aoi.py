@@ -115,7 +115,7 @@ class UAVAoIParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._trail_m = [self._core.uav_positions_m[0].copy()]
         aoi_mean = float(self._core.aoi_slots[0].mean())
-        infos = {agent: {"aoi_mean": aoi_mean} for agent in self.agents}
+        infos = {agent: {"mean_aoi": aoi_mean} for agent in self.agents}
         if self.render_mode == "human":
             self.render()
         return {agent: obs[n] for n, agent in enumerate(self.agents)}, infos
@@ -134,7 +134,7 @@ class UAVAoIParallelEnv(ParallelEnv):
         obs, reward, done, info = self.step_joint(self.stack_actions(actions))
         agent_infos = {
             agent: {
-                "aoi_mean": float(info["aoi_mean"]),
+                "mean_aoi": float(info["mean_aoi"]),
                 "energy": float(info["energy"][n]),
                 "collided": bool(info["collided"][n]),
                 "served": int(info["served"][n]),
