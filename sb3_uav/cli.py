@@ -29,7 +29,9 @@ from typing import TYPE_CHECKING
 from sb3_uav import __version__
 from sb3_uav.cli_args import (
     Subcommand,
+    add_budget_arguments,
     add_config_arguments,
+    budget_timesteps,
     config_from_args,
     learner_names,
     non_negative_int,
@@ -212,15 +214,8 @@ register_subcommand(
 
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
-    parser.add_argument(
-        "--timesteps",
-        type=positive_int,
-        default=200_000,
-        help=(
-            "total SB3 timesteps (default 200000): agent transitions for the per-agent "
-            "learners (N per env step), joint transitions (1 per env step) for maddpg/matd3"
-        ),
-    )
+    # 40,000 env steps: the former default of 200,000 timesteps of the per-agent learners, N = 5.
+    add_budget_arguments(parser, default_env_steps=40_000, per="of the run")
     parser.add_argument(
         "--seed", type=non_negative_int, default=0, help="training seed (default 0)"
     )
@@ -248,7 +243,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--resume",
         action="store_true",
         help="continue from the newest checkpoint of --out that loads, with the settings "
-        "recorded in NAME.yaml (only --timesteps, --checkpoint-freq, --eval-freq, "
+        "recorded in NAME.yaml (only --env-steps, --checkpoint-freq, --eval-freq, "
         "--eval-episodes, --tensorboard-log and --device may change)",
     )
     parser.add_argument(
@@ -261,13 +256,13 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--checkpoint-freq",
         type=positive_int,
         default=50_000,
-        help="timesteps between checkpoints (model + replay buffer; default 50000)",
+        help="SB3 timesteps between checkpoints (model + replay buffer; default 50000)",
     )
     parser.add_argument(
         "--eval-freq",
         type=non_negative_int,
         default=25_000,
-        help="timesteps between held-out evaluations, 0 for none (default 25000)",
+        help="SB3 timesteps between held-out evaluations, 0 for none (default 25000)",
     )
     parser.add_argument(
         "--eval-episodes",
@@ -287,7 +282,13 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     import yaml
 
     from sb3_uav.learners import load_hyperparams
-    from sb3_uav.training import RunSetupError, TrainingInterrupted, TrainingRun, train
+    from sb3_uav.training import (
+        RunSetupError,
+        TrainingInterrupted,
+        TrainingRun,
+        slots_per_env,
+        train,
+    )
 
     config = config_from_args(args, parser)
     try:
@@ -295,7 +296,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         run = TrainingRun(
             algo=args.algo,
             config=config,
-            timesteps=args.timesteps,
+            timesteps=budget_timesteps(args, parser, args.algo, config),
             seed=args.seed,
             n_envs=args.n_envs,
             hyperparams=hyperparams,
@@ -339,7 +340,11 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     finally:
         training_logger.removeHandler(handler)
         training_logger.setLevel(level)
-    print(f"trained {run.algo} for {model.num_timesteps} timesteps: {run.model_path}")
+    env_steps = model.num_timesteps // slots_per_env(run.learner, run.config)
+    print(
+        f"trained {run.algo} for {env_steps} env steps ({model.num_timesteps} SB3 timesteps): "
+        f"{run.model_path}"
+    )
     return 0
 
 
@@ -384,7 +389,9 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
         "--episodes",
         type=positive_int,
         metavar="N",
-        help="training episodes per learner run: env_steps = N x episode_length",
+        help="training episodes per learner run: env_steps = N x episode_length, the same "
+        "for every learner (SB3 timesteps: x num_uavs for the per-agent learners, x 1 for "
+        "maddpg/matd3)",
     )
     overrides.add_argument(
         "--seeds", type=non_negative_int, nargs="+", metavar="SEED", help="training seeds"

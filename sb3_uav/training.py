@@ -192,7 +192,11 @@ def observation_fn_of(learner: Learner) -> Callable[[UAVAoIBatch], np.ndarray] |
 
 
 def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
-    """VecEnv slots per env copy: N for the per-agent views, 1 for the centralized one."""
+    """VecEnv slots per env copy: N for the per-agent views, 1 for the centralized one.
+
+    It is also the learner's SB3 timesteps per env step (one per slot), the one conversion of
+    the env-step budgets of ``sb3-uav train``, ``tune`` and ``benchmark``.
+    """
     return learner.view(config).slots_per_copy
 
 

@@ -112,3 +112,23 @@ def test_subcommands_come_from_the_registry(capsys, monkeypatch):
     assert capsys.readouterr().out.strip() == "steps=7 uavs=2"
     with pytest.raises(ValueError, match="already registered"):
         cli.register_subcommand(extra)
+
+
+@pytest.mark.parametrize("command", ["train", "tune"])
+def test_budgets_count_env_steps_and_the_deprecated_timesteps_still_work(capsys, command):
+    from envs.config import UAVAoIConfig
+    from sb3_uav.cli_args import budget_timesteps
+
+    config = UAVAoIConfig(num_uavs=3)
+    parse = cli.build_parser().parse_args
+    given = ["--algo", "ddpg", "--out", "m"] if command == "train" else ["--algo", "ddpg"]
+    args = parse([command, *given, "--env-steps", "10"])
+    assert budget_timesteps(args, args._parser, "ddpg", config) == 30
+    assert budget_timesteps(args, args._parser, "maddpg", config) == 10
+    assert capsys.readouterr().err == ""
+    args = parse([command, *given, "--timesteps", "100"])
+    assert budget_timesteps(args, args._parser, "ddpg", config) == 100
+    assert "--timesteps is deprecated" in capsys.readouterr().err
+    assert "not allowed with" in usage_error(
+        capsys, [command, *given, "--env-steps", "10", "--timesteps", "100"]
+    )

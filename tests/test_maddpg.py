@@ -284,12 +284,13 @@ def test_cli_trains_and_evaluates_matd3(tmp_path, capsys):
     hyperparams.write_text(yaml.safe_dump(FAST))
     out = tmp_path / "models" / "matd3"
     args = [
-        "train", "--algo", "matd3", "--timesteps", "60", "--hyperparams", str(hyperparams),
+        "train", "--algo", "matd3", "--env-steps", "60", "--hyperparams", str(hyperparams),
         "--out", str(out), "--eval-freq", "0", "--set", "num_uavs=3", "--set", "num_sensors=4",
         "--set", "episode_length=5", "--no-progress",
     ]  # fmt: skip
     assert cli.main(args) == 0
-    capsys.readouterr()
+    # One SB3 timestep per env step for the centralized learner.
+    assert "for 60 env steps (60 SB3 timesteps)" in capsys.readouterr().out
     evaluate = ["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes", "3", "--json",
                 "--no-progress"]  # fmt: skip
     assert cli.main(evaluate) == 0

@@ -153,23 +153,25 @@ def test_bad_run_arguments_raise(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("timesteps", "episodes"),
-    [pytest.param(120, 4, marks=pytest.mark.slow, id="full"), pytest.param(48, 1, id="smoke")],
+    ("env_steps", "episodes"),
+    [pytest.param(60, 4, marks=pytest.mark.slow, id="full"), pytest.param(24, 1, id="smoke")],
 )
-def test_cli_train_then_evaluate_model(tmp_path, capsys, timesteps, episodes):
+def test_cli_train_then_evaluate_model(tmp_path, capsys, env_steps, episodes):
     hyperparams = tmp_path / "fast.yaml"
     hyperparams.write_text(yaml.safe_dump(FAST))
     out = tmp_path / "models" / "cli"
     args = [
-        "train", "--algo", "cadtc-nosc", "--timesteps", str(timesteps), "--n-envs", "1",
+        "train", "--algo", "cadtc-nosc", "--env-steps", str(env_steps), "--n-envs", "1",
         "--hyperparams", str(hyperparams), "--out", str(out), "--eval-freq", "0",
         "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
         "--no-progress",
     ]  # fmt: skip
     assert cli.main(args) == 0
-    capsys.readouterr()
-    _, learner, config = load_model(out.with_suffix(".zip"))
+    # The budget counts env steps: N = 2 SB3 timesteps each for a per-agent learner.
+    assert f"for {env_steps} env steps ({2 * env_steps} SB3 timesteps)" in capsys.readouterr().out
+    model, learner, config = load_model(out.with_suffix(".zip"))
     assert learner.name == "cadtc-nosc" and config.num_uavs == 2
+    assert model.num_timesteps == 2 * env_steps
     assert cli.main(["evaluate", "--model", str(out.with_suffix(".zip")), "--episodes",
                      str(episodes), "--json", "--no-progress"]) == 0  # fmt: skip
     result = json.loads(capsys.readouterr().out)

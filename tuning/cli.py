@@ -6,7 +6,7 @@
 runs, so ``sb3-uav`` and ``sb3-uav tune --help`` work without Optuna, and ``sb3-uav tune``
 without it says which extra to install. Example::
 
-    sb3-uav tune --algo cadtc --n-trials 50 --timesteps 50000 --seeds-per-trial 2 \\
+    sb3-uav tune --algo cadtc --n-trials 50 --env-steps 10000 --seeds-per-trial 2 \\
         --storage postgresql://user:password@db-host/studies --export best.yaml
 
 Outputs go under ``--log-dir/<study name>/``: ``trial_000N/`` (each trial's models and
@@ -23,7 +23,9 @@ from typing import Any
 
 from sb3_uav.cli_args import (
     Subcommand,
+    add_budget_arguments,
     add_config_arguments,
+    budget_timesteps,
     config_from_args,
     learner_names,
     non_negative_int,
@@ -97,7 +99,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "--pruner-warmup-steps",
         type=non_negative_int,
         default=0,
-        help="median pruner: timesteps of a trial before it may be pruned (default 0)",
+        help="median pruner: SB3 timesteps of a trial before it may be pruned (default 0)",
     )
     workers = parser.add_argument_group("workers (RDB storages)")
     workers.add_argument(
@@ -125,9 +127,8 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "re-queued if the study has fewer than --n-trials finished",
     )
     trial = parser.add_argument_group("each trial")
-    trial.add_argument(
-        "--timesteps", type=positive_int, default=20_000, help="timesteps per run (default 20000)"
-    )
+    # 4,000 env steps: the former default of 20,000 timesteps of the per-agent learners, N = 5.
+    add_budget_arguments(trial, default_env_steps=4_000, per="of each training run")
     trial.add_argument(
         "--seeds-per-trial",
         type=positive_int,
@@ -140,7 +141,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "--eval-freq",
         type=non_negative_int,
         default=5_000,
-        help="timesteps between held-out evaluations reported to the pruner (default 5000)",
+        help="SB3 timesteps between held-out evaluations reported to the pruner (default 5000)",
     )
     trial.add_argument(
         "--eval-episodes",
@@ -225,7 +226,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             algo=args.algo,
             objective=args.objective,
             config=config,
-            timesteps=args.timesteps,
+            timesteps=budget_timesteps(args, parser, args.algo, config),
             seeds=tuple(range(args.seed, args.seed + args.seeds_per_trial)),
             n_envs=args.n_envs,
             eval_freq=args.eval_freq,
