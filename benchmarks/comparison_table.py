@@ -15,7 +15,8 @@ import json
 import sys
 from pathlib import Path
 
-from envs import UAVAoIConfig
+from sb3_uav.envs import UAVAoIConfig
+
 from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 

@@ -3,7 +3,7 @@
 One *agent-step* is one UAV stepped by one slot, its next observation included. For each
 N in (5, 20, 50) UAVs with K = 2N sensors this times:
 
-- ``core B=b``: ``envs.UAVAoIBatch`` stepping b = 1, 64, 1024 envs per call;
+- ``core B=b``: ``sb3_uav.envs.UAVAoIBatch`` stepping b = 1, 64, 1024 envs per call;
 - ``pettingzoo``: the ParallelEnv view (B = 1), dict actions in, dicts out;
 - ``sb3 vecenv``: ``sb3_uav.vec_env.make_uav_vec_env`` (one slot per UAV, parameter sharing;
   skipped with a note when that module is not importable);
@@ -40,13 +40,14 @@ from typing import Any
 
 import numpy as np
 
-# Run as a script from anywhere: the repository root holds `envs` and `benchmarks`.
+# Run as a script from anywhere: the repository root holds `benchmarks` (`naive_env`).
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0  # noqa: E402
+
 from benchmarks.naive_env import NaiveUAVAoIEnv  # noqa: E402
-from envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0  # noqa: E402
 
 FULL_UAVS = (5, 20, 50)
 QUICK_UAVS = (5, 20)

@@ -29,11 +29,11 @@ import statistics
 
 import numpy as np
 import torch as th
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
-from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.learners import default_hyperparams, get_learner, merge_hyperparams, sb3_kwargs
 from sb3_uav.training import make_vec_env, slots_per_env
 

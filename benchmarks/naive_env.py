@@ -3,7 +3,7 @@
 This is the denominator of the speed-ups in ``benchmarks/env_throughput.py``: one
 environment written the way MPE-style research code is (plain Python lists, ``for`` loops
 over UAVs and sensors, the ``math`` module), doing the same work per step as
-``envs.UAVAoIBatch.step`` for B = 1: project the actions, move with wind, associate each SN
+``sb3_uav.envs.UAVAoIBatch.step`` for B = 1: project the actions, move with wind, associate each SN
 with its nearest UAV, TDMA rates, partial transmission and AoI, energy, collisions, team
 reward, the per-UAV info, and every UAV's next local observation. The formulas and their
 order are those of ``envs/physics.py``, ``envs/batch.py`` and ``envs/observation.py``, so
@@ -21,7 +21,7 @@ import random
 from collections.abc import Sequence
 from typing import Any
 
-from envs.config import UAVAoIConfig
+from sb3_uav.envs.config import UAVAoIConfig
 
 
 class NaiveUAVAoIEnv:
@@ -204,7 +204,7 @@ class NaiveUAVAoIEnv:
         return self.observe(distances), reward, truncated, info
 
     def observe(self, distances: list[list[float]]) -> list[list[float]]:
-        """Every UAV's local observation (the layout of ``envs.observation``), as lists."""
+        """Every UAV's local observation (the layout of ``sb3_uav.envs.observation``), as lists."""
         cfg = self.config
         area = cfg.area_size_m
         num_uavs = cfg.num_uavs

@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 
 import imageio.v3 as iio
+from sb3_uav.envs import uav_aoi_v0
 
-from envs import uav_aoi_v0
 from sb3_uav.heuristics import AuctionPolicy
 
 

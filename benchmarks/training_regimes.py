@@ -25,8 +25,8 @@ from typing import Any
 
 import torch as th
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 
-from envs import UAVAoIConfig
 from sb3_uav.learners import load_hyperparams
 from sb3_uav.training import TrainingRun, slots_per_env, train
 

@@ -17,8 +17,8 @@ import json
 import time
 
 import torch as th
+from sb3_uav.envs import UAVAoIConfig
 
-from envs import UAVAoIConfig
 from sb3_uav.learners import LEARNERS
 from sb3_uav.training import TrainingRun, build_model, make_vec_env, slots_per_env
 

@@ -29,12 +29,12 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
 from stable_baselines3 import TD3
 from stable_baselines3.common.vec_env import DummyVecEnv
 from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
-from envs import UAVAoIBatch, UAVAoIConfig
-from envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
 from sb3_uav.cadtc import CADTCPolicy
 
 PAPER_ARCH = [128, 128, 64]

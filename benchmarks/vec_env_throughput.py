@@ -4,7 +4,7 @@ One *agent-step* is one UAV stepped by one slot, its next observation included. 
 default scenario (N = 5 UAVs, K = 10 sensors, wind on) and for n_envs = 1, 8, 64 env copies
 this times, side by side in one run:
 
-- ``core``: ``envs.UAVAoIBatch(config, n_envs)`` stepped with random actions, reset every
+- ``core``: ``sb3_uav.envs.UAVAoIBatch(config, n_envs)`` stepped with random actions, reset every
   ``episode_length`` steps (the floor: no VecEnv at all);
 - ``native local`` / ``native joint`` / ``native centralized``: ``sb3_uav.vec_env.UAVVecEnv``
   as ``make_uav_vec_env`` / ``make_cadtc_vec_env`` / ``make_centralized_vec_env`` build it
@@ -39,10 +39,13 @@ from typing import Any
 
 import numpy as np
 
-# Run as a script from anywhere: the repository root holds `envs`, `sb3_uav` and `benchmarks`.
+# Run as a script from anywhere: the repository root holds `sb3_uav` and `benchmarks`.
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
+
+from sb3_uav.envs import UAVAoIConfig, uav_aoi_v0  # noqa: E402
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationWrapper  # noqa: E402
 
 from benchmarks.env_throughput import (  # noqa: E402
     SEED,
@@ -52,8 +55,6 @@ from benchmarks.env_throughput import (  # noqa: E402
     core_case,
     machine_info,
 )
-from envs import UAVAoIConfig, uav_aoi_v0  # noqa: E402
-from envs.uav_aoi.joint_observation import JointObservationWrapper  # noqa: E402
 from sb3_uav.pettingzoo_bridge import pettingzoo_vec_env  # noqa: E402
 from sb3_uav.vec_env import (  # noqa: E402
     make_cadtc_vec_env,

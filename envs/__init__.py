@@ -1,45 +1,48 @@
 """UAV-aided sensor-network environments (numpy only: no torch, no SB3).
 
-``from envs import uav_aoi_v0, UAVAoIConfig, UAVAoIBatch``. Importing this package registers
-the centralized Gymnasium view as ``gymnasium.make("UAVAoICentralized-v0")`` (``register_envs``);
-in a process that has not imported it, ``gymnasium.make("envs:UAVAoICentralized-v0")`` imports
-it first (Gymnasium 1.x has no plugin entry points: a ``module:`` prefix is its way).
+``from sb3_uav.envs import uav_aoi_v0, UAVAoIConfig, UAVAoIBatch``. The source is the
+repository's top-level ``envs/`` folder, installed as ``sb3_uav.envs`` only (pyproject.toml's
+``package-dir``): a top-level ``envs`` is a name many projects give a folder of their own, and
+theirs shadowed ours. Importing this package registers the centralized Gymnasium view as
+``gymnasium.make("UAVAoICentralized-v0")`` (``register_envs``); in a process that has not
+imported it, ``gymnasium.make("sb3_uav.envs:UAVAoICentralized-v0")`` imports it first
+(Gymnasium 1.x has no plugin entry points: a ``module:`` prefix is its way).
+
+The old name still works where the folder is importable as ``envs`` (a source checkout's root
+on ``sys.path``, and no ``envs`` of the user's own before it): ``import envs`` and
+``import envs.config`` give the ``sb3_uav.envs`` modules themselves, not copies, so
+``envs.UAVAoIConfig is sb3_uav.envs.UAVAoIConfig``.
 """
 
-import gymnasium
+if __name__ == "envs":
+    # Loaded by the old name: hand out the installed package and every one of its modules
+    # under the old names too (all imported now, so no later ``import envs.X`` loads a second
+    # copy from this folder, whose classes would fail isinstance checks against the first's).
+    # The import system returns what sys.modules holds for "envs" once this body has run.
+    import pkgutil
+    import sys
+    from importlib import import_module
 
-from envs.batch import UAVAoIBatch
-from envs.config import UAVAoIConfig
-from envs.observation import ObservationLayout
-from envs.uav_aoi import uav_aoi_v0
-from envs.uav_aoi.centralized import CENTRALIZED_ENV_ID, UAVAoICentralizedEnv
+    _package = import_module("sb3_uav.envs")
+    _modules = [_package.__name__]
+    _modules += [m.name for m in pkgutil.walk_packages(_package.__path__, "sb3_uav.envs.")]
+    for _module in _modules:
+        sys.modules[_module.removeprefix("sb3_uav.")] = import_module(_module)
+else:
+    from .batch import UAVAoIBatch
+    from .config import UAVAoIConfig
+    from .observation import ObservationLayout
+    from .uav_aoi import uav_aoi_v0
+    from .uav_aoi.centralized import CENTRALIZED_ENV_ID, UAVAoICentralizedEnv, register_envs
 
+    register_envs()
 
-def register_envs() -> None:
-    """Register ``UAVAoICentralized-v0`` with Gymnasium; a second call does nothing.
-
-    ``max_episode_steps`` is the default ``episode_length`` (Gymnasium's ``TimeLimit``; the env
-    also truncates by itself): ``gymnasium.make(ID, episode_length=L, max_episode_steps=L)``
-    for another episode length.
-    """
-    if CENTRALIZED_ENV_ID in gymnasium.registry:
-        return
-    gymnasium.register(
-        id=CENTRALIZED_ENV_ID,
-        entry_point="envs.uav_aoi.centralized:UAVAoICentralizedEnv",
-        max_episode_steps=UAVAoIConfig().episode_length,
-        disable_env_checker=False,
-    )
-
-
-register_envs()
-
-__all__ = [
-    "CENTRALIZED_ENV_ID",
-    "ObservationLayout",
-    "UAVAoIBatch",
-    "UAVAoICentralizedEnv",
-    "UAVAoIConfig",
-    "register_envs",
-    "uav_aoi_v0",
-]
+    __all__ = [
+        "CENTRALIZED_ENV_ID",
+        "ObservationLayout",
+        "UAVAoIBatch",
+        "UAVAoICentralizedEnv",
+        "UAVAoIConfig",
+        "register_envs",
+        "uav_aoi_v0",
+    ]

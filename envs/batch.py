@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from envs import physics
-from envs.config import UAVAoIConfig
-from envs.observation import ObservationLayout, local_observations
-from envs.validation import check_options, check_seed, real_array
+from . import physics
+from .config import UAVAoIConfig
+from .observation import ObservationLayout, local_observations
+from .validation import check_options, check_seed, real_array
 
 RESET_OPTIONS = ("uav_positions", "sensor_positions")
 """The reset options the core reads (positions in metres)."""
@@ -174,7 +174,7 @@ class UAVAoIBatch:
         uav_to_sensor_distance_m: np.ndarray | None = None,
         uav_separation_m: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Current observations ``(B, N, obs_dim)`` float32 (see envs.observation).
+        """Current observations ``(B, N, obs_dim)`` float32 (see sb3_uav.envs.observation).
 
         :param uav_to_sensor_distance_m: ``(B, N, K)`` distances, if the step has them.
         :param uav_separation_m: ``(B, N, N)`` UAV distances (``physics.uav_separation_m``),

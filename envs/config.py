@@ -14,7 +14,7 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
-from envs import physics
+from . import physics
 
 
 @dataclass(frozen=True)

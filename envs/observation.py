@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs import physics
-from envs.config import UAVAoIConfig
+from . import physics
+from .config import UAVAoIConfig
 
 SENSOR_FEATURES = 4
 UAV_FEATURES = 3

@@ -4,7 +4,7 @@ The public API, importable from the package (each name is loaded on first use, s
 ``import sb3_uav`` stays light: no torch, no SB3)::
 
     from sb3_uav import make_model, evaluate_on_heldout
-    from envs import UAVAoIConfig
+    from sb3_uav.envs import UAVAoIConfig
 
     config = UAVAoIConfig()
     model = make_model("cadtc", config=config, n_envs=32, seed=0)  # = sb3-uav train --algo cadtc

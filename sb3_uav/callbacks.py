@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from envs.batch import UAVAoIBatch
-from envs.config import UAVAoIConfig
+from sb3_uav.envs.batch import UAVAoIBatch
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
 
 EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")

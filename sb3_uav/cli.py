@@ -10,7 +10,7 @@ way. This module delivers ``evaluate``, ``train`` and ``benchmark`` and register
     sb3-uav evaluate --policy greedy --episodes 100 --seed 0 [--json] [--config file.yaml]
                      [--set num_uavs=3 ...] [--aoi-weight 0.5] [--no-progress]
 
-Building the parser imports only light modules (``sb3_uav.cli_args``, ``envs``, the numpy
+Building the parser imports only light modules (``sb3_uav.cli_args``, ``sb3_uav.envs``, the numpy
 heuristics), so ``sb3-uav --help`` and ``sb3-uav COMMAND --help`` need neither torch,
 Stable-Baselines3, matplotlib nor Optuna: each subcommand's run function imports what it
 needs.
@@ -41,7 +41,7 @@ from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from tuning.cli import TUNE
 
 if TYPE_CHECKING:
-    from envs.config import UAVAoIConfig
+    from sb3_uav.envs.config import UAVAoIConfig
     from sb3_uav.evaluation import EvaluationResult
 
 __all__ = [

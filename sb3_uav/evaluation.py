@@ -1,14 +1,15 @@
 """Evaluation of any policy with SB3's ``predict`` over held-out layouts.
 
 ``evaluate_on_heldout(model_or_policy, config, n_episodes, seed)`` steps all ``n_episodes``
-held-out layouts of the scenario ``config`` at once on the batched core (``envs.UAVAoIBatch``),
-so evaluating 100 episodes costs about as much as a few dozen single-env episodes. Heuristics
-(``sb3_uav.heuristics``) and trained SB3 models go through the same path. A trained model's
-input is read from its observation space (``check_model``): the local observation, the joint
-one (own and neighbours', CADTC) or the centralized ``(N, d)`` (MADDPG), so a CADTC model
-trained in plain Python evaluates as it is. An oracle that sees the whole state
-(``SeesState``, e.g. the full-information planner ``sb3_uav.planner.PlannerPolicy``) is handed
-the core instead of the observations. ``evaluate_policy`` is the former, deprecated name.
+held-out layouts of the scenario ``config`` at once on the batched core
+(``sb3_uav.envs.UAVAoIBatch``), so evaluating 100 episodes costs about as much as a few dozen
+single-env episodes. Heuristics (``sb3_uav.heuristics``) and trained SB3 models go through
+the same path. A trained model's input is read from its observation space (``check_model``):
+the local observation, the joint one (own and neighbours', CADTC) or the centralized
+``(N, d)`` (MADDPG), so a CADTC model trained in plain Python evaluates as it is. An oracle
+that sees the whole state (``SeesState``, e.g. the full-information planner
+``sb3_uav.planner.PlannerPolicy``) is handed the core instead of the observations.
+``evaluate_policy`` is the former, deprecated name.
 
 Held-out layouts: evaluation draws its layouts from the seed ``EVAL_SEED_OFFSET + seed``
 while every training seed must lie in ``[0, EVAL_SEED_OFFSET)`` (``check_training_seed``), so
@@ -29,10 +30,10 @@ from gymnasium.utils import seeding
 from scipy import stats
 from tqdm import tqdm
 
-from envs.batch import UAVAoIBatch
-from envs.config import UAVAoIConfig
-from envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
-from envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
+from sb3_uav.envs.batch import UAVAoIBatch
+from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,

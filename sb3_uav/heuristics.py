@@ -1,7 +1,7 @@
 """Baselines that need no learning: random, greedy and auction-based trajectory control.
 
 Every policy decides from the UAVs' *local* observations only (layout in
-``envs.observation``) and exposes Stable-Baselines3's ``predict`` signature, so one
+``sb3_uav.envs.observation``) and exposes Stable-Baselines3's ``predict`` signature, so one
 evaluation path (``sb3_uav.evaluation.evaluate_on_heldout``) serves heuristics and trained models
 alike. ``predict`` takes either one UAV's observation ``(obs_dim,)`` or a batch
 ``(n_slots, obs_dim)`` ordered env-copy-major, exactly what a model trained on the
@@ -23,13 +23,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from envs.config import UAVAoIConfig
-from envs.observation import SENSOR_FEATURES, ObservationLayout
+from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.observation import SENSOR_FEATURES, ObservationLayout
 
 if TYPE_CHECKING:
     from sb3_uav.planner import PlannerPolicy
 
-# Features of one observed-SN block of the observation (see envs.observation's layout).
+# Features of one observed-SN block of the observation (see sb3_uav.envs.observation's layout).
 _SENSOR_OFFSET = slice(0, 2)
 _SENSOR_AOI = 2
 _SENSOR_VALID = 3

@@ -32,8 +32,8 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
-from envs.config import UAVAoIConfig
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView

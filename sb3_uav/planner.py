@@ -20,9 +20,9 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-from envs import physics
-from envs.batch import UAVAoIBatch, uplink
-from envs.config import UAVAoIConfig
+from sb3_uav.envs import physics
+from sb3_uav.envs.batch import UAVAoIBatch, uplink
+from sb3_uav.envs.config import UAVAoIConfig
 
 ORACLE_NOTE = "oracle: sees the whole state, not a deployable policy"
 """How outputs label the planner's results."""

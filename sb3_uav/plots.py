@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from envs.config import UAVAoIConfig
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import confidence_half_width
 
 FIG3_METHODS = ("ddpg", "maddpg", "cadtc-nosc", "cadtc")

@@ -1,6 +1,6 @@
 """Native SB3 VecEnvs over the batched core: one ``UAVAoIBatch`` steps every env copy at once.
 
-:class:`UAVVecEnv` runs ``envs.UAVAoIBatch(config, n_envs)`` (B copies x N UAVs, one numpy
+:class:`UAVVecEnv` runs ``sb3_uav.envs.UAVAoIBatch(config, n_envs)`` (B copies x N UAVs, one numpy
 call per step) as an SB3 ``VecEnv``. A :class:`SlotView` says what one VecEnv slot sees:
 
 - ``"local"`` (:class:`LocalView`, parameter sharing): one slot per (copy, UAV), slot ``s`` is
@@ -9,7 +9,7 @@ call per step) as an SB3 ``VecEnv``. A :class:`SlotView` says what one VecEnv sl
   difference reward when ``config.reward_mode == "difference"``);
 - ``"joint"`` (:class:`JointView`, CADTC): the same slots and rewards, observation = the joint
   observation (own, nearest neighbours' local observations, validity mask; see
-  ``envs.uav_aoi.joint_observation``);
+  ``sb3_uav.envs.uav_aoi.joint_observation``);
 - ``"centralized"`` (:class:`CentralizedView`, MADDPG): one slot per copy, observation
   ``(N, d)`` (row n = UAV n's local observation), action ``(N, 2)``, reward = the team reward.
 
@@ -39,21 +39,21 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     tile_images,
 )
 
-from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
-from envs.uav_aoi.joint_observation import (
+from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.uav_aoi.joint_observation import (
     JointObservationLayout,
     core_joint_observations,
     joint_observations,
 )
-from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
-from envs.validation import describe
+from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
+from sb3_uav.envs.validation import describe
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
     from pettingzoo import ParallelEnv
 
-    from envs.uav_aoi.rendering import UAVAoIRenderer
+    from sb3_uav.envs.uav_aoi.rendering import UAVAoIRenderer
 
 __all__ = [
     "VIEWS",
@@ -213,7 +213,7 @@ class LocalView(SlotView):
 class JointView(LocalView):
     """:class:`LocalView` whose observation is each UAV's joint observation (CADTC's input):
     ``[o_n, o_{j_1}, ..., o_{j_M}, valid_1, ..., valid_M]`` with ``M = config.observed_uavs``
-    (``envs.uav_aoi.joint_observation``)."""
+    (``sb3_uav.envs.uav_aoi.joint_observation``)."""
 
     name = "joint"
     core_observations = staticmethod(core_joint_observations)
@@ -236,7 +236,7 @@ class JointView(LocalView):
 class CentralizedView(SlotView):
     """One slot per copy (MADDPG): observation ``(N, d)``, action ``(N, 2)``, team reward.
 
-    The spaces are those of ``envs.UAVAoICentralizedEnv``; infos hold the core's step arrays
+    The spaces are those of ``sb3_uav.envs.UAVAoICentralizedEnv``; infos hold the core's step arrays
     of the copy (``aoi`` (K,), ``mean_aoi``, ``energy`` (N,), ``collided`` (N,), ``served``
     (N,), ``agent_reward`` (N,), ...), as that env's ``step`` returns them.
     """
@@ -681,7 +681,7 @@ class UAVVecEnv(VecEnv):
             return None
         renderer = self._renderers.get(copy)
         if renderer is None:
-            from envs.uav_aoi.rendering import UAVAoIRenderer
+            from sb3_uav.envs.uav_aoi.rendering import UAVAoIRenderer
 
             renderer = self._renderers[copy] = UAVAoIRenderer(self.config, self._render_mode)
         core = self.core
@@ -831,7 +831,7 @@ def make_centralized_vec_env(
 
     Each slot's observation is the joint ``(N, d)`` (row n = UAV n's local observation), its
     action the joint ``(N, 2)`` and its reward the team reward; ``info`` holds arrays over the
-    UAVs, as ``envs.UAVAoICentralizedEnv`` gives them. Episodes end by truncation
+    UAVs, as ``sb3_uav.envs.UAVAoICentralizedEnv`` gives them. Episodes end by truncation
     (``info["TimeLimit.truncated"]`` is True there, so SB3 bootstraps). The native
     :class:`UAVVecEnv` with the ``"centralized"`` view.
 

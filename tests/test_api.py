@@ -10,9 +10,9 @@ import textwrap
 import numpy as np
 import pytest
 import torch
+from sb3_uav.envs import UAVAoIConfig
 
 import sb3_uav
-from envs import UAVAoIConfig
 from sb3_uav.learners import LEARNERS, make_model
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.training import TrainingRun, build_model, make_vec_env
@@ -130,7 +130,7 @@ def test_gym_make_works_in_a_fresh_process_and_registers_once():
     done = run_python(
         """
         import gymnasium as gym
-        env = gym.make("envs:UAVAoICentralized-v0", num_uavs=3)
+        env = gym.make("sb3_uav.envs:UAVAoICentralized-v0", num_uavs=3)
         assert env.spec.max_episode_steps == 25, env.spec
         obs, _ = env.reset(seed=0)
         assert obs.shape[0] == 3
@@ -141,7 +141,7 @@ def test_gym_make_works_in_a_fresh_process_and_registers_once():
             if terminated or truncated:
                 break
         assert steps == 25
-        import envs
+        from sb3_uav import envs
         envs.register_envs()  # explicit registration: no second registration, no warning
         env = gym.make("UAVAoICentralized-v0", episode_length=7, max_episode_steps=7)
         assert env.spec.max_episode_steps == 7

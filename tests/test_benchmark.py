@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 
-from envs import UAVAoIConfig
 from sb3_uav import benchmark, cli, plots
 from sb3_uav.benchmark import (
     FIGURES,

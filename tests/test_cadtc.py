@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from sb3_uav.envs import UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, JointObservationWrapper
 from stable_baselines3 import DDPG, TD3
 from torch import nn
 
-from envs import UAVAoIConfig, uav_aoi_v0
-from envs.uav_aoi.joint_observation import JointObservationLayout, JointObservationWrapper
 from sb3_uav.cadtc import CADTCExtractor, CADTCnoSCPolicy, CADTCPolicy, MaskedBiGRU
 from sb3_uav.vec_env import make_cadtc_vec_env
 
@@ -202,9 +202,9 @@ def learned_and_random_aoi(
 ) -> tuple[dict[str, float], dict[str, float]]:
     """Mean AoI summaries of DDPG + CADTC trained for ``timesteps`` and of random, both on
     the same ``n_episodes`` held-out layouts of a small scenario."""
+    from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
     from stable_baselines3.common.noise import NormalActionNoise
 
-    from envs.uav_aoi.joint_observation import core_joint_observations
     from sb3_uav.evaluation import evaluate_on_heldout
     from sb3_uav.heuristics import RandomPolicy
 

@@ -116,7 +116,8 @@ def test_subcommands_come_from_the_registry(capsys, monkeypatch):
 
 @pytest.mark.parametrize("command", ["train", "tune"])
 def test_budgets_count_env_steps_and_the_deprecated_timesteps_still_work(capsys, command):
-    from envs.config import UAVAoIConfig
+    from sb3_uav.envs.config import UAVAoIConfig
+
     from sb3_uav.cli_args import budget_timesteps
 
     config = UAVAoIConfig(num_uavs=3)

@@ -8,9 +8,8 @@ import math
 
 import numpy as np
 import pytest
-
-from envs import UAVAoIConfig
-from envs.config import _RANGES, field_names
+from sb3_uav.envs import UAVAoIConfig
+from sb3_uav.envs.config import _RANGES, field_names
 
 # (field, bad value, the allowed range the message must quote)
 OUT_OF_RANGE = [

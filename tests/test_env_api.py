@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.observation import ObservationLayout
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import envs
-from envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
-from envs.observation import ObservationLayout
+from sb3_uav import envs
 
 # (N, K, observed_sensors, observed_uavs): the defaults, a lone UAV and SN, more UAVs than are
 # observed, and fewer SNs / other UAVs than are observed (padding).

@@ -13,10 +13,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-from envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
-from envs.config import _RANGES
-from envs.physics import pairwise_distance_m
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.config import _RANGES
+from sb3_uav.envs.physics import pairwise_distance_m
 
 MAX_STEPS = 6
 # Derandomised and without an example database: the same examples on every run and machine.

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.observation import SENSOR_FEATURES, local_observations
 
-from envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
-from envs.observation import SENSOR_FEATURES, local_observations
 from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.heuristics import (
     AuctionPolicy,

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from stable_baselines3.common.noise import NormalActionNoise
 
-from envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.evaluation import evaluate_on_heldout
 from sb3_uav.learners import sb3_kwargs

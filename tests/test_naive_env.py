@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 
 
 def _load_naive_env():

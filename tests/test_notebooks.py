@@ -67,11 +67,11 @@ def test_stored_without_outputs_and_with_public_api_only(path):
 
 
 def test_imported_names_are_found_in_a_hand_made_cell():
-    source = "%matplotlib inline\nimport os\nfrom envs import UAVAoIConfig, uav_aoi_v0\n"
+    source = "%matplotlib inline\nimport os\nfrom sb3_uav.envs import UAVAoIConfig, uav_aoi_v0\n"
     assert imported_names(source) == [
         ("os", None),
-        ("envs", "UAVAoIConfig"),
-        ("envs", "uav_aoi_v0"),
+        ("sb3_uav.envs", "UAVAoIConfig"),
+        ("sb3_uav.envs", "uav_aoi_v0"),
     ]
 
 

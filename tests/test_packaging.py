@@ -7,9 +7,11 @@ from __future__ import annotations
 import ast
 import importlib.metadata
 import json
+import shutil
 import subprocess
 import sys
 import textwrap
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,8 +23,11 @@ from sb3_uav.cli_args import BUILTIN_LEARNERS
 
 ROOT = Path(__file__).resolve().parents[1]
 DISTRIBUTION = "sb3-uav"
-PACKAGES = ("envs", "sb3_uav", "tuning")
-PACKAGE_EXTRAS = {"envs": (), "sb3_uav": (), "tuning": ("tuning",)}
+SOURCES = {"envs": "sb3_uav.envs", "sb3_uav": "sb3_uav", "tuning": "tuning"}
+"""The source folders and the packages they install as (pyproject.toml's package-dir)."""
+PACKAGES = ("sb3_uav", "tuning")
+"""The top-level names the project installs (no ``envs``: the name collides)."""
+PACKAGE_EXTRAS = {"sb3_uav": (), "tuning": ("tuning",)}
 """The extras whose requirements a package may import besides the core ones."""
 CLI_MODULE = "sb3_uav.cli"
 HEAVY = ("torch", "stable_baselines3", "matplotlib", "optuna")
@@ -77,22 +82,29 @@ class _ImportCollector(ast.NodeVisitor):
             self._add(node, alias.name)
 
     def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
-        # Relative imports are the project's own modules.
-        if node.level == 0 and node.module:
+        if node.level == 0:
             self._add(node, node.module)
+            return
+        # A relative import (envs/ uses them): the module it names, so the CLI's closure
+        # follows it.
+        package = self.module if self.path.name == "__init__.py" else self.module.rpartition(".")[0]
+        base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+        self._add(node, f"{base}.{node.module}" if node.module else base)
 
 
 def module_name(path: Path) -> str:
-    parts = path.relative_to(ROOT).with_suffix("").parts
+    """The installed module's dotted name (``envs/config.py``: ``sb3_uav.envs.config``)."""
+    folder, *parts = path.relative_to(ROOT).with_suffix("").parts
+    parts = [*SOURCES[folder].split("."), *parts]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def project_files() -> dict[str, Path]:
-    """Every module of the project's packages, by dotted name."""
+    """Every module of the project's packages, by installed dotted name."""
     return {
         module_name(path): path
-        for package in PACKAGES
-        for path in sorted((ROOT / package).rglob("*.py"))
+        for folder in SOURCES
+        for path in sorted((ROOT / folder).rglob("*.py"))
     }
 
 
@@ -167,7 +179,8 @@ def _from_names(path: Path, line: int) -> list[ast.alias]:
 
 def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
     """One line per third-party import of envs/, sb3_uav/ or tuning/ that the requirements
-    do not provide where it is imported (empty: all declared).
+    do not provide where it is imported (empty: all declared). An import of the old top-level
+    ``envs`` is one: no distribution provides it.
 
     envs/ and sb3_uav/ may import core requirements only, tuning/ also the ``tuning`` extra.
     Besides, a module of sb3_uav that documents an extra (``sb3-uav[EXTRA]`` in its
@@ -264,7 +277,7 @@ def test_envs_never_imports_torch_or_stable_baselines3():
     found = [
         f"{item.where()}: {item.dotted}"
         for module, path in project_files().items()
-        if module.split(".")[0] == "envs"
+        if path.is_relative_to(ROOT / "envs")
         for item in imports_of(path)
         if item.name in ("torch", "stable_baselines3")
     ]
@@ -273,7 +286,9 @@ def test_envs_never_imports_torch_or_stable_baselines3():
 
 def test_the_cli_closure_is_followed():
     closure = cli_import_closure(project_files())
-    assert {"sb3_uav.cli", "sb3_uav.cli_args", "envs", "envs.config", "tuning.cli"} <= closure
+    assert {"sb3_uav.cli", "sb3_uav.cli_args", "sb3_uav.envs", "sb3_uav.envs.config"} <= closure
+    # envs/ imports its modules relatively.
+    assert {"sb3_uav.envs.batch", "sb3_uav.envs.uav_aoi.uav_aoi", "tuning.cli"} <= closure
     assert "tuning.study" not in closure and "sb3_uav.learners" not in closure
 
 
@@ -359,7 +374,7 @@ CLI = "from sb3_uav.cli import main\nsys.exit(main(sys.argv[1:]))"
 
 
 def test_core_modules_import_without_the_tuning_extra():
-    modules = [m for m in project_files() if m.split(".")[0] in ("envs", "sb3_uav")]
+    modules = [m for m in project_files() if m.split(".")[0] == "sb3_uav"]
     done = run_without_tuning(
         f"""
         import importlib
@@ -408,3 +423,137 @@ def test_ci_installs_and_tests_through_the_readme_commands():
         assert command in ci, f"the README's {command!r} is not a line of .ci/run"
     assert "python -m pytest -q -m slow" in readme
     assert "python -m pytest -q -m slow" in ci
+
+
+def test_the_pyproject_lists_every_package_folder():
+    # An explicit list (package-dir maps envs/ to sb3_uav.envs, which a find directive
+    # cannot): a new subpackage must be added to it, or the wheel leaves it out.
+    tomllib = pytest.importorskip("tomllib")
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
+        "setuptools"
+    ]
+    assert setuptools["package-dir"] == {"sb3_uav.envs": "envs"}
+    folders = {module for module, path in project_files().items() if path.name == "__init__.py"}
+    assert sorted(setuptools["packages"]) == sorted(folders)
+
+
+OLD_NAME = """
+import sys
+import envs
+import envs.config
+from envs.uav_aoi.rendering import save_episode_gif
+import sb3_uav.envs
+import sb3_uav.envs.config
+from sb3_uav.envs.uav_aoi import rendering
+from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
+
+assert envs is sb3_uav.envs and envs.config is sb3_uav.envs.config
+assert envs.config.UAVAoIConfig is sb3_uav.envs.UAVAoIConfig
+assert envs.UAVAoIConfig.__module__ == "sb3_uav.envs.config"
+assert save_episode_gif is rendering.save_episode_gif
+assert isinstance(envs.uav_aoi_v0.parallel_env(), UAVAoIParallelEnv)
+new = sorted(m for m in sys.modules if m.startswith("sb3_uav.envs"))
+old = sorted(m for m in sys.modules if m == "envs" or m.startswith("envs."))
+assert old == [m.removeprefix("sb3_uav.") for m in new], (old, new)
+assert all(sys.modules[m] is sys.modules["sb3_uav." + m] for m in old)
+assert not {"torch", "stable_baselines3"} & set(sys.modules)
+
+import gymnasium as gym
+for env_id in ("envs:UAVAoICentralized-v0", "sb3_uav.envs:UAVAoICentralized-v0"):
+    env = gym.make(env_id, num_uavs=2)
+    assert type(env.unwrapped) is envs.UAVAoICentralizedEnv
+    assert env.spec.entry_point == "sb3_uav.envs.uav_aoi.centralized:UAVAoICentralizedEnv"
+print("ok")
+"""
+"""The old top-level name in a source checkout: the same module objects, not copies."""
+
+
+@pytest.mark.parametrize("first", ["envs", "sb3_uav.envs"])
+def test_the_old_name_envs_is_the_installed_package_in_a_checkout(first):
+    # Either name imported first: the other then names the same modules.
+    done = run_python(f"import {first}\n{OLD_NAME}", "-W", "error")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+USERS_ENVS = """
+import sys
+from sb3_uav.envs import UAVAoIConfig
+import sb3_uav.vec_env
+import envs
+
+assert envs.OWNER == "the user", envs.__file__
+assert UAVAoIConfig().num_uavs == 5
+print(sb3_uav.__file__)
+"""
+"""Run in a project of the user's with its own envs/ package."""
+
+
+def users_project(tmp_path: Path) -> Path:
+    project = tmp_path / "project"
+    (project / "envs").mkdir(parents=True)
+    (project / "envs" / "__init__.py").write_text('OWNER = "the user"\n', encoding="utf-8")
+    return project
+
+
+def test_a_users_envs_folder_does_not_shadow_the_installed_package(tmp_path):
+    done = run_python(USERS_ENVS, cwd=users_project(tmp_path))
+    assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.slow
+def test_the_wheel_has_no_top_level_envs_and_works_beside_a_users_envs(tmp_path):
+    # Built from a copy of the sources, so the build leaves nothing in the checkout.
+    source = tmp_path / "source"
+    for name in ("pyproject.toml", "README.md"):
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(ROOT / name, source / name)
+    for folder in SOURCES:
+        shutil.copytree(
+            ROOT / folder, source / folder, ignore=shutil.ignore_patterns("__pycache__")
+        )
+    wheels = tmp_path / "wheels"
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check"]
+    build = [*pip, "wheel", str(source), "--no-deps", "-q", "-w", str(wheels)]
+    subprocess.run(build, check=True, capture_output=True, timeout=600)
+    (wheel,) = wheels.glob("sb3_uav-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        names = archive.namelist()
+    top_level = {
+        name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")
+    }
+    assert top_level == set(PACKAGES)
+    installed = {name for name in names if name.endswith(".py")}
+    assert installed == {
+        f"{module.replace('.', '/')}{'/__init__' if path.name == '__init__.py' else ''}.py"
+        for module, path in project_files().items()
+    }
+
+    # The wheel's files in a fresh virtual environment (pip --target never touches this
+    # environment's installation); the dependencies are this environment's site-packages,
+    # added by a .pth line, which runs none of their .pth files (an editable sb3-uav's finder).
+    site = tmp_path / "site"
+    install = [*pip, "install", str(wheel), "--no-deps", "--no-index", "-q", "--target", str(site)]
+    subprocess.run(install, check=True, capture_output=True, timeout=600)
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    python = venv / ("Scripts/python.exe" if sys.platform == "win32" else "bin/python")
+    purelib = subprocess.run(
+        [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    dependencies = [path for path in sys.path if "-packages" in path]
+    Path(purelib, "sb3_uav_test.pth").write_text(
+        "\n".join([str(site), *dependencies]) + "\n", encoding="utf-8"
+    )
+    done = subprocess.run(
+        [python, "-c", USERS_ENVS],
+        cwd=users_project(tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert Path(done.stdout.strip()).is_relative_to(site)

@@ -14,8 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
-from envs import UAVAoIBatch, UAVAoIConfig, physics, uav_aoi_v0
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, physics, uav_aoi_v0
 
 # The paper's section IV channel and our defaults (W = 1 MHz, Al-Hourani urban a, b).
 ALTITUDE_M = 100.0

@@ -8,8 +8,8 @@ import json
 
 import numpy as np
 import pytest
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, physics
 
-from envs import UAVAoIBatch, UAVAoIConfig, physics
 from sb3_uav import cli
 from sb3_uav.evaluation import evaluate_on_heldout, sees_state
 from sb3_uav.heuristics import AuctionPolicy, make_heuristic

@@ -6,10 +6,10 @@ import gymnasium
 import imageio.v3 as iio
 import numpy as np
 import pytest
+from sb3_uav.envs import uav_aoi_v0
+from sb3_uav.envs.uav_aoi.rendering import save_episode_gif
 
-import envs
-from envs import uav_aoi_v0
-from envs.uav_aoi.rendering import save_episode_gif
+from sb3_uav import envs
 
 
 def hover_policy(observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -14,9 +14,9 @@ import time
 import numpy as np
 import pytest
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
-from envs import UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.callbacks import checkpoint_files, list_checkpoints
 from sb3_uav.training import RunSetupError, TrainingRun, train

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
 
-from envs import UAVAoIConfig
 from sb3_uav.learners import make_model
 from sb3_uav.run_logging import CONFIG_TAG, RunConfigCallback, flatten_settings
 from sb3_uav.training import TrainingRun, train

@@ -8,8 +8,8 @@ import os
 import numpy as np
 import pytest
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 
-from envs import UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.callbacks import latest_checkpoint
 from sb3_uav.learners import default_hyperparams, sb3_kwargs

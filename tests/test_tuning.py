@@ -15,10 +15,10 @@ import pytest
 import torch
 import yaml
 from optuna.trial import TrialState
+from sb3_uav.envs import UAVAoIConfig
 
 import tuning.cli  # registers `sb3-uav tune`
 import tuning.objective
-from envs import UAVAoIConfig
 from sb3_uav import cli
 from sb3_uav.learners import (
     LEARNERS,

@@ -17,8 +17,8 @@ import uuid
 import optuna
 import pytest
 from optuna.trial import TrialState
+from sb3_uav.envs import UAVAoIConfig
 
-from envs import UAVAoIConfig
 from tuning.objective import TuningSetup
 from tuning.storage import make_storage
 from tuning.study import open_study, write_plots

@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pettingzoo.utils.wrappers import BaseParallelWrapper
+from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationWrapper, core_joint_observations
 from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common import env_checker
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonitor
 
 import sb3_uav
-from envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
-from envs.uav_aoi.joint_observation import JointObservationWrapper, core_joint_observations
 from sb3_uav.maddpg import make_centralized_vec_env as maddpg_make_centralized_vec_env
 from sb3_uav.pettingzoo_bridge import AgentSlotVecEnv, pettingzoo_vec_env
 from sb3_uav.vec_env import (

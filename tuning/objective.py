@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 import optuna
 import torch as th
+from sb3_uav.envs.config import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
-from envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.learners import (
     default_hyperparams,

@@ -27,7 +27,7 @@ import yaml
 from sb3_uav.learners import get_learner
 
 SCENARIO_PREFIX = "scenario."
-"""Targets under this prefix are fields of ``envs.UAVAoIConfig``, not hyperparameters."""
+"""Targets under this prefix are fields of ``sb3_uav.envs.UAVAoIConfig``, not hyperparameters."""
 
 DISTRIBUTIONS = ("float", "int", "categorical")
 TRANSFORMS: dict[str, Callable[[Any], Any]] = {

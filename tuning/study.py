@@ -29,8 +29,8 @@ from optuna.storages import BaseStorage
 from optuna.storages._heartbeat import BaseHeartbeat, is_heartbeat_enabled
 from optuna.study import MaxTrialsCallback
 from optuna.trial import FrozenTrial, TrialState
+from sb3_uav.envs.config import UAVAoIConfig
 
-from envs.config import UAVAoIConfig
 from sb3_uav.learners import default_hyperparams, merge_hyperparams
 from tuning import PRUNERS, SAMPLERS
 from tuning.objective import PARETO_TARGETS, Objective, TuningSetup

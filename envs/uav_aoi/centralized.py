@@ -8,11 +8,30 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import UAVAoIConfig
-from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
-from envs.validation import check_seed
+from ..config import UAVAoIConfig
+from ..validation import check_seed
+from .uav_aoi import UAVAoIParallelEnv
 
 CENTRALIZED_ENV_ID = "UAVAoICentralized-v0"
+
+
+def register_envs() -> None:
+    """Register ``UAVAoICentralized-v0`` with Gymnasium; a second call does nothing.
+
+    The entry point is this module's installed name (``sb3_uav.envs.uav_aoi.centralized``),
+    the same under the old ``envs`` name, whose modules are these. ``max_episode_steps`` is
+    the default ``episode_length`` (Gymnasium's ``TimeLimit``; the env also truncates by
+    itself): ``gymnasium.make(ID, episode_length=L, max_episode_steps=L)`` for another
+    episode length.
+    """
+    if CENTRALIZED_ENV_ID in gym.registry:
+        return
+    gym.register(
+        id=CENTRALIZED_ENV_ID,
+        entry_point=f"{__name__}:UAVAoICentralizedEnv",
+        max_episode_steps=UAVAoIConfig().episode_length,
+        disable_env_checker=False,
+    )
 
 
 class UAVAoICentralizedEnv(gym.Env):

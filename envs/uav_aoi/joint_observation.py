@@ -21,7 +21,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, nearest_other_uavs
+from ..observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, nearest_other_uavs
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class JointObservationLayout:
     def from_observation_size(cls, size: int, num_neighbours: int) -> JointObservationLayout:
         """Recover the layout from a flat joint-observation size and M.
 
-        The local observation has ``d = 2 + 4 M_s + 3 M`` entries (envs.observation), so the
+        The local observation has ``d = 2 + 4 M_s + 3 M`` entries (sb3_uav.envs.observation), so the
         joint size ``(M + 1) d + M`` determines ``M_s``; a size that fits no ``M_s >= 1``
         raises ValueError.
         """

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.config import UAVAoIConfig
+from ..config import UAVAoIConfig
 
 
 class UAVAoIRenderer:

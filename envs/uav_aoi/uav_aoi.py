@@ -9,9 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from envs.batch import UAVAoIBatch
-from envs.config import UAVAoIConfig
-from envs.validation import describe, real_array
+from ..batch import UAVAoIBatch
+from ..config import UAVAoIConfig
+from ..validation import describe, real_array
 
 
 def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UAVAoIConfig:
@@ -239,7 +239,7 @@ class UAVAoIParallelEnv(ParallelEnv):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from envs.uav_aoi.rendering import UAVAoIRenderer
+            from .rendering import UAVAoIRenderer
 
             self._renderer = UAVAoIRenderer(self.config, self.render_mode)
         return self._renderer.render(

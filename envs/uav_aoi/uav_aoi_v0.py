@@ -7,8 +7,8 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from envs.config import UAVAoIConfig
-from envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
+from ..config import UAVAoIConfig
+from .uav_aoi import UAVAoIParallelEnv
 
 raw_env = UAVAoIParallelEnv
 

@@ -22,9 +22,9 @@ from typing import Any
 
 import yaml
 
-from envs.config import UAVAoIConfig
 from sb3_uav import plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
 
 __all__ = [

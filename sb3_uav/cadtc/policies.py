@@ -1,6 +1,6 @@
 """CADTC (paper section III-C) as SB3 TD3/DDPG policies.
 
-The actor reads each agent's *joint* observation (envs.uav_aoi.joint_observation): its own
+The actor reads each agent's *joint* observation (sb3_uav.envs.uav_aoi.joint_observation): its own
 local observation ``o_n`` and the local observations of its M nearest neighbours with a
 validity mask. Its features extractor has the paper's three modules:
 
@@ -36,7 +36,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
-from envs.uav_aoi.joint_observation import JointObservationLayout
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
 
 DEFAULT_NUM_NEIGHBOURS = 2
 DEFAULT_NET_ARCH = {"pi": [128, 128, 64], "qf": [128, 128, 64]}

@@ -1,6 +1,6 @@
 """MADDPG (Lowe et al. 2017) and MATD3 as SB3 off-policy algorithms on the centralized env.
 
-One replay-buffer entry is one *joint* transition of ``envs.UAVAoICentralizedEnv``: the
+One replay-buffer entry is one *joint* transition of ``sb3_uav.envs.UAVAoICentralizedEnv``: the
 ``(N, d)`` observation, the ``(N, a)`` action, the team reward and the next ``(N, d)``
 observation. Every gradient step updates all N agents at once through the shared actor and
 the shared centralized critic (see :mod:`sb3_uav.maddpg.policies`).

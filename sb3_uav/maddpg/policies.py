@@ -1,6 +1,6 @@
 """MADDPG policies: decentralized shared actor, centralized shared critic (Lowe et al. 2017).
 
-The policy works on the centralized env (``envs.UAVAoICentralizedEnv``): observation Box
+The policy works on the centralized env (``sb3_uav.envs.UAVAoICentralizedEnv``): observation Box
 ``(N, d)`` whose row n is UAV n's local observation, action Box ``(N, a)``.
 
 - The actor is one MLP shared by all agents and applied to each row alone: agent n's action
