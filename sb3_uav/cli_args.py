@@ -1,7 +1,7 @@
 """Argument helpers shared by the ``sb3-uav`` subcommands, with no heavy imports.
 
-``sb3_uav.cli`` builds its parser from this module, ``sb3_uav.envs.config`` and ``argparse``
-only, so ``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
+``sb3_uav.cli`` builds its parser from this module, ``envs.config`` and ``argparse`` only, so
+``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
 Stable-Baselines3, matplotlib or Optuna; a subcommand imports those when it runs. The
 subcommand modules (``sb3_uav.cli``, ``tuning.cli``, ``sb3_uav.benchmark``) import from here
 and never from each other, so there is no import cycle between them.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_uav.envs.config import UAVAoIConfig, field_names
+from envs.config import UAVAoIConfig, field_names
 
 BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
@@ -94,7 +94,10 @@ def config_from_args(
     """
     values: dict[str, Any] = {} if base is None else base.to_dict()
     if args.config is not None:
-        values.update(_read_yaml_config(args.config, parser))
+        try:
+            values.update(read_yaml_mapping(args.config, "--config"))
+        except ValueError as error:
+            parser.error(str(error))
     for item in args.overrides:
         name, value = _parse_override(item, parser)
         values[name] = value
@@ -106,25 +109,30 @@ def config_from_args(
         parser.error(str(error))
 
 
-def _read_yaml_config(path: Path, parser: argparse.ArgumentParser) -> dict[str, Any]:
+def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
+    """The mapping a YAML file holds; an empty file holds an empty one.
+
+    :param path: the file.
+    :param what: what the file is, to start the messages: ``"--config"``, ``"preset file"``.
+    :raises ValueError: saying what is wrong, naming ``what`` and ``path``: the file cannot be
+        read (e.g. it is missing), is not valid YAML, or holds something else than a mapping.
+    """
     import yaml
 
+    where = f"{what} {str(path)!r}"
     try:
-        text = path.read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8")
     except OSError as error:
-        parser.error(f"cannot read --config {str(path)!r}: {error.strerror or error}")
+        raise ValueError(f"cannot read {where}: {error.strerror or error}") from None
     try:
-        # safe_load: a config file is data, never code.
+        # safe_load: these files are data, never code.
         values = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        parser.error(f"--config {str(path)!r} is not valid YAML: {error}")
+        raise ValueError(f"{where} is not valid YAML: {error}") from None
     if values is None:
         return {}
     if not isinstance(values, dict):
-        parser.error(
-            f"--config {str(path)!r} must hold a mapping of UAVAoIConfig fields, "
-            f"got {type(values).__name__}"
-        )
+        raise ValueError(f"{where} must hold a mapping, got {type(values).__name__}")
     return values
 
 

@@ -18,6 +18,7 @@ import numbers
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,8 +33,9 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
+from envs.config import UAVAoIConfig
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
-from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
@@ -90,13 +92,12 @@ def default_hyperparams(name: str) -> dict[str, Any]:
     return copy.deepcopy(defaults.get(name, defaults["common"]))
 
 
-def load_hyperparams(path: str) -> dict[str, Any]:
-    """Read a hyperparameter YAML file: a mapping of SB3 constructor kwargs (data only)."""
-    with open(path, encoding="utf-8") as handle:
-        values = yaml.safe_load(handle) or {}
-    if not isinstance(values, dict):
-        raise ValueError(f"{path}: a hyperparameter file must hold a mapping, got {type(values)}")
-    return values
+def load_hyperparams(path: str | Path) -> dict[str, Any]:
+    """Read a hyperparameter YAML file: a mapping of SB3 constructor kwargs (data only).
+
+    :raises ValueError: the file cannot be read, is not YAML or holds no mapping.
+    """
+    return read_yaml_mapping(path, "hyperparameter file")
 
 
 def merge_hyperparams(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:

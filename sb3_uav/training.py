@@ -31,6 +31,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.save_util import json_to_data
 from stable_baselines3.common.vec_env import VecEnv
 
+from envs.batch import UAVAoIBatch
+from envs.config import UAVAoIConfig
 from sb3_uav.callbacks import (
     CheckpointFiles,
     SafeCheckpointCallback,
@@ -42,8 +44,7 @@ from sb3_uav.callbacks import (
     list_checkpoints,
     set_env_rng_state,
 )
-from sb3_uav.envs.batch import UAVAoIBatch
-from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.evaluation import EvaluationResult, check_training_seed
 from sb3_uav.learners import (
     LEARNERS,
@@ -375,13 +376,12 @@ def check_resume_settings(run: TrainingRun) -> None:
         )
         return
     try:
-        recorded = yaml.safe_load(run.config_path.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as error:
-        raise RunSetupError(
-            f"cannot read {run.config_path}, the recorded configuration of the run to resume: "
-            f"{_first_line(error)}"
-        ) from None
-    if not isinstance(recorded, dict) or "algo" not in recorded:
+        recorded = read_yaml_mapping(
+            run.config_path, "the recorded configuration of the run to resume"
+        )
+    except ValueError as error:
+        raise RunSetupError(str(error)) from None
+    if "algo" not in recorded:
         raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
     refused, accepted = resume_differences(recorded, run.to_dict())
     if refused:
@@ -624,13 +624,9 @@ def load_run_config(model_path: str | Path) -> dict[str, Any]:
 
 def _read_run_config(config_path: Path) -> dict[str, Any]:
     """The run configuration in ``config_path``, checked: ValueError saying what is wrong."""
+    values = read_yaml_mapping(config_path, "the run configuration beside the model")
     where = f"{config_path} (the run configuration beside the model)"
-    try:
-        values = yaml.safe_load(config_path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        reason = str(error).strip().splitlines()[0]
-        raise ValueError(f"{where} is not valid YAML: {reason}") from None
-    if not isinstance(values, dict) or "algo" not in values or "scenario" not in values:
+    if "algo" not in values or "scenario" not in values:
         raise ValueError(f"{where} is not an sb3-uav run configuration (no algo and scenario)")
     if values["algo"] not in LEARNERS:
         raise ValueError(f"{where} names the learner {values['algo']!r}; known: {sorted(LEARNERS)}")

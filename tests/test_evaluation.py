@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 import yaml
-from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
-from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
 
+from envs import UAVAoIBatch, UAVAoIConfig
+from envs.uav_aoi.joint_observation import core_joint_observations
 from sb3_uav import cli
 from sb3_uav.evaluation import (
     EVAL_SEED_OFFSET,
@@ -328,6 +328,8 @@ def test_cli_refuses_an_invalid_yaml_beside_the_model(tmp_path, capsys):
     config_path.write_text("algo: ddpg\nscenario: [unclosed\n")
     assert "is not valid YAML" in usage_error(capsys, path)
     config_path.write_text("- a\n- list\n")
+    assert "must hold a mapping, got list" in usage_error(capsys, path)
+    config_path.write_text("seed: 0\n")
     assert "is not an sb3-uav run configuration" in usage_error(capsys, path)
     config_path.write_text("algo: ddpg\nscenario: {num_uavs: 0}\n")
     assert "scenario: " in usage_error(capsys, path)

@@ -22,12 +22,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
 
-import yaml
-
+from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.learners import get_learner
 
 SCENARIO_PREFIX = "scenario."
-"""Targets under this prefix are fields of ``sb3_uav.envs.UAVAoIConfig``, not hyperparameters."""
+"""Targets under this prefix are fields of ``envs.UAVAoIConfig``, not hyperparameters."""
 
 DISTRIBUTIONS = ("float", "int", "categorical")
 TRANSFORMS: dict[str, Callable[[Any], Any]] = {
@@ -175,11 +174,7 @@ def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
             f"no search space for {algo!r}: {path} does not exist (write one in the format of "
             f"{space_path('ddpg')})"
         )
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        raise ValueError(f"search space {path} is not valid YAML: {error}") from None
-    return parse_space(data, name=str(path))
+    return parse_space(read_yaml_mapping(path, "search space"), name=str(path))
 
 
 def parse_space(data: Any, name: str = "<search space>") -> SearchSpace:

@@ -22,7 +22,8 @@ from typing import Any
 
 import yaml
 
-from sb3_uav.envs.config import UAVAoIConfig
+from envs.config import UAVAoIConfig
+from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.heuristics import HEURISTICS
 from sb3_uav.learners import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
@@ -354,11 +355,9 @@ def load_preset(name_or_path: str | Path) -> BenchmarkPreset:
             f"({', '.join(sorted(presets))}) or the path of a preset YAML file"
         )
     try:
-        values = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        raise BenchmarkError(f"preset file {str(path)!r} is not valid YAML: {error}") from None
-    if not isinstance(values, dict):
-        raise BenchmarkError(f"preset file {str(path)!r} must hold a mapping")
+        values = read_yaml_mapping(path, "preset file")
+    except ValueError as error:
+        raise BenchmarkError(str(error)) from None
     base = values.pop("base", None)
     if base is not None:
         if base not in presets:

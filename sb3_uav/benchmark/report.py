@@ -20,11 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from envs.config import UAVAoIConfig
 from sb3_uav import plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
-from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.evaluation import METRICS
 
 __all__ = [
@@ -221,7 +220,10 @@ def load_results(out: str | Path) -> BenchmarkResults:
             f"{out} is not a benchmark output folder: {', '.join(missing)} not found "
             "(run `sb3-uav benchmark --out` there first)"
         )
-    values = yaml.safe_load((out / "preset.yaml").read_text(encoding="utf-8"))
+    try:
+        values = read_yaml_mapping(out / "preset.yaml", "the benchmark's preset record")
+    except ValueError as error:
+        raise BenchmarkError(str(error)) from None
     preset = BenchmarkPreset.from_dict(values.pop("name"), values)
     return BenchmarkResults(
         results=read_csv(out / "results.csv", RESULT_COLUMNS),
