@@ -1,7 +1,7 @@
 """Argument helpers shared by the ``sb3-uav`` subcommands, with no heavy imports.
 
-``sb3_uav.cli`` builds its parser from this module, ``envs.config`` and ``argparse`` only, so
-``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
+``sb3_uav.cli`` builds its parser from this module, ``sb3_uav.envs.config`` and ``argparse``
+only, so ``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
 Stable-Baselines3, matplotlib or Optuna; a subcommand imports those when it runs. The
 subcommand modules (``sb3_uav.cli``, ``tuning.cli``, ``sb3_uav.benchmark``) import from here
 and never from each other, so there is no import cycle between them.
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from envs.config import UAVAoIConfig, field_names
+from sb3_uav.envs.config import UAVAoIConfig, field_names
 
 BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without

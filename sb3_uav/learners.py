@@ -33,9 +33,9 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
-from envs.config import UAVAoIConfig
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.cli_args import read_yaml_mapping
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView

@@ -31,8 +31,6 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.save_util import json_to_data
 from stable_baselines3.common.vec_env import VecEnv
 
-from envs.batch import UAVAoIBatch
-from envs.config import UAVAoIConfig
 from sb3_uav.callbacks import (
     CheckpointFiles,
     SafeCheckpointCallback,
@@ -45,6 +43,8 @@ from sb3_uav.callbacks import (
     set_env_rng_state,
 )
 from sb3_uav.cli_args import read_yaml_mapping
+from sb3_uav.envs.batch import UAVAoIBatch
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, check_training_seed
 from sb3_uav.learners import (
     LEARNERS,

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 import yaml
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
 
-from envs import UAVAoIBatch, UAVAoIConfig
-from envs.uav_aoi.joint_observation import core_joint_observations
 from sb3_uav import cli
 from sb3_uav.evaluation import (
     EVAL_SEED_OFFSET,

@@ -26,7 +26,7 @@ from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.learners import get_learner
 
 SCENARIO_PREFIX = "scenario."
-"""Targets under this prefix are fields of ``envs.UAVAoIConfig``, not hyperparameters."""
+"""Targets under this prefix are fields of ``sb3_uav.envs.UAVAoIConfig``, not hyperparameters."""
 
 DISTRIBUTIONS = ("float", "int", "categorical")
 TRANSFORMS: dict[str, Callable[[Any], Any]] = {

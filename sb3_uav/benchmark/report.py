@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from envs.config import UAVAoIConfig
 from sb3_uav import plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
 from sb3_uav.cli_args import read_yaml_mapping
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
 
 __all__ = [
