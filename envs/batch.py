@@ -19,13 +19,10 @@ from gymnasium.utils import seeding
 from . import physics
 from .config import UAVAoIConfig
 from .observation import ObservationLayout, local_observations
-from .validation import check_options, check_seed, real_array
+from .validation import FLOAT_MAX, check_options, check_seed, real_array
 
 RESET_OPTIONS = ("uav_positions", "sensor_positions")
 """The reset options the core reads (positions in metres)."""
-
-# The largest finite float64: an action check ``max |a| <= _FLOAT_MAX`` fails for NaN and inf.
-_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def uplink(
@@ -203,7 +200,7 @@ class UAVAoIBatch:
         actions = real_array(actions, "actions", expected)
         # One reduction finds NaN/inf (the comparison fails for them) and the peak at once.
         peak = float(np.abs(actions).max())
-        if not peak <= _FLOAT_MAX:
+        if not peak <= FLOAT_MAX:
             finite = np.isfinite(actions).all(axis=-1)
             env_idx, uav_idx = np.argwhere(~finite)[0]
             raise ValueError(
@@ -228,10 +225,16 @@ class UAVAoIBatch:
             ``completed`` (B, K), ``agent_reward`` (B, N): the reward each UAV is trained on
             (the team reward in ``reward_mode="team"``, ``r - r_{-n}`` in ``"difference"``).
         """
+        return self._step(*self._checked_actions(actions))
+
+    def _step(
+        self, actions: np.ndarray, peak: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """``step`` with actions already checked: float64 ``(B, N, 2)``, all finite, and
+        ``peak = max |component|`` (the PettingZoo view checks them once, naming the agent)."""
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (the episode has ended or not begun)")
         cfg = self.config
-        actions, peak = self._checked_actions(actions)
         velocities = physics.project_to_unit_disc(actions, max_abs=peak)
         if cfg.wind_std_mps > 0:
             wind_mps = self.np_random.normal(0.0, cfg.wind_std_mps, velocities.shape)

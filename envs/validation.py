@@ -14,7 +14,9 @@ from typing import Any
 import numpy as np
 
 # dtype kinds of real numbers: floats, signed and unsigned integers (bool is kind "b").
-_REAL_KINDS = "fiu"
+REAL_KINDS = "fiu"
+# The largest finite float64: an action check ``max |a| <= FLOAT_MAX`` fails for NaN and inf.
+FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def describe(value: Any) -> str:
@@ -43,7 +45,7 @@ def real_array(value: Any, name: str, shape: tuple[int, ...] | None = None) -> n
         array = np.asarray(value)
     except ValueError as error:  # a ragged nested sequence
         raise ValueError(f"{name} must be {expected}, got a ragged sequence ({error})") from None
-    if array.dtype.kind not in _REAL_KINDS:
+    if array.dtype.kind not in REAL_KINDS:
         raise TypeError(f"{name} must be {expected} (floats or integers), got {describe(value)}")
     if shape is not None and array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")

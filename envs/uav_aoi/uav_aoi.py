@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 
 from ..batch import UAVAoIBatch
 from ..config import UAVAoIConfig
-from ..validation import describe, real_array
+from ..validation import FLOAT_MAX, REAL_KINDS, describe, real_array
 
 
 def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UAVAoIConfig:
@@ -132,23 +132,34 @@ class UAVAoIParallelEnv(ParallelEnv):
         """
         agents = self.agents
         obs, reward, done, info = self.step_joint(self.stack_actions(actions))
+        # One conversion per array (tolist gives Python floats, bools and ints), then the
+        # dicts: indexing a numpy array element by element costs far more per value.
+        mean_aoi = float(info["mean_aoi"])
+        active_sensors = int(np.count_nonzero(info["active"]))
+        per_agent = zip(
+            agents,
+            info["energy"].tolist(),
+            info["collided"].tolist(),
+            info["served"].tolist(),
+            strict=True,
+        )
         agent_infos = {
             agent: {
-                "mean_aoi": float(info["mean_aoi"]),
-                "energy": float(info["energy"][n]),
-                "collided": bool(info["collided"][n]),
-                "served": int(info["served"][n]),
-                "active_sensors": int(info["active"].sum()),
+                "mean_aoi": mean_aoi,
+                "energy": energy,
+                "collided": collided,
+                "served": served,
+                "active_sensors": active_sensors,
                 "team_reward": reward,
             }
-            for n, agent in enumerate(agents)
+            for agent, energy, collided, served in per_agent
         }
         return (
-            {agent: obs[n] for n, agent in enumerate(agents)},
+            dict(zip(agents, obs, strict=True)),
             # The team reward, or each UAV's difference reward (config.reward_mode).
-            {agent: float(info["agent_reward"][n]) for n, agent in enumerate(agents)},
-            {agent: False for agent in agents},
-            {agent: done for agent in agents},
+            dict(zip(agents, info["agent_reward"].tolist(), strict=True)),
+            dict.fromkeys(agents, False),
+            dict.fromkeys(agents, done),
             agent_infos,
         )
 
@@ -166,14 +177,19 @@ class UAVAoIParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
         joint_actions = real_array(joint_actions, "joint action", (self.config.num_uavs, 2))
-        not_finite = ~np.isfinite(joint_actions).all(axis=-1)
-        if not_finite.any():
+        # The core's check, done here once so the message names the agent: one reduction
+        # finds NaN/inf (the comparison fails for them) and the peak the projection reuses.
+        peak = float(np.abs(joint_actions).max())
+        if not peak <= FLOAT_MAX:
+            not_finite = ~np.isfinite(joint_actions).all(axis=-1)
             agent = self.possible_agents[int(np.argmax(not_finite))]
             raise ValueError(
                 f"action of {agent} is not finite: {joint_actions[np.argmax(not_finite)].tolist()}"
             )
-        obs, rewards, truncated, info = self._core.step(joint_actions[None])
-        self._trail_m.append(self._core.uav_positions_m[0].copy())
+        obs, rewards, truncated, info = self._core._step(joint_actions[None], peak)
+        if self.render_mode is not None:
+            # The trail is drawn by render() only.
+            self._trail_m.append(self._core.uav_positions_m[0].copy())
         done = bool(truncated[0])
         if done:
             self.agents = []
@@ -206,7 +222,16 @@ class UAVAoIParallelEnv(ParallelEnv):
             )
         joint = np.empty((self.config.num_uavs, 2), dtype=np.float64)
         for n, agent in enumerate(self.agents):
-            joint[n] = real_array(actions[agent], f"action of {agent}", (2,))
+            action = actions[agent]
+            # The common case, a float or integer array of shape (2,), needs no conversion
+            # first (what real_array would accept and return as float64 anyway).
+            if not (
+                type(action) is np.ndarray
+                and action.shape == (2,)
+                and action.dtype.kind in REAL_KINDS
+            ):
+                action = real_array(action, f"action of {agent}", (2,))
+            joint[n] = action
         return joint
 
     def check_action(self, agent: str, action: Any) -> np.ndarray:
