@@ -22,9 +22,11 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from gymnasium import spaces
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import SENSOR_FEATURES, ObservationLayout
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
 
 if TYPE_CHECKING:
     from sb3_uav.planner import PlannerPolicy
@@ -51,6 +53,11 @@ class HeuristicPolicy(ABC):
             raise ValueError(f"config must be a UAVAoIConfig, got {type(self.config).__name__}")
         self.layout = ObservationLayout.from_config(self.config)
 
+    @property
+    def input_size(self) -> int:
+        """Size of one UAV's input: its local observation (``layout.size``)."""
+        return self.layout.size
+
     def predict(
         self,
         observation: np.ndarray,
@@ -71,10 +78,10 @@ class HeuristicPolicy(ABC):
         single = obs.ndim == 1
         if single:
             obs = obs[None, :]
-        if obs.ndim != 2 or obs.shape[1] != self.layout.size:
+        if obs.ndim != 2 or obs.shape[1] != self.input_size:
             raise ValueError(
-                f"observation must have shape ({self.layout.size},) or (n_slots, "
-                f"{self.layout.size}) for this config, got {np.shape(observation)}"
+                f"observation must have shape ({self.input_size},) or (n_slots, "
+                f"{self.input_size}) for this config, got {np.shape(observation)}"
             )
         actions = self._act(obs).astype(np.float32)
         return (actions[0] if single else actions), None
@@ -235,6 +242,45 @@ class AuctionPolicy(HeuristicPolicy):
         return np.where(valid, np.argmax(same, axis=-1), -1)
 
 
+class JointAuctionPolicy(HeuristicPolicy):
+    """The auction of :class:`AuctionPolicy` run by every UAV on its own, on what it knows
+    after CADTC's message exchange: its *joint* observation (its local observation and those
+    of its ``observed_uavs`` nearest neighbours, ``sb3_uav.envs.uav_aoi.joint_observation``).
+
+    ``AuctionPolicy`` pools the local observations of all N UAVs of an env copy, as a central
+    auctioneer would; here each UAV runs the auction among itself and its neighbours only,
+    over the SNs they observe, and follows what it wins. It is the fully decentralized
+    counterpart, with exactly the information a CADTC actor reads, so it is the teacher
+    of ``sb3_uav.imitation`` for CADTC. Its ``observation_space`` is the joint view's, so
+    ``evaluate_on_heldout`` feeds it joint observations.
+
+    :param config: the scenario; ``None`` uses the defaults.
+    :param distance_weight: weight of the normalised distance in the bid (>= 0), as in
+        ``AuctionPolicy``.
+    """
+
+    def __init__(self, config: UAVAoIConfig | None = None, distance_weight: float = 0.1) -> None:
+        super().__init__(config)
+        self.auction = AuctionPolicy(self.config, distance_weight=distance_weight)
+        self.joint_layout = JointObservationLayout(self.layout.size, self.config.observed_uavs)
+        low, high = self.joint_layout.bounds(*self.layout.bounds())
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+
+    @property
+    def input_size(self) -> int:
+        """Size of one UAV's joint observation."""
+        return self.joint_layout.size
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        layout = self.joint_layout
+        blocks = obs[:, : layout.mask_slice.start].reshape(len(obs), -1, self.layout.size)
+        # A missing neighbour's block is zeros already (no valid SN, so no bid); the mask
+        # is applied anyway so that the rule depends on nothing but what the mask admits.
+        present = np.concatenate([np.ones((len(obs), 1)), obs[:, layout.mask_slice]], axis=1)
+        targets, won = self.auction.assign(blocks * (present[..., None] > 0.5))
+        return self._head_to(targets[:, 0], won[:, 0])
+
+
 def _planner(config: UAVAoIConfig, seed: int | None) -> PlannerPolicy:
     # Imported here: the planner needs scipy, which building the CLI's parser does not.
     from sb3_uav.planner import PlannerPolicy
@@ -246,6 +292,7 @@ HEURISTICS: dict[str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | Pla
     "random": lambda config, seed: RandomPolicy(config, seed=seed),
     "greedy": lambda config, seed: GreedyPolicy(config),
     "auction": lambda config, seed: AuctionPolicy(config),
+    "auction-joint": lambda config, seed: JointAuctionPolicy(config),
     "planner": _planner,
 }
 """Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
@@ -255,7 +302,8 @@ deployable policy (see the module docstring)."""
 def make_heuristic(
     name: str, config: UAVAoIConfig | None = None, seed: int | None = None
 ) -> HeuristicPolicy | PlannerPolicy:
-    """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"`` or ``"planner"``).
+    """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"``, ``"auction-joint"``
+    or ``"planner"``).
 
     ``"planner"`` is the full-information oracle (``sb3_uav.planner.PlannerPolicy``), which
     sees the whole state and is not a deployable policy.

@@ -123,7 +123,7 @@ def merge_hyperparams(base: dict[str, Any], changes: dict[str, Any]) -> dict[str
 
 # Keys of the hyperparameter data that are this project's, not an SB3 constructor's:
 # ``sb3_kwargs`` turns them into SB3 arguments.
-PROJECT_KEYS = ("action_noise", "updates_per_episode")
+PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation")
 # Constructor arguments the caller supplies itself, never hyperparameter data.
 _POSITIONAL = {
     "algorithm": ("self", "policy", "env"),
@@ -190,11 +190,28 @@ def validate_hyperparams(
         if clash:
             problems.append(f"updates_per_episode replaces {clash}: give one or the other")
     problems += _noise_problems(hyperparams.get("action_noise"))
+    problems += _imitation_problems(learner, hyperparams.get("imitation"))
     policy_kwargs = hyperparams.get("policy_kwargs")
     if policy_kwargs is not None:
         problems += _policy_kwargs_problems(learner, policy_kwargs)
     if problems:
         raise ValueError(f"hyperparameters of {algo_name}: " + "; ".join(problems))
+
+
+def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
+    """What is wrong with an ``imitation`` mapping (``sb3_uav.imitation.ImitationSpec``)."""
+    if imitation is None:
+        return []
+    if learner.view.name == "centralized":
+        return [f"imitation warm-starts the per-agent learners only, not {learner.name}"]
+    # Imported here: the spec lives with the code that runs it, which needs torch.
+    from sb3_uav.imitation import ImitationSpec
+
+    try:
+        ImitationSpec.from_mapping(imitation)
+    except (TypeError, ValueError) as error:
+        return [f"hyperparameter {error}"]
+    return []
 
 
 def _constructor_keys(cls: type, role: str) -> set[str]:
@@ -445,6 +462,8 @@ def sb3_kwargs(
     :param episode_length: slots per episode (``config.episode_length``).
     """
     kwargs = copy.deepcopy(hyperparams)
+    # Applied to the built model by make_model, not a constructor argument.
+    kwargs.pop("imitation", None)
     noise = kwargs.pop("action_noise", None)
     if noise is not None:
         kwargs["action_noise"] = _action_noise(noise, action_shape, env_copies, episode_length)
@@ -515,6 +534,7 @@ def make_model(
     n_envs: int | None = None,
     seed: int | None = 0,
     hyperparams: dict[str, Any] | None = None,
+    progress_bar: bool = False,
     **overrides: Any,
 ) -> BaseAlgorithm:
     """A fresh stock SB3 model of learner ``name`` with the project's defaults.
@@ -538,7 +558,10 @@ def make_model(
     :param n_envs: env copies (``None``: ``env.num_copies`` when ``env`` has it, else 1).
     :param seed: seed of the model (and of the env built here).
     :param hyperparams: changes to the defaults as YAML data (what ``--hyperparams FILE``
-        holds), e.g. ``{"batch_size": 256}``.
+        holds), e.g. ``{"batch_size": 256}``. An ``imitation`` section
+        (``sb3_uav.imitation.ImitationSpec``, e.g. ``{"imitation": {"teacher":
+        "auction-joint"}}``) warm-starts the actor by behaviour cloning before it is returned.
+    :param progress_bar: show progress bars of the imitation warm start, if any.
     :param overrides: more changes, applied last: hyperparameters (``learning_starts=100``,
         ``updates_per_episode=2``) and SB3 constructor arguments (``tensorboard_log=``,
         ``device=``, ``verbose=``).
@@ -580,4 +603,12 @@ def make_model(
         env_copies=n_envs,
         episode_length=config.episode_length,
     )
-    return learner.algorithm(learner.policy, env, seed=seed, **kwargs)
+    model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
+    if resolved.get("imitation") is not None:
+        from sb3_uav.imitation import ImitationSpec, pretrain_actor
+
+        spec = ImitationSpec.from_mapping(resolved["imitation"])
+        model.imitation_result = pretrain_actor(
+            model, config, spec, seed=0 if seed is None else seed, progress_bar=progress_bar
+        )
+    return model

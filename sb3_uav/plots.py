@@ -57,6 +57,7 @@ METHOD_COLORS = {
     "random": "tab:gray",
     "greedy": "tab:purple",
     "auction": "tab:brown",
+    "auction-joint": "tab:olive",
 }
 REFERENCE_MARGIN = 0.1
 """How far beyond the worst corner the hypervolume's reference point lies, in units of each

@@ -201,10 +201,11 @@ def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
     return learner.view(config).slots_per_copy
 
 
-def build_model(run: TrainingRun, env: VecEnv) -> BaseAlgorithm:
+def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> BaseAlgorithm:
     """A fresh model of ``run``'s learner with its resolved hyperparameters
-    (:func:`sb3_uav.learners.make_model`, what a Python user builds too)."""
-    return make_model(
+    (:func:`sb3_uav.learners.make_model`, what a Python user builds too), warm-started when
+    they have an ``imitation`` section (``progress_bar``: show that step's bars)."""
+    model = make_model(
         run.algo,
         env,
         config=run.config,
@@ -214,7 +215,16 @@ def build_model(run: TrainingRun, env: VecEnv) -> BaseAlgorithm:
         tensorboard_log=run.tensorboard_log,
         device=run.device,
         verbose=0,
+        progress_bar=progress_bar,
     )
+    imitation = getattr(model, "imitation_result", None)
+    if imitation is not None:
+        logger.info(
+            f"{run.name}: actor warm-started by imitation of {imitation.spec.teacher!r} "
+            f"({imitation.samples} samples, final MSE {imitation.final_loss:.4f}, "
+            f"{imitation.cpu_seconds:.0f} CPU-s)"
+        )
+    return model
 
 
 def train(
@@ -281,7 +291,7 @@ def train(
             )
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed)
     resumed = _load_newest_checkpoint(run, env, checkpoints, resume_without_buffer)
-    model = resumed if resumed is not None else build_model(run, env)
+    model = resumed if resumed is not None else build_model(run, env, progress_bar)
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
 
     num_slots = env.num_envs

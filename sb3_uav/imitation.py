@@ -1,0 +1,236 @@
+"""Warm start: behaviour cloning of a teacher policy into a learner's actor.
+
+Trained from scratch in the authors' regime, CADTC and DDPG plateau about 10 return points
+below the auction heuristic (docs/results.md). A CADTC actor can represent the auction that
+each UAV runs on its own joint observation (:class:`sb3_uav.heuristics.JointAuctionPolicy`,
+``"auction-joint"``), so cloning that rule gives a learner at the heuristic's level in a few
+CPU-minutes, from which reinforcement learning can go on.
+
+:func:`pretrain_actor` rolls the teacher out on training layouts (the core's own generator,
+seeded apart from the held-out evaluation seeds), records what the *student* observes and
+what the *teacher* does, and fits the student's actor to those actions by mean squared error.
+While collecting, a random half of the UAVs add Gaussian noise to the teacher's action each
+slot, so the data also covers states just off the teacher's path, where the student's own
+small errors lead it (DART-style noise injection; without it a cloned policy drifts). The
+target actor is set to the fitted actor, so TD learning starts from it.
+
+The teacher may read another view than the student: the centralized ``"auction"`` pools
+every UAV's local observation while a DDPG student reads only its own, and the ``"planner"``
+oracle reads the whole state. The student then learns what it can of the teacher from its
+own input (the planner, imitated from a local observation, is a poor teacher: its targets
+depend on SNs the student does not see).
+
+Configured as the ``imitation`` section of a learner's hyperparameters (``--hyperparams``,
+a benchmark preset's ``hyperparams``, or ``make_model(..., imitation={...})``), validated by
+:class:`ImitationSpec`.
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium.utils import seeding
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from tqdm.auto import tqdm
+
+from sb3_uav.envs.batch import UAVAoIBatch
+from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, sees_state
+from sb3_uav.heuristics import HEURISTICS, make_heuristic
+
+# Layouts stepped together while collecting.
+_COLLECT_BATCH = 64
+
+
+@dataclass(frozen=True)
+class ImitationSpec:
+    """How :func:`pretrain_actor` warm-starts an actor (the ``imitation`` hyperparameters).
+
+    :param teacher: a baseline of ``sb3_uav.heuristics.HEURISTICS`` (``"auction-joint"``:
+        the decentralized auction on CADTC's input).
+    :param episodes: teacher episodes recorded (>= 1), ``episodes * N`` UAV-episodes of
+        ``episode_length`` samples each.
+    :param gradient_steps: actor updates (>= 1).
+    :param batch_size: samples per update (>= 1).
+    :param learning_rate: Adam's step size (> 0).
+    :param exploration_sigma: std of the Gaussian noise a random half of the UAVs add to the
+        teacher's normalised action each slot while recording (>= 0; 0: the teacher's own
+        states only).
+    """
+
+    teacher: str = "auction-joint"
+    episodes: int = 384
+    gradient_steps: int = 3000
+    batch_size: int = 1024
+    learning_rate: float = 1.0e-3
+    exploration_sigma: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.teacher not in HEURISTICS or self.teacher == "random":
+            choices = sorted(name for name in HEURISTICS if name != "random")
+            raise ValueError(f"imitation.teacher must be one of {choices}, got {self.teacher!r}")
+        for name in ("episodes", "gradient_steps", "batch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise ValueError(f"imitation.{name} must be an integer >= 1, got {value!r}")
+        if not np.isfinite(self.learning_rate) or self.learning_rate <= 0:
+            raise ValueError(
+                f"imitation.learning_rate must be a finite number > 0, got {self.learning_rate!r}"
+            )
+        if not np.isfinite(self.exploration_sigma) or self.exploration_sigma < 0:
+            raise ValueError(
+                "imitation.exploration_sigma must be a finite number >= 0, got "
+                f"{self.exploration_sigma!r}"
+            )
+
+    @classmethod
+    def from_mapping(cls, values: dict[str, Any]) -> ImitationSpec:
+        """The spec of a YAML mapping, with a clear error for an unknown key."""
+        if not isinstance(values, dict):
+            raise ValueError(f"imitation must be a mapping, got {type(values).__name__}")
+        known = {field.name for field in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"imitation: unknown key(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ImitationResult:
+    """What :func:`pretrain_actor` did.
+
+    :param spec: the settings used.
+    :param samples: (observation, action) pairs recorded.
+    :param final_loss: mean squared error of the last 100 updates.
+    :param cpu_seconds: process CPU time of collecting and fitting.
+    """
+
+    spec: ImitationSpec
+    samples: int
+    final_loss: float
+    cpu_seconds: float
+
+
+def collect_demonstrations(
+    teacher: Any,
+    student: Any,
+    config: UAVAoIConfig,
+    episodes: int,
+    seed: int,
+    exploration_sigma: float,
+    progress_bar: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(observations, actions)``: the student's inputs and the teacher's actions, one row
+    per UAV-slot, on ``episodes`` training layouts.
+
+    :param teacher: a heuristic (``predict``) or an oracle (``sees_state``).
+    :param student: the model whose inputs are recorded (its view from ``check_model``).
+    :param config: the scenario.
+    :param episodes: layouts rolled out (>= 1).
+    :param seed: seed of the layouts and the noise, in ``[0, EVAL_SEED_OFFSET)`` so that
+        no held-out layout is recorded.
+    :param exploration_sigma: see :class:`ImitationSpec`.
+    :param progress_bar: show a tqdm bar over the slots stepped.
+    """
+    if not 0 <= seed < EVAL_SEED_OFFSET:
+        raise ValueError(f"seed must be in [0, {EVAL_SEED_OFFSET}), got {seed}")
+    student_fn = check_model(student, config).observation_fn
+    oracle = sees_state(teacher)
+    teacher_fn = None if oracle else check_model(teacher, config).observation_fn
+    rng, _ = seeding.np_random(seed)
+    num_uavs = config.num_uavs
+    observations, actions = [], []
+    remaining = int(episodes)
+    with tqdm(
+        total=-(-remaining // _COLLECT_BATCH) * config.episode_length,
+        disable=not progress_bar,
+        desc="imitation: record",
+        unit="slot",
+    ) as bar:
+        while remaining > 0:
+            batch_size = min(remaining, _COLLECT_BATCH)
+            remaining -= batch_size
+            core = UAVAoIBatch(config, num_envs=batch_size)
+            core.np_random = rng
+            local = core.reset()
+            for _ in range(config.episode_length):
+                student_obs = local if student_fn is None else student_fn(core)
+                if oracle:
+                    action = teacher.act_on_state(core)
+                else:
+                    teacher_obs = local if teacher_fn is None else teacher_fn(core)
+                    action, _ = teacher.predict(teacher_obs.reshape(batch_size * num_uavs, -1))
+                action = np.asarray(action, dtype=np.float32).reshape(batch_size, num_uavs, 2)
+                observations.append(student_obs.reshape(batch_size * num_uavs, -1))
+                actions.append(action.reshape(batch_size * num_uavs, 2))
+                explores = rng.random((batch_size, num_uavs, 1)) < 0.5
+                noise = rng.normal(0.0, exploration_sigma, action.shape) * explores
+                local, _, _, _ = core.step(np.clip(action + noise, -1.0, 1.0))
+                bar.update(1)
+    return (
+        np.concatenate(observations).astype(np.float32),
+        np.concatenate(actions).astype(np.float32),
+    )
+
+
+def pretrain_actor(
+    model: OffPolicyAlgorithm,
+    config: UAVAoIConfig,
+    spec: ImitationSpec | None = None,
+    seed: int = 0,
+    progress_bar: bool = False,
+) -> ImitationResult:
+    """Fit ``model``'s actor (and target actor) to ``spec.teacher``'s actions; see the module
+    docstring. Works for the per-agent TD3/DDPG learners (CADTC, CADTC-noSC, DDPG, TD3).
+
+    :param model: a TD3/DDPG model on a per-agent view of ``config``.
+    :param config: the scenario.
+    :param spec: the settings (``None``: the defaults).
+    :param seed: seed of the recorded layouts, the noise and the minibatches.
+    :param progress_bar: show tqdm bars.
+    """
+    spec = spec if spec is not None else ImitationSpec()
+    actor = getattr(getattr(model, "policy", None), "actor", None)
+    target = getattr(getattr(model, "policy", None), "actor_target", None)
+    if actor is None or target is None or len(model.observation_space.shape) != 1:
+        raise ValueError(
+            "pretrain_actor needs a TD3/DDPG model on a per-agent view (CADTC, CADTC-noSC, "
+            f"DDPG, TD3), got {type(model).__name__} with observations "
+            f"{model.observation_space.shape}"
+        )
+    started = time.process_time()
+    teacher = make_heuristic(spec.teacher, config, seed)
+    observations, actions = collect_demonstrations(
+        teacher, model, config, spec.episodes, seed, spec.exploration_sigma, progress_bar
+    )
+    inputs = th.as_tensor(observations, device=model.device)
+    labels = th.as_tensor(actions, device=model.device).clamp(-1.0, 1.0)
+    generator = th.Generator().manual_seed(seed)
+    optimizer = th.optim.Adam(actor.parameters(), lr=spec.learning_rate)
+    recent: collections.deque[float] = collections.deque(maxlen=100)
+    model.policy.set_training_mode(True)
+    for _ in tqdm(
+        range(spec.gradient_steps), disable=not progress_bar, desc="imitation: fit", unit="step"
+    ):
+        batch = th.randint(0, len(inputs), (spec.batch_size,), generator=generator)
+        loss = th.nn.functional.mse_loss(actor(inputs[batch]), labels[batch])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        recent.append(loss.item())
+    model.policy.set_training_mode(False)
+    target.load_state_dict(actor.state_dict())
+    return ImitationResult(
+        spec=spec,
+        samples=len(inputs),
+        final_loss=float(np.mean(recent)),
+        cpu_seconds=time.process_time() - started,
+    )

@@ -1,0 +1,121 @@
+"""The decentralized auction teacher and the behaviour-cloning warm start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.uav_aoi.joint_observation import joint_observations
+
+from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, evaluate_on_heldout
+from sb3_uav.heuristics import AuctionPolicy, JointAuctionPolicy, make_heuristic
+from sb3_uav.imitation import ImitationSpec, collect_demonstrations, pretrain_actor
+from sb3_uav.learners import make_model, validate_hyperparams
+
+SMALL = {"episodes": 4, "gradient_steps": 20, "batch_size": 64}
+
+
+def test_joint_auction_with_every_uav_a_neighbour_is_the_pooled_auction():
+    # With N = observed_uavs + 1 each UAV's joint observation holds the whole team: its own
+    # auction then has the same bidders and SNs as AuctionPolicy's pooled one (only the
+    # order of the bidders differs, which matters only for exact ties).
+    config = UAVAoIConfig(num_uavs=3, observed_uavs=2, observed_sensors=2)
+    core = UAVAoIBatch(config, num_envs=40)
+    local = core.reset(seed=3)
+    joint = joint_observations(local, core.uav_positions_m, config.observed_uavs)
+    pooled, _ = AuctionPolicy(config).predict(local.reshape(-1, local.shape[-1]))
+    decentralized, _ = JointAuctionPolicy(config).predict(joint.reshape(-1, joint.shape[-1]))
+    np.testing.assert_allclose(decentralized, pooled, atol=1e-6)
+
+
+def test_joint_auction_without_neighbours_bids_on_its_own_sensors_only():
+    config = UAVAoIConfig(num_uavs=1, observed_uavs=2)
+    policy = JointAuctionPolicy(config)
+    core = UAVAoIBatch(config, num_envs=8)
+    local = core.reset(seed=0)
+    joint = joint_observations(local, core.uav_positions_m, config.observed_uavs)
+    alone, _ = AuctionPolicy(config).predict(local.reshape(-1, local.shape[-1]))
+    actions, _ = policy.predict(joint.reshape(-1, joint.shape[-1]))
+    np.testing.assert_allclose(actions, alone, atol=1e-6)
+
+
+def test_joint_auction_reads_the_joint_view_and_rejects_local_observations():
+    config = UAVAoIConfig()
+    policy = make_heuristic("auction-joint", config)
+    assert check_model(policy, config).view == "joint"
+    with pytest.raises(ValueError, match="observation must have shape"):
+        policy.predict(np.zeros((5, policy.layout.size)))
+    result = evaluate_on_heldout(policy, config, n_episodes=4, seed=0)
+    assert np.all(np.isfinite(result.episode_return))
+
+
+def test_demonstrations_label_the_students_inputs_with_the_teachers_actions():
+    config = UAVAoIConfig()
+    teacher = JointAuctionPolicy(config)
+    student = make_model("cadtc", config=config, n_envs=1, seed=0)
+    observations, actions = collect_demonstrations(teacher, student, config, 3, 0, 0.3)
+    assert observations.shape == (3 * config.episode_length * config.num_uavs, teacher.input_size)
+    # Student and teacher read the same view here, so each label is the teacher's action on
+    # the recorded input (the exploration noise changes the states visited, not the labels).
+    np.testing.assert_allclose(teacher.predict(observations)[0], actions, atol=1e-6)
+    again = collect_demonstrations(teacher, student, config, 3, 0, 0.3)
+    np.testing.assert_array_equal(again[0], observations)
+    other = collect_demonstrations(teacher, student, config, 3, 1, 0.3)
+    assert not np.array_equal(other[0], observations)
+
+
+def test_demonstrations_never_use_held_out_layouts():
+    config = UAVAoIConfig()
+    student = make_model("ddpg", config=config, n_envs=1, seed=0)
+    with pytest.raises(ValueError, match="seed must be in"):
+        collect_demonstrations(AuctionPolicy(config), student, config, 1, EVAL_SEED_OFFSET, 0.0)
+
+
+def test_pretraining_fits_the_actor_and_copies_it_to_the_target():
+    config = UAVAoIConfig()
+    model = make_model("ddpg", config=config, n_envs=1, seed=0)
+    teacher = AuctionPolicy(config)
+    observations, actions = collect_demonstrations(teacher, model, config, 4, 5, 0.3)
+    inputs = th.as_tensor(observations)
+
+    def error() -> float:
+        with th.no_grad():
+            return float(((model.actor(inputs) - th.as_tensor(actions)) ** 2).mean())
+
+    before = error()
+    spec = ImitationSpec(teacher="auction", episodes=4, gradient_steps=300, batch_size=64)
+    result = pretrain_actor(model, config, spec, seed=5)
+    assert error() < 0.7 * before
+    assert result.samples == len(observations)
+    for fitted, target in zip(
+        model.actor.parameters(), model.actor_target.parameters(), strict=True
+    ):
+        assert th.equal(fitted, target)
+
+
+def test_make_model_warm_starts_from_the_imitation_section():
+    config = UAVAoIConfig()
+    model = make_model("cadtc", config=config, n_envs=1, seed=0, imitation=SMALL)
+    assert model.imitation_result.spec == ImitationSpec(**SMALL)
+    assert model.imitation_result.samples == 4 * config.episode_length * config.num_uavs
+
+
+@pytest.mark.parametrize(
+    ("imitation", "message"),
+    [
+        ({"teacher": "random"}, "imitation.teacher must be one of"),
+        ({"episodes": 0}, "imitation.episodes must be an integer >= 1"),
+        ({"learning_rate": -1.0}, "imitation.learning_rate must be a finite number > 0"),
+        ({"epochs": 3}, r"unknown key\(s\) \['epochs'\]"),
+        ([1, 2], "imitation must be a mapping"),
+    ],
+)
+def test_bad_imitation_sections_are_refused_before_anything_runs(imitation, message):
+    with pytest.raises(ValueError, match=message):
+        validate_hyperparams("cadtc", {"imitation": imitation})
+
+
+def test_imitation_is_refused_for_the_centralized_learners():
+    with pytest.raises(ValueError, match="per-agent learners only, not maddpg"):
+        validate_hyperparams("maddpg", {"imitation": {}})
