@@ -15,19 +15,12 @@ on ``sys.path``, and no ``envs`` of the user's own before it): ``import envs`` a
 """
 
 if __name__ == "envs":
-    # Loaded by the old name: hand out the installed package and every one of its modules
-    # under the old names too (all imported now, so no later ``import envs.X`` loads a second
-    # copy from this folder, whose classes would fail isinstance checks against the first's).
-    # The import system returns what sys.modules holds for "envs" once this body has run.
-    import pkgutil
-    import sys
-    from importlib import import_module
+    # Loaded by the old name: hand out the installed package, and its modules as envs.X (no
+    # later ``import envs.X`` loads a second copy from this folder, whose classes would fail
+    # isinstance checks against the first's).
+    from sb3_uav._aliases import alias_package
 
-    _package = import_module("sb3_uav.envs")
-    _modules = [_package.__name__]
-    _modules += [m.name for m in pkgutil.walk_packages(_package.__path__, "sb3_uav.envs.")]
-    for _module in _modules:
-        sys.modules[_module.removeprefix("sb3_uav.")] = import_module(_module)
+    alias_package("envs", "sb3_uav.envs")
 else:
     from .batch import UAVAoIBatch
     from .config import UAVAoIConfig

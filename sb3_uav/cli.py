@@ -5,7 +5,7 @@ adding its arguments and a function running it, registered with ``register_subco
 Arguments that build the scenario (``--config``, ``--set``, ``--aoi-weight``) come from
 ``add_config_arguments`` / ``config_from_args`` so every subcommand reads configs the same
 way. This module delivers ``evaluate``, ``train`` and ``benchmark`` and registers ``tune``
-(``tuning.cli``)::
+(``sb3_uav.tuning.cli``)::
 
     sb3-uav evaluate --policy greedy --episodes 100 --seed 0 [--json] [--config file.yaml]
                      [--set num_uavs=3 ...] [--aoi-weight 0.5] [--no-progress]
@@ -38,7 +38,7 @@ from sb3_uav.cli_args import (
     positive_int,
 )
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
-from tuning.cli import TUNE
+from sb3_uav.tuning.cli import TUNE
 
 if TYPE_CHECKING:
     from sb3_uav.envs.config import UAVAoIConfig

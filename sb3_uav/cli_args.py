@@ -3,8 +3,8 @@
 ``sb3_uav.cli`` builds its parser from this module, ``sb3_uav.envs.config`` and ``argparse``
 only, so ``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
 Stable-Baselines3, matplotlib or Optuna; a subcommand imports those when it runs. The
-subcommand modules (``sb3_uav.cli``, ``tuning.cli``, ``sb3_uav.benchmark``) import from here
-and never from each other, so there is no import cycle between them.
+subcommand modules (``sb3_uav.cli``, ``sb3_uav.tuning.cli``, ``sb3_uav.benchmark``) import
+from here and never from each other, so there is no import cycle between them.
 """
 
 from __future__ import annotations

@@ -23,12 +23,12 @@ from sb3_uav.cli_args import BUILTIN_LEARNERS
 
 ROOT = Path(__file__).resolve().parents[1]
 DISTRIBUTION = "sb3-uav"
-SOURCES = {"envs": "sb3_uav.envs", "sb3_uav": "sb3_uav", "tuning": "tuning"}
+SOURCES = {"envs": "sb3_uav.envs", "sb3_uav": "sb3_uav", "tuning": "sb3_uav.tuning"}
 """The source folders and the packages they install as (pyproject.toml's package-dir)."""
-PACKAGES = ("sb3_uav", "tuning")
-"""The top-level names the project installs (no ``envs``: the name collides)."""
-PACKAGE_EXTRAS = {"sb3_uav": (), "tuning": ("tuning",)}
-"""The extras whose requirements a package may import besides the core ones."""
+PACKAGES = ("sb3_uav",)
+"""The top-level names the project installs (no ``envs``, no ``tuning``: the names collide)."""
+FOLDER_EXTRAS = {"envs": (), "sb3_uav": (), "tuning": ("tuning",)}
+"""The extras whose requirements a source folder's modules may import besides the core ones."""
 CLI_MODULE = "sb3_uav.cli"
 HEAVY = ("torch", "stable_baselines3", "matplotlib", "optuna")
 """Modules that ``sb3-uav --help`` and ``sb3-uav COMMAND --help`` must not import."""
@@ -180,7 +180,7 @@ def _from_names(path: Path, line: int) -> list[ast.alias]:
 def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
     """One line per third-party import of envs/, sb3_uav/ or tuning/ that the requirements
     do not provide where it is imported (empty: all declared). An import of the old top-level
-    ``envs`` is one: no distribution provides it.
+    ``envs`` or ``tuning`` is one: no distribution provides it.
 
     envs/ and sb3_uav/ may import core requirements only, tuning/ also the ``tuning`` extra.
     Besides, a module of sb3_uav that documents an extra (``sb3-uav[EXTRA]`` in its
@@ -194,7 +194,7 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
     cli_modules = cli_import_closure(files)
     problems = []
     for module, path in files.items():
-        package = module.split(".")[0]
+        folder = path.relative_to(ROOT).parts[0]
         documented = [extra for extra in extras if f"{DISTRIBUTION}[{extra}]" in docstring_of(path)]
         for found in imports_of(path):
             if not is_third_party(found.name):
@@ -204,8 +204,8 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
                 problems.append(f"{found.where()}: {found.name!r} is not installed")
                 continue
             core_only = module in cli_modules and not found.lazy
-            extras_allowed = [] if core_only else list(PACKAGE_EXTRAS[package])
-            if package == "sb3_uav" and found.lazy:
+            extras_allowed = [] if core_only else list(FOLDER_EXTRAS[folder])
+            if folder == "sb3_uav" and found.lazy:
                 extras_allowed += documented
             allowed = set(declared[""])
             for extra in extras_allowed:
@@ -287,9 +287,10 @@ def test_envs_never_imports_torch_or_stable_baselines3():
 def test_the_cli_closure_is_followed():
     closure = cli_import_closure(project_files())
     assert {"sb3_uav.cli", "sb3_uav.cli_args", "sb3_uav.envs", "sb3_uav.envs.config"} <= closure
-    # envs/ imports its modules relatively.
-    assert {"sb3_uav.envs.batch", "sb3_uav.envs.uav_aoi.uav_aoi", "tuning.cli"} <= closure
-    assert "tuning.study" not in closure and "sb3_uav.learners" not in closure
+    # envs/ and tuning/ import their modules relatively.
+    assert {"sb3_uav.envs.batch", "sb3_uav.envs.uav_aoi.uav_aoi", "sb3_uav.tuning.cli"} <= closure
+    assert "sb3_uav.tuning" in closure  # tuning/cli.py: from . import SAMPLERS
+    assert "sb3_uav.tuning.study" not in closure and "sb3_uav.learners" not in closure
 
 
 def run_python(script: str, *argv: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -373,13 +374,23 @@ def run_without_tuning(body: str, *argv: str, cwd: Path = ROOT) -> subprocess.Co
 CLI = "from sb3_uav.cli import main\nsys.exit(main(sys.argv[1:]))"
 
 
+TUNING_WITHOUT_OPTUNA = ("sb3_uav.tuning", "sb3_uav.tuning.cli", "sb3_uav.tuning.samplers")
+"""The modules of tuning/ that import without the ``tuning`` extra (the CLI needs the first two)."""
+
+
 def test_core_modules_import_without_the_tuning_extra():
-    modules = [m for m in project_files() if m.split(".")[0] == "sb3_uav"]
+    files = project_files()
+    modules = [m for m, path in files.items() if not path.is_relative_to(ROOT / "tuning")]
+    assert set(TUNING_WITHOUT_OPTUNA) <= set(files)
+    modules += TUNING_WITHOUT_OPTUNA
     done = run_without_tuning(
         f"""
         import importlib
         for module in {modules!r}:
             importlib.import_module(module)
+        # The old name in a checkout, too.
+        import tuning, tuning.cli
+        assert tuning.cli is importlib.import_module("sb3_uav.tuning.cli")
         print("ok")
         """
     )
@@ -432,13 +443,40 @@ def test_the_pyproject_lists_every_package_folder():
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
         "setuptools"
     ]
-    assert setuptools["package-dir"] == {"sb3_uav.envs": "envs"}
+    assert setuptools["package-dir"] == {
+        package: folder for folder, package in SOURCES.items() if package != folder
+    }
     folders = {module for module, path in project_files().items() if path.name == "__init__.py"}
     assert sorted(setuptools["packages"]) == sorted(folders)
+    # Package data is named by the installed package.
+    assert setuptools["package-data"]["sb3_uav.tuning"] == ["spaces/*.yaml"]
 
+
+ONE_COPY = """
+import importlib
+import sys
+from pathlib import Path
+
+
+def one_copy(old, new):
+    # Each old name in sys.modules is the new module itself, each loaded new module imports by
+    # its old name as itself (keeping its own spec), and no file is loaded as two modules.
+    for name, module in list(sys.modules.items()):
+        if name == old or name.startswith(old + "."):
+            assert module is sys.modules[new + name.removeprefix(old)], name
+    for name, module in list(sys.modules.items()):
+        if name == new or name.startswith(new + "."):
+            assert importlib.import_module(old + name.removeprefix(new)) is module, name
+            assert module.__spec__.name == name, (name, module.__spec__.name)
+    modules = {id(m): m for m in sys.modules.values() if m is not None}.values()
+    files = [Path(m.__file__).resolve() for m in modules if getattr(m, "__file__", None)]
+    folder = Path(old).resolve()
+    files = [f for f in files if f.is_relative_to(folder)]
+    assert len(files) == len(set(files)), sorted(map(str, files))
+"""
+"""Checks that an old top-level name of a checkout and the installed package share modules."""
 
 OLD_NAME = """
-import sys
 import envs
 import envs.config
 from envs.uav_aoi.rendering import save_episode_gif
@@ -452,10 +490,7 @@ assert envs.config.UAVAoIConfig is sb3_uav.envs.UAVAoIConfig
 assert envs.UAVAoIConfig.__module__ == "sb3_uav.envs.config"
 assert save_episode_gif is rendering.save_episode_gif
 assert isinstance(envs.uav_aoi_v0.parallel_env(), UAVAoIParallelEnv)
-new = sorted(m for m in sys.modules if m.startswith("sb3_uav.envs"))
-old = sorted(m for m in sys.modules if m == "envs" or m.startswith("envs."))
-assert old == [m.removeprefix("sb3_uav.") for m in new], (old, new)
-assert all(sys.modules[m] is sys.modules["sb3_uav." + m] for m in old)
+one_copy("envs", "sb3_uav.envs")
 assert not {"torch", "stable_baselines3"} & set(sys.modules)
 
 import gymnasium as gym
@@ -471,38 +506,89 @@ print("ok")
 @pytest.mark.parametrize("first", ["envs", "sb3_uav.envs"])
 def test_the_old_name_envs_is_the_installed_package_in_a_checkout(first):
     # Either name imported first: the other then names the same modules.
-    done = run_python(f"import {first}\n{OLD_NAME}", "-W", "error")
+    done = run_python(f"{ONE_COPY}\nimport {first}\n{OLD_NAME}", "-W", "error")
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "ok"
 
 
-USERS_ENVS = """
+OLD_TUNING_NAME = """
+import tuning
+import tuning.cli
+from tuning.samplers import load_space
+import sb3_uav.tuning
+import sb3_uav.tuning.cli
+from sb3_uav.tuning import samplers
+from sb3_uav.cli import SUBCOMMANDS
+
+assert tuning is sb3_uav.tuning and tuning.cli is sb3_uav.tuning.cli
+assert tuning.samplers is samplers and load_space is samplers.load_space
+assert tuning.SAMPLERS is sb3_uav.tuning.SAMPLERS
+assert SUBCOMMANDS["tune"] is tuning.cli.TUNE
+assert load_space("ddpg").parameters  # the package data of sb3_uav.tuning
+one_copy("tuning", "sb3_uav.tuning")
+# Optuna is loaded by the modules that need it only, as before.
+assert ("optuna" in sys.modules) == (FIRST == "tuning.study")
+
+import tuning.study
+from sb3_uav.tuning.objective import Objective
+
+assert tuning.study is sb3_uav.tuning.study and tuning.study.Objective is Objective
+assert tuning.study.__name__ == "sb3_uav.tuning.study"
+one_copy("tuning", "sb3_uav.tuning")
+try:
+    import tuning.no_such_module
+except ModuleNotFoundError as error:
+    assert error.name == "tuning.no_such_module", error.name
+else:
+    raise AssertionError("imported a module that does not exist")
+print("ok")
+"""
+"""The old name ``tuning`` in a source checkout: the same module objects, not copies."""
+
+
+@pytest.mark.parametrize("first", ["tuning", "sb3_uav.tuning", "tuning.study"])
+def test_the_old_name_tuning_is_the_installed_package_in_a_checkout(first):
+    script = f"{ONE_COPY}\nFIRST = {first!r}\nimport {first}\n{OLD_TUNING_NAME}"
+    done = run_python(script, "-W", "error")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+USERS_PACKAGES = """
 import sys
 from sb3_uav.envs import UAVAoIConfig
 import sb3_uav.vec_env
+from sb3_uav.cli import SUBCOMMANDS
+from sb3_uav.tuning import SAMPLERS
+from sb3_uav.tuning.samplers import load_space
 import envs
+import tuning
 
 assert envs.OWNER == "the user", envs.__file__
+assert tuning.OWNER == "the user", tuning.__file__
 assert UAVAoIConfig().num_uavs == 5
+assert "tune" in SUBCOMMANDS and "tpe" in SAMPLERS
+assert load_space("cadtc").parameters  # the package data of sb3_uav.tuning
 print(sb3_uav.__file__)
 """
-"""Run in a project of the user's with its own envs/ package."""
+"""Run in a project of the user's with its own envs/ and tuning/ packages."""
 
 
 def users_project(tmp_path: Path) -> Path:
     project = tmp_path / "project"
-    (project / "envs").mkdir(parents=True)
-    (project / "envs" / "__init__.py").write_text('OWNER = "the user"\n', encoding="utf-8")
+    for name in ("envs", "tuning"):
+        (project / name).mkdir(parents=True)
+        (project / name / "__init__.py").write_text('OWNER = "the user"\n', encoding="utf-8")
     return project
 
 
-def test_a_users_envs_folder_does_not_shadow_the_installed_package(tmp_path):
-    done = run_python(USERS_ENVS, cwd=users_project(tmp_path))
+def test_a_users_envs_and_tuning_folders_do_not_shadow_the_installed_packages(tmp_path):
+    done = run_python(USERS_PACKAGES, cwd=users_project(tmp_path))
     assert done.returncode == 0, done.stderr
 
 
 @pytest.mark.slow
-def test_the_wheel_has_no_top_level_envs_and_works_beside_a_users_envs(tmp_path):
+def test_the_wheel_has_only_sb3_uav_and_works_beside_a_users_envs_and_tuning(tmp_path):
     # Built from a copy of the sources, so the build leaves nothing in the checkout.
     source = tmp_path / "source"
     for name in ("pyproject.toml", "README.md"):
@@ -528,6 +614,8 @@ def test_the_wheel_has_no_top_level_envs_and_works_beside_a_users_envs(tmp_path)
         f"{module.replace('.', '/')}{'/__init__' if path.name == '__init__.py' else ''}.py"
         for module, path in project_files().items()
     }
+    spaces = {name for name in names if name.startswith("sb3_uav/tuning/spaces/")}
+    assert spaces == {f"sb3_uav/tuning/spaces/{p.name}" for p in ROOT.glob("tuning/spaces/*.yaml")}
 
     # The wheel's files in a fresh virtual environment (pip --target never touches this
     # environment's installation); the dependencies are this environment's site-packages,
@@ -549,7 +637,7 @@ def test_the_wheel_has_no_top_level_envs_and_works_beside_a_users_envs(tmp_path)
         "\n".join([str(site), *dependencies]) + "\n", encoding="utf-8"
     )
     done = subprocess.run(
-        [python, "-c", USERS_ENVS],
+        [python, "-c", USERS_PACKAGES],
         cwd=users_project(tmp_path),
         capture_output=True,
         text=True,

@@ -231,7 +231,7 @@ def test_bad_hyperparams_are_refused_before_anything_is_built(tmp_path, capsys):
     with pytest.raises(ValueError, match="'seed' is given by sb3-uav itself"):
         small_run(tmp_path, hyperparams={"seed": 3})
     # The fixed hyperparameters of a tuning study are checked before its first trial.
-    from tuning.objective import TuningSetup
+    from sb3_uav.tuning.objective import TuningSetup
 
     with pytest.raises(ValueError, match="'batch_sise'"):
         TuningSetup("ddpg", config=SMALL, hyperparams={"batch_sise": 64})

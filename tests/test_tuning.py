@@ -12,27 +12,17 @@ import os
 import numpy as np
 import optuna
 import pytest
+import sb3_uav.tuning.cli  # registers `sb3-uav tune`
+import sb3_uav.tuning.objective
 import torch
 import yaml
 from optuna.trial import TrialState
 from sb3_uav.envs import UAVAoIConfig
-
-import tuning.cli  # registers `sb3-uav tune`
-import tuning.objective
-from sb3_uav import cli
-from sb3_uav.learners import (
-    LEARNERS,
-    default_hyperparams,
-    load_hyperparams,
-    merge_hyperparams,
-    sb3_kwargs,
-)
-from sb3_uav.training import TrainingRun, train
-from tuning import PRUNERS, SAMPLERS
-from tuning.objective import DivergenceGuard, Objective, TuningSetup
-from tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
-from tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage, normalise_url
-from tuning.study import (
+from sb3_uav.tuning import PRUNERS, SAMPLERS
+from sb3_uav.tuning.objective import DivergenceGuard, Objective, TuningSetup
+from sb3_uav.tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
+from sb3_uav.tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage, normalise_url
+from sb3_uav.tuning.study import (
     SETUP_ATTR,
     export_hyperparams,
     make_pruner,
@@ -42,6 +32,16 @@ from tuning.study import (
     run_study,
     write_plots,
 )
+
+from sb3_uav import cli
+from sb3_uav.learners import (
+    LEARNERS,
+    default_hyperparams,
+    load_hyperparams,
+    merge_hyperparams,
+    sb3_kwargs,
+)
+from sb3_uav.training import TrainingRun, train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
@@ -305,11 +305,11 @@ def test_divergence_guard_stops_on_a_huge_loss():
 
     guard = DivergenceGuard(max_loss=1e10)
     guard.init_callback(Model())
-    with pytest.raises(tuning.objective.TrialDiverged, match="critic_loss = 3e"):
+    with pytest.raises(sb3_uav.tuning.objective.TrialDiverged, match="critic_loss = 3e"):
         guard.on_rollout_start()
     Logger.name_to_value = {"train/critic_loss": float("nan")}
     Model._n_updates = 2
-    with pytest.raises(tuning.objective.TrialDiverged, match="critic_loss = nan"):
+    with pytest.raises(sb3_uav.tuning.objective.TrialDiverged, match="critic_loss = nan"):
         guard.on_rollout_start()
 
 
@@ -326,7 +326,7 @@ def test_interrupted_sqlite_study_resumes_and_reaches_its_trial_count(
             raise KeyboardInterrupt
         return train(*args, **kwargs)
 
-    monkeypatch.setattr(tuning.objective, "train", interrupted_train)
+    monkeypatch.setattr(sb3_uav.tuning.objective, "train", interrupted_train)
     study = new_study(tmp_path, setup)
     with pytest.raises(KeyboardInterrupt):
         run_study(study, Objective(setup, tmp_path / "runs"), n_trials=3)

@@ -18,15 +18,14 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 from sb3_uav.envs import UAVAoIConfig
-
-from tuning.objective import TuningSetup
-from tuning.storage import make_storage
-from tuning.study import open_study, write_plots
+from sb3_uav.tuning.objective import TuningSetup
+from sb3_uav.tuning.storage import make_storage
+from sb3_uav.tuning.study import open_study, write_plots
 
 URL = os.environ.get("SB3_UAV_TEST_POSTGRES_URL")
 
-WORKER = "import sys, tuning.cli; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
-"""A worker: `sb3-uav tune` with the tune subcommand registered by importing tuning.cli."""
+WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+"""A worker: `sb3-uav tune` (sb3_uav.cli registers the subcommand of sb3_uav.tuning.cli)."""
 
 BUDGET = [
     "--algo", "ddpg", "--timesteps", "240", "--n-envs", "2", "--eval-freq", "80",

@@ -1,10 +1,10 @@
 """``sb3-uav tune``: Optuna studies of a learner's hyperparameters or of the AoI/energy front.
 
 ``TUNE`` is the subcommand; ``sb3_uav.cli`` registers it. Only the standard library,
-``sb3_uav.cli_args`` and ``tuning`` (names, no Optuna) are imported at module level: Optuna
-(the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``) and torch load when the subcommand
-runs, so ``sb3-uav`` and ``sb3-uav tune --help`` work without Optuna, and ``sb3-uav tune``
-without it says which extra to install. Example::
+``sb3_uav.cli_args`` and ``sb3_uav.tuning`` (names, no Optuna) are imported at module level:
+Optuna (the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``) and torch load when the
+subcommand runs, so ``sb3-uav`` and ``sb3-uav tune --help`` work without Optuna, and
+``sb3-uav tune`` without it says which extra to install. Example::
 
     sb3-uav tune --algo cadtc --n-trials 50 --env-steps 10000 --seeds-per-trial 2 \\
         --storage postgresql://user:password@db-host/studies --export best.yaml
@@ -31,7 +31,8 @@ from sb3_uav.cli_args import (
     non_negative_int,
     positive_int,
 )
-from tuning import OBJECTIVES, PRUNERS, SAMPLERS
+
+from . import OBJECTIVES, PRUNERS, SAMPLERS
 
 MISSING_OPTUNA = (
     "sb3-uav tune needs Optuna, in the tuning extra: pip install 'sb3-uav[tuning]' "
@@ -193,7 +194,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     try:
-        import optuna  # noqa: F401  (the tuning extra; tuning.study needs it)
+        import optuna  # noqa: F401  (the tuning extra; .study needs it)
     except ModuleNotFoundError as error:
         if error.name != "optuna":
             raise
@@ -202,9 +203,10 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     import yaml
 
     from sb3_uav.learners import load_hyperparams
-    from tuning.objective import Objective, TuningSetup
-    from tuning.storage import Heartbeat, make_storage, redact
-    from tuning.study import (
+
+    from .objective import Objective, TuningSetup
+    from .storage import Heartbeat, make_storage, redact
+    from .study import (
         default_study_name,
         fail_stale_trials,
         finished_trials,
@@ -285,7 +287,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def _counts(study: Any) -> str:
-    from tuning.study import state_counts
+    from .study import state_counts
 
     counts = ", ".join(f"{n} {state.lower()}" for state, n in sorted(state_counts(study).items()))
     return counts or "none"
@@ -312,7 +314,7 @@ def _print_stale(trials: list[Any], retried: bool, grace: int, n_trials: int) ->
 
 
 def _report(study: Any, folder: Path, args: argparse.Namespace) -> int:
-    from tuning.study import (
+    from .study import (
         best_trial_summary,
         export_hyperparams,
         is_pareto,

@@ -1,8 +1,9 @@
 """The objective of a study: train a trial's hyperparameters on several seeds, evaluate them.
 
-A trial samples its learner's search space (:mod:`tuning.samplers`), trains one run per seed
-with :func:`sb3_uav.training.train` and scores the final models on held-out layouts with the
-evaluation path every sb3-uav policy uses (:func:`sb3_uav.evaluation.evaluate_on_heldout`):
+A trial samples its learner's search space (:mod:`sb3_uav.tuning.samplers`), trains one run
+per seed with :func:`sb3_uav.training.train` and scores the final models on held-out layouts
+with the evaluation path every sb3-uav policy uses
+(:func:`sb3_uav.evaluation.evaluate_on_heldout`):
 
 - ``single``: the mean held-out return, averaged over the seeds (maximised). Every periodic
   held-out evaluation is reported to the trial (step = timesteps done by the trial so far,
@@ -45,8 +46,9 @@ from sb3_uav.training import (
     slots_per_env,
     train,
 )
-from tuning import OBJECTIVES
-from tuning.samplers import SearchSpace, load_space, to_hyperparams
+
+from . import OBJECTIVES
+from .samplers import SearchSpace, load_space, to_hyperparams
 
 PARETO_TARGETS = ("mean_aoi", "mean_energy")
 """The evaluation metrics a Pareto study minimises, in the order of its objective values."""

@@ -157,7 +157,7 @@ def to_hyperparams(
 
 def space_path(algo: str) -> Path:
     """The YAML file of ``algo``'s search space (``tuning/spaces/<algo>.yaml``)."""
-    return Path(str(resources.files("tuning").joinpath(f"spaces/{algo}.yaml")))
+    return Path(str(resources.files("sb3_uav.tuning").joinpath(f"spaces/{algo}.yaml")))
 
 
 def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:

@@ -32,8 +32,9 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
 from sb3_uav.learners import default_hyperparams, merge_hyperparams
-from tuning import PRUNERS, SAMPLERS
-from tuning.objective import PARETO_TARGETS, Objective, TuningSetup
+
+from . import PRUNERS, SAMPLERS
+from .objective import PARETO_TARGETS, Objective, TuningSetup
 
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 """Trial states counted towards a study's ``n_trials``."""
@@ -134,7 +135,7 @@ def open_study(
 
     :param setup: the study's shared settings.
     :param study_name: see :func:`check_study_name`.
-    :param storage: from :func:`tuning.storage.make_storage`.
+    :param storage: from :func:`sb3_uav.tuning.storage.make_storage`.
     :param sampler: this worker's sampler (workers may use different ones).
     :param pruner: this worker's pruner; ignored by a Pareto study (Optuna prunes
         single-objective studies only).
@@ -177,7 +178,7 @@ def fail_stale_trials(study: optuna.Study, retry: bool = True) -> list[FrozenTri
     """Fail the trials of dead workers; return them (an empty list without a heartbeat).
 
     A stale trial is RUNNING without a heartbeat for the storage's grace period (RDB storages
-    with a heartbeat, :func:`tuning.storage.make_storage`): its worker was killed or lost.
+    with a heartbeat, :func:`sb3_uav.tuning.storage.make_storage`): its worker was killed or lost.
     Optuna fails such trials only when a worker starts a trial, so a study whose last trial
     died would keep it RUNNING forever; ``sb3-uav tune`` calls this at its start and end.
 
