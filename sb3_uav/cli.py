@@ -31,9 +31,11 @@ from sb3_uav.cli_args import (
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
+    add_message_channel_arguments,
     budget_timesteps,
     config_from_args,
     learner_names,
+    message_channel_from_args,
     non_negative_int,
     positive_int,
 )
@@ -101,17 +103,21 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
+    add_message_channel_arguments(
+        parser,
+        "Here the evaluation's channel, drawn from the evaluation seed; a model without "
+        "messages is evaluated as it is, with a 'no messages' note.",
+    )
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.evaluation import evaluate_on_heldout, sees_state
+    from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
     from sb3_uav.planner import ORACLE_NOTE, aoi_lower_bound
 
     notes: list[str] = []
     trained_config = None
     if args.model is not None:
-        from sb3_uav.evaluation import check_model
-        from sb3_uav.training import load_model
+        from sb3_uav.training import load_model, trained_message_channel
 
         try:
             policy, learner, trained_config = load_model(args.model)
@@ -138,6 +144,9 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             parser.error(f"--model {args.model}: {error}")
         label = f"model {args.model} ({learner.name})"
         description = {"model": str(args.model), "algo": learner.name}
+        trained_channel = trained_message_channel(args.model)
+        if trained_channel is not None:
+            notes.append(f"trained with {trained_channel.describe()}")
     else:
         config = config_from_args(args, parser)
         policy = make_heuristic(args.policy, config, seed=args.seed)
@@ -146,6 +155,19 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         if sees_state(policy):
             label = f"{label} ({ORACLE_NOTE})"
             description["oracle"] = ORACLE_NOTE
+    channel = message_channel_from_args(args)
+    if channel is not None:
+        view = check_model(policy, config, trained_config).view
+        if view == "joint":
+            notes.append(f"messages: {channel.describe()}")
+            description["message_channel"] = channel.to_dict()
+        else:
+            notes.append(
+                f"no messages: the {view} view carries none, so the {channel.describe()} "
+                "does not apply; evaluated as it is"
+            )
+            description["message_channel"] = None
+            channel = None
     result = evaluate_on_heldout(
         policy,
         config,
@@ -153,6 +175,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         seed=args.seed,
         trained_config=trained_config,
         progress_bar=not args.no_progress,
+        message_channel=channel,
     )
     bound = aoi_lower_bound(config)
     if args.json:
@@ -273,6 +296,11 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
+    add_message_channel_arguments(
+        parser,
+        "Here the training env's channel (recorded in NAME.yaml; the held-out evaluations "
+        "during training see every message); refused for a learner without messages.",
+    )
 
 
 def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -306,6 +334,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes,
             device=args.device,
+            message_channel=message_channel_from_args(args),
         )
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_uav.envs.config import UAVAoIConfig, field_names
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
 BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
@@ -107,6 +108,54 @@ def config_from_args(
         return UAVAoIConfig.from_dict(values)
     except ValueError as error:
         parser.error(str(error))
+
+
+def add_message_channel_arguments(parser: argparse.ArgumentParser, use: str) -> None:
+    """Add ``--message-loss``, ``--message-delay`` and ``--message-noise``: the message
+    channel (``sb3_uav.envs.uav_aoi.message_channel.MessageChannel``) of the joint view.
+
+    :param parser: the subcommand's parser.
+    :param use: what the channel does in this subcommand, ending the group's description.
+    """
+    group = parser.add_argument_group(
+        "message channel",
+        "lost, late or noisy neighbour messages on the joint observation; only models that "
+        "read it (cadtc, cadtc-nosc, the auction-joint heuristic) exchange messages, a "
+        f"local-view model (ddpg, td3) or maddpg/matd3 has none. {use}",
+    )
+    group.add_argument(
+        "--message-loss",
+        type=probability,
+        default=0.0,
+        metavar="P",
+        help="each neighbour message is dropped with probability P in [0, 1] (its block "
+        "zeroed, its mask 0) (default 0)",
+    )
+    group.add_argument(
+        "--message-delay",
+        type=non_negative_int,
+        default=0,
+        metavar="SLOTS",
+        help="messages carry the neighbour's observation from SLOTS slots earlier, integer "
+        ">= 0 (the reset's in an episode's first SLOTS slots) (default 0)",
+    )
+    group.add_argument(
+        "--message-noise",
+        type=non_negative_float,
+        default=0.0,
+        metavar="STD",
+        help="Gaussian noise of std STD >= 0 on each message entry, clipped to the "
+        "observation bounds (default 0)",
+    )
+
+
+def message_channel_from_args(args: argparse.Namespace) -> MessageChannel | None:
+    """The channel of :func:`add_message_channel_arguments`; None when every message arrives.
+
+    :param args: parsed arguments of a parser given :func:`add_message_channel_arguments`.
+    """
+    channel = MessageChannel(args.message_loss, args.message_delay, args.message_noise)
+    return None if channel.is_perfect else channel
 
 
 def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
@@ -226,6 +275,25 @@ def non_negative_int(text: str) -> int:
     value = int_argument(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def probability(text: str) -> float:
+    """``type=`` of a probability argument in [0, 1] (argparse reports anything else)."""
+    value = non_negative_float(text)
+    if value > 1.0:
+        raise argparse.ArgumentTypeError(f"must be a probability in [0, 1], got {value:g}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """``type=`` of a finite real argument >= 0 (argparse reports anything else)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0.0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 

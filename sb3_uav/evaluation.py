@@ -34,6 +34,7 @@ from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,
@@ -361,6 +362,7 @@ def evaluate_on_heldout(
     progress_bar: bool = False,
     deterministic: bool = True,
     max_envs_per_batch: int = MAX_ENVS_PER_BATCH,
+    message_channel: MessageChannel | None = None,
 ) -> EvaluationResult:
     """Run ``n_episodes`` held-out episodes of scenario ``config``; per-episode metrics.
 
@@ -390,6 +392,12 @@ def evaluate_on_heldout(
     :param progress_bar: show a tqdm bar over the slots stepped.
     :param deterministic: passed to ``policy.predict``.
     :param max_envs_per_batch: largest batch of episodes stepped at once (>= 1).
+    :param message_channel: lost, late or noisy neighbour messages
+        (``sb3_uav.envs.uav_aoi.message_channel``) for a policy that reads the joint view
+        (CADTC, CADTC-noSC, ``auction-joint``); its drops and noise come from a generator
+        seeded with ``EVAL_SEED_OFFSET + seed``, so every policy evaluated with one seed meets
+        the same ones. ValueError for a policy of another view (it receives no messages) or
+        with ``observation_fn`` (build the channel into it: ``MessageLink.core_observations``).
     """
     policy = model_or_policy
     if not isinstance(config, UAVAoIConfig):
@@ -400,7 +408,11 @@ def evaluate_on_heldout(
     _check_int("max_envs_per_batch", max_envs_per_batch)
     if max_envs_per_batch < 1:
         raise ValueError(f"max_envs_per_batch must be an integer >= 1, got {max_envs_per_batch}")
-    if observation_fn is None:
+    if message_channel is not None and not message_channel.is_perfect:
+        observation_fn = _channel_observations(
+            policy, config, trained_config, message_channel, observation_fn, seed
+        )
+    elif observation_fn is None:
         observation_fn = check_model(policy, config, trained_config).observation_fn
     rng, _ = seeding.np_random(evaluation_seed(seed))
 
@@ -424,6 +436,33 @@ def evaluate_on_heldout(
         seed=int(seed),
         config=config,
     )
+
+
+def _channel_observations(
+    policy: Any,
+    config: UAVAoIConfig,
+    trained_config: UAVAoIConfig | None,
+    channel: MessageChannel,
+    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None,
+    seed: int,
+) -> Callable[[UAVAoIBatch], np.ndarray]:
+    """The joint observations through ``channel``, for a policy that reads the joint view."""
+    if observation_fn is not None:
+        raise ValueError(
+            "give message_channel or observation_fn, not both: the channel applies to the "
+            "joint view; build it into your observation_fn with MessageLink.core_observations"
+        )
+    view = check_model(policy, config, trained_config).view
+    if view != "joint":
+        raise ValueError(
+            f"a message channel applies to policies that read the joint view (CADTC, "
+            f"CADTC-noSC, auction-joint); this one reads the {view} view and receives no "
+            "messages: evaluate it without message_channel"
+        )
+    local_low, local_high = ObservationLayout.from_config(config).bounds()
+    layout = JointObservationLayout(local_low.size, config.observed_uavs)
+    link = MessageLink(channel, layout, local_low, local_high, seed=evaluation_seed(seed))
+    return link.core_observations
 
 
 def evaluate_policy(

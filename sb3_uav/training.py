@@ -45,6 +45,7 @@ from sb3_uav.callbacks import (
 from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.evaluation import EvaluationResult, check_training_seed
 from sb3_uav.learners import (
     LEARNERS,
@@ -56,7 +57,7 @@ from sb3_uav.learners import (
     validate_hyperparams,
 )
 from sb3_uav.run_logging import RunConfigCallback
-from sb3_uav.vec_env import UAVVecEnv
+from sb3_uav.vec_env import JointView, UAVVecEnv
 
 logger = logging.getLogger(__name__)
 """Resume decisions (checkpoints skipped, settings changed, nothing to resume) go here."""
@@ -114,6 +115,10 @@ class TrainingRun:
     :param eval_freq: timesteps between held-out evaluations (<= 0: none).
     :param eval_episodes: held-out layouts per evaluation.
     :param device: torch device.
+    :param message_channel: lost, late or noisy neighbour messages in the training env
+        (``--message-loss``, ``--message-delay``, ``--message-noise``), only for a learner
+        that reads the joint view (cadtc, cadtc-nosc); recorded in ``NAME.yaml`` when set.
+        The held-out evaluations during training see every message.
     """
 
     algo: str
@@ -128,9 +133,13 @@ class TrainingRun:
     eval_freq: int = 25_000
     eval_episodes: int = 20
     device: str = "cpu"
+    message_channel: MessageChannel | None = None
 
     def __post_init__(self) -> None:
         self.learner: Learner = get_learner(self.algo)
+        if self.message_channel is not None and self.message_channel.is_perfect:
+            self.message_channel = None
+        check_message_channel(self.learner, self.message_channel)
         check_training_seed(self.seed)
         checked = ["timesteps", "n_envs", "eval_episodes"]
         if self.checkpoint_freq is not None:
@@ -178,12 +187,57 @@ class TrainingRun:
             "tensorboard_log": self.tensorboard_log,
             "hyperparams": self.resolved_hyperparams,
             "scenario": self.config.to_dict(),
+            # Only when set: a run with every message has none (as runs before it).
+            **(
+                {"message_channel": self.message_channel.to_dict()}
+                if self.message_channel is not None
+                else {}
+            ),
         }
 
 
-def make_vec_env(learner: Learner, config: UAVAoIConfig, n_envs: int, seed: int) -> VecEnv:
-    """The training VecEnv of ``learner``'s observation view (``learner.view``)."""
-    return UAVVecEnv(config, n_envs, learner.view(config), seed=seed)
+def make_vec_env(
+    learner: Learner,
+    config: UAVAoIConfig,
+    n_envs: int,
+    seed: int,
+    message_channel: MessageChannel | None = None,
+) -> VecEnv:
+    """The training VecEnv of ``learner``'s observation view (``learner.view``), with
+    ``message_channel`` on the joint view's messages when given."""
+    check_message_channel(learner, message_channel)
+    if message_channel is None:
+        return UAVVecEnv(config, n_envs, learner.view(config), seed=seed)
+    return UAVVecEnv(config, n_envs, JointView(config, message_channel), seed=seed)
+
+
+def check_message_channel(learner: Learner, message_channel: MessageChannel | None) -> None:
+    """ValueError unless ``message_channel`` is None or ``learner`` reads the joint view, the
+    one whose observations carry messages.
+
+    :param learner: the learner trained.
+    :param message_channel: the training env's message channel, if any.
+    """
+    if message_channel is not None and learner.view is not JointView:
+        raise ValueError(
+            "message_channel (--message-loss/--message-delay/--message-noise) applies to "
+            f"learners that read the joint view (cadtc, cadtc-nosc); {learner.name} reads the "
+            f"{learner.view.name} view and exchanges no messages"
+        )
+
+
+def trained_message_channel(model_path: str | Path) -> MessageChannel | None:
+    """The message channel a model was trained with, from its ``NAME.yaml``; None when every
+    message arrived (nothing recorded) or there is no YAML (a model saved from Python).
+
+    :param model_path: the model file.
+    """
+    try:
+        values = load_run_config(model_path)
+    except ValueError:
+        return None
+    recorded = values.get("message_channel")
+    return None if recorded is None else MessageChannel.from_dict(recorded)
 
 
 def observation_fn_of(learner: Learner) -> Callable[[UAVAoIBatch], np.ndarray] | None:
@@ -289,7 +343,7 @@ def train(
                 f"no checkpoint of {run.name} in {run.checkpoint_dir}: nothing to resume, "
                 "training from scratch"
             )
-    env = make_vec_env(run.learner, run.config, run.n_envs, run.seed)
+    env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
     resumed = _load_newest_checkpoint(run, env, checkpoints, resume_without_buffer)
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))

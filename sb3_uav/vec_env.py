@@ -45,6 +45,7 @@ from sb3_uav.envs.uav_aoi.joint_observation import (
     core_joint_observations,
     joint_observations,
 )
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
 from sb3_uav.envs.validation import describe
 
@@ -142,6 +143,14 @@ class SlotView(ABC):
     def slot_agent(self, slot: int) -> tuple[int, str | None]:
         """``(copy, agent name)`` of a slot; the name is None when the slot acts for all UAVs."""
 
+    def seed(self, seed: int) -> None:
+        """Seed the view's own randomness, at a seeded reset of the VecEnv (the message
+        channel of :class:`JointView`); a view without any ignores it.
+
+        :param seed: the env's seed.
+        """
+        return
+
     def reset_infos(self, core: UAVAoIBatch) -> list[dict[str, Any]]:
         """One info dict per slot after a reset: ``{"mean_aoi": ...}``, as the PettingZoo and
         centralized envs return from ``reset``."""
@@ -213,23 +222,42 @@ class LocalView(SlotView):
 class JointView(LocalView):
     """:class:`LocalView` whose observation is each UAV's joint observation (CADTC's input):
     ``[o_n, o_{j_1}, ..., o_{j_M}, valid_1, ..., valid_M]`` with ``M = config.observed_uavs``
-    (``sb3_uav.envs.uav_aoi.joint_observation``)."""
+    (``sb3_uav.envs.uav_aoi.joint_observation``).
+
+    :param config: the scenario.
+    :param message_channel: lost, late or noisy neighbour messages
+        (``sb3_uav.envs.uav_aoi.message_channel``), drawn by the view's own generator, seeded
+        with the env's seed at each seeded reset; ``None``: every message arrives.
+    """
 
     name = "joint"
     core_observations = staticmethod(core_joint_observations)
 
-    def __init__(self, config: UAVAoIConfig) -> None:
+    def __init__(self, config: UAVAoIConfig, message_channel: MessageChannel | None = None) -> None:
         super().__init__(config)
         self.layout = JointObservationLayout(self.local_space.shape[0], config.observed_uavs)
         low, high = self.layout.bounds(self.local_space.low, self.local_space.high)
         self._joint_space = spaces.Box(low, high, dtype=np.float32)
+        self.message_channel = message_channel
+        self.link = None
+        if message_channel is not None and not message_channel.is_perfect:
+            self.link = MessageLink(
+                message_channel, self.layout, self.local_space.low, self.local_space.high
+            )
+
+    def seed(self, seed: int) -> None:
+        if self.link is not None:
+            self.link.seed(seed)
 
     @property
     def observation_space(self) -> spaces.Box:
         return self._joint_space
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
+        if self.link is not None:
+            joint = self.link.observe(local, core.uav_positions_m, core.time_step)
+        else:
+            joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
         return joint.reshape(-1, self.layout.size)
 
 
@@ -542,6 +570,8 @@ class UAVVecEnv(VecEnv):
     # -- reset and step ------------------------------------------------------------------------
     def reset(self) -> VecEnvObs:
         local = self.core.reset(seed=self._pending_seed, options=self._pending_options)
+        if self._pending_seed is not None:
+            self.view.seed(self._pending_seed)
         self._pending_seed = None
         self._pending_options = None
         self._start_episode()
@@ -802,6 +832,7 @@ def make_cadtc_vec_env(
     seed: int | None = None,
     monitor: bool = True,
     render_mode: str | None = None,
+    message_channel: MessageChannel | None = None,
     **overrides: Any,
 ) -> UAVVecEnv:
     """:func:`make_uav_vec_env` with every slot's joint observation (own + neighbours'), the
@@ -809,14 +840,17 @@ def make_cadtc_vec_env(
 
     :param config: the scenario (``None``: the defaults).
     :param n_envs: number of env copies (>= 1).
-    :param seed: seed of the batch generator at the first reset.
+    :param seed: seed of the batch generator at the first reset (and of the message
+        channel's).
+    :param message_channel: lost, late or noisy neighbour messages (:class:`JointView`).
     :param monitor: add ``info["episode"]`` at each episode's end.
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
     :param overrides: UAVAoIConfig fields to change.
     """
     _check_count("n_envs", n_envs)
     config = resolve_config(config, overrides)
-    return UAVVecEnv(config, n_envs, "joint", seed=seed, monitor=monitor, render_mode=render_mode)
+    view = JointView(config, message_channel)
+    return UAVVecEnv(config, n_envs, view, seed=seed, monitor=monitor, render_mode=render_mode)
 
 
 def make_centralized_vec_env(

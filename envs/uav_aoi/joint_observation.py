@@ -9,11 +9,14 @@ other UAVs ordered by distance, and a validity mask::
 
 A missing neighbour (fewer than M other UAVs) is all zeros with ``valid = 0``; valid
 neighbours always come first. :class:`JointObservationLayout` is the one definition of this
-layout, read by the wrapper below and by the CADTC features extractor.
+layout, read by the wrapper below and by the CADTC features extractor. Lost, late or noisy
+messages (``message_channel.MessageChannel``) change the neighbour blocks and the mask, so
+a dropped neighbour may leave a gap before a valid one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -94,18 +97,30 @@ def _size_error(size: int, num_neighbours: int) -> str:
 
 
 def joint_observations(
-    local_obs: np.ndarray, uav_positions_m: np.ndarray, num_neighbours: int
+    local_obs: np.ndarray,
+    uav_positions_m: np.ndarray,
+    num_neighbours: int,
+    sent: np.ndarray | None = None,
+    deliver: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> np.ndarray:
     """Joint observations ``(B, N, (M + 1) d + M)`` from local ones ``(B, N, d)``.
 
     :param uav_positions_m: ``(B, N, 2)``, used to pick each UAV's nearest other UAVs.
     :param num_neighbours: M.
+    :param sent: the local observations ``(B, N, d)`` the neighbours' messages carry
+        (``None``: ``local_obs``; a delayed channel sends older ones).
+    :param deliver: ``deliver(messages (B, N, M, d), valid (B, N, M)) -> (messages, valid)``,
+        what a message channel does to them (``message_channel.MessageLink``); a neighbour
+        left invalid is zeroed, as a missing one.
     """
     batch_size, num_uavs, local_size = local_obs.shape
     layout = JointObservationLayout(local_size, num_neighbours)
     neighbour_idx, valid = nearest_other_uavs(uav_positions_m, num_neighbours)
     batch = np.arange(batch_size)[:, None, None]
-    neighbours = np.where(valid[..., None], local_obs[batch, neighbour_idx], 0.0)
+    messages = (local_obs if sent is None else sent)[batch, neighbour_idx]
+    if deliver is not None:
+        messages, valid = deliver(messages, valid)
+    neighbours = np.where(valid[..., None], messages, 0.0)
     joint = np.empty((batch_size, num_uavs, layout.size), dtype=np.float32)
     joint[..., layout.own_slice] = local_obs
     joint[..., layout.neighbours_slice] = neighbours.reshape(batch_size, num_uavs, -1)

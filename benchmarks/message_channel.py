@@ -1,0 +1,222 @@
+"""Lost, stale and noisy messages: mean AoI and return against the message channel.
+
+Every model and heuristic is evaluated on the same held-out episodes (``--episodes``,
+``--seed``) through a :class:`~sb3_uav.envs.uav_aoi.message_channel.MessageChannel` swept one
+parameter at a time: the loss p (``--losses``), the delay in slots (``--delays``) and the
+noise std (``--noises``), the others at 0. The channel's drops and noise are drawn from the
+evaluation seed, so every method meets the same ones. Methods that read the joint view
+(CADTC, CADTC-noSC, ``auction-joint``) exchange messages; the others (DDPG, ``auction``,
+which pools the whole team's local observations as a central auctioneer would) have none and
+are evaluated once, their values repeated along each sweep as flat references.
+
+Writes ``OUT/message_channel.csv`` (one row per method and channel: means and 95% CI
+half-widths over the episodes) and the figure ``--figure``.
+
+Run: ``python benchmarks/message_channel.py`` (the shipped models at lambda 0.5, 100
+episodes, seed 0, about 10 CPU-minutes) or, e.g., ``python benchmarks/message_channel.py
+--models m1.zip m2.zip --heuristics auction --losses 0 0.5 --delays --noises --episodes 10``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+from typing import Any
+
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+
+from sb3_uav.evaluation import check_model, evaluate_on_heldout
+from sb3_uav.heuristics import make_heuristic
+from sb3_uav.training import load_model
+
+MODELS = Path("docs/benchmark-data/models")
+DEFAULT_MODELS = [
+    *(MODELS / f"cadtc_lam0.5_seed{seed}.zip" for seed in (0, 1, 2)),
+    *(MODELS / f"cadtc-nosc_lam0.5_seed{seed}.zip" for seed in (0, 1)),
+    MODELS / "ddpg_lam0.5_seed0.zip",
+]
+SWEEPS = {"loss": "loss", "delay": "delay_slots", "noise": "noise_std"}
+"""Sweep name -> the MessageChannel field it varies."""
+COLUMNS = [
+    "method",
+    "algo",
+    "sweep",
+    "loss",
+    "delay_slots",
+    "noise_std",
+    "messages",
+    "n_episodes",
+    "seed",
+    "mean_aoi",
+    "mean_aoi_ci95",
+    "episode_return",
+    "episode_return_ci95",
+    "seconds",
+]
+
+
+def channels(args: argparse.Namespace) -> list[tuple[str, MessageChannel]]:
+    """``(sweep, channel)`` for every value of every sweep, the other parameters at 0."""
+    values = {"loss": args.losses, "delay": args.delays, "noise": args.noises}
+    return [
+        (sweep, MessageChannel(**{SWEEPS[sweep]: value}))
+        for sweep, sweep_values in values.items()
+        for value in sweep_values
+    ]
+
+
+def methods(args: argparse.Namespace, config: Any) -> list[tuple[str, str, Any, Any]]:
+    """``(name, algo, policy, trained scenario)`` of every model and heuristic."""
+    found = []
+    for path in args.models:
+        model, learner, trained = load_model(path)
+        found.append((Path(path).stem, learner.name, model, trained))
+    for name in args.heuristics:
+        found.append((name, "heuristic", make_heuristic(name, config, seed=args.seed), None))
+    return found
+
+
+def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """One CSV row per method and channel."""
+    from sb3_uav.envs import UAVAoIConfig
+
+    rows = []
+    for name, algo, policy, trained in methods(args, UAVAoIConfig()):
+        config = trained if trained is not None else UAVAoIConfig()
+        messages = check_model(policy, config, trained).view == "joint"
+        flat: dict[str, Any] | None = None  # a method without messages is evaluated once
+        for sweep, channel in channels(args):
+            if messages or flat is None:
+                start = time.process_time()
+                result = evaluate_on_heldout(
+                    policy,
+                    config,
+                    n_episodes=args.episodes,
+                    seed=args.seed,
+                    trained_config=trained,
+                    message_channel=channel if messages else None,
+                )
+                summary = result.summary()
+                flat = {
+                    "mean_aoi": summary["mean_aoi"]["mean"],
+                    "mean_aoi_ci95": summary["mean_aoi"]["ci95"],
+                    "episode_return": summary["episode_return"]["mean"],
+                    "episode_return_ci95": summary["episode_return"]["ci95"],
+                    "seconds": round(time.process_time() - start, 2),
+                }
+            rows.append(
+                {
+                    "method": name,
+                    "algo": algo,
+                    "sweep": sweep,
+                    **channel.to_dict(),
+                    "messages": messages,
+                    "n_episodes": args.episodes,
+                    "seed": args.seed,
+                    **flat,
+                }
+            )
+            print(
+                f"{name:28s} {sweep:5s} {channel.describe():48s} "
+                f"AoI {flat['mean_aoi']:.3f} ± {flat['mean_aoi_ci95']:.3f}  "
+                f"return {flat['episode_return']:.1f} ± {flat['episode_return_ci95']:.1f}",
+                flush=True,
+            )
+    return rows
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    with path.open(newline="") as file:
+        rows = list(csv.DictReader(file))
+    for row in rows:
+        for key in COLUMNS[3:6] + COLUMNS[9:13]:
+            row[key] = float(row[key])
+        row["messages"] = row["messages"] == "True"
+    return rows
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """Mean AoI (top) and return (bottom) against each swept parameter, one line per method
+    with its 95% CI as error bars; methods without messages dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sweeps = [sweep for sweep in SWEEPS if any(row["sweep"] == sweep for row in rows)]
+    names = list(dict.fromkeys(row["method"] for row in rows))
+    labels = {"loss": "message loss p", "delay": "delay (slots)", "noise": "noise std"}
+    fig, axes = plt.subplots(
+        2, len(sweeps), figsize=(4.6 * len(sweeps), 7.2), squeeze=False, sharey="row"
+    )
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for column, sweep in enumerate(sweeps):
+        for index, name in enumerate(names):
+            points = [row for row in rows if row["sweep"] == sweep and row["method"] == name]
+            x = [row[SWEEPS[sweep]] for row in points]
+            style = "-" if points[0]["messages"] else "--"
+            for line, metric in enumerate(("mean_aoi", "episode_return")):
+                axes[line, column].errorbar(
+                    x,
+                    [row[metric] for row in points],
+                    yerr=[row[f"{metric}_ci95"] for row in points],
+                    linestyle=style,
+                    marker="o",
+                    markersize=3,
+                    capsize=2,
+                    color=colours[index % len(colours)],
+                    label=name + ("" if points[0]["messages"] else " (no messages)"),
+                )
+        axes[1, column].set_xlabel(labels[sweep])
+    axes[0, 0].set_ylabel("mean AoI (slots, lower is better)")
+    axes[1, 0].set_ylabel("return (higher is better)")
+    for axis in axes.ravel():
+        axis.grid(alpha=0.3)
+    first = rows[0]
+    fig.suptitle(
+        f"Lost, stale and noisy messages: {int(first['n_episodes'])} held-out episodes, "
+        f"seed {first['seed']}, error bars: 95% CI over episodes",
+        fontsize=10,
+    )
+    handles, legend_labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, legend_labels, loc="lower center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0.09, 1, 0.96))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", type=Path, nargs="*", default=DEFAULT_MODELS)
+    parser.add_argument("--heuristics", nargs="*", default=["auction", "auction-joint"])
+    parser.add_argument("--losses", type=float, nargs="*", default=[0.0, 0.1, 0.3, 0.5, 0.8, 1.0])
+    parser.add_argument("--delays", type=int, nargs="*", default=[0, 1, 2])
+    parser.add_argument("--noises", type=float, nargs="*", default=[0.0, 0.05, 0.1, 0.2])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("docs/benchmark-data/messages"))
+    parser.add_argument("--figure", type=Path, default=Path("docs/images/message_channel.png"))
+    parser.add_argument(
+        "--replot", action="store_true", help="only redraw the figure from OUT's CSV"
+    )
+    args = parser.parse_args()
+    table = args.out / "message_channel.csv"
+    if not args.replot:
+        write_csv(measure(args), table)
+    plot(read_csv(table), args.figure)
+    print(f"wrote {table} and {args.figure}")
+
+
+if __name__ == "__main__":
+    main()
