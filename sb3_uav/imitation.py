@@ -20,6 +20,15 @@ oracle reads the whole state. The student then learns what it can of the teacher
 own input (the planner, imitated from a local observation, is a poor teacher: its targets
 depend on SNs the student does not see).
 
+**Keeping the teacher in the TD objective.** Plain TD learning from the cloned actor
+drifts away from it (docs/results.md measures the drift). With ``bc_alpha`` set, the actor's
+TD3/DDPG objective keeps a cloning term, as TD3+BC (Fujimoto and Gu, 2021) does: the actor
+minimises ``-bc_alpha Q(s, pi(s)) / mean|Q| + ||pi(s) - teacher(s)||^2`` over each minibatch,
+the teacher's action computed on the minibatch's observations (so the teacher must read the
+student's own view: ``auction-joint`` for CADTC). ``critic_warmup_episodes`` first trains the
+critic alone on the cloned actor's data, so that the actor's first TD gradients come from a
+critic that has seen its policy rather than from a random one.
+
 Configured as the ``imitation`` section of a learner's hyperparameters (``--hyperparams``,
 a benchmark preset's ``hyperparams``, or ``make_model(..., imitation={...})``), validated by
 :class:`ImitationSpec`.
@@ -61,6 +70,11 @@ class ImitationSpec:
     :param exploration_sigma: std of the Gaussian noise a random half of the UAVs add to the
         teacher's normalised action each slot while recording (>= 0; 0: the teacher's own
         states only).
+    :param bc_alpha: weight of the normalised Q term of the actor's TD objective when it keeps
+        the cloning term (> 0; TD3+BC's default is 2.5); ``None``: plain TD after the warm
+        start.
+    :param critic_warmup_episodes: joint episodes at the start of training during which only
+        the critic learns (>= 0), counted over all env copies.
     """
 
     teacher: str = "auction-joint"
@@ -69,6 +83,8 @@ class ImitationSpec:
     batch_size: int = 1024
     learning_rate: float = 1.0e-3
     exploration_sigma: float = 0.3
+    bc_alpha: float | None = None
+    critic_warmup_episodes: int = 0
 
     def __post_init__(self) -> None:
         if self.teacher not in HEURISTICS or self.teacher == "random":
@@ -81,6 +97,20 @@ class ImitationSpec:
         if not np.isfinite(self.learning_rate) or self.learning_rate <= 0:
             raise ValueError(
                 f"imitation.learning_rate must be a finite number > 0, got {self.learning_rate!r}"
+            )
+        warmup = self.critic_warmup_episodes
+        if isinstance(warmup, bool) or not isinstance(warmup, int | np.integer) or warmup < 0:
+            raise ValueError(
+                f"imitation.critic_warmup_episodes must be an integer >= 0, got {warmup!r}"
+            )
+        if self.bc_alpha is not None and (
+            isinstance(self.bc_alpha, bool)
+            or not isinstance(self.bc_alpha, int | float)
+            or not np.isfinite(self.bc_alpha)
+            or self.bc_alpha <= 0
+        ):
+            raise ValueError(
+                f"imitation.bc_alpha must be a finite number > 0 or null, got {self.bc_alpha!r}"
             )
         if not np.isfinite(self.exploration_sigma) or self.exploration_sigma < 0:
             raise ValueError(
@@ -234,3 +264,54 @@ def pretrain_actor(
         final_loss=float(np.mean(recent)),
         cpu_seconds=time.process_time() - started,
     )
+
+
+def keep_teacher_in_objective(
+    model: OffPolicyAlgorithm, config: UAVAoIConfig, spec: ImitationSpec
+) -> None:
+    """Make ``model``'s actor objective TD3+BC's and hold the actor during the critic warm-up.
+
+    SB3's TD3/DDPG actor loss is ``-critic.q1_forward(obs, actor(obs)).mean()`` and nothing
+    else calls ``q1_forward``, so this replaces the critic's ``q1_forward`` by one that returns
+    ``Q - mean|Q| / bc_alpha * ||a - teacher(obs)||^2`` (the same minimiser as TD3+BC's
+    loss), and ``0`` while ``model.num_timesteps`` is within the warm-up (no actor gradient;
+    Adam, starting from zero moments, then leaves the actor as it is). The critic's own loss
+    uses ``critic(obs, a)``, unchanged. Not saved with the model: :func:`sb3_uav.training.train`
+    applies it again to a resumed model from the run's hyperparameters; a Python user who
+    loads a model to train it further calls this again.
+
+    :param model: a TD3/DDPG model on the view ``spec.teacher`` reads.
+    :param config: the scenario.
+    :param spec: the ``imitation`` settings (``bc_alpha`` and ``critic_warmup_episodes``).
+    """
+    if spec.bc_alpha is None and spec.critic_warmup_episodes == 0:
+        return
+    teacher = make_heuristic(spec.teacher, config)
+    if sees_state(teacher) or check_model(teacher, config).view != check_model(model, config).view:
+        raise ValueError(
+            f"imitation.bc_alpha / critic_warmup_episodes need a teacher that reads the student's "
+            f"own observations, and {spec.teacher!r} does not: use 'auction-joint' for CADTC"
+        )
+    critic = model.critic
+    q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
+    # Per env copy and per slot of it: SB3 counts one timestep per VecEnv slot.
+    warmup_timesteps = (
+        spec.critic_warmup_episodes
+        * config.episode_length
+        * (model.env.num_envs // getattr(model.env, "num_copies", model.env.num_envs))
+    )
+
+    def regularised_q1_forward(observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
+        q_value = q1_forward(observations, actions)
+        if model.num_timesteps < warmup_timesteps:
+            return q_value * 0.0
+        if spec.bc_alpha is None:
+            return q_value
+        with th.no_grad():
+            wanted, _ = teacher.predict(observations.cpu().numpy())
+        wanted = th.as_tensor(wanted, device=actions.device)
+        penalty = ((actions - wanted) ** 2).sum(dim=-1, keepdim=True)
+        return q_value - q_value.abs().mean().detach() / spec.bc_alpha * penalty
+
+    critic.td_q1_forward = q1_forward
+    critic.q1_forward = regularised_q1_forward

@@ -605,9 +605,10 @@ def make_model(
     )
     model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
     if resolved.get("imitation") is not None:
-        from sb3_uav.imitation import ImitationSpec, pretrain_actor
+        from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor
 
         spec = ImitationSpec.from_mapping(resolved["imitation"])
+        keep_teacher_in_objective(model, config, spec)
         model.imitation_result = pretrain_actor(
             model, config, spec, seed=0 if seed is None else seed, progress_bar=progress_bar
         )

@@ -346,6 +346,12 @@ def train(
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
     resumed = _load_newest_checkpoint(run, env, checkpoints, resume_without_buffer)
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
+    imitation = run.resolved_hyperparams.get("imitation")
+    if resumed is not None and imitation is not None:
+        # The TD3+BC objective is code, not saved state: it is set again on a resumed model.
+        from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective
+
+        keep_teacher_in_objective(model, run.config, ImitationSpec.from_mapping(imitation))
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
 
     num_slots = env.num_envs

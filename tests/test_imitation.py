@@ -108,6 +108,8 @@ def test_make_model_warm_starts_from_the_imitation_section():
         ({"episodes": 0}, "imitation.episodes must be an integer >= 1"),
         ({"learning_rate": -1.0}, "imitation.learning_rate must be a finite number > 0"),
         ({"epochs": 3}, r"unknown key\(s\) \['epochs'\]"),
+        ({"bc_alpha": 0.0}, "imitation.bc_alpha must be a finite number > 0 or null"),
+        ({"critic_warmup_episodes": -1}, "imitation.critic_warmup_episodes must be an integer"),
         ([1, 2], "imitation must be a mapping"),
     ],
 )
@@ -119,3 +121,48 @@ def test_bad_imitation_sections_are_refused_before_anything_runs(imitation, mess
 def test_imitation_is_refused_for_the_centralized_learners():
     with pytest.raises(ValueError, match="per-agent learners only, not maddpg"):
         validate_hyperparams("maddpg", {"imitation": {}})
+
+
+def test_the_critic_warmup_leaves_the_cloned_actor_as_it_is_and_trains_the_critic():
+    config = UAVAoIConfig()
+    imitation = {**SMALL, "critic_warmup_episodes": 1000}
+    model = make_model(
+        "cadtc",
+        config=config,
+        n_envs=1,
+        seed=0,
+        imitation=imitation,
+        learning_starts=0,
+        batch_size=32,
+    )
+    actor = [p.detach().clone() for p in model.actor.parameters()]
+    critic = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(2 * config.episode_length * config.num_uavs)
+    assert all(th.equal(a, b) for a, b in zip(actor, model.actor.parameters(), strict=True))
+    assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))
+
+
+def test_the_kept_cloning_term_is_td3_bc_s():
+    config = UAVAoIConfig()
+    alpha = 2.0
+    model = make_model(
+        "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "bc_alpha": alpha}
+    )
+    observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
+    obs = th.as_tensor(observations[:64])
+    teacher = th.as_tensor(JointAuctionPolicy(config).predict(observations[:64])[0])
+    other = th.zeros_like(teacher)
+    with th.no_grad():
+        plain = model.critic.td_q1_forward(obs, other)
+        np.testing.assert_allclose(
+            model.critic.q1_forward(obs, teacher),
+            model.critic.td_q1_forward(obs, teacher),
+            atol=1e-6,
+        )
+        expected = plain - plain.abs().mean() / alpha * (teacher**2).sum(dim=-1, keepdim=True)
+        np.testing.assert_allclose(model.critic.q1_forward(obs, other), expected, rtol=1e-5)
+
+
+def test_a_teacher_that_reads_another_view_cannot_stay_in_the_objective():
+    with pytest.raises(ValueError, match="reads the student's own observations"):
+        make_model("cadtc", n_envs=1, imitation={**SMALL, "teacher": "auction", "bc_alpha": 2.5})
