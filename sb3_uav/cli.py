@@ -466,6 +466,76 @@ register_subcommand(
     )
 )
 
+
+def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
+    # Lists are parsed by sb3_uav.transfer.run, which names what is wrong in them.
+    parser.add_argument(
+        "--model",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="NAME.zip",
+        help="a saved model (repeatable); the first one's NAME.yaml gives the scenario",
+    )
+    parser.add_argument(
+        "--num-uavs", default="2,3,5,8,12", metavar="N,...", help="team sizes (default 2,3,5,8,12)"
+    )
+    parser.add_argument(
+        "--num-sensors",
+        default="5,10,20,40",
+        metavar="K,...",
+        help="SN counts (default 5,10,20,40)",
+    )
+    parser.add_argument(
+        "--area-scale",
+        metavar="none|sqrt|F,...",
+        help="area side per team size: none (the scenario's, default), sqrt (x sqrt(N / N0): "
+        "the training area per UAV) or one factor per --num-uavs entry",
+    )
+    parser.add_argument(
+        "--sensors-per-uav",
+        type=float,
+        metavar="K/N",
+        help="SNs per UAV of the density line of the line plot (default: the scenario's K/N)",
+    )
+    parser.add_argument(
+        "--heuristics",
+        default="auction,auction-joint,greedy",
+        metavar="NAME,...|none",
+        help=f"baselines ({', '.join(sorted(HEURISTICS))}; default auction,auction-joint,greedy)",
+    )
+    parser.add_argument(
+        "--episodes",
+        type=positive_int,
+        default=100,
+        help="held-out episodes per point (default 100)",
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="evaluation seed (default 0)"
+    )
+    parser.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="writes transfer.csv and figures"
+    )
+    parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_config_arguments(parser)
+
+
+def _run_transfer(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_uav.transfer import run
+
+    return run(args, parser)
+
+
+register_subcommand(
+    Subcommand(
+        name="transfer",
+        help="evaluate models and baselines zero-shot over a grid of team sizes x sensor counts",
+        add_arguments=_add_transfer_arguments,
+        run=_run_transfer,
+    )
+)
+
 register_subcommand(TUNE)
 
 

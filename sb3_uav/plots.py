@@ -28,8 +28,12 @@ long benchmark never accumulates open figures):
   bars, each point labelled with its lambda, non-dominated points filled and joined,
   dominated ones hollow;
 - ``plot_hypervolume``: one bar per method, the hypervolume of its front.
+- ``plot_transfer_heatmap`` / ``plot_transfer_lines``: ``sb3-uav transfer``'s figures, a
+  method's metrics against team size x sensor count and mean AoI against team size along
+  the density line (:mod:`sb3_uav.transfer`).
 
-Rows are plain dicts as read from the benchmark's CSV files (``sb3_uav.benchmark``).
+Rows are plain dicts as read from the benchmark's CSV files (``sb3_uav.benchmark``) or
+written to ``transfer.csv``.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.evaluation import confidence_half_width
+from sb3_uav.evaluation import METRICS, confidence_half_width
 
 FIG3_METHODS = ("ddpg", "maddpg", "cadtc-nosc", "cadtc")
 """The learners of the paper's Fig. 3, in its order."""
@@ -575,4 +579,134 @@ def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figur
         fontsize="medium",
     )
     ax.grid(axis="y", alpha=0.3)
+    return fig
+
+
+def plot_transfer_heatmap(
+    rows: Iterable[Row],
+    method: str,
+    metrics: Sequence[str] = ("mean_aoi", "episode_return"),
+    fig: Figure | None = None,
+) -> Figure:
+    """One method's transfer grid: a heat map per metric against team size N x sensor count K.
+
+    Each cell holds the mean over the held-out layouts and the half-width of its 95% CI; the
+    cell of the training scenario (when known) is outlined.
+
+    :param rows: ``transfer.csv`` rows (only those with ``in_grid`` and this method are drawn).
+    :param method: the method.
+    :param metrics: metric columns, one panel each.
+    :param fig: a figure to draw into (default: a new one).
+    """
+    from matplotlib.patches import Rectangle
+    from matplotlib.patheffects import withStroke
+
+    mine = [r for r in rows if r["method"] == method and int(r["in_grid"])]
+    if not mine:
+        raise ValueError(f"no grid rows of method {method!r}")
+    uavs = sorted({int(r["num_uavs"]) for r in mine})
+    sensors = sorted({int(r["num_sensors"]) for r in mine})
+    cells = {(int(r["num_uavs"]), int(r["num_sensors"])): r for r in mine}
+    trained = (mine[0]["trained_num_uavs"], mine[0]["trained_num_sensors"])
+    fig = (
+        fig if fig is not None else Figure(figsize=(5.2 * len(metrics), 4.5), layout="constrained")
+    )
+    axes = np.atleast_1d(fig.subplots(1, len(metrics)))
+    for ax, metric in zip(axes, metrics, strict=True):
+        values = np.full((len(uavs), len(sensors)), np.nan)
+        for (n, k), row in cells.items():
+            values[uavs.index(n), sensors.index(k)] = float(row[metric])
+        # Lower AoI, higher return: the better cells are the light ones in both panels.
+        image = ax.imshow(
+            values,
+            cmap="viridis_r" if metric == "mean_aoi" else "viridis",
+            origin="lower",
+            aspect="auto",
+        )
+        fig.colorbar(image, ax=ax, shrink=0.85)
+        for (n, k), row in cells.items():
+            half = float(row[f"{metric}_ci95"])
+            text = f"{float(row[metric]):.3g}" + ("" if math.isnan(half) else f"\n±{half:.2g}")
+            ax.text(
+                sensors.index(k),
+                uavs.index(n),
+                text,
+                ha="center",
+                va="center",
+                fontsize="small",
+                path_effects=[withStroke(linewidth=2, foreground="white")],
+            )
+        if trained[0] in uavs and trained[1] in sensors:
+            ax.add_patch(
+                Rectangle(
+                    (sensors.index(trained[1]) - 0.5, uavs.index(trained[0]) - 0.5),
+                    1,
+                    1,
+                    fill=False,
+                    edgecolor="red",
+                    linewidth=2,
+                )
+            )
+        ax.set_xticks(range(len(sensors)), [str(k) for k in sensors])
+        ax.set_yticks(range(len(uavs)), [str(n) for n in uavs])
+        ax.set_xlabel("sensors K")
+        ax.set_ylabel("UAVs N")
+        ax.set_title(METRICS.get(metric, metric))
+    kind = " (oracle)" if mine[0]["kind"] == "oracle" else ""
+    where = (
+        f"trained at N={int(trained[0])}, K={int(trained[1])} (outlined)"
+        if not any(isinstance(t, float) and math.isnan(t) for t in trained)
+        else "no training scenario"
+    )
+    fig.suptitle(
+        f"{method}{kind}: {where}; mean ± 95% CI over {int(mine[0]['episodes'])} held-out layouts"
+    )
+    return fig
+
+
+def plot_transfer_lines(
+    rows: Iterable[Row], metric: str = "mean_aoi", fig: Figure | None = None
+) -> Figure:
+    """``metric`` against team size N along the density line (K / N fixed), one line per
+    method, with its 95% CI band over the held-out layouts.
+
+    :param rows: ``transfer.csv`` rows (only those with ``on_density_line`` are drawn).
+    :param metric: the metric column.
+    :param fig: a figure to draw into (default: a new one).
+    """
+    line = [r for r in rows if int(r["on_density_line"])]
+    if not line:
+        raise ValueError("no rows on the density line")
+    fig = fig if fig is not None else Figure(figsize=(8, 5), layout="constrained")
+    ax = fig.subplots()
+    drawn: dict[str, int] = {}
+    for i, method in enumerate(method_order(line)):
+        mine = sorted((r for r in line if r["method"] == method), key=lambda r: r["num_uavs"])
+        first = mine[0]
+        color = METHOD_COLORS.get(method, METHOD_COLORS.get(first["algo"], f"C{i}"))
+        # A second method of the same learner (another model of it) gets its own line style.
+        style = ("-", "--", ":", "-.")[drawn.get(color, 0) % 4]
+        drawn[color] = drawn.get(color, 0) + 1
+        n = np.array([float(r["num_uavs"]) for r in mine])
+        mean = np.array([float(r[metric]) for r in mine])
+        band = np.nan_to_num(np.array([float(r[f"{metric}_ci95"]) for r in mine]))
+        label = method + (" (oracle)" if first["kind"] == "oracle" else "")
+        if not math.isnan(float(first["trained_num_uavs"])):
+            label += f", trained N={int(first['trained_num_uavs'])}"
+        ax.plot(n, mean, style, color=color, marker=_MARKERS[i % len(_MARKERS)], label=label)
+        ax.fill_between(n, mean - band, mean + band, color=color, alpha=0.2, linewidth=0)
+    per_uav = sorted({float(r["num_sensors"]) / float(r["num_uavs"]) for r in line})
+    areas = sorted({float(r["area_size_m"]) for r in line})
+    area = f"{areas[0]:g} m" if len(areas) == 1 else f"{areas[0]:.0f}-{areas[-1]:.0f} m"
+    ax.set_xlabel("UAVs N")
+    ax.set_xticks(sorted({int(r["num_uavs"]) for r in line}))
+    ax.set_ylabel(METRICS.get(metric, metric))
+    ax.set_title(
+        f"{METRICS.get(metric, metric)} against team size at fixed SNs per UAV "
+        f"(K/N ~ {np.mean(per_uav):.3g}), area side {area}\n"
+        f"band: 95% CI over {int(line[0]['episodes'])} held-out layouts",
+        fontsize="medium",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize="small")
     return fig

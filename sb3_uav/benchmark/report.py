@@ -37,6 +37,8 @@ __all__ = [
     "markdown_table",
     "read_csv",
     "read_invocations",
+    "with_ci",
+    "write_csv",
     "write_tables",
 ]
 
@@ -130,12 +132,19 @@ def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Pa
                     "power_w_ci95": point_summary["mean_energy"]["ci95"] * watts,
                 }
             )
-    _write_csv(out / "results.csv", RESULT_COLUMNS, results)
-    _write_csv(out / "episodes.csv", EPISODE_COLUMNS, episodes)
-    _write_csv(out / "curves.csv", CURVE_COLUMNS, curves)
+    write_csv(out / "results.csv", RESULT_COLUMNS, results)
+    write_csv(out / "episodes.csv", EPISODE_COLUMNS, episodes)
+    write_csv(out / "curves.csv", CURVE_COLUMNS, curves)
 
 
-def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
+def write_csv(path: Path, columns: Sequence[str], rows: list[dict[str, Any]]) -> None:
+    """Write ``rows`` to the CSV file ``path`` (through a temporary file, so a reader never
+    sees half a table).
+
+    :param path: the CSV file.
+    :param columns: the header, in order; every row has these keys.
+    :param rows: the rows.
+    """
     temporary = path.with_suffix(".csv.tmp")
     with open(temporary, "w", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
@@ -320,7 +329,7 @@ def markdown_table(loaded: BenchmarkResults) -> str:
                 f"{row['aoi_weight']:g}",
                 str(row["n_seeds"]),
                 *(
-                    _with_ci(row[m], row[f"{m}_ci95"])
+                    with_ci(row[m], row[f"{m}_ci95"])
                     for m in ("mean_aoi", "mean_energy", "collisions", "episode_return")
                 ),
             ]
@@ -354,12 +363,17 @@ def markdown_table(loaded: BenchmarkResults) -> str:
             ", ".join(f"{w:g}" for w in volume["front_aoi_weights"]),
         ]
         if many_seeds:
-            cells.append(_with_ci(volume["seed_mean"], volume["seed_ci95"]))
+            cells.append(with_ci(volume["seed_mean"], volume["seed_ci95"]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _with_ci(mean: float, half_width: float) -> str:
+def with_ci(mean: float, half_width: float) -> str:
+    """``mean ± half-width`` for tables (the mean alone when the CI is undefined, NaN).
+
+    :param mean: a mean.
+    :param half_width: its 95% CI half-width.
+    """
     if math.isnan(half_width):
         return _number_text(mean)
     # Round-off of a constant sample (e.g. greedy's full-speed energy) is shown as 0.
