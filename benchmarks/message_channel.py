@@ -10,10 +10,11 @@ which pools the whole team's local observations as a central auctioneer would) h
 are evaluated once, their values repeated along each sweep as flat references.
 
 Writes ``OUT/message_channel.csv`` (one row per method and channel: means and 95% CI
-half-widths over the episodes) and the figure ``--figure``.
+half-widths over the episodes, and the paired change against the perfect channel on the same
+episodes, ``*_change`` with its CI) and the figure ``--figure``.
 
 Run: ``python benchmarks/message_channel.py`` (the shipped models at lambda 0.5, 100
-episodes, seed 0, about 10 CPU-minutes) or, e.g., ``python benchmarks/message_channel.py
+episodes, seed 0, about 5 CPU-minutes) or, e.g., ``python benchmarks/message_channel.py
 --models m1.zip m2.zip --heuristics auction --losses 0 0.5 --delays --noises --episodes 10``.
 """
 
@@ -27,7 +28,12 @@ from typing import Any
 
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
-from sb3_uav.evaluation import check_model, evaluate_on_heldout
+from sb3_uav.evaluation import (
+    EvaluationResult,
+    check_model,
+    confidence_half_width,
+    evaluate_on_heldout,
+)
 from sb3_uav.heuristics import make_heuristic
 from sb3_uav.training import load_model
 
@@ -49,12 +55,14 @@ COLUMNS = [
     "messages",
     "n_episodes",
     "seed",
-    "mean_aoi",
-    "mean_aoi_ci95",
-    "episode_return",
-    "episode_return_ci95",
+    *(
+        f"{metric}{suffix}"
+        for metric in ("mean_aoi", "episode_return")  # METRIC_COLUMNS
+        for suffix in ("", "_ci95", "_change", "_change_ci95")
+    ),
     "seconds",
 ]
+METRIC_COLUMNS = ("mean_aoi", "episode_return")
 
 
 def channels(args: argparse.Namespace) -> list[tuple[str, MessageChannel]]:
@@ -79,51 +87,68 @@ def methods(args: argparse.Namespace, config: Any) -> list[tuple[str, str, Any, 
 
 
 def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """One CSV row per method and channel."""
+    """One CSV row per method and channel, with the paired change against every message
+    arriving (the same episodes: the layouts do not depend on the channel)."""
     from sb3_uav.envs import UAVAoIConfig
 
     rows = []
     for name, algo, policy, trained in methods(args, UAVAoIConfig()):
-        config = trained if trained is not None else UAVAoIConfig()
-        messages = check_model(policy, config, trained).view == "joint"
-        flat: dict[str, Any] | None = None  # a method without messages is evaluated once
-        for sweep, channel in channels(args):
-            if messages or flat is None:
-                start = time.process_time()
-                result = evaluate_on_heldout(
-                    policy,
-                    config,
-                    n_episodes=args.episodes,
-                    seed=args.seed,
-                    trained_config=trained,
-                    message_channel=channel if messages else None,
-                )
-                summary = result.summary()
-                flat = {
-                    "mean_aoi": summary["mean_aoi"]["mean"],
-                    "mean_aoi_ci95": summary["mean_aoi"]["ci95"],
-                    "episode_return": summary["episode_return"]["mean"],
-                    "episode_return_ci95": summary["episode_return"]["ci95"],
-                    "seconds": round(time.process_time() - start, 2),
-                }
-            rows.append(
-                {
-                    "method": name,
-                    "algo": algo,
-                    "sweep": sweep,
-                    **channel.to_dict(),
-                    "messages": messages,
-                    "n_episodes": args.episodes,
-                    "seed": args.seed,
-                    **flat,
-                }
+        rows.extend(measure_method(args, name, algo, policy, trained))
+    return rows
+
+
+def measure_method(
+    args: argparse.Namespace, name: str, algo: str, policy: Any, trained: Any
+) -> list[dict[str, Any]]:
+    """The rows of one method; it is evaluated once per distinct channel it meets (once in
+    all without messages)."""
+    from sb3_uav.envs import UAVAoIConfig
+
+    config = trained if trained is not None else UAVAoIConfig()
+    messages = check_model(policy, config, trained).view == "joint"
+    results: dict[MessageChannel, tuple[EvaluationResult, float]] = {}
+    rows = []
+    for sweep, channel in [("perfect", MessageChannel()), *channels(args)]:
+        key = channel if messages else MessageChannel()
+        if key not in results:
+            start = time.process_time()
+            result = evaluate_on_heldout(
+                policy,
+                config,
+                n_episodes=args.episodes,
+                seed=args.seed,
+                trained_config=trained,
+                message_channel=key,
             )
-            print(
-                f"{name:28s} {sweep:5s} {channel.describe():48s} "
-                f"AoI {flat['mean_aoi']:.3f} ± {flat['mean_aoi_ci95']:.3f}  "
-                f"return {flat['episode_return']:.1f} ± {flat['episode_return_ci95']:.1f}",
-                flush=True,
-            )
+            results[key] = result, round(time.process_time() - start, 2)
+        if sweep == "perfect":
+            continue
+        (result, seconds), (perfect, _) = results[key], results[MessageChannel()]
+        row = {
+            "method": name,
+            "algo": algo,
+            "sweep": sweep,
+            **channel.to_dict(),
+            "messages": messages,
+            "n_episodes": args.episodes,
+            "seed": args.seed,
+            "seconds": seconds,
+        }
+        for metric in METRIC_COLUMNS:
+            values, base = getattr(result, metric), getattr(perfect, metric)
+            row[metric] = float(values.mean())
+            row[f"{metric}_ci95"] = confidence_half_width(values)
+            row[f"{metric}_change"] = float((values - base).mean())
+            row[f"{metric}_change_ci95"] = confidence_half_width(values - base)
+        rows.append(row)
+        print(
+            f"{name:28s} {sweep:5s} {channel.describe():48s} "
+            f"AoI {row['mean_aoi']:.3f} ± {row['mean_aoi_ci95']:.3f}  "
+            f"return {row['episode_return']:.1f} ± {row['episode_return_ci95']:.1f} "
+            f"(change {row['episode_return_change']:+.2f} ± "
+            f"{row['episode_return_change_ci95']:.2f})",
+            flush=True,
+        )
     return rows
 
 
@@ -139,15 +164,15 @@ def read_csv(path: Path) -> list[dict[str, Any]]:
     with path.open(newline="") as file:
         rows = list(csv.DictReader(file))
     for row in rows:
-        for key in COLUMNS[3:6] + COLUMNS[9:13]:
+        for key in ["loss", "delay_slots", "noise_std", *COLUMNS[9:-1]]:
             row[key] = float(row[key])
         row["messages"] = row["messages"] == "True"
     return rows
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
-    """Mean AoI (top) and return (bottom) against each swept parameter, one line per method
-    with its 95% CI as error bars; methods without messages dashed."""
+    """Mean AoI, return and the paired return change against each swept parameter, one line
+    per method with its 95% CI as error bars; methods without messages dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -156,8 +181,9 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     sweeps = [sweep for sweep in SWEEPS if any(row["sweep"] == sweep for row in rows)]
     names = list(dict.fromkeys(row["method"] for row in rows))
     labels = {"loss": "message loss p", "delay": "delay (slots)", "noise": "noise std"}
+    metrics = ("mean_aoi", "episode_return", "episode_return_change")
     fig, axes = plt.subplots(
-        2, len(sweeps), figsize=(4.6 * len(sweeps), 7.2), squeeze=False, sharey="row"
+        len(metrics), len(sweeps), figsize=(4.6 * len(sweeps), 10), squeeze=False, sharey="row"
     )
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for column, sweep in enumerate(sweeps):
@@ -165,7 +191,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
             points = [row for row in rows if row["sweep"] == sweep and row["method"] == name]
             x = [row[SWEEPS[sweep]] for row in points]
             style = "-" if points[0]["messages"] else "--"
-            for line, metric in enumerate(("mean_aoi", "episode_return")):
+            for line, metric in enumerate(metrics):
                 axes[line, column].errorbar(
                     x,
                     [row[metric] for row in points],
@@ -177,20 +203,24 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
                     color=colours[index % len(colours)],
                     label=name + ("" if points[0]["messages"] else " (no messages)"),
                 )
-        axes[1, column].set_xlabel(labels[sweep])
+            for axis in axes[:, column]:
+                axis.set_xticks(sorted(set(x)))
+        axes[-1, column].set_xlabel(labels[sweep])
     axes[0, 0].set_ylabel("mean AoI (slots, lower is better)")
     axes[1, 0].set_ylabel("return (higher is better)")
+    axes[2, 0].set_ylabel("return change vs every message\n(paired, same episodes)")
     for axis in axes.ravel():
         axis.grid(alpha=0.3)
     first = rows[0]
     fig.suptitle(
         f"Lost, stale and noisy messages: {int(first['n_episodes'])} held-out episodes, "
-        f"seed {first['seed']}, error bars: 95% CI over episodes",
+        f"seed {first['seed']}\nerror bars: 95% CI over the episodes (in the bottom row, "
+        "of the paired differences)",
         fontsize=10,
     )
     handles, legend_labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, legend_labels, loc="lower center", ncol=4, fontsize=8)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.96))
+    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
