@@ -29,6 +29,7 @@ from sb3_uav.cli_args import (
     config_from_args,
     learner_names,
     non_negative_int,
+    positive_float,
     positive_int,
 )
 
@@ -74,7 +75,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "(0: only report and export; default 20)",
     )
     study.add_argument(
-        "--timeout", type=_positive_float, metavar="SECONDS", help="stop starting trials after"
+        "--timeout", type=positive_float, metavar="SECONDS", help="stop starting trials after"
     )
     study.add_argument(
         "--n-jobs", type=positive_int, default=1, help="parallel trials in this process"
@@ -365,16 +366,6 @@ def _weights(text: str) -> tuple[float, ...]:
     if not weights or any(not 0.0 <= w <= 1.0 for w in weights):
         raise argparse.ArgumentTypeError(f"expects weights in [0, 1], got {text!r}")
     return weights
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
 
 
 TUNE = Subcommand(
