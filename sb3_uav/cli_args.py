@@ -289,28 +289,25 @@ def probability(text: str) -> float:
 
 def non_negative_float(text: str) -> float:
     """``type=`` of a finite real argument >= 0 (argparse reports anything else)."""
-    value = _finite_float(text)
-    if value < 0.0:
+    value = _float(text)
+    if not 0.0 <= value < math.inf:
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
 
 
 def positive_float(text: str) -> float:
     """``type=`` of a finite real argument > 0 (argparse reports anything else)."""
-    value = _finite_float(text)
-    if value <= 0.0:
+    value = _float(text)
+    if not 0.0 < value < math.inf:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
-def _finite_float(text: str) -> float:
+def _float(text: str) -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-    return value
 
 
 def int_argument(text: str) -> int:
