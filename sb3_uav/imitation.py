@@ -294,12 +294,9 @@ def keep_teacher_in_objective(
         )
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
-    # Per env copy and per slot of it: SB3 counts one timestep per VecEnv slot.
-    warmup_timesteps = (
-        spec.critic_warmup_episodes
-        * config.episode_length
-        * (model.env.num_envs // getattr(model.env, "num_copies", model.env.num_envs))
-    )
+    # SB3 counts one timestep per VecEnv slot, and the per-agent views (the only ones a
+    # teacher of the student's own view exists for, checked above) have one slot per UAV.
+    warmup_timesteps = spec.critic_warmup_episodes * config.episode_length * config.num_uavs
 
     def regularised_q1_forward(observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
         q_value = q1_forward(observations, actions)

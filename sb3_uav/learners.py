@@ -202,7 +202,7 @@ def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
     """What is wrong with an ``imitation`` mapping (``sb3_uav.imitation.ImitationSpec``)."""
     if imitation is None:
         return []
-    if learner.view.name == "centralized":
+    if learner.view is CentralizedView:
         return [f"imitation warm-starts the per-agent learners only, not {learner.name}"]
     # Imported here: the spec lives with the code that runs it, which needs torch.
     from sb3_uav.imitation import ImitationSpec
