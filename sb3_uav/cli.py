@@ -40,7 +40,7 @@ from sb3_uav.cli_args import (
     positive_int,
 )
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
-from sb3_uav.tuning.cli import TUNE
+from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
 
 if TYPE_CHECKING:
     from sb3_uav.envs.config import UAVAoIConfig
@@ -403,7 +403,8 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--replot",
         action="store_true",
-        help="only redraw the figures and table.md from the CSV tables in --out",
+        help="only redraw the figures and table.md from the CSV tables in --out (with "
+        "--storage: write the tables and figures of the grid study into --out)",
     )
     parser.add_argument("--list-presets", action="store_true", help="describe the presets")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
@@ -449,6 +450,28 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     overrides.add_argument(
         "--n-envs", type=positive_int, metavar="N", help="env copies per training run"
     )
+    grid = parser.add_argument_group(
+        "a grid shared by many workers (Optuna storage, the tuning extra)",
+        "the grid's runs are the trials of an Optuna study: every worker started with the same "
+        "--preset, --storage and --study-name, on any machine, takes runs until the grid is "
+        "done; a killed worker's run is redone by the others (docs/benchmark.md)",
+    )
+    grid.add_argument(
+        "--storage",
+        metavar="URL",
+        help="sqlite:///FILE.db or postgresql://USER:PASSWORD@HOST/DB holding the grid (default: "
+        "none, the runs of this call only, with their JSON files in --out/runs)",
+    )
+    grid.add_argument(
+        "--study-name",
+        help="the grid's study, created or joined (default benchmark-<preset name>)",
+    )
+    grid.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="re-queue the runs of the study that failed (raised, or died past --max-retry)",
+    )
+    add_heartbeat_arguments(grid)
 
 
 def _run_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:

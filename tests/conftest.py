@@ -34,3 +34,16 @@ def _scalar_tags(log_dir: Path) -> set[str]:
 def scalar_tags() -> Callable[[Path], set[str]]:
     """``scalar_tags(log_dir)``: every TensorBoard scalar tag written under ``log_dir``."""
     return _scalar_tags
+
+
+@pytest.fixture
+def postgres_url() -> str:
+    """SB3_UAV_TEST_POSTGRES_URL, a PostgreSQL database the tests may write to (``.ci/run``
+    starts a throw-away server with ``.ci/postgres.sh``): the test skips without it, except
+    under CI, where it fails (CI must run it)."""
+    url = os.environ.get("SB3_UAV_TEST_POSTGRES_URL")
+    if url:
+        return url
+    if os.environ.get("CI"):
+        pytest.fail("CI must set SB3_UAV_TEST_POSTGRES_URL (.ci/run starts .ci/postgres.sh)")
+    pytest.skip('SB3_UAV_TEST_POSTGRES_URL is unset: eval "$(bash .ci/postgres.sh start)"')

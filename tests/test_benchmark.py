@@ -70,8 +70,9 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # preset <- report <- runner <- command <- __init__: no cycle, nothing private shared.
-    layers = ["preset", "report", "runner", "command"]
+    # preset <- report <- runner <- study <- command <- __init__: no cycle, nothing private
+    # shared.
+    layers = ["preset", "report", "runner", "study", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))

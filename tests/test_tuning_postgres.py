@@ -22,8 +22,6 @@ from sb3_uav.tuning.objective import TuningSetup
 from sb3_uav.tuning.storage import make_storage
 from sb3_uav.tuning.study import open_study, write_plots
 
-URL = os.environ.get("SB3_UAV_TEST_POSTGRES_URL")
-
 WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
 """A worker: `sb3-uav tune` (sb3_uav.cli registers the subcommand of sb3_uav.tuning.cli)."""
 
@@ -32,15 +30,6 @@ BUDGET = [
     "--eval-episodes", "3", "--sampler", "random", "--pruner", "none", "--no-plots",
     "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
 ]  # fmt: skip
-
-
-@pytest.fixture
-def postgres_url() -> str:
-    if URL:
-        return URL
-    if os.environ.get("CI"):
-        pytest.fail("CI must set SB3_UAV_TEST_POSTGRES_URL (.ci/run starts .ci/postgres.sh)")
-    pytest.skip('SB3_UAV_TEST_POSTGRES_URL is unset: eval "$(bash .ci/postgres.sh start)"')
 
 
 @pytest.fixture

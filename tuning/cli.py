@@ -42,6 +42,37 @@ MISSING_OPTUNA = (
 """The one-line error of ``sb3-uav tune`` where Optuna cannot be imported."""
 
 
+def add_heartbeat_arguments(group: argparse._ArgumentGroup) -> None:
+    """``--heartbeat-interval``, ``--grace-period`` and ``--max-retry``: how the workers of an
+    RDB storage tell dead ones (``sb3-uav tune`` and ``sb3-uav benchmark --storage``); read
+    them back with :func:`heartbeat_from_args`."""
+    group.add_argument(
+        "--heartbeat-interval",
+        type=positive_int,
+        default=60,
+        help="seconds between a running trial's heartbeats (default 60)",
+    )
+    group.add_argument(
+        "--grace-period",
+        type=positive_int,
+        help="seconds without heartbeat before a trial counts as dead (default 2x interval)",
+    )
+    group.add_argument(
+        "--max-retry",
+        type=non_negative_int,
+        default=3,
+        help="times a dead worker's trial is re-queued (default 3)",
+    )
+
+
+def heartbeat_from_args(args: argparse.Namespace) -> Any:
+    """The :class:`sb3_uav.tuning.storage.Heartbeat` of :func:`add_heartbeat_arguments`'s flags
+    (imports Optuna)."""
+    from .storage import Heartbeat
+
+    return Heartbeat(args.heartbeat_interval, args.grace_period, args.max_retry)
+
+
 def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
     parser.add_argument(
@@ -104,23 +135,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         help="median pruner: SB3 timesteps of a trial before it may be pruned (default 0)",
     )
     workers = parser.add_argument_group("workers (RDB storages)")
-    workers.add_argument(
-        "--heartbeat-interval",
-        type=positive_int,
-        default=60,
-        help="seconds between a running trial's heartbeats (default 60)",
-    )
-    workers.add_argument(
-        "--grace-period",
-        type=positive_int,
-        help="seconds without heartbeat before a trial counts as dead (default 2x interval)",
-    )
-    workers.add_argument(
-        "--max-retry",
-        type=non_negative_int,
-        default=3,
-        help="times a dead worker's trial is re-queued (default 3)",
-    )
+    add_heartbeat_arguments(workers)
     workers.add_argument(
         "--cleanup",
         action="store_true",
@@ -206,7 +221,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_uav.learners import load_hyperparams
 
     from .objective import Objective, TuningSetup
-    from .storage import Heartbeat, make_storage, redact
+    from .storage import make_storage, redact
     from .study import (
         default_study_name,
         fail_stale_trials,
@@ -247,7 +262,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             population_size=args.population_size,
         )
         pruner = make_pruner(args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps)
-        heartbeat = Heartbeat(args.heartbeat_interval, args.grace_period, args.max_retry)
+        heartbeat = heartbeat_from_args(args)
         storage = make_storage(args.storage, heartbeat)
         study_name = args.study_name or default_study_name(setup)
         study = open_study(setup, study_name, storage, sampler, pruner)

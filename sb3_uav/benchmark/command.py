@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from sb3_uav.benchmark.preset import (
     OVERRIDE_FLAGS,
@@ -52,6 +53,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         for name, values in builtin_presets().items():
             print(f"{name}: {' '.join(str(values.get('description', '')).split())}")
         return 0
+    if args.replot and getattr(args, "storage", None):
+        return _replot_from_storage(args, parser)
     if args.replot:
         try:
             draw(args.out)
@@ -74,6 +77,10 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             f"{preset.curve_every_env_steps:,}, budget {preset.env_steps:,} env steps): Fig. 3 "
             "stays empty"
         )
+    if getattr(args, "storage", None):
+        return _run_grid(args, parser, preset)
+    if getattr(args, "retry_failed", False):
+        parser.error("--retry-failed re-queues the failed runs of a grid study: give --storage")
     print(f"{len(preset.jobs())} runs into {args.out} with {args.jobs} job(s)")
     try:
         summary = run_benchmark(
@@ -94,3 +101,112 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     for name, error in summary.failed.items():
         print(f"FAILED {name}: {error}")
     return 1 if summary.failed else 0
+
+
+def _open_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> Any:
+    try:
+        import optuna  # noqa: F401  (the tuning extra)
+    except ModuleNotFoundError as error:
+        if error.name != "optuna":
+            raise
+        parser.error(
+            "--storage needs Optuna, in the tuning extra: pip install 'sb3-uav[tuning]' "
+            '(in a checkout: pip install -e ".[tuning]")'
+        )
+    from sb3_uav.tuning.cli import heartbeat_from_args
+    from sb3_uav.tuning.storage import StorageError, make_storage
+
+    try:
+        return make_storage(args.storage, heartbeat_from_args(args))
+    except (StorageError, ValueError) as error:
+        parser.error(str(error))
+
+
+def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset: Any) -> int:
+    from sb3_uav.benchmark.study import open_grid
+    from sb3_uav.tuning.storage import redact
+
+    storage = _open_storage(args, parser)
+    study_name = args.study_name or f"benchmark-{preset.name}"
+    try:
+        study = open_grid(preset, study_name, storage)
+    except BenchmarkError as error:
+        parser.error(str(error))
+    print(
+        f"grid study {study_name!r} in {redact(args.storage)}: {len(preset.jobs())} runs, "
+        f"shared with every worker of this study; outputs of this worker in {args.out}"
+    )
+    try:
+        summaries = _work(args, preset, study, storage_url=args.storage)
+    except BenchmarkError as error:
+        parser.error(str(error))
+    except KeyboardInterrupt:
+        print(f"interrupted: the run in progress is re-queued; rerun to rejoin {study_name!r}")
+        return 130
+    table = Path(args.out) / "table.md"
+    if table.exists():
+        print(table.read_text(encoding="utf-8"))
+    failed = {name: error for summary in summaries for name, error in summary.failed.items()}
+    retried = sorted(number for summary in summaries for number in summary.retried)
+    last = summaries[-1]
+    print(
+        f"{sum(s.done_here for s in summaries)} runs done by this call, "
+        f"{sum(s.duplicates for s in summaries)} duplicate trials skipped, {len(failed)} failed; "
+        f"the grid has {last.complete} of {last.runs} runs complete; "
+        f"{max(s.wall_seconds for s in summaries):.0f} s; outputs in {args.out}"
+    )
+    if retried:
+        print(f"re-queued the runs of dead workers (trials {', '.join(map(str, retried))})")
+    for name, error in failed.items():
+        print(f"FAILED {name}: {error} (--retry-failed re-queues it)")
+    if last.complete < last.runs and not failed:
+        print("some runs failed in other workers: sb3-uav benchmark ... --retry-failed")
+    return 1 if last.complete < last.runs else 0
+
+
+def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -> list[Any]:
+    """Run this call's workers (``--jobs`` processes, or this one) on the grid study."""
+    from sb3_uav.benchmark.study import work_on_grid
+
+    common = {"out": args.out, "device": args.device}
+    if args.jobs == 1:
+        return [
+            work_on_grid(
+                study,
+                preset,
+                progress_bar=not args.no_progress,
+                retry_failed=args.retry_failed,
+                **common,
+            )
+        ]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from sb3_uav.benchmark.study import grid_worker, requeue_failed, write_grid_outputs
+
+    if args.retry_failed:
+        requeue_failed(study, preset)
+    heartbeat = (args.heartbeat_interval, args.grace_period, args.max_retry)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
+        futures = [
+            pool.submit(grid_worker, storage_url, heartbeat, study.study_name, preset, **common)
+            for _ in range(args.jobs)
+        ]
+        summaries = [future.result() for future in futures]
+    write_grid_outputs(study, preset, args.out)
+    return summaries
+
+
+def _replot_from_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sb3_uav.benchmark.study import replot_from_storage
+
+    if not args.study_name:
+        parser.error("--replot --storage URL needs the grid's --study-name")
+    storage = _open_storage(args, parser)
+    try:
+        count = replot_from_storage(args.study_name, storage, args.out)
+    except BenchmarkError as error:
+        parser.error(f"--replot: {error}")
+    print(f"wrote the tables and figures of {count} runs of {args.study_name!r} into {args.out}")
+    return 0

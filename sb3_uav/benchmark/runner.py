@@ -32,7 +32,7 @@ from sb3_uav.evaluation import METRICS, evaluate_on_heldout
 from sb3_uav.heuristics import make_heuristic
 from sb3_uav.learners import get_learner
 
-__all__ = ["BenchmarkSummary", "run_benchmark", "run_job", "run_path"]
+__all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
 
 # Seconds per run of the quick preset, measured on the idle 2-core machine: only used to
 # start the longest runs first, which shortens the total wall time with several jobs.
@@ -49,6 +49,33 @@ _RELATIVE_COST = {
 def run_path(out: Path, job: Job) -> Path:
     """The result file of a finished ``job``."""
     return Path(out) / "runs" / f"{job.name}.json"
+
+
+def read_finished_run(preset: BenchmarkPreset, job: Job, out: str | Path) -> dict | None:
+    """The record of ``job``'s finished run in ``out``, or None if it has not finished there.
+
+    Raises BenchmarkError if that run was made with other settings (budget, scenario,
+    hyperparameters, evaluation) than ``preset`` gives it: results of different settings are
+    never mixed.
+
+    :param preset: the benchmark's preset.
+    :param job: the run.
+    :param out: the output folder.
+    """
+    path = run_path(out, job)
+    if not path.exists():
+        return None
+    record = json.loads(path.read_text(encoding="utf-8"))
+    expected = preset.settings(job)
+    found = record.get("settings", {})
+    if found != expected:
+        differing = sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
+        raise BenchmarkError(
+            f"{path} was made with other settings than preset {preset.name!r} (differing: "
+            f"{', '.join(differing)}); use another --out folder, or delete that file to redo "
+            "the run"
+        )
+    return record
 
 
 def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "cpu") -> dict:
@@ -236,13 +263,7 @@ def run_benchmark(
     out = Path(out)
     start = time.perf_counter()
     all_jobs = preset.jobs()
-    pending = []
-    for job in all_jobs:
-        path = run_path(out, job)
-        if path.exists():
-            _check_settings(preset, job, path)
-        else:
-            pending.append(job)
+    pending = [job for job in all_jobs if read_finished_run(preset, job, out) is None]
     pending.sort(key=lambda job: -_RELATIVE_COST.get(job.method, 0))
     out.mkdir(parents=True, exist_ok=True)
     (out / "preset.yaml").write_text(
@@ -310,16 +331,3 @@ def run_benchmark(
     if records:
         draw(out)
     return summary
-
-
-def _check_settings(preset: BenchmarkPreset, job: Job, path: Path) -> None:
-    record = json.loads(path.read_text(encoding="utf-8"))
-    expected = preset.settings(job)
-    found = record.get("settings", {})
-    if found != expected:
-        differing = sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
-        raise BenchmarkError(
-            f"{path} was made with other settings than preset {preset.name!r} (differing: "
-            f"{', '.join(differing)}); use another --out folder, or delete that file to redo "
-            "the run"
-        )
