@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -181,10 +182,17 @@ class SafeCheckpointCallback(BaseCallback):
     :param save_path: folder for the files of :func:`checkpoint_files`.
     :param name_prefix: file name prefix.
     :param keep: number of most recent checkpoints kept (>= 1).
+    :param cpu_seconds_before: CPU seconds the run spent before this process (those of the
+        checkpoint it resumed from): each checkpoint records them plus this process's.
     """
 
     def __init__(
-        self, save_freq: int, save_path: str | Path, name_prefix: str = "model", keep: int = 2
+        self,
+        save_freq: int,
+        save_path: str | Path,
+        name_prefix: str = "model",
+        keep: int = 2,
+        cpu_seconds_before: float = 0.0,
     ) -> None:
         super().__init__()
         if save_freq < 1 or keep < 1:
@@ -193,6 +201,8 @@ class SafeCheckpointCallback(BaseCallback):
         self.save_path = Path(save_path)
         self.name_prefix = name_prefix
         self.keep = keep
+        self.cpu_seconds_before = float(cpu_seconds_before)
+        self._cpu_start = time.process_time()
         self._due = False
         self._stored_timesteps = 0
 
@@ -230,6 +240,10 @@ class SafeCheckpointCallback(BaseCallback):
             temporary = files.env_rng.with_suffix(".json.tmp")
             temporary.write_text(json.dumps(state), encoding="utf-8")
             os.replace(temporary, files.env_rng)
+        cpu_seconds = self.cpu_seconds_before + time.process_time() - self._cpu_start
+        temporary = files.progress.with_suffix(".json.tmp")
+        temporary.write_text(json.dumps({"cpu_seconds": cpu_seconds}), encoding="utf-8")
+        os.replace(temporary, files.progress)
         temporary = files.model.with_suffix(".tmp.zip")
         self.model.save(temporary)
         os.replace(temporary, files.model)
@@ -270,14 +284,17 @@ class CheckpointFiles:
     :param model: the model zip, written last: the checkpoint exists once it does.
     :param replay_buffer: the replay buffer pickle.
     :param env_rng: the env RNG state (JSON, :func:`env_rng_state`).
+    :param progress: the run's CPU seconds up to the checkpoint (JSON ``{"cpu_seconds": s}``,
+        :func:`checkpoint_cpu_seconds`), over all the processes that trained it.
     """
 
     model: Path
     replay_buffer: Path
     env_rng: Path
+    progress: Path
 
     def __iter__(self) -> Iterator[Path]:
-        return iter((self.model, self.replay_buffer, self.env_rng))
+        return iter((self.model, self.replay_buffer, self.env_rng, self.progress))
 
 
 def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> CheckpointFiles:
@@ -287,7 +304,20 @@ def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> Che
         model=folder / f"{name_prefix}_{steps}_steps.zip",
         replay_buffer=folder / f"{name_prefix}_replay_buffer_{steps}_steps.pkl",
         env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
+        progress=folder / f"{name_prefix}_progress_{steps}_steps.json",
     )
+
+
+def checkpoint_cpu_seconds(save_path: str | Path, name_prefix: str, steps: int) -> float | None:
+    """The CPU seconds the run had spent when it wrote its checkpoint at ``steps``, summed
+    over the processes that trained it (a resumed run adds its own); None for a checkpoint
+    without that record (written by an older sb3-uav) or one that does not read."""
+    path = checkpoint_files(save_path, name_prefix, steps).progress
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))["cpu_seconds"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(value) if isinstance(value, int | float) and value >= 0 else None
 
 
 def list_checkpoints(save_path: str | Path, name_prefix: str) -> list[tuple[int, Path]]:

@@ -38,6 +38,7 @@ from sb3_uav.callbacks import (
     UAVEvalCallback,
     UAVMetricsCallback,
     check_rng_state,
+    checkpoint_cpu_seconds,
     checkpoint_files,
     list_checkpoints,
     set_env_rng_state,
@@ -363,8 +364,16 @@ def train(
     ]
     checkpointer = None
     if run.checkpoint_freq is not None:
+        cpu_before = 0.0
+        if resumed is not None:
+            # The CPU seconds up to the checkpoint resumed from carry on into the next ones.
+            found = checkpoint_cpu_seconds(run.checkpoint_dir, run.name, resumed.num_timesteps)
+            cpu_before = found if found is not None else 0.0
         checkpointer = SafeCheckpointCallback(
-            max(run.checkpoint_freq // num_slots, 1), run.checkpoint_dir, name_prefix=run.name
+            max(run.checkpoint_freq // num_slots, 1),
+            run.checkpoint_dir,
+            name_prefix=run.name,
+            cpu_seconds_before=cpu_before,
         )
         callbacks.append(checkpointer)
     if run.eval_freq > 0:

@@ -18,7 +18,7 @@ from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_uav import cli
-from sb3_uav.callbacks import checkpoint_files, list_checkpoints
+from sb3_uav.callbacks import checkpoint_cpu_seconds, checkpoint_files, list_checkpoints
 from sb3_uav.training import RunSetupError, TrainingRun, train
 
 # No wind: the env's generator then draws layouts only, one per copy and episode.
@@ -141,6 +141,26 @@ def test_checkpoints_hold_the_env_rng_state_and_are_pruned_whole(interrupted):
         state = yaml.safe_load(files.env_rng.read_text())
         assert state["bit_generator"] == "PCG64"
     assert not any(path.exists() for path in files_of(interrupted, 80))
+    folder = interrupted / "models" / "run_checkpoints"
+    cpu = [checkpoint_cpu_seconds(folder, "run", steps) for steps in (160, 196)]
+    assert 0 < cpu[0] <= cpu[1]
+
+
+def test_a_resumed_run_counts_the_cpu_seconds_of_its_earlier_part(copy):
+    folder = copy / "models" / "run_checkpoints"
+    before = checkpoint_cpu_seconds(folder, "run", 196)
+    # Pretend the first part was slower: the resumed checkpoints add to what was recorded.
+    files_of(copy, 196).progress.write_text('{"cpu_seconds": 1000.0}')
+    with pytest.raises(KeyboardInterrupt):
+        train(make_run(copy), resume=True, progress_bar=False, extra_callbacks=[InterruptAt(240)])
+    newest = steps_of(copy)[-1]
+    assert newest > 196
+    after = checkpoint_cpu_seconds(folder, "run", newest)
+    assert 1000.0 < after < 1000.0 + 60 and before < 60
+    # A checkpoint of an older sb3-uav (no record) or a damaged record reads as unknown.
+    for text in ("", "[]", '{"cpu_seconds": -1}', '{"cpu_seconds": "x"}'):
+        files_of(copy, newest).progress.write_text(text)
+        assert checkpoint_cpu_seconds(folder, "run", newest) is None
 
 
 def truncate(path):

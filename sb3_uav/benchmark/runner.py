@@ -89,6 +89,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     :param out: the output folder.
     :param device: torch device of the learners.
     """
+    from sb3_uav.callbacks import checkpoint_cpu_seconds
     from sb3_uav.training import TrainingRun, observation_fn_of, train
 
     out = Path(out)
@@ -119,11 +120,16 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
             device=device,
         )
         curve_file = runs / f"{job.name}.curve.jsonl"
-        _keep_curve_up_to_checkpoint(curve_file, run)
+        checkpoint_steps = _keep_curve_up_to_checkpoint(curve_file, run)
         # CPU seconds of this process (one torch thread per worker) plus, for a resumed run,
-        # those its earlier part had spent up to its last kept curve point.
-        kept = _read_curve(curve_file) if curve_file.exists() else []
-        cpu_before = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
+        # those its earlier part had spent up to the checkpoint it resumes from (recorded
+        # there; a checkpoint of an older sb3-uav has no record: up to its last curve point).
+        cpu_before = 0.0
+        if checkpoint_steps is not None:
+            recorded = checkpoint_cpu_seconds(run.checkpoint_dir, run.name, checkpoint_steps)
+            kept = _read_curve(curve_file)
+            fallback = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
+            cpu_before = recorded if recorded is not None else fallback
 
         def record_point(num_timesteps: int, result: Any) -> bool:
             point = {
@@ -182,20 +188,22 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     return record
 
 
-def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> None:
+def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
     """Drop curve points a restarted run will evaluate again (all of them without a
-    checkpoint to resume from, else those after the checkpoint's step)."""
+    checkpoint to resume from, else those after the checkpoint's step); return the steps of
+    the checkpoint the run resumes from, None if it starts afresh."""
     from sb3_uav.callbacks import list_checkpoints
 
-    if not curve_file.exists():
-        return
     checkpoints = list_checkpoints(run.checkpoint_dir, run.name)
-    if not checkpoints:
+    steps = checkpoints[-1][0] if checkpoints else None
+    if not curve_file.exists():
+        return steps
+    if steps is None:
         curve_file.unlink()
-        return
-    steps = checkpoints[-1][0]
+        return None
     kept = [p for p in _read_curve(curve_file) if p["timesteps"] <= steps]
     curve_file.write_text("".join(json.dumps(p) + "\n" for p in kept), encoding="utf-8")
+    return steps
 
 
 def _read_curve(curve_file: Path) -> list[dict[str, Any]]:
