@@ -18,6 +18,33 @@ import pytest
 # subprocesses the tests start; an explicit setting of the caller wins.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+TINY_PRESET = {
+    "base": "quick",
+    "description": "tiny test preset",
+    "learners": ["ddpg", "maddpg"],
+    "heuristics": ["greedy", "random"],
+    "aoi_weights": [0, 0.5],
+    "seeds": [0],
+    "env_steps": 60,
+    "n_envs": 1,
+    "learning_starts_env_steps": 20,
+    "eval_episodes": 4,
+    "curve_every_env_steps": 30,
+    "curve_episodes": 2,
+    "tensorboard": False,
+    "scenario": {"num_uavs": 2, "num_sensors": 3, "episode_length": 10},
+    "hyperparams": {
+        "common": {
+            "batch_size": 16,
+            "buffer_size": 1000,
+            "gradient_steps": 1,
+            "policy_kwargs": {"net_arch": [16]},
+        }
+    },
+}
+"""A benchmark preset of seconds (2 UAVs, 3 SNs, 10 slots), for the benchmark tests to vary
+(``from conftest import TINY_PRESET``)."""
+
 
 def _scalar_tags(log_dir: Path) -> set[str]:
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import TINY_PRESET
 from sb3_uav.envs import UAVAoIConfig
 
 from sb3_uav import benchmark, cli, plots
@@ -29,30 +30,7 @@ from sb3_uav.training import TrainingRun
 
 OUTPUTS = ("results.csv", "curves.csv", "episodes.csv", "table.md", "preset.yaml", *FIGURES)
 
-TINY = {
-    "base": "quick",
-    "description": "tiny test preset",
-    "learners": ["ddpg", "maddpg"],
-    "heuristics": ["greedy", "random"],
-    "aoi_weights": [0, 0.5],
-    "seeds": [0],
-    "env_steps": 60,
-    "n_envs": 1,
-    "learning_starts_env_steps": 20,
-    "eval_episodes": 4,
-    "curve_every_env_steps": 30,
-    "curve_episodes": 2,
-    "tensorboard": False,
-    "scenario": {"num_uavs": 2, "num_sensors": 3, "episode_length": 10},
-    "hyperparams": {
-        "common": {
-            "batch_size": 16,
-            "buffer_size": 1000,
-            "gradient_steps": 1,
-            "policy_kwargs": {"net_arch": [16]},
-        }
-    },
-}
+TINY = TINY_PRESET
 
 
 def write_preset(tmp_path, **changes) -> str:
@@ -70,9 +48,8 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # preset <- report <- runner <- study <- command <- __init__: no cycle, nothing private
-    # shared.
-    layers = ["preset", "report", "runner", "study", "command"]
+    # preset <- report <- runner <- command <- __init__: no cycle, nothing private shared.
+    layers = ["preset", "report", "runner", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))

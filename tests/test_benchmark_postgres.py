@@ -17,29 +17,19 @@ from collections import Counter
 
 import pytest
 import yaml
+from conftest import TINY_PRESET
 
 WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
 
 # Two learners whose runs take a few seconds (long enough to be killed in one) and four
 # heuristic runs, in the tiny scenario of tests/test_benchmark.py.
 GRID = {
-    "base": "quick",
+    **TINY_PRESET,
     "description": "two-worker grid",
     "learners": ["ddpg"],
-    "heuristics": ["greedy", "random"],
-    "aoi_weights": [0, 0.5],
-    "seeds": [0],
     "env_steps": 400,
-    "n_envs": 1,
-    "learning_starts_env_steps": 20,
     "eval_episodes": 3,
     "curve_every_env_steps": 200,
-    "curve_episodes": 2,
-    "tensorboard": False,
-    "scenario": {"num_uavs": 2, "num_sensors": 3, "episode_length": 10},
-    "hyperparams": {
-        "common": {"batch_size": 16, "buffer_size": 1000, "policy_kwargs": {"net_arch": [16]}}
-    },
 }
 
 

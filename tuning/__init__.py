@@ -1,4 +1,6 @@
-"""Optuna studies for the sb3-uav learners (``sb3-uav tune``; see docs/tuning.md).
+"""Optuna studies for the sb3-uav learners (``sb3-uav tune``; see docs/tuning.md), and the
+benchmark grid as a study many workers share (``sb3-uav benchmark --storage``,
+:mod:`sb3_uav.tuning.grid`; docs/benchmark.md).
 
 ``from sb3_uav.tuning.study import open_study, run_study``. The source is the repository's
 top-level ``tuning/`` folder, installed as ``sb3_uav.tuning`` only (pyproject.toml's

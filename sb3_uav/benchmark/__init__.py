@@ -46,9 +46,11 @@ The package's modules, each importing only those before it:
   (:func:`load_results`), the figures and ``table.md`` (:func:`draw`,
   :func:`markdown_table`);
 - :mod:`sb3_uav.benchmark.runner`: :func:`run_job`, :func:`run_benchmark`, the run files;
-- :mod:`sb3_uav.benchmark.study`: the grid as an Optuna study shared by many workers
-  (``--storage``; imports Optuna, so this package does not import it);
 - :mod:`sb3_uav.benchmark.command`: ``sb3-uav benchmark`` (:func:`run`).
+
+With ``--storage`` the grid is an Optuna study shared by many workers
+(:mod:`sb3_uav.tuning.grid`, in the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``;
+docs/benchmark.md).
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """``sb3-uav benchmark`` itself: the parsed arguments to a preset, a run and its report.
 
 The arguments are added by ``sb3_uav.cli`` (``_add_benchmark_arguments``), whose parser is
-built without this package's imports; :func:`run` runs the subcommand.
+built without this package's imports; :func:`run` runs the subcommand. ``--storage`` (the
+grid as an Optuna study, :mod:`sb3_uav.tuning.grid`) needs the tuning extra,
+``pip install 'sb3-uav[tuning]'``.
 """
 
 from __future__ import annotations
@@ -91,9 +93,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except KeyboardInterrupt:
         print(f"interrupted: finished runs are kept in {args.out}/runs; rerun to resume")
         return 130
-    table = Path(args.out) / "table.md"
-    if table.exists():
-        print(table.read_text(encoding="utf-8"))
+    _print_table(args.out)
     print(
         f"{summary.trained} runs done, {summary.skipped} reused, {len(summary.failed)} failed, "
         f"in {summary.wall_seconds:.0f} s; outputs in {args.out}"
@@ -123,7 +123,7 @@ def _open_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 
 def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset: Any) -> int:
-    from sb3_uav.benchmark.study import open_grid
+    from sb3_uav.tuning.grid import open_grid
     from sb3_uav.tuning.storage import redact
 
     storage = _open_storage(args, parser)
@@ -143,9 +143,7 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
     except KeyboardInterrupt:
         print(f"interrupted: the run in progress is re-queued; rerun to rejoin {study_name!r}")
         return 130
-    table = Path(args.out) / "table.md"
-    if table.exists():
-        print(table.read_text(encoding="utf-8"))
+    _print_table(args.out)
     failed = {name: error for summary in summaries for name, error in summary.failed.items()}
     retried = sorted(number for summary in summaries for number in summary.retried)
     last = summaries[-1]
@@ -166,7 +164,7 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
 
 def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -> list[Any]:
     """Run this call's workers (``--jobs`` processes, or this one) on the grid study."""
-    from sb3_uav.benchmark.study import work_on_grid
+    from sb3_uav.tuning.grid import work_on_grid
 
     common = {"out": args.out, "device": args.device}
     if args.jobs == 1:
@@ -182,7 +180,7 @@ def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from sb3_uav.benchmark.study import grid_worker, requeue_failed, write_grid_outputs
+    from sb3_uav.tuning.grid import grid_worker, requeue_failed, write_grid_outputs
 
     if args.retry_failed:
         requeue_failed(study, preset)
@@ -199,7 +197,7 @@ def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -
 
 
 def _replot_from_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.benchmark.study import replot_from_storage
+    from sb3_uav.tuning.grid import replot_from_storage
 
     if not args.study_name:
         parser.error("--replot --storage URL needs the grid's --study-name")
@@ -210,3 +208,9 @@ def _replot_from_storage(args: argparse.Namespace, parser: argparse.ArgumentPars
         parser.error(f"--replot: {error}")
     print(f"wrote the tables and figures of {count} runs of {args.study_name!r} into {args.out}")
     return 0
+
+
+def _print_table(out: Path) -> None:
+    table = Path(out) / "table.md"
+    if table.exists():
+        print(table.read_text(encoding="utf-8"))

@@ -54,8 +54,9 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, write_tables
 from sb3_uav.benchmark.runner import read_finished_run, run_job
-from sb3_uav.tuning.objective import worker_id
-from sb3_uav.tuning.study import SETUP_ATTR, check_study_name, fail_stale_trials
+
+from .objective import worker_id
+from .study import SETUP_ATTR, check_study_name, fail_stale_trials
 
 __all__ = [
     "GRID_ATTR",
@@ -282,7 +283,7 @@ def grid_worker(
     """
     import torch
 
-    from sb3_uav.tuning.storage import Heartbeat, make_storage
+    from .storage import Heartbeat, make_storage
 
     # K workers on K cores: one thread each avoids oversubscription.
     torch.set_num_threads(1)
@@ -399,6 +400,9 @@ def _take_waiting_trial(study: optuna.Study) -> Trial | None:
         try:
             # The storage changes WAITING to RUNNING for one caller only; the others get False.
             if storage.set_trial_state_values(frozen._trial_id, state=TrialState.RUNNING):
+                # A running trial without any heartbeat is never found stale: record one at
+                # once, so a worker dying before its heartbeat thread starts is still seen.
+                storage.record_heartbeat(frozen._trial_id)
                 return Trial(study, frozen._trial_id)
         except optuna.exceptions.UpdateFinishedTrialError:
             continue
