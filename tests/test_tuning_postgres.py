@@ -183,6 +183,9 @@ def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
 HEARTBEAT = ["--heartbeat-interval", "1", "--grace-period", "2", "--timesteps", "600"]
 
 
+# Several worker processes and grace periods to wait out: a minute or more each on the
+# 2-core machine, so in the slow suite (CI runs it).
+@pytest.mark.slow
 def test_a_trial_killed_as_the_study_ends_is_not_left_running(
     tmp_path, postgres_url, fast_hyperparams
 ):
@@ -208,6 +211,9 @@ def test_a_trial_killed_as_the_study_ends_is_not_left_running(
     assert TrialState.WAITING not in states(postgres_url, study).values()
 
 
+# Several worker processes and grace periods to wait out: a minute or more each on the
+# 2-core machine, so in the slow suite (CI runs it).
+@pytest.mark.slow
 def test_cleanup_fails_a_dead_workers_trial_and_the_next_call_retries_it(
     tmp_path, postgres_url, fast_hyperparams
 ):
