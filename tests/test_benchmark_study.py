@@ -15,7 +15,13 @@ import pytest
 import yaml
 from conftest import TINY_PRESET
 from optuna.trial import TrialState
-from sb3_uav.tuning.grid import RUN_PARAM, grid_records, open_grid, work_on_grid
+from sb3_uav.tuning.grid import (
+    RUN_PARAM,
+    grid_records,
+    open_grid,
+    requeue_failed,
+    work_on_grid,
+)
 from sb3_uav.tuning.storage import make_storage
 
 from sb3_uav import cli
@@ -96,7 +102,7 @@ def test_a_duplicate_trial_of_a_point_is_pruned_not_run(grid, url, tmp_path, mon
     assert len(pruned) == 1 and pruned[0].params[RUN_PARAM] == "greedy_lam0_seed0"
     first = min(t.number for t in study.get_trials() if t.params[RUN_PARAM] == "greedy_lam0_seed0")
     assert pruned[0].user_attrs["duplicate_of"] == first
-    assert len(grid_records(study)) == 4
+    assert len(grid_records(study, preset)) == 4
 
 
 def test_an_interrupted_run_is_re_queued_at_once(grid, url, tmp_path, monkeypatch):
@@ -130,12 +136,13 @@ def test_a_failed_run_is_reported_and_retried_on_request(grid, url, tmp_path, mo
     assert "FAILED random_lam0_seed0: RuntimeError: boom (--retry-failed re-queues it)" in printed
     failed = [t for t in trials(url) if t.state == TrialState.FAIL]
     assert {t.user_attrs["error"] for t in failed} == {"RuntimeError: boom"}
-    # Without retry_failed a failed point stays failed; with it, it runs again.
+    # Until it is re-queued (--retry-failed) a failed point stays failed; then it runs again.
     preset = load_preset(grid)
     study = open_grid(preset, "g", make_storage(url))
     assert work_on_grid(study, preset, tmp_path / "a", write_outputs=False).complete == 2
     monkeypatch.undo()
-    summary = work_on_grid(study, preset, tmp_path / "a", retry_failed=True, write_outputs=False)
+    assert sorted(requeue_failed(study, preset)) == ["random_lam0.5_seed0", "random_lam0_seed0"]
+    summary = work_on_grid(study, preset, tmp_path / "a", write_outputs=False)
     assert summary.done_here == 2 and complete_points(url) == sorted(NAMES)
 
 

@@ -56,6 +56,7 @@ from sb3_uav.benchmark.report import draw, write_tables
 from sb3_uav.benchmark.runner import read_finished_run, run_job
 
 from .objective import worker_id
+from .storage import Heartbeat, make_storage
 from .study import SETUP_ATTR, check_study_name, fail_stale_trials
 
 __all__ = [
@@ -132,7 +133,6 @@ def open_grid(
             "keeps none)"
         )
     wanted = {"preset": preset.name, "settings": json.loads(json.dumps(preset.to_dict()))}
-    jobs = {job.name: job for job in preset.jobs()}
     try:
         study = optuna.create_study(study_name=study_name, storage=storage, direction="maximize")
     except optuna.exceptions.DuplicatedStudyError:
@@ -142,16 +142,7 @@ def open_grid(
         # The creator enqueues the grid, then marks the study as a grid: a worker joining
         # meanwhile waits for the mark instead of enqueueing the grid a second time.
         stored = None
-    if stored is None:
-        for name in _points_without_trial(study, jobs, ignore_failed=False):
-            study.enqueue_trial({RUN_PARAM: name}, user_attrs={"run": name})
-        study.set_user_attr(GRID_ATTR, wanted)
-        with warnings.catch_warnings():
-            # Experimental since Optuna 3.2; it names the value in plots and the dashboard.
-            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            study.set_metric_names(["held-out return"])
-        return study
-    if stored != wanted:
+    if stored is not None and stored != wanted:
         old, new = stored.get("settings", {}), wanted["settings"]
         differing = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         if stored.get("preset") != wanted["preset"]:
@@ -161,8 +152,14 @@ def open_grid(
             f"differing: {', '.join(differing)}): use its preset to join it, or another "
             "--study-name"
         )
-    for name in _points_without_trial(study, jobs, ignore_failed=False):
-        study.enqueue_trial({RUN_PARAM: name}, user_attrs={"run": name})
+    _enqueue(study, _points_without_trial(study, preset, ignore_failed=False))
+    if stored is None:
+        # Marked only once its grid is enqueued (see _grid_attr_of).
+        study.set_user_attr(GRID_ATTR, wanted)
+        with warnings.catch_warnings():
+            # Experimental since Optuna 3.2; it names the value in plots and the dashboard.
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.set_metric_names(["held-out return"])
     return study
 
 
@@ -193,7 +190,6 @@ def work_on_grid(
     device: str = "cpu",
     progress_bar: bool = True,
     poll_seconds: float = 5.0,
-    retry_failed: bool = False,
     write_outputs: bool = True,
 ) -> GridSummary:
     """Run grid points of ``study`` until none is waiting or running; write the outputs.
@@ -204,7 +200,6 @@ def work_on_grid(
     :param device: torch device of the learners.
     :param progress_bar: show the grid's progress over all workers.
     :param poll_seconds: seconds between looks at the storage while other workers run.
-    :param retry_failed: first re-queue the failed grid points (:func:`requeue_failed`).
     :param write_outputs: at the end write the tables and figures of the whole grid into
         ``out`` (:func:`write_grid_outputs`); off for the workers of one ``--jobs`` call,
         whose parent writes them once.
@@ -214,8 +209,6 @@ def work_on_grid(
     out.mkdir(parents=True, exist_ok=True)
     jobs = {job.name: job for job in preset.jobs()}
     summary = GridSummary(study.study_name, len(jobs), 0, 0, {}, [], 0, 0.0)
-    if retry_failed:
-        requeue_failed(study, preset)
     bar = tqdm(total=len(jobs), desc="grid points (all workers)", disable=not progress_bar)
     waiting_said = False
     try:
@@ -249,23 +242,19 @@ def work_on_grid(
     summary.complete = len(_complete_points(study))
     summary.wall_seconds = time.perf_counter() - start
     if write_outputs:
-        write_grid_outputs(study, preset, out)
+        write_grid_outputs(grid_records(study, preset), preset, out)
     return summary
 
 
 def requeue_failed(study: optuna.Study, preset: BenchmarkPreset) -> list[str]:
     """Enqueue the grid points whose every trial failed (a run that raised, or a dead
     worker's run past its retries); return their names."""
-    jobs = {job.name: job for job in preset.jobs()}
-    names = _points_without_trial(study, jobs, ignore_failed=True)
-    for name in names:
-        study.enqueue_trial({RUN_PARAM: name}, user_attrs={"run": name})
-    return names
+    return _enqueue(study, _points_without_trial(study, preset, ignore_failed=True))
 
 
 def grid_worker(
     storage_url: str,
-    heartbeat: tuple[int, int | None, int | None],
+    heartbeat: Heartbeat,
     study_name: str,
     preset: BenchmarkPreset,
     out: str | Path,
@@ -275,7 +264,7 @@ def grid_worker(
     and works on it on one torch thread, without progress bar or outputs.
 
     :param storage_url: the ``--storage`` URL.
-    :param heartbeat: ``(interval, grace_period, max_retry)`` of the storage's heartbeat.
+    :param heartbeat: the storage's heartbeat settings.
     :param study_name: the grid study (made by the parent with :func:`open_grid`).
     :param preset: its preset.
     :param out: the output folder shared with the parent.
@@ -283,42 +272,37 @@ def grid_worker(
     """
     import torch
 
-    from .storage import Heartbeat, make_storage
-
     # K workers on K cores: one thread each avoids oversubscription.
     torch.set_num_threads(1)
-    storage = make_storage(storage_url, Heartbeat(*heartbeat))
+    storage = make_storage(storage_url, heartbeat)
     study = optuna.load_study(study_name=study_name, storage=storage)
     return work_on_grid(study, preset, out, device, progress_bar=False, write_outputs=False)
 
 
-def write_grid_outputs(study: optuna.Study, preset: BenchmarkPreset, out: str | Path) -> None:
+def write_grid_outputs(
+    records: list[dict[str, Any]], preset: BenchmarkPreset, out: str | Path
+) -> None:
     """Write ``preset.yaml``, the CSV tables and, with a complete run, the figures and
-    ``table.md`` of every complete run of ``study`` into ``out``."""
+    ``table.md`` of a grid's run records (:func:`grid_records`) into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "preset.yaml").write_text(
         yaml.safe_dump({"name": preset.name, **preset.to_dict()}, sort_keys=False),
         encoding="utf-8",
     )
-    records = grid_records(study)
     write_tables(records, preset, out)
     if records:
         draw(out)
 
 
-def grid_records(study: optuna.Study) -> list[dict[str, Any]]:
-    """The run records of the complete grid trials, in grid order where the preset is known."""
+def grid_records(study: optuna.Study, preset: BenchmarkPreset) -> list[dict[str, Any]]:
+    """The run records of the complete trials of grid study ``study``, in ``preset``'s order."""
     records = {
         t.user_attrs["run"]: t.user_attrs["record"]
         for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         if "record" in t.user_attrs
     }
-    stored = study.user_attrs.get(GRID_ATTR)
-    if stored is None:
-        return list(records.values())
-    order = [job.name for job in stored_preset(study).jobs()]
-    return [records[name] for name in order if name in records]
+    return [records[job.name] for job in preset.jobs() if job.name in records]
 
 
 def stored_preset(study: optuna.Study) -> BenchmarkPreset:
@@ -341,10 +325,11 @@ def replot_from_storage(study_name: str, storage: BaseStorage, out: str | Path) 
         study = optuna.load_study(study_name=study_name, storage=storage)
     except KeyError:
         raise BenchmarkError(f"no study {study_name!r} in this storage") from None
-    records = grid_records(study)
+    preset = stored_preset(study)
+    records = grid_records(study, preset)
     if not records:
         raise BenchmarkError(f"study {study_name!r} has no complete run yet")
-    write_grid_outputs(study, stored_preset(study), out)
+    write_grid_outputs(records, preset, out)
     return len(records)
 
 
@@ -367,7 +352,7 @@ def _run_trial(
             # Give the run back at once (not after a grace period): another worker, or a
             # rerun of this one from its checkpoint, takes it.
             study.tell(trial, state=TrialState.FAIL)
-            study.enqueue_trial({RUN_PARAM: job.name}, user_attrs={"run": job.name})
+            _enqueue(study, [job.name])
             signum = getattr(interrupt, "signum", signal.SIGINT)
             tqdm.write(f"{job.name}: interrupted ({signal.Signals(signum).name}), re-queued")
             raise
@@ -426,17 +411,25 @@ def _complete_points(study: optuna.Study) -> set[str]:
     return {_point_of(t) for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))}
 
 
+def _enqueue(study: optuna.Study, names: list[str]) -> list[str]:
+    """Enqueue one trial for each grid point of ``names``; return ``names``."""
+    for name in names:
+        study.enqueue_trial({RUN_PARAM: name}, user_attrs={"run": name})
+    return names
+
+
 def _points_without_trial(
-    study: optuna.Study, jobs: dict[str, Job], ignore_failed: bool
+    study: optuna.Study, preset: BenchmarkPreset, ignore_failed: bool
 ) -> list[str]:
-    """Grid points with no trial (with ``ignore_failed``: no trial that is not FAIL)."""
+    """``preset``'s grid points with no trial (with ``ignore_failed``: no trial that is not
+    FAIL); a duplicate pruned in favour of another trial does not count."""
     taken = {
         _point_of(t)
         for t in study.get_trials(deepcopy=False)
         if not (ignore_failed and t.state == TrialState.FAIL)
         and not (t.state == TrialState.PRUNED and "duplicate_of" in t.user_attrs)
     }
-    return [name for name in jobs if name not in taken]
+    return [job.name for job in preset.jobs() if job.name not in taken]
 
 
 def _point_of(trial: FrozenTrial) -> str | None:

@@ -164,27 +164,24 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
 
 def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -> list[Any]:
     """Run this call's workers (``--jobs`` processes, or this one) on the grid study."""
-    from sb3_uav.tuning.grid import work_on_grid
-
-    common = {"out": args.out, "device": args.device}
-    if args.jobs == 1:
-        return [
-            work_on_grid(
-                study,
-                preset,
-                progress_bar=not args.no_progress,
-                retry_failed=args.retry_failed,
-                **common,
-            )
-        ]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    from sb3_uav.tuning.grid import grid_worker, requeue_failed, write_grid_outputs
+    from sb3_uav.tuning.cli import heartbeat_from_args
+    from sb3_uav.tuning.grid import (
+        grid_records,
+        grid_worker,
+        requeue_failed,
+        work_on_grid,
+        write_grid_outputs,
+    )
 
     if args.retry_failed:
         requeue_failed(study, preset)
-    heartbeat = (args.heartbeat_interval, args.grace_period, args.max_retry)
+    common = {"out": args.out, "device": args.device}
+    if args.jobs == 1:
+        return [work_on_grid(study, preset, progress_bar=not args.no_progress, **common)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    heartbeat = heartbeat_from_args(args)
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
         futures = [
@@ -192,7 +189,7 @@ def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -
             for _ in range(args.jobs)
         ]
         summaries = [future.result() for future in futures]
-    write_grid_outputs(study, preset, args.out)
+    write_grid_outputs(grid_records(study, preset), preset, args.out)
     return summaries
 
 

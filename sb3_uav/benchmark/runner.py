@@ -127,9 +127,10 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         cpu_before = 0.0
         if checkpoint_steps is not None:
             recorded = checkpoint_cpu_seconds(run.checkpoint_dir, run.name, checkpoint_steps)
-            kept = _read_curve(curve_file)
-            fallback = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
-            cpu_before = recorded if recorded is not None else fallback
+            if recorded is None:
+                kept = _read_curve(curve_file)
+                recorded = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
+            cpu_before = recorded
 
         def record_point(num_timesteps: int, result: Any) -> bool:
             point = {
