@@ -281,6 +281,28 @@ class JointAuctionPolicy(HeuristicPolicy):
         return self._head_to(targets[:, 0], won[:, 0])
 
 
+class LocalAuctionPolicy(HeuristicPolicy):
+    """The auction of :class:`AuctionPolicy` run by every UAV alone, on its local observation.
+
+    No messages: each UAV is the only bidder for the SNs it observes, so it heads to the one
+    with the highest bid (stale and near), without knowing which SNs other UAVs take. It is
+    :class:`JointAuctionPolicy` with every neighbour message lost, on exactly the information
+    a DDPG or TD3 actor reads, so it is the ``sb3_uav.imitation`` teacher for those learners.
+
+    :param config: the scenario; ``None`` uses the defaults.
+    :param distance_weight: weight of the normalised distance in the bid (>= 0), as in
+        ``AuctionPolicy``.
+    """
+
+    def __init__(self, config: UAVAoIConfig | None = None, distance_weight: float = 0.1) -> None:
+        super().__init__(config)
+        self.auction = AuctionPolicy(self.config, distance_weight=distance_weight)
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        targets, won = self.auction.assign(obs[:, None, :])
+        return self._head_to(targets[:, 0], won[:, 0])
+
+
 def _planner(config: UAVAoIConfig, seed: int | None) -> PlannerPolicy:
     # Imported here: the planner needs scipy, which building the CLI's parser does not.
     from sb3_uav.planner import PlannerPolicy
@@ -293,6 +315,7 @@ HEURISTICS: dict[str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | Pla
     "greedy": lambda config, seed: GreedyPolicy(config),
     "auction": lambda config, seed: AuctionPolicy(config),
     "auction-joint": lambda config, seed: JointAuctionPolicy(config),
+    "auction-local": lambda config, seed: LocalAuctionPolicy(config),
     "planner": _planner,
 }
 """Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
@@ -302,8 +325,8 @@ deployable policy (see the module docstring)."""
 def make_heuristic(
     name: str, config: UAVAoIConfig | None = None, seed: int | None = None
 ) -> HeuristicPolicy | PlannerPolicy:
-    """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"``, ``"auction-joint"``
-    or ``"planner"``).
+    """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"``, ``"auction-joint"``,
+    ``"auction-local"`` or ``"planner"``).
 
     ``"planner"`` is the full-information oracle (``sb3_uav.planner.PlannerPolicy``), which
     sees the whole state and is not a deployable policy.

@@ -61,7 +61,8 @@ class ImitationSpec:
     """How :func:`pretrain_actor` warm-starts an actor (the ``imitation`` hyperparameters).
 
     :param teacher: a baseline of ``sb3_uav.heuristics.HEURISTICS`` (``"auction-joint"``:
-        the decentralized auction on CADTC's input).
+        the decentralized auction on CADTC's input; ``"auction-local"``: the auction each UAV
+        runs alone on DDPG's or TD3's input).
     :param episodes: teacher episodes recorded (>= 1), ``episodes * N`` UAV-episodes of
         ``episode_length`` samples each.
     :param gradient_steps: actor updates (>= 1).
@@ -290,7 +291,8 @@ def keep_teacher_in_objective(
     if sees_state(teacher) or check_model(teacher, config).view != check_model(model, config).view:
         raise ValueError(
             f"imitation.bc_alpha / critic_warmup_episodes need a teacher that reads the student's "
-            f"own observations, and {spec.teacher!r} does not: use 'auction-joint' for CADTC"
+            f"own observations, and {spec.teacher!r} does not: use 'auction-joint' for CADTC, "
+            "'auction-local' for DDPG or TD3"
         )
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)

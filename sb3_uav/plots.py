@@ -62,6 +62,7 @@ METHOD_COLORS = {
     "greedy": "tab:purple",
     "auction": "tab:brown",
     "auction-joint": "tab:olive",
+    "auction-local": "tab:pink",
 }
 REFERENCE_MARGIN = 0.1
 """How far beyond the worst corner the hypervolume's reference point lies, in units of each

@@ -9,7 +9,12 @@ from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.uav_aoi.joint_observation import joint_observations
 
 from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, evaluate_on_heldout
-from sb3_uav.heuristics import AuctionPolicy, JointAuctionPolicy, make_heuristic
+from sb3_uav.heuristics import (
+    AuctionPolicy,
+    JointAuctionPolicy,
+    LocalAuctionPolicy,
+    make_heuristic,
+)
 from sb3_uav.imitation import ImitationSpec, collect_demonstrations, pretrain_actor
 from sb3_uav.learners import make_model, validate_hyperparams
 
@@ -48,6 +53,38 @@ def test_joint_auction_reads_the_joint_view_and_rejects_local_observations():
         policy.predict(np.zeros((5, policy.layout.size)))
     result = evaluate_on_heldout(policy, config, n_episodes=4, seed=0)
     assert np.all(np.isfinite(result.episode_return))
+
+
+def test_local_auction_is_the_joint_auction_with_every_message_lost():
+    config = UAVAoIConfig()
+    core = UAVAoIBatch(config, num_envs=16)
+    local = core.reset(seed=1)
+    joint = joint_observations(local, core.uav_positions_m, config.observed_uavs)
+    # Zero every neighbour block and its mask: what the joint auction knows at loss p = 1.
+    layout = JointAuctionPolicy(config).joint_layout
+    lost = joint.copy()
+    lost[..., local.shape[-1] : layout.mask_slice.start] = 0.0
+    lost[..., layout.mask_slice] = 0.0
+    alone, _ = JointAuctionPolicy(config).predict(lost.reshape(-1, lost.shape[-1]))
+    actions, _ = LocalAuctionPolicy(config).predict(local.reshape(-1, local.shape[-1]))
+    np.testing.assert_allclose(actions, alone, atol=1e-6)
+    # Each UAV decides on its own row: a batch of one row gives the same action.
+    single, _ = LocalAuctionPolicy(config).predict(local[0, 3])
+    np.testing.assert_allclose(single, actions[3], atol=1e-6)
+
+
+def test_ddpg_keeps_the_local_auction_in_its_objective():
+    config = UAVAoIConfig()
+    model = make_model(
+        "ddpg",
+        config=config,
+        n_envs=1,
+        seed=0,
+        imitation={**SMALL, "teacher": "auction-local", "bc_alpha": 2.5},
+    )
+    assert check_model(make_heuristic("auction-local", config), config).view == "local"
+    assert model.imitation_result.spec.teacher == "auction-local"
+    assert hasattr(model.critic, "td_q1_forward")
 
 
 def test_demonstrations_label_the_students_inputs_with_the_teachers_actions():
