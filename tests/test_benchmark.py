@@ -240,6 +240,17 @@ def test_preset_round_trip():
     assert BenchmarkPreset.from_dict("quick", preset.to_dict()) == preset
 
 
+def test_a_benchmarks_preset_record_reruns_as_it_is(tmp_path):
+    # OUT/preset.yaml holds the name too; as --preset it names the preset, not the file stem.
+    quick = load_preset("quick")
+    record = tmp_path / "preset.yaml"
+    record.write_text(yaml.safe_dump({"name": quick.name, **quick.to_dict()}))
+    assert load_preset(record) == quick
+    record.write_text(yaml.safe_dump({"name": "", **quick.to_dict()}))
+    with pytest.raises(BenchmarkError, match="name must be a non-empty string"):
+        load_preset(record)
+
+
 # --------------------------------------------------------------- overrides
 
 

@@ -341,7 +341,9 @@ def load_preset(name_or_path: str | Path) -> BenchmarkPreset:
     """A built-in preset by name, or one read from a YAML file.
 
     A file holds one preset mapping; with ``base: NAME`` it starts from the built-in preset
-    NAME and each key it gives replaces that preset's value.
+    NAME and each key it gives replaces that preset's value. The preset is named by its
+    ``name`` key if it has one (the record ``OUT/preset.yaml`` of a benchmark does, so a
+    finished benchmark's record reruns as it is), else by the file's stem.
 
     :param name_or_path: ``"quick"``, ``"paper"`` or a path to a ``.yaml`` file.
     """
@@ -358,6 +360,9 @@ def load_preset(name_or_path: str | Path) -> BenchmarkPreset:
         values = read_yaml_mapping(path, "preset file")
     except ValueError as error:
         raise BenchmarkError(str(error)) from None
+    name = values.pop("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise BenchmarkError(f"preset file {str(path)!r}: name must be a non-empty string")
     base = values.pop("base", None)
     if base is not None:
         if base not in presets:
@@ -366,7 +371,7 @@ def load_preset(name_or_path: str | Path) -> BenchmarkPreset:
                 f"({', '.join(sorted(presets))})"
             )
         values = {**presets[base], **values}
-    return BenchmarkPreset.from_dict(path.stem, values)
+    return BenchmarkPreset.from_dict(name, values)
 
 
 def override_preset(
