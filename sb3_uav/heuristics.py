@@ -242,7 +242,30 @@ class AuctionPolicy(HeuristicPolicy):
         return np.where(valid, np.argmax(same, axis=-1), -1)
 
 
-class JointAuctionPolicy(HeuristicPolicy):
+class LocalAuctionPolicy(HeuristicPolicy):
+    """The auction of :class:`AuctionPolicy` run by every UAV alone, on its local observation.
+
+    No messages: each UAV is the only bidder for the SNs it observes, so it heads to the one
+    with the highest bid (stale and near), without knowing which SNs other UAVs take. It is
+    :class:`JointAuctionPolicy` (below) with every neighbour message lost, on exactly the
+    information a DDPG or TD3 actor reads, so it is the ``sb3_uav.imitation`` teacher for
+    those learners.
+
+    :param config: the scenario; ``None`` uses the defaults.
+    :param distance_weight: weight of the normalised distance in the bid (>= 0), as in
+        ``AuctionPolicy``.
+    """
+
+    def __init__(self, config: UAVAoIConfig | None = None, distance_weight: float = 0.1) -> None:
+        super().__init__(config)
+        self.auction = AuctionPolicy(self.config, distance_weight=distance_weight)
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        targets, won = self.auction.assign(obs[:, None, :])
+        return self._head_to(targets[:, 0], won[:, 0])
+
+
+class JointAuctionPolicy(LocalAuctionPolicy):
     """The auction of :class:`AuctionPolicy` run by every UAV on its own, on what it knows
     after CADTC's message exchange: its *joint* observation (its local observation and those
     of its ``observed_uavs`` nearest neighbours, ``sb3_uav.envs.uav_aoi.joint_observation``).
@@ -255,13 +278,11 @@ class JointAuctionPolicy(HeuristicPolicy):
     ``evaluate_on_heldout`` feeds it joint observations.
 
     :param config: the scenario; ``None`` uses the defaults.
-    :param distance_weight: weight of the normalised distance in the bid (>= 0), as in
-        ``AuctionPolicy``.
+    :param distance_weight: as in :class:`LocalAuctionPolicy`.
     """
 
     def __init__(self, config: UAVAoIConfig | None = None, distance_weight: float = 0.1) -> None:
-        super().__init__(config)
-        self.auction = AuctionPolicy(self.config, distance_weight=distance_weight)
+        super().__init__(config, distance_weight=distance_weight)
         self.joint_layout = JointObservationLayout(self.layout.size, self.config.observed_uavs)
         low, high = self.joint_layout.bounds(*self.layout.bounds())
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -278,28 +299,6 @@ class JointAuctionPolicy(HeuristicPolicy):
         # is applied anyway so that the rule depends on nothing but what the mask admits.
         present = np.concatenate([np.ones((len(obs), 1)), obs[:, layout.mask_slice]], axis=1)
         targets, won = self.auction.assign(blocks * (present[..., None] > 0.5))
-        return self._head_to(targets[:, 0], won[:, 0])
-
-
-class LocalAuctionPolicy(HeuristicPolicy):
-    """The auction of :class:`AuctionPolicy` run by every UAV alone, on its local observation.
-
-    No messages: each UAV is the only bidder for the SNs it observes, so it heads to the one
-    with the highest bid (stale and near), without knowing which SNs other UAVs take. It is
-    :class:`JointAuctionPolicy` with every neighbour message lost, on exactly the information
-    a DDPG or TD3 actor reads, so it is the ``sb3_uav.imitation`` teacher for those learners.
-
-    :param config: the scenario; ``None`` uses the defaults.
-    :param distance_weight: weight of the normalised distance in the bid (>= 0), as in
-        ``AuctionPolicy``.
-    """
-
-    def __init__(self, config: UAVAoIConfig | None = None, distance_weight: float = 0.1) -> None:
-        super().__init__(config)
-        self.auction = AuctionPolicy(self.config, distance_weight=distance_weight)
-
-    def _act(self, obs: np.ndarray) -> np.ndarray:
-        targets, won = self.auction.assign(obs[:, None, :])
         return self._head_to(targets[:, 0], won[:, 0])
 
 
