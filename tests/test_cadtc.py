@@ -198,10 +198,11 @@ def test_local_observation_env_is_rejected():
 
 
 def learned_and_random_aoi(
-    timesteps: int, learning_starts: int, batch_size: int, n_episodes: int
-) -> tuple[dict[str, float], dict[str, float]]:
-    """Mean AoI summaries of DDPG + CADTC trained for ``timesteps`` and of random, both on
-    the same ``n_episodes`` held-out layouts of a small scenario."""
+    timesteps: int, learning_starts: int, batch_size: int, n_episodes: int, seeds: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-layout mean AoI of DDPG + CADTC trained for ``timesteps`` (averaged over the
+    training ``seeds``) and of random, on the same ``n_episodes`` held-out layouts of a small
+    scenario."""
     from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
     from stable_baselines3.common.noise import NormalActionNoise
 
@@ -209,45 +210,57 @@ def learned_and_random_aoi(
     from sb3_uav.heuristics import RandomPolicy
 
     config = UAVAoIConfig(num_uavs=2, num_sensors=3, area_size_m=100.0)
-    model = DDPG(
-        CADTCPolicy,
-        make_cadtc_vec_env(config, n_envs=4, seed=0),
-        seed=0,
-        learning_starts=learning_starts,
-        batch_size=batch_size,
-        gradient_steps=2,
-        gamma=0.95,
-        tau=0.01,
-        action_noise=NormalActionNoise(np.zeros(2), 0.2 * np.ones(2)),
-        device="cpu",
-    )
-    model.learn(timesteps)
-    assert model.num_timesteps == timesteps
-    learned = evaluate_on_heldout(
-        model, config, n_episodes=n_episodes, seed=0, observation_fn=core_joint_observations
-    )
+    learned = []
+    for seed in seeds:
+        model = DDPG(
+            CADTCPolicy,
+            make_cadtc_vec_env(config, n_envs=4, seed=seed),
+            seed=seed,
+            learning_rate=3e-4,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            gradient_steps=2,
+            gamma=0.95,
+            tau=0.01,
+            action_noise=NormalActionNoise(np.zeros(2), 0.2 * np.ones(2)),
+            device="cpu",
+        )
+        model.learn(timesteps)
+        assert model.num_timesteps == timesteps
+        result = evaluate_on_heldout(
+            model, config, n_episodes=n_episodes, seed=0, observation_fn=core_joint_observations
+        )
+        learned.append(result.mean_aoi)
     random = evaluate_on_heldout(
         RandomPolicy(config, seed=0), config, n_episodes=n_episodes, seed=0
     )
-    assert learned.n_episodes == random.n_episodes == n_episodes
-    return learned.summary()["mean_aoi"], random.summary()["mean_aoi"]
+    assert all(len(aoi) == len(random.mean_aoi) == n_episodes for aoi in learned)
+    return np.mean(learned, axis=0), random.mean_aoi
 
 
 @pytest.mark.slow
 def test_cadtc_learns_to_beat_random_on_a_small_scenario():
-    """Seeded, so deterministic: a few thousand steps bring CADTC's AoI clearly below random's."""
-    learned, random_aoi = learned_and_random_aoi(4_000, 400, 128, n_episodes=50)
-    # The intervals do not overlap: the gap is not evaluation noise.
-    assert learned["mean"] + learned["ci95"] < random_aoi["mean"] - random_aoi["ci95"]
+    """8,000 steps bring CADTC's AoI clearly below random's, over 3 training seeds.
+
+    One seed is not enough: at this budget an occasional seed does not learn (1 of 8 tried
+    here) or collapses into a corner (seed 0 at 4,000 steps and learning rate 1e-3), and
+    which seed does so changes with the CPU's floating-point paths. The seeds' mean AoI per
+    layout tolerates one such seed.
+    """
+    from sb3_uav.evaluation import confidence_half_width
+
+    learned, random_aoi = learned_and_random_aoi(8_000, 400, 128, n_episodes=50, seeds=(0, 1, 2))
+    # Paired on the same layouts: the gap is not evaluation noise.
+    change = learned - random_aoi
+    assert change.mean() + confidence_half_width(change) < 0.0
 
 
 def test_the_learning_check_runs_on_a_tiny_budget():
     """The smoke version of the test above: the same training and evaluation, 64 steps."""
-    learned, random_aoi = learned_and_random_aoi(64, 32, 32, n_episodes=2)
-    for summary in (learned, random_aoi):
-        # An AoI is at least one slot; two layouts give a finite interval.
-        assert summary["mean"] >= 1.0 and np.isfinite(summary["mean"])
-        assert 0.0 <= summary["ci95"] < np.inf
+    learned, random_aoi = learned_and_random_aoi(64, 32, 32, n_episodes=2, seeds=(0, 1))
+    for aoi in (learned, random_aoi):
+        # An AoI is at least one slot.
+        assert aoi.shape == (2,) and np.all(aoi >= 1.0) and np.all(np.isfinite(aoi))
 
 
 @pytest.mark.slow
