@@ -38,6 +38,7 @@ written to ``transfer.csv``.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -333,17 +334,21 @@ def plot_learning_curves(
 
 
 _SAME_POINT_EPISODES = 2.0
-"""Evaluation points of different seeds this close (in episodes, or 0.1%) are one point."""
+"""Evaluation points of different seeds at most this far apart (in episodes) are one point,
+and so are those nearer than half the evaluation spacing (see :func:`learning_curve`)."""
 
 
 def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, np.ndarray]:
     """One method's learning curve of ``metric``, one entry per evaluation point.
 
-    Points are grouped by training episodes (the same for every seed of a run, up to a vector
-    step or two for a resumed run: points within 2 episodes or 0.1% are one). ``mean`` is
-    the mean over the seeds; ``band`` the half-width of the 95% Student-t CI over the seeds
-    with several seeds, else the evaluation's own ``<metric>_ci95`` over its layouts (0 where
-    NaN); ``cpu_seconds`` the mean over the seeds of their finite CPU times (NaN if none);
+    Points are grouped by training episodes: the same for every seed of a run, up to an
+    offset for a resumed run (a vector step or two off the grid, or, for a run resumed from a
+    checkpoint between two evaluations, its evaluations shifted by up to the checkpoint's
+    distance from the grid). Points of different seeds nearer than half the median spacing
+    of one seed's evaluations (or than 2 episodes) are one point. ``mean`` is the mean over
+    the seeds; ``band`` the half-width of the 95% Student-t CI over the seeds with several
+    seeds, else the evaluation's own ``<metric>_ci95`` over its layouts (0 where NaN);
+    ``cpu_seconds`` the mean over the seeds of their finite CPU times (NaN if none);
     ``n_seeds`` the number of seeds at the point.
 
     :param rows: ``curves.csv`` rows at one lambda.
@@ -351,12 +356,20 @@ def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, n
     :param metric: a metric column, e.g. ``mean_aoi``.
     """
     mine = sorted((r for r in rows if r["method"] == method), key=lambda r: float(r["episodes"]))
-    # One evaluation point per group of seeds: a resumed run evaluates a vector step or two
-    # off the grid (a few episodes of 32 copies), which is the same point of its curve.
+    gaps = [
+        later - earlier
+        for seed in {r["seed"] for r in mine}
+        for earlier, later in itertools.pairwise(
+            float(r["episodes"]) for r in mine if r["seed"] == seed
+        )
+        if later > earlier
+    ]
+    tolerance = max(_SAME_POINT_EPISODES, 0.5 * float(np.median(gaps)) if gaps else 0.0)
     groups: list[list[Row]] = []
     for row in mine:
         x = float(row["episodes"])
-        if groups and x - float(groups[-1][0]["episodes"]) <= max(_SAME_POINT_EPISODES, 1e-3 * x):
+        same = groups and x - float(groups[-1][0]["episodes"]) < tolerance
+        if same and row["seed"] not in {r["seed"] for r in groups[-1]}:
             groups[-1].append(row)
         else:
             groups.append([row])

@@ -57,6 +57,21 @@ def test_a_resumed_seeds_points_a_vector_step_off_the_grid_join_the_others():
     assert curve["n_seeds"].tolist() == [2, 1] and curve["mean"].tolist() == [5.0, 3.0]
 
 
+def test_a_seed_resumed_between_evaluations_joins_the_others_at_each_point():
+    # Resumed from a checkpoint between two evaluations, a seed evaluates 77 episodes before
+    # the grid of the others (every 2,000); one point per grid point, never two of one seed.
+    rows = [curve_row(0, 2000.0 * k - 77.0, 4.0, 10.0 * k) for k in (1, 2, 3)]
+    rows += [curve_row(seed, 2000.0 * k, 6.0, 5.0 * k) for seed in (1, 2) for k in (1, 2, 3)]
+    curve = plots.learning_curve(rows, "ddpg", "mean_aoi")
+    assert curve["n_seeds"].tolist() == [3, 3, 3]
+    assert curve["mean"] == pytest.approx([16 / 3] * 3)
+    assert curve["cpu_seconds"] == pytest.approx([20 / 3, 40 / 3, 20.0])
+    # Two points of one seed closer than the tolerance stay two points.
+    close = [curve_row(0, 2000.0, 4.0, 1.0), curve_row(0, 2100.0, 5.0, 2.0)]
+    close += [curve_row(0, 4000.0, 4.0, 3.0), curve_row(0, 6000.0, 4.0, 4.0)]
+    assert plots.learning_curve(close, "ddpg", "mean_aoi")["n_seeds"].tolist() == [1, 1, 1, 1]
+
+
 def lines_of(ax) -> list[tuple[list[float], list[float]]]:
     return [(list(line.get_xdata()), list(line.get_ydata())) for line in ax.get_lines()]
 

@@ -1,6 +1,8 @@
 name: paper50k
 description: the paper's budget (50,000 episodes, authors' regime, noise decay over
-  20,000) at lambda 0.5, seed 0 of CADTC and DDPG (runs of cadtc50k/ and ddpg50k/)
+  20,000) at lambda 0.5, 3 seeds of CADTC and DDPG (seed 0 from the session of 2026-12-16,
+  seeds 1 and 2 from that of 2026-12-20; runs of cadtc50k/ and ddpg50k/), auction
+  and greedy
 small_budget: false
 learners:
 - cadtc
@@ -12,6 +14,8 @@ aoi_weights:
 - 0.5
 seeds:
 - 0
+- 1
+- 2
 env_steps: 1250000
 n_envs: 32
 learning_starts_env_steps: null
