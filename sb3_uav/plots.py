@@ -334,8 +334,8 @@ def plot_learning_curves(
 
 
 _SAME_POINT_EPISODES = 2.0
-"""Evaluation points of different seeds at most this far apart (in episodes) are one point,
-and so are those nearer than half the evaluation spacing (see :func:`learning_curve`)."""
+"""Evaluation points of different seeds at most this far apart (in episodes, or 0.1%) are one
+point, and so are those nearer than half the evaluation spacing (see :func:`learning_curve`)."""
 
 
 def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, np.ndarray]:
@@ -345,7 +345,7 @@ def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, n
     offset for a resumed run (a vector step or two off the grid, or, for a run resumed from a
     checkpoint between two evaluations, its evaluations shifted by up to the checkpoint's
     distance from the grid). Points of different seeds nearer than half the median spacing
-    of one seed's evaluations (or than 2 episodes) are one point. ``mean`` is the mean over
+    of one seed's evaluations (or than 2 episodes or 0.1%) are one point. ``mean`` is the mean over
     the seeds; ``band`` the half-width of the 95% Student-t CI over the seeds with several
     seeds, else the evaluation's own ``<metric>_ci95`` over its layouts (0 where NaN);
     ``cpu_seconds`` the mean over the seeds of their finite CPU times (NaN if none);
@@ -364,11 +364,12 @@ def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, n
         )
         if later > earlier
     ]
-    tolerance = max(_SAME_POINT_EPISODES, 0.5 * float(np.median(gaps)) if gaps else 0.0)
+    half_spacing = 0.5 * float(np.median(gaps)) if gaps else 0.0
     groups: list[list[Row]] = []
     for row in mine:
         x = float(row["episodes"])
-        same = groups and x - float(groups[-1][0]["episodes"]) < tolerance
+        tolerance = max(_SAME_POINT_EPISODES, 1e-3 * x, half_spacing)
+        same = groups and x - float(groups[-1][0]["episodes"]) <= tolerance
         if same and row["seed"] not in {r["seed"] for r in groups[-1]}:
             groups[-1].append(row)
         else:
