@@ -267,7 +267,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue from the newest checkpoint of --out that loads, with the settings "
         "recorded in NAME.yaml (only --env-steps, --checkpoint-freq, --eval-freq, "
-        "--eval-episodes, --tensorboard-log and --device may change)",
+        "--eval-episodes, --eval-seed, --tensorboard-log and --device may change)",
     )
     parser.add_argument(
         "--resume-without-buffer",
@@ -292,6 +292,14 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=20,
         help="held-out layouts per evaluation (default 20)",
+    )
+    parser.add_argument(
+        "--eval-seed",
+        type=non_negative_int,
+        default=0,
+        help="evaluation seed of those evaluations, which choose NAME_best.zip (layouts from "
+        "EVAL_SEED_OFFSET + seed; 1: validation layouts apart from the test layouts of "
+        "`evaluate --seed 0`; default 0)",
     )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -333,6 +341,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             checkpoint_freq=args.checkpoint_freq,
             eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes,
+            eval_seed=args.eval_seed,
             device=args.device,
             message_channel=message_channel_from_args(args),
         )

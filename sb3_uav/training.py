@@ -47,6 +47,7 @@ from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+from sb3_uav.envs.validation import check_seed
 from sb3_uav.evaluation import EvaluationResult, check_training_seed
 from sb3_uav.learners import (
     LEARNERS,
@@ -68,6 +69,7 @@ RESUMABLE_SETTINGS = (
     "checkpoint_freq",
     "eval_freq",
     "eval_episodes",
+    "eval_seed",
     "tensorboard_log",
     "device",
 )
@@ -115,6 +117,10 @@ class TrainingRun:
         interrupted run then cannot resume).
     :param eval_freq: timesteps between held-out evaluations (<= 0: none).
     :param eval_episodes: held-out layouts per evaluation.
+    :param eval_seed: evaluation seed of those evaluations (layouts from
+        ``EVAL_SEED_OFFSET + eval_seed``); a study tunes on validation layouts (seed 1) that
+        the test layouts of the results (seed 0) never share; recorded in ``NAME.yaml`` when
+        not 0.
     :param device: torch device.
     :param message_channel: lost, late or noisy neighbour messages in the training env
         (``--message-loss``, ``--message-delay``, ``--message-noise``), only for a learner
@@ -133,6 +139,7 @@ class TrainingRun:
     checkpoint_freq: int | None = 50_000
     eval_freq: int = 25_000
     eval_episodes: int = 20
+    eval_seed: int = 0
     device: str = "cpu"
     message_channel: MessageChannel | None = None
 
@@ -142,6 +149,7 @@ class TrainingRun:
             self.message_channel = None
         check_message_channel(self.learner, self.message_channel)
         check_training_seed(self.seed)
+        self.eval_seed = check_seed(self.eval_seed, "eval_seed") or 0
         checked = ["timesteps", "n_envs", "eval_episodes"]
         if self.checkpoint_freq is not None:
             checked.append("checkpoint_freq")
@@ -188,6 +196,8 @@ class TrainingRun:
             "tensorboard_log": self.tensorboard_log,
             "hyperparams": self.resolved_hyperparams,
             "scenario": self.config.to_dict(),
+            # Only when not the default, as runs before the setting existed recorded.
+            **({"eval_seed": self.eval_seed} if self.eval_seed else {}),
             # Only when set: a run with every message has none (as runs before it).
             **(
                 {"message_channel": self.message_channel.to_dict()}
@@ -382,6 +392,7 @@ def train(
                 run.config,
                 eval_freq=max(run.eval_freq // num_slots, 1),
                 n_eval_episodes=run.eval_episodes,
+                eval_seed=run.eval_seed,
                 observation_fn=observation_fn_of(run.learner),
                 best_model_path=run.out.parent / f"{run.name}_best.zip",
                 on_result=on_eval,

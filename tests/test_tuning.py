@@ -113,6 +113,10 @@ def test_every_registered_learner_has_a_space_whose_samples_build_sb3_kwargs(alg
         assert scenario == {}
         assert 0.8 <= hyperparams["gamma"] <= 0.995
         assert hyperparams["batch_size"] in (64, 128, 256, 512, 1024)
+        # The authors' regime of the defaults and the results: updates per joint episode,
+        # never SB3's gradient_steps / train_freq (another update-to-data regime).
+        assert not {"gradient_steps", "train_freq"} & set(hyperparams)
+        assert hyperparams["updates_per_episode"] in (0.5, 1, 2)
         kwargs = sb3_kwargs(merge_hyperparams(default_hyperparams(algo), hyperparams))
         assert kwargs["action_noise"] is not None
         study.tell(trial, 0.0)
@@ -123,9 +127,10 @@ def test_conversion_of_tuner_parameters_to_hyperparameters_by_hand():
     params = {
         "learning_rate": 1e-4,
         "one_minus_gamma": 0.04,
-        "log2_batch_size": 7,
-        "noise_type": "ornstein_uhlenbeck",
+        "log2_batch_size": 8,
+        "updates_per_episode": 0.5,
         "noise_sigma": 0.2,
+        "noise_decay_episodes": 700,
         "net_arch": "small",
         "message_size": 32,
         "gru_hidden_size": 128,
@@ -136,8 +141,9 @@ def test_conversion_of_tuner_parameters_to_hyperparameters_by_hand():
     assert hyperparams == {
         "learning_rate": 1e-4,
         "gamma": pytest.approx(0.96),
-        "batch_size": 128,
-        "action_noise": {"type": "ornstein_uhlenbeck", "sigma": 0.2},
+        "batch_size": 256,
+        "updates_per_episode": 0.5,
+        "action_noise": {"sigma": 0.2, "decay_episodes": 700},
         "policy_kwargs": {
             "net_arch": {"pi": [64, 64], "qf": [64, 64]},
             "features_extractor_kwargs": {"encoder_arch": [128, 32], "gru_hidden_size": 128},
@@ -288,7 +294,7 @@ def test_diverged_trials_fail_with_their_reason_and_the_study_goes_on(tmp_path):
         assert trial.user_attrs["fail_reason"].startswith("diverged: ")
         assert trial.values is None
         reason = trial.user_attrs["fail_reason"]
-        assert "critic_loss = nan after" in reason or "non-finite actor parameters" in reason
+        assert "_loss = nan after" in reason or "non-finite actor parameters" in reason
     with pytest.raises(ValueError, match="no complete trial"):
         export_hyperparams(study, tmp_path / "best.yaml")
 

@@ -31,6 +31,7 @@ from sb3_uav.cli_args import (
     non_negative_int,
     positive_float,
     positive_int,
+    read_yaml_mapping,
 )
 
 from . import OBJECTIVES, PRUNERS, SAMPLERS
@@ -134,6 +135,13 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="median pruner: SB3 timesteps of a trial before it may be pruned (default 0)",
     )
+    study.add_argument(
+        "--enqueue",
+        type=Path,
+        metavar="PARAMS.yaml",
+        help="a mapping of the space's parameter names to values, run as the next trial unless "
+        "the study already holds it (e.g. the defaults, to compare the tuned against)",
+    )
     workers = parser.add_argument_group("workers (RDB storages)")
     add_heartbeat_arguments(workers)
     workers.add_argument(
@@ -165,6 +173,13 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=20,
         help="held-out layouts per evaluation (default 20)",
+    )
+    trial.add_argument(
+        "--eval-seed",
+        type=non_negative_int,
+        default=0,
+        help="evaluation seed of the trials (layouts from EVAL_SEED_OFFSET + seed; 1: "
+        "validation layouts apart from the results' test layouts, seed 0; default 0)",
     )
     trial.add_argument(
         "--hyperparams",
@@ -223,6 +238,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from .objective import Objective, TuningSetup
     from .storage import make_storage, redact
     from .study import (
+        TrialProgress,
         default_study_name,
         fail_stale_trials,
         finished_trials,
@@ -249,6 +265,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             n_envs=args.n_envs,
             eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes,
+            eval_seed=args.eval_seed,
             hyperparams=load_hyperparams(args.hyperparams) if args.hyperparams else {},
             space_file=None if args.space is None else str(args.space),
             aoi_weight_grid=args.aoi_weight_grid,
@@ -266,8 +283,11 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         storage = make_storage(args.storage, heartbeat)
         study_name = args.study_name or default_study_name(setup)
         study = open_study(setup, study_name, storage, sampler, pruner)
+        enqueued = _enqueue(study, setup, args.enqueue) if args.enqueue else None
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))
+    if enqueued is not None:
+        print(f"enqueued {args.enqueue}: {enqueued}")
     if args.objective == "pareto" and args.pruner != "none":
         print("note: pareto studies are not pruned (Optuna prunes single-objective studies)")
     where = redact(args.storage) if args.storage else "the default SQLite file"
@@ -294,12 +314,55 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             args.n_trials,
             timeout=args.timeout,
             n_jobs=args.n_jobs,
+            callbacks=[TrialProgress(args.n_trials, workers=args.n_jobs)],
         )
     except KeyboardInterrupt as interrupt:
         print(f"interrupted: rerun the same command to resume study {study_name!r}")
         return 128 + getattr(interrupt, "signum", signal.SIGINT)
     clean_up()
     return _report(study, folder, args)
+
+
+def _enqueue(study: Any, setup: Any, path: Path) -> str:
+    """Enqueue the parameters of the YAML mapping ``path`` (unless the study holds them).
+
+    :raises ValueError: the file is no mapping, names parameters the space does not search,
+        misses some of them, or holds a value outside a parameter's range.
+    """
+    from .samplers import to_hyperparams
+
+    params = read_yaml_mapping(path, "--enqueue")
+    known = [parameter.name for parameter in setup.space.parameters]
+    unknown = sorted(set(params) - set(known))
+    missing = [name for name in known if name not in params]
+    if unknown or missing:
+        raise ValueError(
+            f"--enqueue {str(path)!r}: the space {setup.space.name} searches {known}; "
+            + "; ".join(
+                part
+                for part in (
+                    f"unknown {unknown}" if unknown else "",
+                    f"missing {missing}" if missing else "",
+                )
+                if part
+            )
+        )
+    for parameter in setup.space.parameters:
+        value = params[parameter.name]
+        if parameter.distribution == "categorical":
+            if value not in list(parameter.arguments["choices"]):
+                raise ValueError(
+                    f"--enqueue {str(path)!r}: {parameter.name} = {value!r} is not one of "
+                    f"{list(parameter.arguments['choices'])}"
+                )
+        elif not parameter.arguments["low"] <= value <= parameter.arguments["high"]:
+            raise ValueError(
+                f"--enqueue {str(path)!r}: {parameter.name} = {value!r} lies outside "
+                f"[{parameter.arguments['low']}, {parameter.arguments['high']}]"
+            )
+    to_hyperparams(setup.space, params)
+    study.enqueue_trial(params, skip_if_exists=True)
+    return ", ".join(f"{name}={params[name]!r}" for name in known)
 
 
 def _counts(study: Any) -> str:

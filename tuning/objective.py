@@ -30,6 +30,7 @@ import numpy as np
 import optuna
 import torch as th
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import check_seed
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
@@ -78,6 +79,9 @@ class TuningSetup:
     :param eval_freq: timesteps between the reported held-out evaluations (0: only the final
         one, so nothing to prune on).
     :param eval_episodes: held-out layouts per evaluation.
+    :param eval_seed: evaluation seed of the trials' evaluations (layouts from
+        ``EVAL_SEED_OFFSET + eval_seed``): 1 tunes on validation layouts that the test
+        layouts of the results (seed 0) never share.
     :param hyperparams: fixed changes to the learner's defaults; the parameters of the space
         they set are not searched.
     :param space_file: a search-space YAML replacing ``tuning/spaces/<algo>.yaml``.
@@ -95,6 +99,7 @@ class TuningSetup:
     n_envs: int = 1
     eval_freq: int = 5_000
     eval_episodes: int = 20
+    eval_seed: int = 0
     hyperparams: dict[str, Any] = field(default_factory=dict)
     space_file: str | None = None
     aoi_weight_grid: tuple[float, ...] | None = None
@@ -106,6 +111,7 @@ class TuningSetup:
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {self.objective!r}")
         self.seeds = tuple(check_training_seed(seed) for seed in self.seeds)
+        self.eval_seed = check_seed(self.eval_seed, "eval_seed") or 0
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"seeds must be distinct and at least one, got {list(self.seeds)}")
         for name in ("timesteps", "n_envs", "eval_episodes"):
@@ -155,6 +161,8 @@ class TuningSetup:
             "n_envs": self.n_envs,
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
+            # Only when not 0, so that the studies made before the setting existed join.
+            **({"eval_seed": self.eval_seed} if self.eval_seed else {}),
             "hyperparams": self.hyperparams,
             "space": self.space.to_dict(),
             "aoi_weight_grid": None if self.aoi_weight_grid is None else list(self.aoi_weight_grid),
@@ -288,6 +296,7 @@ class Objective:
             checkpoint_freq=setup.timesteps + 2 * slots,
             eval_freq=setup.eval_freq,
             eval_episodes=setup.eval_episodes,
+            eval_seed=setup.eval_seed,
             device=setup.device,
         )
         reporter = _Reporter(
@@ -309,7 +318,7 @@ class Objective:
                     model,
                     config,
                     n_episodes=setup.eval_episodes,
-                    seed=0,
+                    seed=setup.eval_seed,
                     observation_fn=observation_fn_of(setup.learner),
                 ),
             )

@@ -211,6 +211,53 @@ def finished_trials(study: optuna.Study) -> int:
     return len(study.get_trials(deepcopy=False, states=FINISHED))
 
 
+class TrialProgress:
+    """An Optuna callback printing one line per finished trial of this worker: its number,
+    state, value and duration, the study's finished count against the target, and, once a
+    trial has finished here, an estimate of the time left at this worker's mean trial time
+    (shared by the study's workers, who each run their share).
+
+    :param n_trials: the study's target of finished trials.
+    :param workers: processes (or threads) working on the study, for the estimate.
+    :param print_fn: where the lines go.
+    """
+
+    def __init__(
+        self, n_trials: int, workers: int = 1, print_fn: Callable[[str], None] = print
+    ) -> None:
+        self.n_trials = n_trials
+        self.workers = max(1, workers)
+        self.print_fn = print_fn
+        self.durations: list[float] = []
+
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        seconds = trial.duration.total_seconds() if trial.duration is not None else math.nan
+        self.durations.append(seconds)
+        if trial.values is None:
+            value = "-"
+        else:
+            value = ", ".join(f"{v:.2f}" for v in trial.values)
+        done = finished_trials(study)
+        left = max(0, self.n_trials - done)
+        known = [d for d in self.durations if math.isfinite(d)]
+        estimate = ""
+        if left and known:
+            eta = left * (sum(known) / len(known)) / self.workers
+            estimate = f", about {_duration(eta)} left"
+        self.print_fn(
+            f"trial {trial.number} {trial.state.name.lower()}: value {value} in "
+            f"{_duration(seconds)} ({done}/{self.n_trials} finished{estimate})"
+        )
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    minutes, secs = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"
+
+
 def run_study(
     study: optuna.Study,
     objective: Objective | Callable[[optuna.Trial], Any],

@@ -9,26 +9,40 @@
 #   values:    for a categorical, the hyperparameter each choice stands for, optional
 # A parameter whose target the study's fixed hyperparameters (`sb3-uav tune --hyperparams`)
 # already set is not searched.
+#
+# The space lives in the authors' training regime (sb3_uav/hyperparams/defaults.yaml): updates
+# are counted per joint episode (`updates_per_episode`, one SB3 train call each episode with
+# one gradient step per env copy), never as SB3's `gradient_steps`, so every trial trains like
+# the defaults and the results do. The Gaussian exploration noise keeps the defaults' shape
+# (its scale falls linearly to 0) and the study searches its sigma and how many episodes it
+# decays over. The defaults of a 2,000-episode trial sit inside every range (decay 1,333
+# episodes: the results' 8,000 of 12,000 scaled to the trial), so a study can enqueue them.
 learning_rate:
-  float: {low: 1.0e-5, high: 3.0e-3, log: true}
+  float: {low: 1.0e-4, high: 3.0e-3, log: true}
   to: learning_rate
 one_minus_gamma:
-  float: {low: 0.005, high: 0.2, log: true}
+  float: {low: 0.02, high: 0.2, log: true}
   to: gamma
   transform: one_minus
 log2_batch_size:
-  int: {low: 6, high: 10}
+  int: {low: 8, high: 10}
   to: batch_size
   transform: exp2
 tau:
   float: {low: 1.0e-3, high: 5.0e-2, log: true}
   to: tau
-noise_type:
-  categorical: [normal, ornstein_uhlenbeck]
-  to: action_noise.type
+# Batch-size updates per joint episode of every env copy: 1 is the authors' regime.
+updates_per_episode:
+  categorical: [0.5, 1, 2]
+  to: updates_per_episode
 noise_sigma:
-  float: {low: 0.05, high: 0.5}
+  float: {low: 0.1, high: 0.5}
   to: action_noise.sigma
+# Joint episodes over which the noise scale falls from 1 to 0, for a trial's budget: scale it
+# with the budget when training longer (sb3_uav/hyperparams/tuned/ does).
+noise_decay_episodes:
+  int: {low: 500, high: 2000}
+  to: action_noise.decay_episodes
 net_arch:
   categorical: [small, medium, large]
   to: policy_kwargs.net_arch
@@ -36,11 +50,6 @@ net_arch:
     small: {pi: [64, 64], qf: [64, 64]}
     medium: {pi: [128, 128, 64], qf: [128, 128, 64]}
     large: {pi: [256, 256, 128], qf: [256, 256, 128]}
-# Gradient steps per vector step: -1 makes one update per stored transition (n_envs * N with
-# parameter sharing), the paper's update-to-data ratio; 1, 2, 4 make fewer or more.
-gradient_steps:
-  categorical: [-1, 1, 2, 4]
-  to: gradient_steps
 # The message e(o_j) is the encoder's last layer: its width is the message size.
 message_size:
   categorical: [32, 64, 128]

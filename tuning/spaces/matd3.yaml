@@ -36,11 +36,11 @@ net_arch:
     small: {pi: [64, 64], qf: [64, 64]}
     medium: {pi: [128, 128, 64], qf: [128, 128, 64]}
     large: {pi: [256, 256, 128], qf: [256, 256, 128]}
-# Gradient steps per vector step: the centralized env stores one joint transition per env
-# copy and step, so -1 makes one update (of all N agents) per joint transition.
-gradient_steps:
-  categorical: [-1, 1, 2, 4]
-  to: gradient_steps
+# Joint updates (of all N agents) per joint episode of every env copy: 1 is the authors'
+# regime (the defaults'); SB3's gradient_steps would train in another regime.
+updates_per_episode:
+  categorical: [0.5, 1, 2]
+  to: updates_per_episode
 policy_delay:
   int: {low: 1, high: 3}
   to: policy_delay

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The studies of docs/results.md ("Tuned hyperparameters"), from the repository root:
+#   bash docs/benchmark-data/tuning/run_studies.sh            # every stage, resumable
+#   STAGES="cadtc ddpg" bash docs/benchmark-data/tuning/run_studies.sh
+# Stages: cadtc and ddpg (a study each: 40 finished trials of 2,000 episodes, two worker
+# processes on one JournalStorage file, TPE, median pruning on 50 validation layouts, seed 1),
+# retrain (the top 5 trials of each study at 12,000 episodes, seed 0, and the best at seeds 1
+# and 2: two at a time). Rerunning a stage resumes it: the studies count finished trials, a
+# trained run is skipped, an interrupted one resumes from its checkpoint.
+set -euo pipefail
+out=${OUT:-runs/tuning}
+mkdir -p "$out"
+storage="journal:///$(cd "$out" && pwd)/studies.log"
+here=docs/benchmark-data/tuning
+export OMP_NUM_THREADS=1
+
+study() {
+    local algo=$1
+    local common=(--algo "$algo" --study-name "$algo-tuned" --storage "$storage" --log-dir "$out"
+        --n-trials 40 --env-steps 50000 --n-envs 32 --aoi-weight 0.5 --set reward_mode=difference
+        --eval-freq 31250 --eval-episodes 50 --eval-seed 1 --sampler tpe --pruner median
+        --pruner-startup-trials 5 --pruner-warmup-steps 62500 --torch-threads 1 --no-plots)
+    sb3-uav tune "${common[@]}" --sampler-seed 0 --enqueue "$here/$algo/defaults-2k.yaml" \
+        >>"$out/$algo-worker0.log" 2>&1 &
+    sleep 30
+    sb3-uav tune "${common[@]}" --sampler-seed 1 >>"$out/$algo-worker1.log" 2>&1 &
+    wait
+}
+
+retrain_one() {
+    # One line of jobs.txt: skipped when its model exists, resumed when it has a record.
+    local line=$1 target
+    target=$(sed -E 's/.*--out ([^ ]+).*/\1/' <<<"$line")
+    if [[ -f "$target.zip" ]]; then return 0; fi
+    if [[ -f "$target.yaml" ]]; then line="$line --resume"; fi
+    eval "$line" >>"$target.log" 2>&1
+}
+export -f retrain_one
+
+for stage in ${STAGES:-cadtc ddpg retrain}; do
+    case "$stage" in
+        cadtc | ddpg) study "$stage" ;;
+        retrain)
+            : >"$out/jobs.txt"
+            for algo in cadtc ddpg; do
+                python "$here/retrain.py" --storage "$storage" --study "$algo-tuned" --top 5 \
+                    --out "$out/retrain" >>"$out/jobs.txt"
+            done
+            tr '\n' '\0' <"$out/jobs.txt" | xargs -0 -P 2 -I{} bash -c 'retrain_one "$1"' _ {}
+            ;;
+        *) echo "unknown stage $stage" >&2; exit 2 ;;
+    esac
+done
