@@ -35,7 +35,7 @@ from sb3_uav.evaluation import (
     evaluate_on_heldout,
 )
 from sb3_uav.heuristics import make_heuristic
-from sb3_uav.training import load_model
+from sb3_uav.model_files import load_model
 
 MODELS = Path("docs/benchmark-data/models")
 DEFAULT_MODELS = [

@@ -20,7 +20,9 @@ import torch as th
 from sb3_uav.envs import UAVAoIConfig
 
 from sb3_uav.learners import LEARNERS
-from sb3_uav.training import TrainingRun, build_model, make_vec_env, slots_per_env
+from sb3_uav.run import TrainingRun
+from sb3_uav.training import build_model, slots_per_env
+from sb3_uav.vec_env import make_vec_env
 
 
 def measure(algo: str, timesteps: int, n_envs: int) -> dict[str, float]:

@@ -55,12 +55,12 @@ from benchmarks.env_throughput import (  # noqa: E402
     core_case,
     machine_info,
 )
-from sb3_uav.pettingzoo_bridge import pettingzoo_vec_env  # noqa: E402
 from sb3_uav.vec_env import (  # noqa: E402
     make_cadtc_vec_env,
     make_centralized_vec_env,
     make_uav_vec_env,
 )
+from sb3_uav.vec_env.pettingzoo_bridge import pettingzoo_vec_env  # noqa: E402
 
 N_ENVS = (1, 8, 64)
 TARGET_VS_SUPERSUIT = 20.0

@@ -19,7 +19,7 @@ from gymnasium.utils import seeding
 from . import physics
 from .config import UAVAoIConfig
 from .observation import ObservationLayout, local_observations
-from .validation import FLOAT_MAX, check_options, check_seed, real_array
+from .validation import FLOAT_MAX, check_options, check_positive_int, check_seed, real_array
 
 RESET_OPTIONS = ("uav_positions", "sensor_positions")
 """The reset options the core reads (positions in metres)."""
@@ -70,10 +70,7 @@ class UAVAoIBatch:
     """
 
     def __init__(self, config: UAVAoIConfig | None = None, num_envs: int = 1) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        num_envs = check_positive_int(num_envs, "num_envs")
         self.config = config if config is not None else UAVAoIConfig()
         if not isinstance(self.config, UAVAoIConfig):
             raise ValueError(f"config must be a UAVAoIConfig, got {type(self.config).__name__}")

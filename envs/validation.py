@@ -1,8 +1,13 @@
-"""Input checks shared by every view of the core: real-valued arrays, seeds and reset options.
+"""Input checks shared by the whole project: real-valued arrays, counts, seeds, finite
+floats and reset options.
 
 Each check raises before anything is changed, with a message naming the argument and what
-was expected: ``TypeError`` for a value of the wrong kind (bool, complex, strings, None, an
-object), ``ValueError`` for a value of the right kind but the wrong shape or range.
+was expected. A scalar check (:func:`check_int`, :func:`check_positive_int`,
+:func:`check_non_negative_int`, :func:`check_seed`, :func:`check_finite_float`) raises
+``ValueError`` for any bad value, of the wrong kind (bool, a float for an integer, a string)
+or out of range, and accepts numpy scalars as their Python counterparts; :func:`real_array`
+raises ``TypeError`` for an array of the wrong kind (as NumPy does) and ``ValueError`` for
+the wrong shape.
 """
 
 from __future__ import annotations
@@ -52,19 +57,70 @@ def real_array(value: Any, name: str, shape: tuple[int, ...] | None = None) -> n
     return array.astype(np.float64, copy=False)
 
 
+def check_int(value: Any, name: str, minimum: int = 0) -> int:
+    """``value`` as a Python int (numpy integers accepted), checked to be ``>= minimum``.
+
+    :param value: the value given.
+    :param name: the argument's name, to start the message.
+    :param minimum: the smallest value allowed.
+    :raises ValueError: not an integer (``True``, ``1.5``, ``"3"``) or below ``minimum``.
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {describe(value)}")
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_positive_int(value: Any, name: str) -> int:
+    """:func:`check_int` with ``minimum = 1``: a count (env copies, episodes, steps)."""
+    return check_int(value, name, 1)
+
+
+def check_non_negative_int(value: Any, name: str) -> int:
+    """:func:`check_int` with ``minimum = 0``."""
+    return check_int(value, name, 0)
+
+
 def check_seed(seed: Any, name: str = "seed") -> int | None:
     """``seed`` as a Python int (numpy integers accepted), or None.
 
-    :raises TypeError: not None and not an integer (``True``, ``1.5``, ``"3"``).
-    :raises ValueError: a negative integer.
+    :raises ValueError: not None and not an integer >= 0 (``True``, ``1.5``, ``"3"``, ``-1``).
     """
     if seed is None:
         return None
     if isinstance(seed, bool | np.bool_) or not isinstance(seed, numbers.Integral):
-        raise TypeError(f"{name} must be None or an integer >= 0, got {describe(seed)}")
+        raise ValueError(f"{name} must be None or an integer >= 0, got {describe(seed)}")
     if seed < 0:
         raise ValueError(f"{name} must be None or an integer >= 0, got {seed}")
     return int(seed)
+
+
+def check_finite_float(
+    value: Any, name: str, low: float | None = None, high: float | None = None
+) -> float:
+    """``value`` as a Python float, checked to be a finite real number in ``[low, high]``.
+
+    :param value: the value given (ints and numpy reals accepted, bool refused).
+    :param name: the argument's name, to start the message.
+    :param low: the smallest value allowed (None: no bound).
+    :param high: the largest value allowed (None: no bound).
+    :raises ValueError: not a finite real number, or outside the bounds.
+    """
+    bounds = (
+        f" in [{low}, {high}]"
+        if low is not None and high is not None
+        else (f" >= {low}" if low is not None else (f" <= {high}" if high is not None else ""))
+    )
+    what = f"{name} must be a finite number{bounds}"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{what}, got {describe(value)}")
+    number = float(value)
+    if not np.isfinite(number):
+        raise ValueError(f"{what}, got {number}")
+    if (low is not None and number < low) or (high is not None and number > high):
+        raise ValueError(f"{what}, got {number}")
+    return number
 
 
 def check_options(options: Any, known: tuple[str, ...]) -> dict[str, Any]:

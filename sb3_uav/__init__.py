@@ -15,7 +15,7 @@ The public API, importable from the package (each name is loaded on first use, s
   ``MATD3``;
 - environments for SB3: ``UAVVecEnv``, ``make_uav_vec_env``, ``make_cadtc_vec_env``,
   ``make_centralized_vec_env`` and ``pettingzoo_vec_env(parallel_env, n_envs, seed)``, the
-  generic PettingZoo -> SB3 parameter-sharing bridge (:mod:`sb3_uav.pettingzoo_bridge`);
+  generic PettingZoo -> SB3 parameter-sharing bridge (:mod:`sb3_uav.vec_env.pettingzoo_bridge`);
 - evaluation: ``evaluate_on_heldout``, ``EvaluationResult``, ``check_model``;
 - baselines: ``make_heuristic``, ``HEURISTICS``, ``RandomPolicy``, ``GreedyPolicy``,
   ``AuctionPolicy``, ``PlannerPolicy`` (an oracle);
@@ -38,7 +38,7 @@ _EXPORTS: dict[str, str] = {
     "make_uav_vec_env": "sb3_uav.vec_env",
     "make_cadtc_vec_env": "sb3_uav.vec_env",
     "make_centralized_vec_env": "sb3_uav.vec_env",
-    "pettingzoo_vec_env": "sb3_uav.pettingzoo_bridge",
+    "pettingzoo_vec_env": "sb3_uav.vec_env.pettingzoo_bridge",
     "evaluate_on_heldout": "sb3_uav.evaluation",
     "EvaluationResult": "sb3_uav.evaluation",
     "check_model": "sb3_uav.evaluation",
@@ -48,9 +48,9 @@ _EXPORTS: dict[str, str] = {
     "GreedyPolicy": "sb3_uav.heuristics",
     "AuctionPolicy": "sb3_uav.heuristics",
     "PlannerPolicy": "sb3_uav.planner",
-    "TrainingRun": "sb3_uav.training",
+    "TrainingRun": "sb3_uav.run",
     "train": "sb3_uav.training",
-    "load_model": "sb3_uav.training",
+    "load_model": "sb3_uav.model_files",
 }
 """Public name -> the module defining it, imported by ``__getattr__`` on first use."""
 

@@ -117,7 +117,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     notes: list[str] = []
     trained_config = None
     if args.model is not None:
-        from sb3_uav.training import load_model, trained_message_channel
+        from sb3_uav.model_files import load_model, trained_message_channel
 
         try:
             policy, learner, trained_config = load_model(args.model)
@@ -318,13 +318,8 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     import yaml
 
     from sb3_uav.learners import load_hyperparams
-    from sb3_uav.training import (
-        RunSetupError,
-        TrainingInterrupted,
-        TrainingRun,
-        slots_per_env,
-        train,
-    )
+    from sb3_uav.run import RunSetupError, TrainingRun
+    from sb3_uav.training import TrainingInterrupted, slots_per_env, train
 
     config = config_from_args(args, parser)
     try:

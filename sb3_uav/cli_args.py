@@ -21,6 +21,7 @@ from typing import Any
 
 from sb3_uav.envs.config import UAVAoIConfig, field_names
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+from sb3_uav.files import read_yaml_mapping
 
 BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
@@ -157,33 +158,6 @@ def message_channel_from_args(args: argparse.Namespace) -> MessageChannel | None
     """
     channel = MessageChannel(args.message_loss, args.message_delay, args.message_noise)
     return None if channel.is_perfect else channel
-
-
-def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
-    """The mapping a YAML file holds; an empty file holds an empty one.
-
-    :param path: the file.
-    :param what: what the file is, to start the messages: ``"--config"``, ``"preset file"``.
-    :raises ValueError: saying what is wrong, naming ``what`` and ``path``: the file cannot be
-        read (e.g. it is missing), is not valid YAML, or holds something else than a mapping.
-    """
-    import yaml
-
-    where = f"{what} {str(path)!r}"
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as error:
-        raise ValueError(f"cannot read {where}: {error.strerror or error}") from None
-    try:
-        # safe_load: these files are data, never code.
-        values = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ValueError(f"{where} is not valid YAML: {error}") from None
-    if values is None:
-        return {}
-    if not isinstance(values, dict):
-        raise ValueError(f"{where} must hold a mapping, got {type(values).__name__}")
-    return values
 
 
 def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:

@@ -19,6 +19,7 @@ no evaluation layout comes from a seed any training run used.
 from __future__ import annotations
 
 import math
+import numbers
 import sys
 import warnings
 from collections.abc import Callable
@@ -35,6 +36,7 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
+from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,
@@ -95,13 +97,13 @@ def check_training_seed(seed: int) -> int:
 
     :param seed: a training seed.
     """
-    _check_int("training seed", seed)
-    if not 0 <= seed < EVAL_SEED_OFFSET:
+    is_integer = isinstance(seed, numbers.Integral) and not isinstance(seed, bool | np.bool_)
+    if is_integer and not 0 <= seed < EVAL_SEED_OFFSET:
         raise ValueError(
             f"training seed must be in [0, {EVAL_SEED_OFFSET}) so that it stays disjoint from "
             f"the evaluation seeds (>= EVAL_SEED_OFFSET = {EVAL_SEED_OFFSET}), got {seed}"
         )
-    return int(seed)
+    return check_non_negative_int(seed, "training seed")
 
 
 def evaluation_seed(seed: int) -> int:
@@ -109,10 +111,7 @@ def evaluation_seed(seed: int) -> int:
 
     :param seed: the evaluation run's seed.
     """
-    _check_int("evaluation seed", seed)
-    if seed < 0:
-        raise ValueError(f"evaluation seed must be an integer >= 0, got {seed}")
-    return EVAL_SEED_OFFSET + int(seed)
+    return EVAL_SEED_OFFSET + check_non_negative_int(seed, "evaluation seed")
 
 
 def confidence_half_width(values: np.ndarray, confidence: float = 0.95) -> float:
@@ -402,12 +401,8 @@ def evaluate_on_heldout(
     policy = model_or_policy
     if not isinstance(config, UAVAoIConfig):
         raise ValueError(f"config must be a UAVAoIConfig, got {type(config).__name__}")
-    _check_int("n_episodes", n_episodes)
-    if n_episodes < 1:
-        raise ValueError(f"n_episodes must be an integer >= 1, got {n_episodes}")
-    _check_int("max_envs_per_batch", max_envs_per_batch)
-    if max_envs_per_batch < 1:
-        raise ValueError(f"max_envs_per_batch must be an integer >= 1, got {max_envs_per_batch}")
+    n_episodes = check_positive_int(n_episodes, "n_episodes")
+    max_envs_per_batch = check_positive_int(max_envs_per_batch, "max_envs_per_batch")
     if message_channel is not None and not message_channel.is_perfect:
         observation_fn = _channel_observations(
             policy, config, trained_config, message_channel, observation_fn, seed
@@ -572,8 +567,3 @@ def _checked_observation(obs: np.ndarray, batch_size: int, num_uavs: int) -> np.
             f"got shape {obs.shape}"
         )
     return obs
-
-
-def _check_int(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"{name} must be an integer, got {value!r}")

@@ -49,6 +49,7 @@ from tqdm.auto import tqdm
 
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, sees_state
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 
@@ -92,18 +93,12 @@ class ImitationSpec:
             choices = sorted(name for name in HEURISTICS if name != "random")
             raise ValueError(f"imitation.teacher must be one of {choices}, got {self.teacher!r}")
         for name in ("episodes", "gradient_steps", "batch_size"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-                raise ValueError(f"imitation.{name} must be an integer >= 1, got {value!r}")
+            check_positive_int(getattr(self, name), f"imitation.{name}")
         if not np.isfinite(self.learning_rate) or self.learning_rate <= 0:
             raise ValueError(
                 f"imitation.learning_rate must be a finite number > 0, got {self.learning_rate!r}"
             )
-        warmup = self.critic_warmup_episodes
-        if isinstance(warmup, bool) or not isinstance(warmup, int | np.integer) or warmup < 0:
-            raise ValueError(
-                f"imitation.critic_warmup_episodes must be an integer >= 0, got {warmup!r}"
-            )
+        check_non_negative_int(self.critic_warmup_episodes, "imitation.critic_warmup_episodes")
         if self.bc_alpha is not None and (
             isinstance(self.bc_alpha, bool)
             or not isinstance(self.bc_alpha, int | float)

@@ -34,11 +34,12 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
-from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import check_positive_int
+from sb3_uav.files import read_yaml_mapping
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.noise import ScheduledActionNoise
-from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
+from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView, make_vec_env
 
 
 @dataclass(frozen=True)
@@ -587,11 +588,9 @@ def make_model(
             raise ValueError(f"n_envs={n_envs} but env has {copies} env copies")
     config = config if config is not None else UAVAoIConfig()
     n_envs = 1 if n_envs is None else n_envs
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    n_envs = check_positive_int(n_envs, "n_envs")
     if env is None:
         # Imported here: sb3_uav.training builds on this module.
-        from sb3_uav.training import make_vec_env
 
         env = make_vec_env(learner, config, n_envs=n_envs, seed=seed)
     resolved = merge_hyperparams(default_hyperparams(name), hyperparams or {})

@@ -10,10 +10,10 @@ where it stopped.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 from stable_baselines3.common.noise import ActionNoise
+
+from sb3_uav.envs.validation import check_positive_int
 
 __all__ = ["ScheduledActionNoise"]
 
@@ -42,10 +42,7 @@ class ScheduledActionNoise(ActionNoise):
         super().__init__()
         if not isinstance(base_noise, ActionNoise):
             raise TypeError(f"base_noise must be an SB3 ActionNoise, got {type(base_noise)}")
-        if isinstance(decay_steps, bool) or not isinstance(decay_steps, numbers.Integral):
-            raise ValueError(f"decay_steps must be an integer >= 1, got {decay_steps!r}")
-        if decay_steps < 1:
-            raise ValueError(f"decay_steps must be an integer >= 1, got {decay_steps}")
+        decay_steps = check_positive_int(decay_steps, "decay_steps")
         for name, value in (("initial_scale", initial_scale), ("final_scale", final_scale)):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")

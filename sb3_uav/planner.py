@@ -23,6 +23,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from sb3_uav.envs import physics
 from sb3_uav.envs.batch import UAVAoIBatch, uplink
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import check_positive_int
 
 ORACLE_NOTE = "oracle: sees the whole state, not a deployable policy"
 """How outputs label the planner's results."""
@@ -109,8 +110,7 @@ class PlannerPolicy:
                 f"approach_m must be in [0, comm_radius_m = {self.config.comm_radius_m}], "
                 f"got {approach_m}"
             )
-        if isinstance(sweeps, bool) or not isinstance(sweeps, int | np.integer) or sweeps < 1:
-            raise ValueError(f"sweeps must be an integer >= 1, got {sweeps!r}")
+        sweeps = check_positive_int(sweeps, "sweeps")
         self.distance_weight = float(distance_weight)
         self.approach_m = float(approach_m)
         self.sweeps = int(sweeps)

@@ -221,7 +221,7 @@ def load_methods(
         raise ValueError(f"--heuristics: unknown {unknown}; choose from {sorted(HEURISTICS)}")
     methods: list[TransferMethod] = []
     if model_paths:
-        from sb3_uav.training import load_model
+        from sb3_uav.model_files import load_model
 
         for path in model_paths:
             try:

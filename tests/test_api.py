@@ -15,8 +15,9 @@ from sb3_uav.envs import UAVAoIConfig
 import sb3_uav
 from sb3_uav.learners import LEARNERS, make_model
 from sb3_uav.noise import ScheduledActionNoise
-from sb3_uav.training import TrainingRun, build_model, make_vec_env
-from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env
+from sb3_uav.run import TrainingRun
+from sb3_uav.training import build_model
+from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env, make_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 TINY = {"buffer_size": 1_000}

@@ -26,7 +26,7 @@ from sb3_uav.benchmark import (
     override_preset,
     runner,
 )
-from sb3_uav.training import TrainingRun
+from sb3_uav.run import TrainingRun
 
 OUTPUTS = ("results.csv", "curves.csv", "episodes.csv", "table.md", "preset.yaml", *FIGURES)
 
@@ -48,8 +48,9 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # preset <- report <- runner <- command <- __init__: no cycle, nothing private shared.
-    layers = ["preset", "report", "runner", "command"]
+    # preset <- report <- runner <- grid <- command <- __init__: no cycle, nothing private
+    # shared.
+    layers = ["preset", "report", "runner", "grid", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))

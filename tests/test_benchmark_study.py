@@ -15,17 +15,17 @@ import pytest
 import yaml
 from conftest import TINY_PRESET
 from optuna.trial import TrialState
-from sb3_uav.tuning.grid import (
+from sb3_uav.tuning.storage import make_storage
+
+from sb3_uav import cli
+from sb3_uav.benchmark import BenchmarkError, load_preset, runner
+from sb3_uav.benchmark.grid import (
     RUN_PARAM,
     grid_records,
     open_grid,
     requeue_failed,
     work_on_grid,
 )
-from sb3_uav.tuning.storage import make_storage
-
-from sb3_uav import cli
-from sb3_uav.benchmark import BenchmarkError, load_preset, runner
 
 # The tiny scenario of tests/test_benchmark.py, heuristics only (runs of well under a second).
 GRID = {**TINY_PRESET, "description": "tiny grid", "learners": [], "eval_episodes": 3}
@@ -93,7 +93,7 @@ def test_a_duplicate_trial_of_a_point_is_pruned_not_run(grid, url, tmp_path, mon
     ran = []
     original = runner.run_job
     monkeypatch.setattr(
-        "sb3_uav.tuning.grid.run_job",
+        "sb3_uav.benchmark.grid.run_job",
         lambda preset, job, out, device: ran.append(job.name) or original(preset, job, out),
     )
     summary = work_on_grid(study, preset, tmp_path / "a", write_outputs=False)
@@ -112,7 +112,7 @@ def test_an_interrupted_run_is_re_queued_at_once(grid, url, tmp_path, monkeypatc
     def interrupted(preset, job, out, device):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("sb3_uav.tuning.grid.run_job", interrupted)
+    monkeypatch.setattr("sb3_uav.benchmark.grid.run_job", interrupted)
     with pytest.raises(KeyboardInterrupt):
         work_on_grid(study, preset, tmp_path / "a", write_outputs=False)
     states = [t.state for t in study.get_trials()]
@@ -130,7 +130,7 @@ def test_a_failed_run_is_reported_and_retried_on_request(grid, url, tmp_path, mo
             raise RuntimeError("boom")
         return original(preset, job, out, device)
 
-    monkeypatch.setattr("sb3_uav.tuning.grid.run_job", failing_for_random)
+    monkeypatch.setattr("sb3_uav.benchmark.grid.run_job", failing_for_random)
     assert benchmark(grid, url, tmp_path / "a") == 1
     printed = capsys.readouterr().out
     assert "FAILED random_lam0_seed0: RuntimeError: boom (--retry-failed re-queues it)" in printed
@@ -149,7 +149,7 @@ def test_a_failed_run_is_reported_and_retried_on_request(grid, url, tmp_path, mo
 def test_a_run_already_in_out_is_reported_not_redone(grid, url, tmp_path, monkeypatch):
     out = tmp_path / "a"
     assert cli.main(["benchmark", "--preset", grid, "--out", str(out), "--no-progress"]) == 0
-    monkeypatch.setattr("sb3_uav.tuning.grid.run_job", pytest.fail)
+    monkeypatch.setattr("sb3_uav.benchmark.grid.run_job", pytest.fail)
     preset = load_preset(grid)
     study = open_grid(preset, "g", make_storage(url))
     assert work_on_grid(study, preset, out, write_outputs=False).done_here == 4

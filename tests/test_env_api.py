@@ -527,9 +527,9 @@ def test_actions_that_are_not_real_numbers_are_rejected_by_every_array_view(dtyp
 
 
 BAD_RESETS = [
-    ({"seed": True}, TypeError, r"seed must be None or an integer >= 0, got True \(bool\)"),
-    ({"seed": 1.5}, TypeError, r"seed must be None or an integer >= 0, got 1.5"),
-    ({"seed": "3"}, TypeError, r"seed must be None or an integer >= 0, got '3'"),
+    ({"seed": True}, ValueError, r"seed must be None or an integer >= 0, got True \(bool\)"),
+    ({"seed": 1.5}, ValueError, r"seed must be None or an integer >= 0, got 1.5"),
+    ({"seed": "3"}, ValueError, r"seed must be None or an integer >= 0, got '3'"),
     ({"seed": -1}, ValueError, r"seed must be None or an integer >= 0, got -1"),
     (
         {"options": "x"},

@@ -26,8 +26,9 @@ from sb3_uav.evaluation import (
 )
 from sb3_uav.heuristics import GreedyPolicy, RandomPolicy
 from sb3_uav.learners import make_model
+from sb3_uav.model_files import load_model, zip_learner
 from sb3_uav.planner import PlannerPolicy
-from sb3_uav.training import TrainingRun, load_model, zip_learner
+from sb3_uav.run import TrainingRun
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 TINY = {"buffer_size": 500}

@@ -23,7 +23,9 @@ from sb3_uav.maddpg import (
     MADDPGPolicy,
     make_centralized_vec_env,
 )
-from sb3_uav.training import TrainingRun, load_model, observation_fn_of, train
+from sb3_uav.model_files import load_model
+from sb3_uav.run import TrainingRun
+from sb3_uav.training import observation_fn_of, train
 from sb3_uav.vec_env import make_uav_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)

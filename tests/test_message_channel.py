@@ -241,7 +241,7 @@ def test_cli_flag_ranges(capsys, flag, value, message):
 
 
 def test_training_run_records_the_channel_and_refuses_it_without_messages(tmp_path):
-    from sb3_uav.training import TrainingRun
+    from sb3_uav.run import TrainingRun
 
     channel = MessageChannel(loss=0.3)
     run = TrainingRun("cadtc", out=tmp_path / "m", message_channel=channel)

@@ -184,7 +184,8 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
 
     envs/ and sb3_uav/ may import core requirements only, tuning/ also the ``tuning`` extra.
     Besides, a module of sb3_uav that documents an extra (``sb3-uav[EXTRA]`` in its
-    docstring) may import that extra's requirements inside functions, and the modules
+    docstring) may import that extra's requirements inside functions, or at module level
+    if ``import sb3_uav.cli`` does not load it, and the modules
     ``import sb3_uav.cli`` loads may import nothing but core requirements at module level
     (the CLI must start without any extra).
     """
@@ -205,7 +206,7 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
                 continue
             core_only = module in cli_modules and not found.lazy
             extras_allowed = [] if core_only else list(FOLDER_EXTRAS[folder])
-            if folder == "sb3_uav" and found.lazy:
+            if folder == "sb3_uav" and (found.lazy or module not in cli_modules):
                 extras_allowed += documented
             allowed = set(declared[""])
             for extra in extras_allowed:
@@ -378,9 +379,17 @@ TUNING_WITHOUT_OPTUNA = ("sb3_uav.tuning", "sb3_uav.tuning.cli", "sb3_uav.tuning
 """The modules of tuning/ that import without the ``tuning`` extra (the CLI needs the first two)."""
 
 
+NEEDS_OPTUNA = ("sb3_uav.benchmark.grid",)
+"""The modules of sb3_uav/ that need the ``tuning`` extra (the benchmark's ``--storage``)."""
+
+
 def test_core_modules_import_without_the_tuning_extra():
     files = project_files()
-    modules = [m for m, path in files.items() if not path.is_relative_to(ROOT / "tuning")]
+    modules = [
+        m
+        for m, path in files.items()
+        if not path.is_relative_to(ROOT / "tuning") and m not in NEEDS_OPTUNA
+    ]
     assert set(TUNING_WITHOUT_OPTUNA) <= set(files)
     modules += TUNING_WITHOUT_OPTUNA
     done = run_without_tuning(
@@ -388,9 +397,6 @@ def test_core_modules_import_without_the_tuning_extra():
         import importlib
         for module in {modules!r}:
             importlib.import_module(module)
-        # The old name in a checkout, too.
-        import tuning, tuning.cli
-        assert tuning.cli is importlib.import_module("sb3_uav.tuning.cli")
         print("ok")
         """
     )
@@ -450,108 +456,6 @@ def test_the_pyproject_lists_every_package_folder():
     assert sorted(setuptools["packages"]) == sorted(folders)
     # Package data is named by the installed package.
     assert setuptools["package-data"]["sb3_uav.tuning"] == ["spaces/*.yaml"]
-
-
-ONE_COPY = """
-import importlib
-import sys
-from pathlib import Path
-
-
-def one_copy(old, new):
-    # Each old name in sys.modules is the new module itself, each loaded new module imports by
-    # its old name as itself (keeping its own spec), and no file is loaded as two modules.
-    for name, module in list(sys.modules.items()):
-        if name == old or name.startswith(old + "."):
-            assert module is sys.modules[new + name.removeprefix(old)], name
-    for name, module in list(sys.modules.items()):
-        if name == new or name.startswith(new + "."):
-            assert importlib.import_module(old + name.removeprefix(new)) is module, name
-            assert module.__spec__.name == name, (name, module.__spec__.name)
-    modules = {id(m): m for m in sys.modules.values() if m is not None}.values()
-    files = [Path(m.__file__).resolve() for m in modules if getattr(m, "__file__", None)]
-    folder = Path(old).resolve()
-    files = [f for f in files if f.is_relative_to(folder)]
-    assert len(files) == len(set(files)), sorted(map(str, files))
-"""
-"""Checks that an old top-level name of a checkout and the installed package share modules."""
-
-OLD_NAME = """
-import envs
-import envs.config
-from envs.uav_aoi.rendering import save_episode_gif
-import sb3_uav.envs
-import sb3_uav.envs.config
-from sb3_uav.envs.uav_aoi import rendering
-from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
-
-assert envs is sb3_uav.envs and envs.config is sb3_uav.envs.config
-assert envs.config.UAVAoIConfig is sb3_uav.envs.UAVAoIConfig
-assert envs.UAVAoIConfig.__module__ == "sb3_uav.envs.config"
-assert save_episode_gif is rendering.save_episode_gif
-assert isinstance(envs.uav_aoi_v0.parallel_env(), UAVAoIParallelEnv)
-one_copy("envs", "sb3_uav.envs")
-assert not {"torch", "stable_baselines3"} & set(sys.modules)
-
-import gymnasium as gym
-for env_id in ("envs:UAVAoICentralized-v0", "sb3_uav.envs:UAVAoICentralized-v0"):
-    env = gym.make(env_id, num_uavs=2)
-    assert type(env.unwrapped) is envs.UAVAoICentralizedEnv
-    assert env.spec.entry_point == "sb3_uav.envs.uav_aoi.centralized:UAVAoICentralizedEnv"
-print("ok")
-"""
-"""The old top-level name in a source checkout: the same module objects, not copies."""
-
-
-@pytest.mark.parametrize("first", ["envs", "sb3_uav.envs"])
-def test_the_old_name_envs_is_the_installed_package_in_a_checkout(first):
-    # Either name imported first: the other then names the same modules.
-    done = run_python(f"{ONE_COPY}\nimport {first}\n{OLD_NAME}", "-W", "error")
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "ok"
-
-
-OLD_TUNING_NAME = """
-import tuning
-import tuning.cli
-from tuning.samplers import load_space
-import sb3_uav.tuning
-import sb3_uav.tuning.cli
-from sb3_uav.tuning import samplers
-from sb3_uav.cli import SUBCOMMANDS
-
-assert tuning is sb3_uav.tuning and tuning.cli is sb3_uav.tuning.cli
-assert tuning.samplers is samplers and load_space is samplers.load_space
-assert tuning.SAMPLERS is sb3_uav.tuning.SAMPLERS
-assert SUBCOMMANDS["tune"] is tuning.cli.TUNE
-assert load_space("ddpg").parameters  # the package data of sb3_uav.tuning
-one_copy("tuning", "sb3_uav.tuning")
-# Optuna is loaded by the modules that need it only, as before.
-assert ("optuna" in sys.modules) == (FIRST == "tuning.study")
-
-import tuning.study
-from sb3_uav.tuning.objective import Objective
-
-assert tuning.study is sb3_uav.tuning.study and tuning.study.Objective is Objective
-assert tuning.study.__name__ == "sb3_uav.tuning.study"
-one_copy("tuning", "sb3_uav.tuning")
-try:
-    import tuning.no_such_module
-except ModuleNotFoundError as error:
-    assert error.name == "tuning.no_such_module", error.name
-else:
-    raise AssertionError("imported a module that does not exist")
-print("ok")
-"""
-"""The old name ``tuning`` in a source checkout: the same module objects, not copies."""
-
-
-@pytest.mark.parametrize("first", ["tuning", "sb3_uav.tuning", "tuning.study"])
-def test_the_old_name_tuning_is_the_installed_package_in_a_checkout(first):
-    script = f"{ONE_COPY}\nFIRST = {first!r}\nimport {first}\n{OLD_TUNING_NAME}"
-    done = run_python(script, "-W", "error")
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "ok"
 
 
 USERS_PACKAGES = """

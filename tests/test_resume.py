@@ -18,8 +18,9 @@ from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_uav import cli
-from sb3_uav.callbacks import checkpoint_cpu_seconds, checkpoint_files, list_checkpoints
-from sb3_uav.training import RunSetupError, TrainingRun, train
+from sb3_uav.checkpoints import checkpoint_cpu_seconds, checkpoint_files, list_checkpoints
+from sb3_uav.run import RunSetupError, TrainingRun
+from sb3_uav.training import train
 
 # No wind: the env's generator then draws layouts only, one per copy and episode.
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5, wind_std_mps=0.0)

@@ -10,8 +10,9 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
 
 from sb3_uav.learners import make_model
+from sb3_uav.run import TrainingRun
 from sb3_uav.run_logging import CONFIG_TAG, RunConfigCallback, flatten_settings
-from sb3_uav.training import TrainingRun, train
+from sb3_uav.training import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 1_000, "gradient_steps": 1}

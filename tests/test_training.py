@@ -11,9 +11,11 @@ import yaml
 from sb3_uav.envs import UAVAoIConfig
 
 from sb3_uav import cli
-from sb3_uav.callbacks import latest_checkpoint
+from sb3_uav.checkpoints import latest_checkpoint
 from sb3_uav.learners import default_hyperparams, sb3_kwargs
-from sb3_uav.training import RunSetupError, TrainingRun, load_model, load_run_config, train
+from sb3_uav.model_files import load_model, load_run_config
+from sb3_uav.run import RunSetupError, TrainingRun
+from sb3_uav.training import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}

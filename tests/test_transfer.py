@@ -57,7 +57,7 @@ def test_counts_area_scale_and_points():
 def ddpg_zip(tmp_path):
     """An untrained DDPG model with its run configuration (trained scenario: SMALL)."""
     from sb3_uav.learners import make_model
-    from sb3_uav.training import TrainingRun
+    from sb3_uav.run import TrainingRun
 
     path = tmp_path / "ddpg_small.zip"
     make_model("ddpg", config=SMALL, buffer_size=500).save(path)
@@ -150,7 +150,7 @@ def test_transfer_refuses_a_model_that_cannot_read_the_grid(capsys, ddpg_zip):
 
 def test_evaluate_notices_a_transfer_of_a_cadtc_model(tmp_path, capsys):
     from sb3_uav.learners import make_model
-    from sb3_uav.training import TrainingRun
+    from sb3_uav.run import TrainingRun
 
     path = tmp_path / "cadtc.zip"
     make_model("cadtc", config=SMALL, buffer_size=500).save(path)

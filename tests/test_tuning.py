@@ -41,7 +41,8 @@ from sb3_uav.learners import (
     merge_hyperparams,
     sb3_kwargs,
 )
-from sb3_uav.training import TrainingRun, train
+from sb3_uav.run import TrainingRun
+from sb3_uav.training import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}

@@ -18,7 +18,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonito
 
 import sb3_uav
 from sb3_uav.maddpg import make_centralized_vec_env as maddpg_make_centralized_vec_env
-from sb3_uav.pettingzoo_bridge import AgentSlotVecEnv, pettingzoo_vec_env
 from sb3_uav.vec_env import (
     VIEWS,
     LocalView,
@@ -27,6 +26,7 @@ from sb3_uav.vec_env import (
     make_centralized_vec_env,
     make_uav_vec_env,
 )
+from sb3_uav.vec_env.pettingzoo_bridge import AgentSlotVecEnv, pettingzoo_vec_env
 
 # Small and fast: 2 UAVs, 3 sensors, episodes of 5 steps.
 SMALL = {"episode_length": 5, "num_uavs": 2, "num_sensors": 3}
@@ -759,11 +759,11 @@ def test_bridge_seeds_copy_i_with_seed_plus_i_and_sb3_can_seed_it():
     )
 
 
-def test_bridge_is_the_top_level_function_and_the_old_import_path():
+def test_bridge_is_the_top_level_function_and_its_slots_are_the_native_ones():
     assert sb3_uav.pettingzoo_vec_env is pettingzoo_vec_env
-    from sb3_uav.vec_env import AgentSlotVecEnv as old_path
-
-    assert old_path is AgentSlotVecEnv
+    # One piece of slot bookkeeping for both VecEnvs.
+    assert AgentSlotVecEnv.split_slots is UAVVecEnv.split_slots
+    assert AgentSlotVecEnv.merge_slots is UAVVecEnv.merge_slots
     with pytest.raises(ValueError, match="n_envs"):
         pettingzoo_vec_env(uav_aoi_v0.parallel_env(**SMALL), n_envs=0)
 

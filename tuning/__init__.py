@@ -1,32 +1,15 @@
-"""Optuna studies for the sb3-uav learners (``sb3-uav tune``; see docs/tuning.md), and the
-benchmark grid as a study many workers share (``sb3-uav benchmark --storage``,
-:mod:`sb3_uav.tuning.grid`; docs/benchmark.md).
+"""Optuna studies for the sb3-uav learners (``sb3-uav tune``; docs/tuning.md).
 
-``from sb3_uav.tuning.study import open_study, run_study``. The source is the repository's
-top-level ``tuning/`` folder, installed as ``sb3_uav.tuning`` only (pyproject.toml's
-``package-dir``): a top-level ``tuning`` is a name users' projects give a folder of their own
-and other distributions a package, and either shadowed (or overwrote) ours.
-
-The old name still works where the folder is importable as ``tuning`` (a source checkout's
-root on ``sys.path``, and no ``tuning`` of the user's own before it): ``import tuning`` and
-``import tuning.study`` give the ``sb3_uav.tuning`` modules themselves, not copies.
-
-The names below need no Optuna, so the CLI can offer them without importing it.
+``from sb3_uav.tuning.study import open_study, run_study``. The names below need no Optuna, so
+the CLI can offer them without importing it.
 """
 
-if __name__ == "tuning":
-    # Loaded by the old name: hand out the installed package, and its modules as tuning.X
-    # when imported (Optuna loads with the modules that need it, as before).
-    from sb3_uav._aliases import alias_package
+SAMPLERS = ("tpe", "random", "nsga2", "cmaes")
+"""``--sampler`` choices (:func:`sb3_uav.tuning.study.make_sampler`)."""
 
-    alias_package("tuning", "sb3_uav.tuning")
-else:
-    SAMPLERS = ("tpe", "random", "nsga2", "cmaes")
-    """``--sampler`` choices (:func:`sb3_uav.tuning.study.make_sampler`)."""
+PRUNERS = ("median", "halving", "none")
+"""``--pruner`` choices (:func:`sb3_uav.tuning.study.make_pruner`)."""
 
-    PRUNERS = ("median", "halving", "none")
-    """``--pruner`` choices (:func:`sb3_uav.tuning.study.make_pruner`)."""
-
-    OBJECTIVES = ("single", "pareto")
-    """``single``: maximise the mean held-out return; ``pareto``: minimise (mean AoI, mean
-    energy)."""
+OBJECTIVES = ("single", "pareto")
+"""``single``: maximise the mean held-out return; ``pareto``: minimise (mean AoI, mean
+energy)."""

@@ -31,7 +31,6 @@ from sb3_uav.cli_args import (
     non_negative_int,
     positive_float,
     positive_int,
-    read_yaml_mapping,
 )
 
 from . import OBJECTIVES, PRUNERS, SAMPLERS
@@ -329,6 +328,8 @@ def _enqueue(study: Any, setup: Any, path: Path) -> str:
     :raises ValueError: the file is no mapping, names parameters the space does not search,
         misses some of them, or holds a value outside a parameter's range.
     """
+    from sb3_uav.files import read_yaml_mapping
+
     from .samplers import to_hyperparams
 
     params = read_yaml_mapping(path, "--enqueue")

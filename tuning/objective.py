@@ -30,7 +30,7 @@ import numpy as np
 import optuna
 import torch as th
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.envs.validation import check_seed
+from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
@@ -40,13 +40,8 @@ from sb3_uav.learners import (
     merge_hyperparams,
     validate_hyperparams,
 )
-from sb3_uav.training import (
-    RESERVED_HYPERPARAMS,
-    TrainingRun,
-    observation_fn_of,
-    slots_per_env,
-    train,
-)
+from sb3_uav.run import RESERVED_HYPERPARAMS, TrainingRun
+from sb3_uav.training import observation_fn_of, slots_per_env, train
 
 from . import OBJECTIVES
 from .samplers import SearchSpace, load_space, to_hyperparams
@@ -111,17 +106,13 @@ class TuningSetup:
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {self.objective!r}")
         self.seeds = tuple(check_training_seed(seed) for seed in self.seeds)
-        self.eval_seed = check_seed(self.eval_seed, "eval_seed") or 0
+        self.eval_seed = check_non_negative_int(self.eval_seed, "eval_seed")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError(f"seeds must be distinct and at least one, got {list(self.seeds)}")
-        for name in ("timesteps", "n_envs", "eval_episodes"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if isinstance(self.eval_freq, bool) or not isinstance(self.eval_freq, int):
-            raise ValueError(f"eval_freq must be an integer >= 0, got {self.eval_freq!r}")
-        if self.eval_freq < 0:
-            raise ValueError(f"eval_freq must be an integer >= 0, got {self.eval_freq!r}")
+        self.timesteps = check_positive_int(self.timesteps, "timesteps")
+        self.n_envs = check_positive_int(self.n_envs, "n_envs")
+        self.eval_episodes = check_positive_int(self.eval_episodes, "eval_episodes")
+        self.eval_freq = check_non_negative_int(self.eval_freq, "eval_freq")
         if not self.max_loss > 0:
             raise ValueError(f"max_loss must be > 0, got {self.max_loss!r}")
         # The fixed hyperparameters, checked before any trial (each trial's sampled ones are

@@ -22,7 +22,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
 
-from sb3_uav.cli_args import read_yaml_mapping
+from sb3_uav.files import read_yaml_mapping
 from sb3_uav.learners import get_learner
 
 SCENARIO_PREFIX = "scenario."

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..validation import check_non_negative_int
 from .joint_observation import JointObservationLayout, joint_observations
 
 __all__ = ["MessageChannel", "MessageLink"]
@@ -65,12 +66,7 @@ class MessageChannel:
         loss = _real("loss", self.loss)
         if not 0.0 <= loss <= 1.0:
             raise ValueError(f"loss must be a probability in [0, 1], got {self.loss!r}")
-        if (
-            isinstance(self.delay_slots, bool)
-            or not isinstance(self.delay_slots, numbers.Integral)
-            or self.delay_slots < 0
-        ):
-            raise ValueError(f"delay_slots must be an integer >= 0, got {self.delay_slots!r}")
+        check_non_negative_int(self.delay_slots, "delay_slots")
         noise_std = _real("noise_std", self.noise_std)
         if not 0.0 <= noise_std < math.inf:
             raise ValueError(f"noise_std must be a finite number >= 0, got {self.noise_std!r}")

@@ -49,7 +49,7 @@ The package's modules, each importing only those before it:
 - :mod:`sb3_uav.benchmark.command`: ``sb3-uav benchmark`` (:func:`run`).
 
 With ``--storage`` the grid is an Optuna study shared by many workers
-(:mod:`sb3_uav.tuning.grid`, in the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``;
+(:mod:`sb3_uav.benchmark.grid`, in the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``;
 docs/benchmark.md).
 """
 

@@ -2,7 +2,7 @@
 
 The arguments are added by ``sb3_uav.cli`` (``_add_benchmark_arguments``), whose parser is
 built without this package's imports; :func:`run` runs the subcommand. ``--storage`` (the
-grid as an Optuna study, :mod:`sb3_uav.tuning.grid`) needs the tuning extra,
+grid as an Optuna study, :mod:`sb3_uav.benchmark.grid`) needs the tuning extra,
 ``pip install 'sb3-uav[tuning]'``.
 """
 
@@ -123,7 +123,7 @@ def _open_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 
 def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset: Any) -> int:
-    from sb3_uav.tuning.grid import open_grid
+    from sb3_uav.benchmark.grid import open_grid
     from sb3_uav.tuning.storage import redact
 
     storage = _open_storage(args, parser)
@@ -164,14 +164,14 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
 
 def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -> list[Any]:
     """Run this call's workers (``--jobs`` processes, or this one) on the grid study."""
-    from sb3_uav.tuning.cli import heartbeat_from_args
-    from sb3_uav.tuning.grid import (
+    from sb3_uav.benchmark.grid import (
         grid_records,
         grid_worker,
         requeue_failed,
         work_on_grid,
         write_grid_outputs,
     )
+    from sb3_uav.tuning.cli import heartbeat_from_args
 
     if args.retry_failed:
         requeue_failed(study, preset)
@@ -194,7 +194,7 @@ def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -
 
 
 def _replot_from_storage(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.tuning.grid import replot_from_storage
+    from sb3_uav.benchmark.grid import replot_from_storage
 
     if not args.study_name:
         parser.error("--replot --storage URL needs the grid's --study-name")

@@ -22,9 +22,9 @@ from typing import Any
 
 import yaml
 
-from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import check_training_seed
+from sb3_uav.files import read_yaml_mapping
 from sb3_uav.heuristics import HEURISTICS
 from sb3_uav.learners import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
 

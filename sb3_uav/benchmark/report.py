@@ -22,9 +22,9 @@ from typing import Any
 
 from sb3_uav import plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
-from sb3_uav.cli_args import read_yaml_mapping
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
+from sb3_uav.files import read_yaml_mapping
 
 __all__ = [
     "CURVE_COLUMNS",

@@ -89,8 +89,9 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     :param out: the output folder.
     :param device: torch device of the learners.
     """
-    from sb3_uav.callbacks import checkpoint_cpu_seconds
-    from sb3_uav.training import TrainingRun, observation_fn_of, train
+    from sb3_uav.checkpoints import checkpoint_cpu_seconds
+    from sb3_uav.run import TrainingRun
+    from sb3_uav.training import observation_fn_of, train
 
     out = Path(out)
     runs = out / "runs"
@@ -193,7 +194,7 @@ def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
     """Drop curve points a restarted run will evaluate again (all of them without a
     checkpoint to resume from, else those after the checkpoint's step); return the steps of
     the checkpoint the run resumes from, None if it starts afresh."""
-    from sb3_uav.callbacks import list_checkpoints
+    from sb3_uav.checkpoints import list_checkpoints
 
     checkpoints = list_checkpoints(run.checkpoint_dir, run.name)
     steps = checkpoints[-1][0] if checkpoints else None

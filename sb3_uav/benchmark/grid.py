@@ -30,7 +30,9 @@ is the work queue:
   storage alone, on any machine.
 
 The study remembers its preset: joining it with another preset (budget, grid, scenario,
-hyperparameters, evaluation) is refused with the keys that differ.
+hyperparameters, evaluation) is refused with the keys that differ. Needs Optuna, in the
+``sb3-uav[tuning]`` extra: ``sb3_uav.benchmark.command`` imports this module only for
+``--storage``.
 """
 
 from __future__ import annotations
@@ -54,10 +56,9 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, write_tables
 from sb3_uav.benchmark.runner import read_finished_run, run_job
-
-from .objective import worker_id
-from .storage import Heartbeat, make_storage
-from .study import SETUP_ATTR, check_study_name, fail_stale_trials
+from sb3_uav.tuning.objective import worker_id
+from sb3_uav.tuning.storage import Heartbeat, make_storage
+from sb3_uav.tuning.study import SETUP_ATTR, check_study_name, fail_stale_trials
 
 __all__ = [
     "GRID_ATTR",

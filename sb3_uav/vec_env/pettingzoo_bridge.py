@@ -35,7 +35,9 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     tile_images,
 )
 
-from sb3_uav.vec_env import _check_count, _check_seed
+from sb3_uav.envs.validation import check_positive_int
+
+from .slots import CopySlots, vec_env_seed
 
 __all__ = ["AgentSlotVecEnv", "pettingzoo_vec_env"]
 
@@ -72,7 +74,7 @@ class _AutoResetGuard(BaseParallelWrapper):
         return observations, rewards, terminations, truncations, infos
 
 
-class AgentSlotVecEnv(VecEnvWrapper):
+class AgentSlotVecEnv(CopySlots, VecEnvWrapper):
     """SB3 VecEnv with one slot per (copy, agent) of a PettingZoo ParallelEnv, via SuperSuit.
 
     ``num_envs == n_envs * N``; slot ``s`` is agent ``possible_agents[s % N]`` of copy
@@ -118,7 +120,7 @@ class AgentSlotVecEnv(VecEnvWrapper):
     """
 
     def __init__(self, parallel_env: ParallelEnv, n_envs: int = 1, seed: int | None = None):
-        _check_count("n_envs", n_envs)
+        check_positive_int(n_envs, "n_envs")
         if not isinstance(parallel_env, ParallelEnv):
             raise ValueError(
                 f"parallel_env must be a PettingZoo ParallelEnv, got {type(parallel_env).__name__}"
@@ -154,25 +156,6 @@ class AgentSlotVecEnv(VecEnvWrapper):
         return self
 
     # -- slot bookkeeping ----------------------------------------------------------------------
-    def split_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(n_envs * N, ...)`` -> ``(n_envs, N, ...)``: ``out[i, n]`` is agent n of copy i."""
-        array = np.asarray(array)
-        if array.shape[:1] != (self.num_envs,):
-            raise ValueError(
-                f"expected a leading dimension of num_envs={self.num_envs}, got {array.shape}"
-            )
-        return array.reshape(self.num_copies, self.slots_per_env, *array.shape[1:])
-
-    def merge_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(n_envs, N, ...)`` -> ``(n_envs * N, ...)``, the inverse of :meth:`split_slots`."""
-        array = np.asarray(array)
-        if array.shape[:2] != (self.num_copies, self.slots_per_env):
-            raise ValueError(
-                f"expected leading dimensions (n_envs, N)=({self.num_copies}, "
-                f"{self.slots_per_env}), got {array.shape}"
-            )
-        return array.reshape(self.num_envs, *array.shape[2:])
-
     def slot_agent(self, slot: int) -> tuple[int, str]:
         """``(copy index, agent name)`` of a slot."""
         if not 0 <= slot < self.num_envs:
@@ -187,7 +170,7 @@ class AgentSlotVecEnv(VecEnvWrapper):
         :param seed: base seed (integer >= 0); ``None`` draws one from ``np.random``.
         :return: the seed of each slot (the seed of its copy).
         """
-        seed = _check_seed(seed)
+        seed = vec_env_seed(seed)
         self._copy_seeds = [seed + i for i in range(self.num_copies)]
         return [self._copy_seeds[s // self.slots_per_env] for s in range(self.num_envs)]
 

@@ -1,36 +1,14 @@
-"""Native SB3 VecEnvs over the batched core: one ``UAVAoIBatch`` steps every env copy at once.
-
-:class:`UAVVecEnv` runs ``sb3_uav.envs.UAVAoIBatch(config, n_envs)`` (B copies x N UAVs, one numpy
-call per step) as an SB3 ``VecEnv``. A :class:`SlotView` says what one VecEnv slot sees:
-
-- ``"local"`` (:class:`LocalView`, parameter sharing): one slot per (copy, UAV), slot ``s`` is
-  UAV ``s % N`` of copy ``s // N``; observation = that UAV's local observation, reward = the
-  reward it is trained on, ``info["agent_reward"]`` of the core (the team reward, or its
-  difference reward when ``config.reward_mode == "difference"``);
-- ``"joint"`` (:class:`JointView`, CADTC): the same slots and rewards, observation = the joint
-  observation (own, nearest neighbours' local observations, validity mask; see
-  ``sb3_uav.envs.uav_aoi.joint_observation``);
-- ``"centralized"`` (:class:`CentralizedView`, MADDPG): one slot per copy, observation
-  ``(N, d)`` (row n = UAV n's local observation), action ``(N, 2)``, reward = the team reward.
-
-:func:`make_uav_vec_env`, :func:`make_cadtc_vec_env` and :func:`make_centralized_vec_env` build
-them. Any other PettingZoo ParallelEnv goes through the generic SuperSuit bridge,
-:func:`sb3_uav.pettingzoo_vec_env` (:mod:`sb3_uav.pettingzoo_bridge`), which is also what
-``make_uav_vec_env(pettingzoo_wrapper=...)`` uses.
-"""
+"""The native SB3 VecEnv over the batched core: one ``UAVAoIBatch`` steps every env copy."""
 
 from __future__ import annotations
 
-import numbers
 import time
 import warnings
-from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from copy import deepcopy
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvIndices,
@@ -39,288 +17,19 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     tile_images,
 )
 
-from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig, uav_aoi_v0
-from sb3_uav.envs.uav_aoi.joint_observation import (
-    JointObservationLayout,
-    core_joint_observations,
-    joint_observations,
-)
-from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
-from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv, resolve_config
-from sb3_uav.envs.validation import describe
+from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.uav_aoi.uav_aoi import UAVAoIParallelEnv
+from sb3_uav.envs.validation import check_positive_int, describe
+
+from .slots import CopySlots, vec_env_seed
+from .views import VIEWS, SlotView
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from pettingzoo import ParallelEnv
-
     from sb3_uav.envs.uav_aoi.rendering import UAVAoIRenderer
 
-__all__ = [
-    "VIEWS",
-    "CentralizedView",
-    "EnvCopy",
-    "JointView",
-    "LocalView",
-    "SlotView",
-    "UAVVecEnv",
-    "make_cadtc_vec_env",
-    "make_centralized_vec_env",
-    "make_uav_vec_env",
-]
-
-
-# -- views: what one slot sees ---------------------------------------------------------------
-
-
-class SlotView(ABC):
-    """What one VecEnv slot sees of the batched core: its spaces, observation, reward, info.
-
-    A view lays the core's B copies x N UAVs out as ``B * slots_per_copy`` slots, copy-major:
-    the slots of copy i are ``i * slots_per_copy`` to ``(i + 1) * slots_per_copy - 1``.
-
-    :param config: the scenario.
-    """
-
-    name: ClassVar[str]
-    """The view's name, as ``UAVVecEnv(view=...)`` calls it."""
-
-    core_observations: ClassVar[Callable[[UAVAoIBatch], np.ndarray] | None] = None
-    """What a model trained on this view reads in evaluation, ``(B, N, d')`` from a core's
-    state (``observation_fn`` of ``sb3_uav.evaluation.evaluate_on_heldout``); None: the core's
-    local observations."""
-
-    def __init__(self, config: UAVAoIConfig) -> None:
-        self.config = config
-        low, high = ObservationLayout.from_config(config).bounds()
-        self.local_space = spaces.Box(low, high, dtype=np.float32)
-        """One UAV's local observation space (that of the PettingZoo env)."""
-
-    @property
-    @abstractmethod
-    def slots_per_copy(self) -> int:
-        """VecEnv slots per env copy."""
-
-    @property
-    @abstractmethod
-    def observation_space(self) -> spaces.Box:
-        """One slot's observation space."""
-
-    @property
-    @abstractmethod
-    def action_space(self) -> spaces.Box:
-        """One slot's action space."""
-
-    @abstractmethod
-    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        """Slot observations ``(B * slots_per_copy, *observation_space.shape)``.
-
-        :param core: the batch, in the state the observations describe.
-        :param local: its local observations ``(B, N, d)``.
-        """
-
-    @abstractmethod
-    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
-        """Slot rewards ``(B * slots_per_copy,)`` as float32.
-
-        :param team: the team rewards ``(B,)``.
-        :param agent: the reward each UAV is trained on, ``info["agent_reward"]`` ``(B, N)``.
-        """
-
-    @abstractmethod
-    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-        """One fresh info dict per slot from the core's step ``info`` and team rewards."""
-
-    @abstractmethod
-    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
-        """The core's ``(B, N, 2)`` actions from slot actions ``(B * slots_per_copy, ...)``."""
-
-    @abstractmethod
-    def slot_of(self, copy: int, uav: int) -> int:
-        """The slot that acts for UAV ``uav`` of copy ``copy``."""
-
-    @abstractmethod
-    def slot_agent(self, slot: int) -> tuple[int, str | None]:
-        """``(copy, agent name)`` of a slot; the name is None when the slot acts for all UAVs."""
-
-    def seed(self, seed: int) -> None:
-        """Seed the view's own randomness, at a seeded reset of the VecEnv (the message
-        channel of :class:`JointView`); a view without any ignores it.
-
-        :param seed: the env's seed.
-        """
-        return
-
-    def reset_infos(self, core: UAVAoIBatch) -> list[dict[str, Any]]:
-        """One info dict per slot after a reset: ``{"mean_aoi": ...}``, as the PettingZoo and
-        centralized envs return from ``reset``."""
-        mean_aoi = np.repeat(core.aoi_slots.mean(axis=-1), self.slots_per_copy).tolist()
-        return [{"mean_aoi": value} for value in mean_aoi]
-
-
-class LocalView(SlotView):
-    """One slot per (copy, UAV): its local observation and the reward it is trained on.
-
-    Infos hold, per slot, what the PettingZoo env gives each agent: ``mean_aoi``, ``energy``
-    (its ``C_n / C_max``), ``collided``, ``served``, ``active_sensors`` and ``team_reward``.
-    """
-
-    name = "local"
-
-    @property
-    def slots_per_copy(self) -> int:
-        return self.config.num_uavs
-
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self.local_space
-
-    @property
-    def action_space(self) -> spaces.Box:
-        return _UNIT_ACTION
-
-    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        return local.reshape(-1, local.shape[-1])
-
-    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
-        return agent.reshape(-1).astype(np.float32)
-
-    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-        n = self.config.num_uavs
-        # Python scalars, built with one tolist() per key: a dict per slot is the cost here.
-        return [
-            {
-                "mean_aoi": aoi,
-                "energy": energy,
-                "collided": collided,
-                "served": served,
-                "active_sensors": active,
-                "team_reward": reward,
-            }
-            for aoi, energy, collided, served, active, reward in zip(
-                np.repeat(info["mean_aoi"], n).tolist(),
-                info["energy"].ravel().tolist(),
-                info["collided"].ravel().tolist(),
-                info["served"].ravel().tolist(),
-                np.repeat(info["active"].sum(axis=-1), n).tolist(),
-                np.repeat(team, n).tolist(),
-                strict=True,
-            )
-        ]
-
-    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
-        return actions.reshape(-1, self.config.num_uavs, 2)
-
-    def slot_of(self, copy: int, uav: int) -> int:
-        return int(copy) * self.config.num_uavs + int(uav)
-
-    def slot_agent(self, slot: int) -> tuple[int, str | None]:
-        copy, uav = divmod(int(slot), self.config.num_uavs)
-        return copy, f"uav_{uav}"
-
-
-class JointView(LocalView):
-    """:class:`LocalView` whose observation is each UAV's joint observation (CADTC's input):
-    ``[o_n, o_{j_1}, ..., o_{j_M}, valid_1, ..., valid_M]`` with ``M = config.observed_uavs``
-    (``sb3_uav.envs.uav_aoi.joint_observation``).
-
-    :param config: the scenario.
-    :param message_channel: lost, late or noisy neighbour messages
-        (``sb3_uav.envs.uav_aoi.message_channel``), drawn by the view's own generator, seeded
-        with the env's seed at each seeded reset; ``None``: every message arrives.
-    """
-
-    name = "joint"
-    core_observations = staticmethod(core_joint_observations)
-
-    def __init__(self, config: UAVAoIConfig, message_channel: MessageChannel | None = None) -> None:
-        super().__init__(config)
-        self.layout = JointObservationLayout(self.local_space.shape[0], config.observed_uavs)
-        low, high = self.layout.bounds(self.local_space.low, self.local_space.high)
-        self._joint_space = spaces.Box(low, high, dtype=np.float32)
-        self.message_channel = message_channel
-        self.link = None
-        if message_channel is not None and not message_channel.is_perfect:
-            self.link = MessageLink(
-                message_channel, self.layout, self.local_space.low, self.local_space.high
-            )
-
-    def seed(self, seed: int) -> None:
-        if self.link is not None:
-            self.link.seed(seed)
-
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self._joint_space
-
-    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        if self.link is not None:
-            joint = self.link.observe(local, core.uav_positions_m, core.time_step)
-        else:
-            joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
-        return joint.reshape(-1, self.layout.size)
-
-
-class CentralizedView(SlotView):
-    """One slot per copy (MADDPG): observation ``(N, d)``, action ``(N, 2)``, team reward.
-
-    The spaces are those of ``sb3_uav.envs.UAVAoICentralizedEnv``; infos hold the core's step arrays
-    of the copy (``aoi`` (K,), ``mean_aoi``, ``energy`` (N,), ``collided`` (N,), ``served``
-    (N,), ``agent_reward`` (N,), ...), as that env's ``step`` returns them.
-    """
-
-    name = "centralized"
-
-    def __init__(self, config: UAVAoIConfig) -> None:
-        super().__init__(config)
-        n = config.num_uavs
-        self._observation_space = spaces.Box(
-            np.tile(self.local_space.low, (n, 1)),
-            np.tile(self.local_space.high, (n, 1)),
-            dtype=np.float32,
-        )
-        self._action_space = spaces.Box(-1.0, 1.0, (n, 2), dtype=np.float32)
-
-    @property
-    def slots_per_copy(self) -> int:
-        return 1
-
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self._observation_space
-
-    @property
-    def action_space(self) -> spaces.Box:
-        return self._action_space
-
-    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        return local
-
-    def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
-        return team.astype(np.float32)
-
-    def infos(self, team: np.ndarray, info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-        return [{key: value[copy] for key, value in info.items()} for copy in range(len(team))]
-
-    def joint_actions(self, actions: np.ndarray) -> np.ndarray:
-        return actions
-
-    def slot_of(self, copy: int, uav: int) -> int:
-        return int(copy)
-
-    def slot_agent(self, slot: int) -> tuple[int, str | None]:
-        return int(slot), None
-
-
-_UNIT_ACTION = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
-
-VIEWS: dict[str, type[SlotView]] = {
-    view.name: view for view in (LocalView, JointView, CentralizedView)
-}
-"""The views by name: ``UAVVecEnv(view="local" | "joint" | "centralized")``."""
-
-
-# -- the VecEnv --------------------------------------------------------------------------------
+__all__ = ["EnvCopy", "UAVVecEnv"]
 
 
 class EnvCopy:
@@ -394,7 +103,7 @@ class EnvCopy:
         return self._venv._render_copy(self.index)
 
 
-class UAVVecEnv(VecEnv):
+class UAVVecEnv(CopySlots, VecEnv):
     """SB3 VecEnv over ``UAVAoIBatch(config, n_envs)``: all copies stepped in one numpy call.
 
     ``num_envs == n_envs * view.slots_per_copy``; slot ``s`` belongs to copy
@@ -453,7 +162,7 @@ class UAVVecEnv(VecEnv):
         monitor: bool = True,
         render_mode: str | None = None,
     ) -> None:
-        _check_count("n_envs", n_envs)
+        check_positive_int(n_envs, "n_envs")
         render_modes = UAVAoIParallelEnv.metadata["render_modes"]
         if render_mode is not None and render_mode not in render_modes:
             raise ValueError(
@@ -486,27 +195,6 @@ class UAVVecEnv(VecEnv):
         self.seed(seed)
 
     # -- slot bookkeeping ----------------------------------------------------------------------
-    def split_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(num_envs, ...)`` -> ``(n_envs, slots_per_env, ...)``: ``out[i, n]`` is the n-th
-        slot of copy i (UAV n in the per-agent views)."""
-        array = np.asarray(array)
-        if array.shape[:1] != (self.num_envs,):
-            raise ValueError(
-                f"expected a leading dimension of num_envs={self.num_envs}, got {array.shape}"
-            )
-        return array.reshape(self.num_copies, self.slots_per_env, *array.shape[1:])
-
-    def merge_slots(self, array: np.ndarray) -> np.ndarray:
-        """``(n_envs, slots_per_env, ...)`` -> ``(num_envs, ...)``, the inverse of
-        :meth:`split_slots`."""
-        array = np.asarray(array)
-        if array.shape[:2] != (self.num_copies, self.slots_per_env):
-            raise ValueError(
-                f"expected leading dimensions (n_envs, slots_per_env)=({self.num_copies}, "
-                f"{self.slots_per_env}), got {array.shape}"
-            )
-        return array.reshape(self.num_envs, *array.shape[2:])
-
     def slot_agent(self, slot: int) -> tuple[int, str | None]:
         """``(copy index, agent name)`` of a slot (name None in the centralized view)."""
         if not 0 <= slot < self.num_envs:
@@ -521,7 +209,7 @@ class UAVVecEnv(VecEnv):
             so ``set_random_seed`` makes it reproducible).
         :return: the seed, once per slot (every slot draws from that one generator).
         """
-        self._pending_seed = _check_seed(seed)
+        self._pending_seed = vec_env_seed(seed)
         return [self._pending_seed] * self.num_envs
 
     def set_options(self, options: list[dict] | dict | None = None) -> None:
@@ -765,130 +453,3 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     view = array.copy()
     view.flags.writeable = False
     return view
-
-
-def _check_seed(seed: Any) -> int:
-    """``seed`` as an int (>= 0); ``None`` draws one from the global ``np.random``, as SB3's
-    ``VecEnv.seed`` does, so SB3's ``set_random_seed`` makes it reproducible."""
-    if seed is None:
-        seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))  # noqa: NPY002
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
-    return int(seed)
-
-
-def _check_count(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-
-
-# -- factories ---------------------------------------------------------------------------------
-
-
-def make_uav_vec_env(
-    config: UAVAoIConfig | None = None,
-    n_envs: int = 1,
-    seed: int | None = None,
-    pettingzoo_wrapper: Callable[[ParallelEnv], ParallelEnv] | None = None,
-    monitor: bool = True,
-    render_mode: str | None = None,
-    **overrides: Any,
-) -> VecEnv:
-    """SB3 VecEnv over ``n_envs`` copies of the scenario, one slot per (copy, UAV).
-
-    ``num_envs == n_envs * config.num_uavs``; slot ``s`` is UAV ``s % N`` of copy ``s // N``;
-    each slot gets the reward its UAV is trained on (``config.reward_mode``) and
-    ``info["team_reward"]``; episodes end by truncation after ``episode_length`` steps
-    (``info["TimeLimit.truncated"]`` is True there). This is the native :class:`UAVVecEnv`
-    with the ``"local"`` view.
-
-    :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of env copies (>= 1).
-    :param seed: seed of the batch generator at the first reset (copies draw different
-        layouts from it); SB3's ``model.set_random_seed``/``VecEnv.seed`` reschedule it.
-        ``None``: drawn from ``np.random``.
-    :param pettingzoo_wrapper: applied to a ``uav_aoi_v0`` ParallelEnv, which then goes
-        through the generic SuperSuit bridge (:func:`sb3_uav.pettingzoo_vec_env`: copy i
-        seeded with ``seed + i``, about 20x slower); it must keep equal spaces for all agents.
-    :param monitor: add ``info["episode"]`` (``r`` = the episode's sum of the slot's rewards,
-        ``l`` its length) at each episode's end so ``model.ep_info_buffer`` fills (with a
-        ``pettingzoo_wrapper``: SB3's ``VecMonitor`` around the bridge).
-    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
-    """
-    _check_count("n_envs", n_envs)
-    config = resolve_config(config, overrides)
-    if pettingzoo_wrapper is not None:
-        from sb3_uav.pettingzoo_bridge import pettingzoo_vec_env
-
-        parallel_env = pettingzoo_wrapper(uav_aoi_v0.parallel_env(config, render_mode=render_mode))
-        return pettingzoo_vec_env(parallel_env, n_envs=n_envs, seed=seed, monitor=monitor)
-    return UAVVecEnv(config, n_envs, "local", seed=seed, monitor=monitor, render_mode=render_mode)
-
-
-def make_cadtc_vec_env(
-    config: UAVAoIConfig | None = None,
-    n_envs: int = 1,
-    seed: int | None = None,
-    monitor: bool = True,
-    render_mode: str | None = None,
-    message_channel: MessageChannel | None = None,
-    **overrides: Any,
-) -> UAVVecEnv:
-    """:func:`make_uav_vec_env` with every slot's joint observation (own + neighbours'), the
-    input of the CADTC policies: the native :class:`UAVVecEnv` with the ``"joint"`` view.
-
-    :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of env copies (>= 1).
-    :param seed: seed of the batch generator at the first reset (and of the message
-        channel's).
-    :param message_channel: lost, late or noisy neighbour messages (:class:`JointView`).
-    :param monitor: add ``info["episode"]`` at each episode's end.
-    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-    :param overrides: UAVAoIConfig fields to change.
-    """
-    _check_count("n_envs", n_envs)
-    config = resolve_config(config, overrides)
-    view = JointView(config, message_channel)
-    return UAVVecEnv(config, n_envs, view, seed=seed, monitor=monitor, render_mode=render_mode)
-
-
-def make_centralized_vec_env(
-    config: UAVAoIConfig | None = None,
-    n_envs: int = 1,
-    seed: int | None = None,
-    monitor: bool = True,
-    render_mode: str | None = None,
-    **overrides: Any,
-) -> UAVVecEnv:
-    """SB3 VecEnv of ``n_envs`` copies of the centralized env, one slot per copy (MADDPG).
-
-    Each slot's observation is the joint ``(N, d)`` (row n = UAV n's local observation), its
-    action the joint ``(N, 2)`` and its reward the team reward; ``info`` holds arrays over the
-    UAVs, as ``sb3_uav.envs.UAVAoICentralizedEnv`` gives them. Episodes end by truncation
-    (``info["TimeLimit.truncated"]`` is True there, so SB3 bootstraps). The native
-    :class:`UAVVecEnv` with the ``"centralized"`` view.
-
-    :param config: the scenario (``None``: the defaults).
-    :param n_envs: number of env copies (>= 1).
-    :param seed: seed of the batch generator at the first reset (copies draw different
-        layouts from it); ``None``: drawn from ``np.random``.
-    :param monitor: add ``info["episode"]`` at each episode's end so ``model.ep_info_buffer``
-        fills.
-    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-    :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
-    """
-    _check_count("n_envs", n_envs)
-    config = resolve_config(config, overrides)
-    return UAVVecEnv(
-        config, n_envs, "centralized", seed=seed, monitor=monitor, render_mode=render_mode
-    )
-
-
-def __getattr__(name: str) -> Any:
-    # The SuperSuit bridge used to live here: import it on first use only (it loads SuperSuit).
-    if name in ("AgentSlotVecEnv", "pettingzoo_vec_env"):
-        from sb3_uav import pettingzoo_bridge
-
-        return getattr(pettingzoo_bridge, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,460 @@
+"""Checkpoints and resume in one place: the files of a checkpoint, listing them, writing them
+atomically, loading the newest that loads, the env's RNG state and the settings check of a
+resumed run against its record (``NAME.yaml``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import time
+import zipfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.files import read_yaml_mapping
+from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
+
+logger = logging.getLogger(__name__)
+
+
+class SafeCheckpointCallback(BaseCallback):
+    """Saves the model, its replay buffer and the env's RNG state every ``save_freq`` calls,
+    crash-safely.
+
+    A checkpoint is written at the end of the rollout in which it falls due, after SB3 has
+    stored the step's transitions, so its step count equals the transitions in its buffer
+    (SB3 calls ``on_step`` before storing). Each file is written to a temporary name and
+    renamed into place, the model last, so a checkpoint zip exists only when its replay
+    buffer and env RNG state are complete: :func:`latest_checkpoint` never picks a
+    half-written one. The env RNG state (:func:`env_rng_state`, the generator that draws
+    every layout) lets a resumed run draw the layouts the uninterrupted run would have drawn
+    instead of replaying its first ones. ``keep`` bounds how many checkpoints stay on disk
+    (replay buffers are large).
+
+    :param save_freq: checkpoint every this many callback calls (vector steps).
+    :param save_path: folder for the files of :func:`checkpoint_files`.
+    :param name_prefix: file name prefix.
+    :param keep: number of most recent checkpoints kept (>= 1).
+    :param cpu_seconds_before: CPU seconds the run spent before this process (those of the
+        checkpoint it resumed from): each checkpoint records them plus this process's.
+    """
+
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | Path,
+        name_prefix: str = "model",
+        keep: int = 2,
+        cpu_seconds_before: float = 0.0,
+    ) -> None:
+        super().__init__()
+        if save_freq < 1 or keep < 1:
+            raise ValueError(f"save_freq and keep must be >= 1, got {save_freq}, {keep}")
+        self.save_freq = save_freq
+        self.save_path = Path(save_path)
+        self.name_prefix = name_prefix
+        self.keep = keep
+        self.cpu_seconds_before = float(cpu_seconds_before)
+        self._cpu_start = time.process_time()
+        self._due = False
+        self._stored_timesteps = 0
+
+    def _on_training_start(self) -> None:
+        self._stored_timesteps = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            self._due = True
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self._stored_timesteps = self.num_timesteps
+        if self._due:
+            self._due = False
+            self.save()
+
+    def save_interrupted(self) -> Path:
+        """Checkpoint after an interrupt: a step whose transitions SB3 had not stored yet is
+        dropped from the step count too, so resuming repeats it rather than skipping it."""
+        self.model.num_timesteps = self._stored_timesteps
+        return self.save()
+
+    def save(self) -> Path:
+        """Write a checkpoint of the current model, buffer and env RNG now; return the model
+        path."""
+        self.save_path.mkdir(parents=True, exist_ok=True)
+        files = checkpoint_files(self.save_path, self.name_prefix, self.model.num_timesteps)
+        if getattr(self.model, "replay_buffer", None) is not None:
+            temporary = files.replay_buffer.with_suffix(".pkl.tmp")
+            self.model.save_replay_buffer(temporary)
+            os.replace(temporary, files.replay_buffer)
+        state = env_rng_state(self.training_env)
+        if state is not None:
+            temporary = files.env_rng.with_suffix(".json.tmp")
+            temporary.write_text(json.dumps(state), encoding="utf-8")
+            os.replace(temporary, files.env_rng)
+        cpu_seconds = self.cpu_seconds_before + time.process_time() - self._cpu_start
+        temporary = files.progress.with_suffix(".json.tmp")
+        temporary.write_text(json.dumps({"cpu_seconds": cpu_seconds}), encoding="utf-8")
+        os.replace(temporary, files.progress)
+        temporary = files.model.with_suffix(".tmp.zip")
+        self.model.save(temporary)
+        os.replace(temporary, files.model)
+        self._prune()
+        return files.model
+
+    def _prune(self) -> None:
+        checkpoints = list_checkpoints(self.save_path, self.name_prefix)
+        for steps, _ in checkpoints[: -self.keep]:
+            for path in checkpoint_files(self.save_path, self.name_prefix, steps):
+                path.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class CheckpointFiles:
+    """The files of the checkpoint at one step count (``<prefix>_<steps>_steps.zip`` ...).
+
+    :param model: the model zip, written last: the checkpoint exists once it does.
+    :param replay_buffer: the replay buffer pickle.
+    :param env_rng: the env RNG state (JSON, :func:`env_rng_state`).
+    :param progress: the run's CPU seconds up to the checkpoint (JSON ``{"cpu_seconds": s}``,
+        :func:`checkpoint_cpu_seconds`), over all the processes that trained it.
+    """
+
+    model: Path
+    replay_buffer: Path
+    env_rng: Path
+    progress: Path
+
+    def __iter__(self) -> Iterator[Path]:
+        return iter((self.model, self.replay_buffer, self.env_rng, self.progress))
+
+
+def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> CheckpointFiles:
+    """The paths of the checkpoint of ``name_prefix`` at ``steps`` timesteps in ``save_path``."""
+    folder = Path(save_path)
+    return CheckpointFiles(
+        model=folder / f"{name_prefix}_{steps}_steps.zip",
+        replay_buffer=folder / f"{name_prefix}_replay_buffer_{steps}_steps.pkl",
+        env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
+        progress=folder / f"{name_prefix}_progress_{steps}_steps.json",
+    )
+
+
+def checkpoint_cpu_seconds(save_path: str | Path, name_prefix: str, steps: int) -> float | None:
+    """The CPU seconds the run had spent when it wrote its checkpoint at ``steps``, summed
+    over the processes that trained it (a resumed run adds its own); None for a checkpoint
+    without that record (written by an older sb3-uav) or one that does not read."""
+    path = checkpoint_files(save_path, name_prefix, steps).progress
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))["cpu_seconds"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return float(value) if isinstance(value, int | float) and value >= 0 else None
+
+
+def list_checkpoints(save_path: str | Path, name_prefix: str) -> list[tuple[int, Path]]:
+    """``(steps, model zip)`` of the complete checkpoints in ``save_path``, oldest first."""
+    pattern = re.compile(rf"^{re.escape(name_prefix)}_(\d+)_steps\.zip$")
+    found = []
+    for path in Path(save_path).glob(f"{name_prefix}_*_steps.zip"):
+        match = pattern.match(path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    return sorted(found)
+
+
+def latest_checkpoint(save_path: str | Path, name_prefix: str) -> tuple[Path, Path | None] | None:
+    """The newest complete checkpoint: ``(model zip, replay buffer or None)``, or None."""
+    checkpoints = list_checkpoints(save_path, name_prefix)
+    if not checkpoints:
+        return None
+    steps, model_path = checkpoints[-1]
+    buffer = checkpoint_files(save_path, name_prefix, steps).replay_buffer
+    return model_path, buffer if buffer.exists() else None
+
+
+def _rng_core(env: Any) -> Any:
+    # The native VecEnv (sb3_uav.vec_env.UAVVecEnv) steps every copy in one UAVAoIBatch whose
+    # np_random draws every layout and wind; other VecEnvs have no such single generator.
+    core = getattr(getattr(env, "unwrapped", env), "core", None)
+    return core if isinstance(getattr(core, "np_random", None), np.random.Generator) else None
+
+
+def env_rng_state(env: Any) -> dict[str, Any] | None:
+    """The state of the generator drawing ``env``'s layouts (JSON-ready), or None.
+
+    :param env: a VecEnv; only the native one (``env.unwrapped.core.np_random``) has one
+        generator for all its copies.
+    """
+    core = _rng_core(env)
+    return None if core is None else core.np_random.bit_generator.state
+
+
+def set_env_rng_state(env: Any, state: dict[str, Any]) -> None:
+    """Restore a state of :func:`env_rng_state`: ``env``'s next draws continue from it.
+
+    :param env: a VecEnv with one generator (ValueError otherwise).
+    :param state: the saved state (ValueError if it is not one of that generator).
+    """
+    core = _rng_core(env)
+    if core is None:
+        raise ValueError(f"{type(env).__name__} has no single env generator to restore")
+    check_rng_state(state, core.np_random.bit_generator)
+    core.np_random.bit_generator.state = state
+
+
+def check_rng_state(state: Any, bit_generator: np.random.BitGenerator | None = None) -> None:
+    """ValueError unless ``state`` is a state ``bit_generator`` (default PCG64) accepts.
+
+    :param state: e.g. read from a checkpoint's env RNG file.
+    :param bit_generator: the generator it is meant for (left unchanged).
+    """
+    kind = type(bit_generator) if bit_generator is not None else np.random.PCG64
+    if not isinstance(state, dict) or state.get("bit_generator") != kind.__name__:
+        raise ValueError(f"not a {kind.__name__} generator state")
+    try:
+        kind().state = state
+    except (TypeError, ValueError, KeyError) as error:
+        raise ValueError(f"not a {kind.__name__} generator state: {error}") from None
+
+
+def check_resume_settings(run: TrainingRun) -> None:
+    """Compare ``run`` with its recorded configuration (``NAME.yaml``) before resuming it.
+
+    RunSetupError listing each differing setting (recorded vs given) unless all are in
+    :data:`RESUMABLE_SETTINGS`, which are logged; a warning if nothing was recorded.
+
+    :param run: the run about to be resumed.
+    """
+    if not run.config_path.exists():
+        logger.warning(
+            f"{run.config_path} is missing: the settings given cannot be checked against "
+            "those the checkpoints were trained with"
+        )
+        return
+    try:
+        recorded = read_yaml_mapping(
+            run.config_path, "the recorded configuration of the run to resume"
+        )
+    except ValueError as error:
+        raise RunSetupError(str(error)) from None
+    if "algo" not in recorded:
+        raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
+    refused, accepted = resume_differences(recorded, run.to_dict())
+    if refused:
+        allowed = ", ".join(_flag(name) for name in RESUMABLE_SETTINGS)
+        raise RunSetupError(
+            f"cannot resume {run.out}: the recorded configuration {run.config_path} is what "
+            "its checkpoints were trained with, and these settings differ (recorded vs "
+            "given):\n" + "\n".join(refused) + "\nResume with the recorded settings or train "
+            f"to another --out; only {allowed} may change on resume"
+        )
+    if accepted:
+        logger.warning(
+            f"resuming {run.out} with changed settings (safe on resume, recorded in "
+            f"{run.config_path.name}):\n" + "\n".join(accepted)
+        )
+
+
+_ABSENT = object()
+
+
+def resume_differences(
+    recorded: dict[str, Any], given: dict[str, Any]
+) -> tuple[list[str], list[str]]:
+    """The settings of ``given`` that differ from ``recorded`` (both ``TrainingRun.to_dict()``
+    forms), as lines ``"  name: recorded X, given Y"``: ``(refused, accepted on resume)``.
+
+    Nested settings are named by their path (``scenario.num_uavs``,
+    ``hyperparams.policy_kwargs.net_arch``); a recorded scenario gets the defaults of the
+    fields it lacks first.
+
+    :param recorded: the configuration read from ``NAME.yaml``.
+    :param given: the configuration of the run about to resume.
+    """
+    # What the YAML round trip makes of it (tuples become lists...), as it was recorded.
+    given = yaml.safe_load(yaml.safe_dump(given, sort_keys=False))
+    recorded = dict(recorded)
+    if isinstance(recorded.get("scenario"), dict):
+        try:
+            recorded["scenario"] = UAVAoIConfig.from_dict(recorded["scenario"]).to_dict()
+        except (TypeError, ValueError):
+            pass  # compared as it is: its differences are listed
+    flat_recorded, flat_given = _flatten(recorded), _flatten(given)
+    refused, accepted = [], []
+    for name in sorted(flat_recorded.keys() | flat_given.keys()):
+        old, new = flat_recorded.get(name, _ABSENT), flat_given.get(name, _ABSENT)
+        if old == new:
+            continue
+        line = f"  {name}: recorded {_shown(old)}, given {_shown(new)}"
+        (accepted if name in RESUMABLE_SETTINGS else refused).append(line)
+    return refused, accepted
+
+
+def _flatten(values: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _shown(value: Any) -> str:
+    if value is _ABSENT:
+        return "(not set)"
+    return json.dumps(value, default=str)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    line = text.splitlines()[0] if text else ""
+    if len(line) > 200:
+        line = line[:197] + "..."
+    return f"{type(error).__name__}: {line}" if line else type(error).__name__
+
+
+def finished_timesteps(model_path: Path) -> int | None:
+    """The step count of a finished model zip (read from its ``data``), None if there is none
+    or it does not read as one (a warning: resuming then replaces it)."""
+    if not model_path.exists():
+        return None
+    try:
+        with zipfile.ZipFile(model_path) as archive:
+            data = json.loads(archive.read("data"))
+        return int(data["num_timesteps"])
+    except (OSError, zipfile.BadZipFile, KeyError, TypeError, ValueError) as error:
+        logger.warning(
+            f"{model_path} does not read as a model ({_first_line(error)}): resuming replaces it"
+        )
+        return None
+
+
+class _Unloadable(Exception):
+    """A checkpoint file that does not load (the message says which and why)."""
+
+
+def load_newest_checkpoint(
+    run: TrainingRun,
+    env: VecEnv,
+    checkpoints: list[tuple[int, Path]],
+    resume_without_buffer: bool,
+) -> BaseAlgorithm | None:
+    """The model of the newest of ``checkpoints`` that loads, with its replay buffer and env
+    RNG state restored, or None if there are none; RunSetupError if none loads."""
+    if not checkpoints:
+        return None
+    skipped = []
+    for steps, _ in reversed(checkpoints):
+        files = checkpoint_files(run.checkpoint_dir, run.name, steps)
+        try:
+            model = _load_checkpoint(run, env, files, steps, resume_without_buffer)
+        except _Unloadable as error:
+            skipped.append(f"  {files.model.name}: {error}")
+            logger.warning(f"skipping checkpoint {files.model}: {error}; trying an older one")
+            continue
+        if skipped:
+            logger.warning(
+                f"resuming from {files.model} ({steps} timesteps), the newest checkpoint "
+                f"that loads ({len(skipped)} newer skipped)"
+            )
+        else:
+            logger.info(f"resuming from {files.model} ({steps} timesteps)")
+        return model
+    raise RunSetupError(
+        f"no checkpoint in {run.checkpoint_dir} loads:\n" + "\n".join(skipped) + "\nDelete "
+        "them to train from scratch, or train to another --out"
+    )
+
+
+def _load_checkpoint(
+    run: TrainingRun,
+    env: VecEnv,
+    files: CheckpointFiles,
+    steps: int,
+    resume_without_buffer: bool,
+) -> BaseAlgorithm:
+    # Any failure to read a file (truncated, empty, not a zip, not a pickle) means this
+    # checkpoint does not load; the reason goes into the warning.
+    try:
+        model = run.learner.algorithm.load(
+            files.model, env=env, device=run.device, tensorboard_log=run.tensorboard_log
+        )
+    except Exception as error:
+        raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
+    if getattr(model, "replay_buffer", None) is not None:
+        if files.replay_buffer.exists():
+            try:
+                model.load_replay_buffer(files.replay_buffer)
+            except Exception as error:
+                raise _Unloadable(
+                    f"its replay buffer {files.replay_buffer.name} does not load "
+                    f"({_first_line(error)})"
+                ) from error
+        elif resume_without_buffer:
+            logger.warning(
+                f"checkpoint {files.model} has no replay buffer: resuming with an empty one, "
+                "as asked"
+            )
+        else:
+            older = [
+                path.name
+                for old_steps, path in list_checkpoints(run.checkpoint_dir, run.name)
+                if old_steps < steps
+                and checkpoint_files(run.checkpoint_dir, run.name, old_steps).replay_buffer.exists()
+            ]
+            hint = f", or delete it to resume from {older[-1]}" if older else ""
+            raise RunSetupError(
+                f"checkpoint {files.model} has no replay buffer ({files.replay_buffer.name} is "
+                "missing): resuming it would start from an empty buffer and train another run "
+                f"than the interrupted one. Pass --resume-without-buffer (resume_without_buffer"
+                f"=True) to resume it with an empty buffer anyway{hint}"
+            )
+    env_rng = None
+    if files.env_rng.exists():
+        try:
+            env_rng = json.loads(files.env_rng.read_text(encoding="utf-8"))
+            check_rng_state(env_rng)
+        except (OSError, ValueError) as error:
+            raise _Unloadable(
+                f"its env RNG state {files.env_rng.name} does not load ({_first_line(error)})"
+            ) from error
+    else:
+        logger.warning(
+            f"checkpoint {files.model} has no env RNG state (written by an older sb3-uav): "
+            "the env's layouts are drawn from a seed derived from the run seed and the "
+            "checkpoint's steps"
+        )
+    # Loading reseeded torch, numpy and the env with the run seed: reseed from (seed, steps)
+    # so the resumed part replays neither the start's exploration noise nor its layouts.
+    model.set_random_seed(resume_seed(run.seed, steps))
+    if env_rng is not None:
+        # The env's seed applies at its next reset: spend it here, then continue the saved
+        # generator, which SB3's first reset in learn() draws from.
+        env.reset()
+        set_env_rng_state(env, env_rng)
+    return model
+
+
+def resume_seed(seed: int, steps: int) -> int:
+    """The seed of torch, numpy and the env when run ``seed`` resumes at ``steps`` timesteps:
+    another one per checkpoint, the same on every resume of that checkpoint."""
+    return int(np.random.SeedSequence([seed, steps]).generate_state(1)[0])
