@@ -27,7 +27,7 @@ import torch as th
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.learners import load_hyperparams
+from sb3_uav.registry import load_hyperparams
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import slots_per_env, train
 

@@ -29,7 +29,7 @@ __version__ = "0.1.0"
 
 _EXPORTS: dict[str, str] = {
     "make_model": "sb3_uav.learners",
-    "LEARNERS": "sb3_uav.learners",
+    "LEARNERS": "sb3_uav.registry",
     "CADTCPolicy": "sb3_uav.cadtc",
     "CADTCnoSCPolicy": "sb3_uav.cadtc",
     "MADDPG": "sb3_uav.maddpg",

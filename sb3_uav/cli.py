@@ -317,7 +317,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     import yaml
 
-    from sb3_uav.learners import load_hyperparams
+    from sb3_uav.registry import load_hyperparams
     from sb3_uav.run import RunSetupError, TrainingRun
     from sb3_uav.training import TrainingInterrupted, slots_per_env, train
 

@@ -47,7 +47,7 @@ class Subcommand:
 
 
 def learner_names() -> list[str]:
-    """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.learners.LEARNERS``)
+    """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.registry.LEARNERS``)
     once that module is loaded, so learners added to ``LEARNERS`` are offered; before, the
     built-in ones (``BUILTIN_LEARNERS``), without importing torch.
     """
@@ -231,7 +231,7 @@ def budget_timesteps(
             file=sys.stderr,
         )
         return args.timesteps
-    from sb3_uav.learners import get_learner
+    from sb3_uav.registry import get_learner
     from sb3_uav.training import slots_per_env
 
     return args.env_steps * slots_per_env(get_learner(algo), config)

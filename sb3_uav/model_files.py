@@ -16,11 +16,7 @@ from stable_baselines3.common.save_util import json_to_data
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.files import read_yaml_mapping
-from sb3_uav.learners import (
-    LEARNERS,
-    Learner,
-    get_learner,
-)
+from sb3_uav.registry import LEARNERS, Learner, get_learner
 
 
 def trained_message_channel(model_path: str | Path) -> MessageChannel | None:

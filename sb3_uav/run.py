@@ -14,13 +14,8 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import check_training_seed
-from sb3_uav.learners import (
-    Learner,
-    default_hyperparams,
-    get_learner,
-    merge_hyperparams,
-    validate_hyperparams,
-)
+from sb3_uav.hyperparam_checks import validate_hyperparams
+from sb3_uav.registry import Learner, default_hyperparams, get_learner, merge_hyperparams
 from sb3_uav.vec_env import check_message_channel
 
 RESUMABLE_SETTINGS = (
@@ -49,7 +44,7 @@ class RunSetupError(ValueError):
 class TrainingRun:
     """Everything that defines a training run; ``to_dict`` is the YAML written beside it.
 
-    :param algo: learner name (see ``sb3_uav.learners.LEARNERS``).
+    :param algo: learner name (see ``sb3_uav.registry.LEARNERS``).
     :param config: the scenario.
     :param timesteps: total SB3 timesteps: one per VecEnv slot per step, i.e. agent
         transitions for the per-agent views and joint transitions for the centralized one.

@@ -37,10 +37,8 @@ from sb3_uav.checkpoints import (
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
-from sb3_uav.learners import (
-    Learner,
-    make_model,
-)
+from sb3_uav.learners import make_model
+from sb3_uav.registry import Learner
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
 from sb3_uav.vec_env import make_vec_env

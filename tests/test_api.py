@@ -13,8 +13,9 @@ import torch
 from sb3_uav.envs import UAVAoIConfig
 
 import sb3_uav
-from sb3_uav.learners import LEARNERS, make_model
+from sb3_uav.learners import make_model
 from sb3_uav.noise import ScheduledActionNoise
+from sb3_uav.registry import LEARNERS
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import build_model
 from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env, make_vec_env

@@ -23,12 +23,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
 
-from sb3_uav.learners import (
-    LEARNERS,
-    default_hyperparams,
-    merge_hyperparams,
-    validate_hyperparams,
-)
+from sb3_uav.hyperparam_checks import validate_hyperparams
+from sb3_uav.registry import LEARNERS, default_hyperparams, merge_hyperparams
 from sb3_uav.vec_env import make_cadtc_vec_env, make_centralized_vec_env, make_uav_vec_env
 
 CONFIG = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=3)

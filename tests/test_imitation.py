@@ -15,8 +15,9 @@ from sb3_uav.heuristics import (
     LocalAuctionPolicy,
     make_heuristic,
 )
+from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.imitation import ImitationSpec, collect_demonstrations, pretrain_actor
-from sb3_uav.learners import make_model, validate_hyperparams
+from sb3_uav.learners import make_model
 
 SMALL = {"episodes": 4, "gradient_steps": 20, "batch_size": 64}
 

@@ -338,7 +338,7 @@ def test_help_imports_no_heavy_module():
 
 def test_builtin_learner_names_are_the_learners():
     done = run_python(
-        "import json; from sb3_uav.learners import LEARNERS; print(json.dumps(sorted(LEARNERS)))"
+        "import json; from sb3_uav.registry import LEARNERS; print(json.dumps(sorted(LEARNERS)))"
     )
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout) == sorted(BUILTIN_LEARNERS)

@@ -12,8 +12,9 @@ from sb3_uav.envs import UAVAoIConfig
 
 from sb3_uav import cli
 from sb3_uav.checkpoints import latest_checkpoint
-from sb3_uav.learners import default_hyperparams, sb3_kwargs
+from sb3_uav.learners import sb3_kwargs
 from sb3_uav.model_files import load_model, load_run_config
+from sb3_uav.registry import default_hyperparams
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.training import train
 

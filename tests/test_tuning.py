@@ -34,13 +34,8 @@ from sb3_uav.tuning.study import (
 )
 
 from sb3_uav import cli
-from sb3_uav.learners import (
-    LEARNERS,
-    default_hyperparams,
-    load_hyperparams,
-    merge_hyperparams,
-    sb3_kwargs,
-)
+from sb3_uav.learners import sb3_kwargs
+from sb3_uav.registry import LEARNERS, default_hyperparams, load_hyperparams, merge_hyperparams
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import train
 
@@ -212,7 +207,7 @@ def test_unknown_learner_or_missing_space_file(tmp_path):
 @pytest.mark.parametrize("algo", ALL_LEARNERS)
 def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo, budget, train_timesteps):
     if algo not in LEARNERS:
-        pytest.skip(f"learner {algo!r} is not registered in sb3_uav.learners.LEARNERS")
+        pytest.skip(f"learner {algo!r} is not registered in sb3_uav.registry.LEARNERS")
     setup = small_setup(algo, **budget)
     study = new_study(tmp_path, setup)
     assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2

@@ -232,7 +232,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         return 1
     import yaml
 
-    from sb3_uav.learners import load_hyperparams
+    from sb3_uav.registry import load_hyperparams
 
     from .objective import Objective, TuningSetup
     from .storage import make_storage, redact

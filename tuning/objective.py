@@ -34,12 +34,8 @@ from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
-from sb3_uav.learners import (
-    default_hyperparams,
-    get_learner,
-    merge_hyperparams,
-    validate_hyperparams,
-)
+from sb3_uav.hyperparam_checks import validate_hyperparams
+from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
 from sb3_uav.run import RESERVED_HYPERPARAMS, TrainingRun
 from sb3_uav.training import observation_fn_of, slots_per_env, train
 
@@ -64,7 +60,7 @@ class TrialDiverged(Exception):
 class TuningSetup:
     """What every trial of one study shares; ``to_dict`` is stored in the study.
 
-    :param algo: learner name (``sb3_uav.learners.LEARNERS``).
+    :param algo: learner name (``sb3_uav.registry.LEARNERS``).
     :param objective: ``"single"`` or ``"pareto"``.
     :param config: the scenario (a Pareto study changes its ``aoi_weight`` per trial).
     :param timesteps: SB3 timesteps per training run.

@@ -31,7 +31,7 @@ from optuna.study import MaxTrialsCallback
 from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
-from sb3_uav.learners import default_hyperparams, merge_hyperparams
+from sb3_uav.registry import default_hyperparams, merge_hyperparams
 
 from . import PRUNERS, SAMPLERS
 from .objective import PARETO_TARGETS, Objective, TuningSetup

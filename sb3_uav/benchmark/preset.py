@@ -26,7 +26,7 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.heuristics import HEURISTICS
-from sb3_uav.learners import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
+from sb3_uav.registry import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
 
 __all__ = [
     "OVERRIDE_FLAGS",
@@ -68,7 +68,7 @@ class BenchmarkPreset:
     :param name: the preset's name.
     :param description: what it is for, printed at the start.
     :param small_budget: True for a budget far below the paper's (said in the output).
-    :param learners: learners trained (``sb3_uav.learners.LEARNERS``).
+    :param learners: learners trained (``sb3_uav.registry.LEARNERS``).
     :param heuristics: baselines evaluated (``sb3_uav.heuristics.HEURISTICS``).
     :param aoi_weights: the lambda grid, each in [0, 1].
     :param seeds: training seeds (the random heuristic's seed too).

@@ -30,7 +30,7 @@ from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.evaluation import METRICS, evaluate_on_heldout
 from sb3_uav.heuristics import make_heuristic
-from sb3_uav.learners import get_learner
+from sb3_uav.registry import get_learner
 
 __all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
 

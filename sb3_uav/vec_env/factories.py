@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 
 
 class ReadsView(Protocol):
-    """What the factories need of a learner (``sb3_uav.learners.Learner``): its name and the
+    """What the factories need of a learner (``sb3_uav.registry.Learner``): its name and the
     view of the slots it trains on."""
 
     name: str

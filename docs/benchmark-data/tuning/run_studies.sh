@@ -4,9 +4,11 @@
 #   STAGES="cadtc ddpg" bash docs/benchmark-data/tuning/run_studies.sh
 # Stages: cadtc and ddpg (a study each: 40 finished trials of 2,000 episodes, two worker
 # processes on one JournalStorage file, TPE, median pruning on 50 validation layouts, seed 1),
-# retrain (the top 5 trials of each study at 12,000 episodes, seed 0, and the best at seeds 1
-# and 2: two at a time). Rerunning a stage resumes it: the studies count finished trials, a
-# trained run is skipped, an interrupted one resumes from its checkpoint.
+# retrain-cadtc and retrain-ddpg (the top TOP_<algo> trials of a study at 12,000 episodes,
+# seed 0, and the best at seeds 1 and 2: two at a time; docs/results.md ran TOP_cadtc=3 and
+# TOP_ddpg=5 for the CPU time of one session), retrain (both). Rerunning a stage resumes it:
+# the studies count finished trials, a trained run is skipped, an interrupted one resumes
+# from its checkpoint.
 set -euo pipefail
 out=${OUT:-runs/tuning}
 mkdir -p "$out"
@@ -37,17 +39,22 @@ retrain_one() {
 }
 export -f retrain_one
 
+retrain() {
+    local jobs="$out/jobs-$*.txt" algo top
+    : >"$jobs"
+    for algo in "$@"; do
+        top="TOP_$algo"
+        python "$here/retrain.py" --storage "$storage" --study "$algo-tuned" --top "${!top:-5}" \
+            --out "$out/retrain" >>"$jobs"
+    done
+    tr '\n' '\0' <"$jobs" | xargs -0 -P 2 -I{} bash -c 'retrain_one "$1"' _ {}
+}
+
 for stage in ${STAGES:-cadtc ddpg retrain}; do
     case "$stage" in
         cadtc | ddpg) study "$stage" ;;
-        retrain)
-            : >"$out/jobs.txt"
-            for algo in cadtc ddpg; do
-                python "$here/retrain.py" --storage "$storage" --study "$algo-tuned" --top 5 \
-                    --out "$out/retrain" >>"$out/jobs.txt"
-            done
-            tr '\n' '\0' <"$out/jobs.txt" | xargs -0 -P 2 -I{} bash -c 'retrain_one "$1"' _ {}
-            ;;
+        retrain-cadtc | retrain-ddpg) retrain "${stage#retrain-}" ;;
+        retrain) retrain cadtc ddpg ;;
         *) echo "unknown stage $stage" >&2; exit 2 ;;
     esac
 done

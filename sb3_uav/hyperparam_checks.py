@@ -1,0 +1,339 @@
+"""Hyperparameter data checked before a model is built: unknown keys (with "did you mean"),
+values SB3 would reject late or obscurely, and the project's own sections (action noise,
+``updates_per_episode``, ``imitation``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import math
+import numbers
+from collections.abc import Callable, Collection, Mapping
+from typing import Any
+
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+)
+from torch import nn
+
+from sb3_uav.registry import Learner, get_learner
+from sb3_uav.vec_env import CentralizedView
+
+PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation")
+
+
+_POSITIONAL = {
+    "algorithm": ("self", "policy", "env"),
+    "policy": ("self", "observation_space", "action_space", "lr_schedule"),
+    "extractor": ("self", "observation_space"),
+}
+
+
+def validate_hyperparams(
+    algo_name: str, hyperparams: Mapping[str, Any], reserved: Collection[str] = ()
+) -> None:
+    """Check hyperparameter data before a model is built, so a typo in a YAML file ends in
+    one clear message instead of an SB3 or torch traceback (or a silently ignored key).
+
+    - every top-level key is an argument of the learner's algorithm constructor
+      (``inspect.signature``, following ``**kwargs`` to the base classes) or one of
+      :data:`PROJECT_KEYS`;
+    - ``policy_kwargs`` keys are arguments of the policy class (an SB3 alias such as
+      ``"MlpPolicy"`` resolved through ``policy_aliases``), ``features_extractor_kwargs`` keys
+      arguments of the features extractor (``policy_kwargs.features_extractor_class`` or the
+      policy's default);
+    - values SB3 would reject late or obscurely: ``learning_rate`` a number > 0 or a schedule
+      (callable), ``batch_size``/``buffer_size`` integers >= 1, ``gamma``/``tau`` in [0, 1],
+      ``train_freq`` ``n`` or ``[n, "step"|"episode"]``, ``action_noise``'s fields, ...;
+      ``updates_per_episode`` together with ``train_freq``/``gradient_steps``.
+
+    :param algo_name: the learner (``LEARNERS``: cadtc, ddpg, ...).
+    :param hyperparams: the data (the defaults merged with a ``--hyperparams`` file); ``None``
+        values are accepted where SB3 takes None.
+    :param reserved: keys the caller passes to the constructor itself (``seed``,
+        ``device``, ... in ``sb3_uav.training.build_model``): giving them here is an error.
+    :raises ValueError: naming each faulty key as a dotted path (``policy_kwargs.net_arch``)
+        and, for an unknown key, the closest known ones.
+    """
+    learner = get_learner(algo_name)
+    if not isinstance(hyperparams, Mapping):
+        raise ValueError(
+            f"hyperparameters of {algo_name} must be a mapping, got {type(hyperparams).__name__}"
+        )
+    problems: list[str] = []
+    known = _constructor_keys(learner.algorithm, "algorithm") | set(PROJECT_KEYS)
+    for key in hyperparams:
+        if key in reserved:
+            problems.append(
+                f"hyperparameter {key!r} is given by sb3-uav itself (its own option), "
+                "not by the hyperparameters: remove it"
+            )
+        elif key in _POSITIONAL["algorithm"]:
+            problems.append(
+                f"hyperparameter {key!r} is set by the learner {algo_name!r}, not by the "
+                "hyperparameters"
+            )
+        elif key not in known:
+            problems.append(_unknown(key, key, known, learner.algorithm.__name__))
+    for key, check in _VALUE_CHECKS.items():
+        if key in hyperparams and hyperparams[key] is not None:
+            problem = check(hyperparams[key])
+            if problem:
+                problems.append(
+                    f"hyperparameter {key!r} must be {problem}, got {hyperparams[key]!r}"
+                )
+    if hyperparams.get("updates_per_episode") is not None:
+        clash = sorted({"train_freq", "gradient_steps"} & set(hyperparams))
+        if clash:
+            problems.append(f"updates_per_episode replaces {clash}: give one or the other")
+    problems += _noise_problems(hyperparams.get("action_noise"))
+    problems += _imitation_problems(learner, hyperparams.get("imitation"))
+    policy_kwargs = hyperparams.get("policy_kwargs")
+    if policy_kwargs is not None:
+        problems += _policy_kwargs_problems(learner, policy_kwargs)
+    if problems:
+        raise ValueError(f"hyperparameters of {algo_name}: " + "; ".join(problems))
+
+
+def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
+    """What is wrong with an ``imitation`` mapping (``sb3_uav.imitation.ImitationSpec``)."""
+    if imitation is None:
+        return []
+    if learner.view is CentralizedView:
+        return [f"imitation warm-starts the per-agent learners only, not {learner.name}"]
+    # Imported here: the spec lives with the code that runs it, which needs torch.
+    from sb3_uav.imitation import ImitationSpec
+
+    try:
+        ImitationSpec.from_mapping(imitation)
+    except (TypeError, ValueError) as error:
+        return [f"hyperparameter {error}"]
+    return []
+
+
+def _constructor_keys(cls: type, role: str) -> set[str]:
+    """Keyword arguments of ``cls``'s constructor, following ``**kwargs`` up its bases (how
+    MATD3 and CADTCnoSCPolicy forward theirs), less those the caller supplies and private
+    ones (``_init_setup_model``)."""
+    return {name for name in _constructor_parameters(cls) if not name.startswith("_")} - set(
+        _POSITIONAL[role]
+    )
+
+
+def _constructor_parameters(cls: type) -> dict[str, inspect.Parameter]:
+    parameters: dict[str, inspect.Parameter] = {}
+    for klass in cls.__mro__:
+        init = vars(klass).get("__init__")
+        if init is None:
+            continue
+        forwards = False
+        for parameter in inspect.signature(init).parameters.values():
+            if parameter.kind is inspect.Parameter.VAR_KEYWORD:
+                forwards = True
+            elif parameter.kind is not inspect.Parameter.VAR_POSITIONAL:
+                parameters.setdefault(parameter.name, parameter)
+        if not forwards:
+            break
+    return parameters
+
+
+def _unknown(path: str, key: Any, known: Collection[str], owner: str) -> str:
+    """The message for an unknown key: the closest known keys, then all of them.
+
+    :param owner: what the key is not an argument of (a class name, ``action_noise``).
+    """
+    close = difflib.get_close_matches(str(key), sorted(known), n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(map(repr, close))}?" if close else ""
+    listed = f"known: {', '.join(sorted(known))}" if known else f"{owner} takes none"
+    return f"unknown hyperparameter {path!r} (not an argument of {owner}){hint} ({listed})"
+
+
+def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
+    """What is wrong with ``policy_kwargs``: keys the policy class does not take, their
+    values, and ``features_extractor_kwargs`` keys the features extractor does not take."""
+    if not isinstance(policy_kwargs, Mapping):
+        return [f"hyperparameter 'policy_kwargs' must be a mapping, got {policy_kwargs!r}"]
+    policy = learner.policy
+    if isinstance(policy, str):
+        policy = learner.algorithm.policy_aliases[policy]
+    parameters = _constructor_parameters(policy)
+    known = _constructor_keys(policy, "policy")
+    problems = [
+        _unknown(f"policy_kwargs.{key}", key, known, policy.__name__)
+        for key in policy_kwargs
+        if key not in known
+    ]
+    for key, check in _POLICY_VALUE_CHECKS.items():
+        value = policy_kwargs.get(key)
+        if value is not None:
+            problem = check(value)
+            if problem:
+                problems.append(
+                    f"hyperparameter 'policy_kwargs.{key}' must be {problem}, got {value!r}"
+                )
+    extractor = policy_kwargs.get("features_extractor_class")
+    if extractor is None and "features_extractor_class" in parameters:
+        extractor = parameters["features_extractor_class"].default
+    extractor_kwargs = policy_kwargs.get("features_extractor_kwargs")
+    if extractor_kwargs is None or not isinstance(extractor, type):
+        return problems
+    if not isinstance(extractor_kwargs, Mapping):
+        problems.append(
+            "hyperparameter 'policy_kwargs.features_extractor_kwargs' must be a mapping, "
+            f"got {extractor_kwargs!r}"
+        )
+        return problems
+    known = _constructor_keys(extractor, "extractor")
+    problems += [
+        _unknown(f"policy_kwargs.features_extractor_kwargs.{key}", key, known, extractor.__name__)
+        for key in extractor_kwargs
+        if key not in known
+    ]
+    return problems
+
+
+def _noise_problems(noise: Any) -> list[str]:
+    """What is wrong with an ``action_noise`` mapping (see ``sb3_kwargs``); an SB3
+    ``ActionNoise`` object is taken as it is."""
+    if noise is None or isinstance(noise, ActionNoise):
+        return []
+    if not isinstance(noise, Mapping) or noise.get("type") not in NOISES:
+        return [
+            f"hyperparameter 'action_noise' must be a mapping with type in {sorted(NOISES)}, "
+            f"got {noise!r}"
+        ]
+    problems = [
+        _unknown(f"action_noise.{key}", key, NOISE_KEYS, "action_noise")
+        for key in noise
+        if key not in NOISE_KEYS
+    ]
+    checks = {
+        "sigma": _real(0.0),
+        "decay_episodes": _real(0.0, low_open=True),
+        "initial_scale": _real(0.0),
+        "final_scale": _real(0.0),
+    }
+    for key, check in checks.items():
+        value = noise.get(key)
+        if value is not None:
+            problem = check(value)
+            if problem:
+                problems.append(
+                    f"hyperparameter 'action_noise.{key}' must be {problem}, got {value!r}"
+                )
+    return problems
+
+
+def _real(
+    low: float = -math.inf, high: float = math.inf, low_open: bool = False
+) -> Callable[[Any], str | None]:
+    """A check: a finite real number (not a bool) in ``[low, high]`` (``(low, high]``)."""
+    bracket = "(" if low_open else "["
+    what = f"a finite number in {bracket}{low}, {high}{')' if high == math.inf else ']'}"
+
+    def check(value: Any) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            return what
+        too_low = value <= low if low_open else value < low
+        return what if not math.isfinite(value) or too_low or value > high else None
+
+    return check
+
+
+def _integer(low: int) -> Callable[[Any], str | None]:
+    """A check: an integer (not a bool) >= ``low``."""
+
+    def check(value: Any) -> str | None:
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+            return f"an integer >= {low}"
+        return None
+
+    return check
+
+
+def _one_of(kinds: tuple[type, ...], what: str) -> Callable[[Any], str | None]:
+    """A check: an instance of one of ``kinds``."""
+    return lambda value: None if isinstance(value, kinds) else what
+
+
+def _learning_rate(value: Any) -> str | None:
+    if callable(value) or _real(0.0, low_open=True)(value) is None:
+        return None
+    return "a finite number > 0 or a schedule (a callable)"
+
+
+def _train_freq(value: Any) -> str | None:
+    what = 'an integer >= 1 or [n, "step" | "episode"] with n >= 1'
+    if isinstance(value, list | tuple):
+        if len(value) != 2 or value[1] not in ("step", "episode"):
+            return what
+        value = value[0]
+    return what if _integer(1)(value) else None
+
+
+def _net_arch(value: Any) -> str | None:
+    what = "a list of layer sizes (integers >= 1) or a mapping of such lists (pi, qf)"
+    layers = list(value.values()) if isinstance(value, Mapping) else [value]
+    for sizes in layers:
+        if not isinstance(sizes, list | tuple) or any(_integer(1)(size) for size in sizes):
+            return what
+    return None
+
+
+def _activation(value: Any) -> str | None:
+    if isinstance(value, str):
+        return None if value in ACTIVATIONS else f"one of {sorted(ACTIVATIONS)}"
+    if isinstance(value, type) and issubclass(value, nn.Module):
+        return None
+    return f"one of {sorted(ACTIVATIONS)} or a torch module class"
+
+
+def _is_class(value: Any) -> str | None:
+    return None if isinstance(value, type) else "a class (not a name: YAML cannot give one)"
+
+
+_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
+    "learning_rate": _learning_rate,
+    "buffer_size": _integer(1),
+    "learning_starts": _integer(0),
+    "batch_size": _integer(1),
+    "tau": _real(0.0, 1.0),
+    "gamma": _real(0.0, 1.0),
+    "train_freq": _train_freq,
+    "gradient_steps": _integer(-1),
+    "n_steps": _integer(1),
+    "policy_delay": _integer(1),
+    "target_policy_noise": _real(0.0),
+    "target_noise_clip": _real(0.0),
+    "stats_window_size": _integer(1),
+    "optimize_memory_usage": _one_of((bool,), "true or false"),
+    "verbose": _integer(0),
+    "seed": _integer(0),
+    "updates_per_episode": _real(0.0, low_open=True),
+    "replay_buffer_class": _is_class,
+    "replay_buffer_kwargs": _one_of((Mapping,), "a mapping"),
+}
+
+
+_POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
+    "net_arch": _net_arch,
+    "activation_fn": _activation,
+    "features_extractor_class": _is_class,
+    "optimizer_class": _is_class,
+    "optimizer_kwargs": _one_of((Mapping,), "a mapping"),
+    "n_critics": _integer(1),
+    "share_features_extractor": _one_of((bool,), "true or false"),
+    "normalize_images": _one_of((bool,), "true or false"),
+}
+
+
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+
+
+NOISES = {"normal": NormalActionNoise, "ornstein_uhlenbeck": OrnsteinUhlenbeckActionNoise}
+
+
+NOISE_KEYS = {"type", "sigma", "decay_episodes", "initial_scale", "final_scale"}

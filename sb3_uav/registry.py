@@ -1,0 +1,105 @@
+"""The learners sb3-uav trains and their default hyperparameters: the registry.
+
+A learner is an SB3 algorithm, a policy and the observation view it needs (a
+:class:`sb3_uav.vec_env.SlotView`): ``LocalView`` (each slot sees its local observation),
+``JointView`` (each slot also sees its neighbours', for CADTC) or ``CentralizedView`` (one
+slot sees all agents, for MADDPG). Adding a learner is one :data:`LEARNERS` entry; its
+defaults are a section of ``sb3_uav/hyperparams/defaults.yaml``.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+from stable_baselines3 import DDPG, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
+from sb3_uav.files import read_yaml_mapping
+from sb3_uav.maddpg import MADDPG, MATD3
+from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
+
+
+@dataclass(frozen=True)
+class Learner:
+    """How to build one learner.
+
+    :param name: CLI name (``--algo``).
+    :param algorithm: the SB3 algorithm class.
+    :param policy: policy class or SB3 alias.
+    :param view: the observation view its VecEnv gives a slot (``LocalView``, ``JointView``
+        or ``CentralizedView`` of :mod:`sb3_uav.vec_env`): the env training builds, the
+        slots per env copy and the evaluation input all follow from it.
+    :param description: one line for ``--help`` and tables.
+    """
+
+    name: str
+    algorithm: type[BaseAlgorithm]
+    policy: type | str
+    view: type[SlotView]
+    description: str
+
+
+LEARNERS: dict[str, Learner] = {
+    # CADTC's Algorithm 1 is a DDPG update (one critic, no target smoothing); only the actor
+    # differs from the DDPG baseline, which isolates the effect of communication.
+    "cadtc": Learner("cadtc", DDPG, CADTCPolicy, JointView, "CADTC (DDPG + messages, skip)"),
+    "cadtc-nosc": Learner(
+        "cadtc-nosc", DDPG, CADTCnoSCPolicy, JointView, "CADTC without skip connection"
+    ),
+    "ddpg": Learner("ddpg", DDPG, "MlpPolicy", LocalView, "DDPG, shared independent learners"),
+    "td3": Learner("td3", TD3, "MlpPolicy", LocalView, "TD3, shared independent learners"),
+    "maddpg": Learner(
+        "maddpg", MADDPG, "MlpPolicy", CentralizedView, "MADDPG, centralized critic, shared"
+    ),
+    "matd3": Learner("matd3", MATD3, "MlpPolicy", CentralizedView, "MATD3 (MADDPG + TD3 tricks)"),
+}
+
+
+def get_learner(name: str) -> Learner:
+    """The learner called ``name``; ValueError listing the known ones otherwise."""
+    if name not in LEARNERS:
+        raise ValueError(f"unknown learner {name!r}; choose from {sorted(LEARNERS)}")
+    return LEARNERS[name]
+
+
+def default_hyperparams(name: str) -> dict[str, Any]:
+    """A fresh copy of the default hyperparameters (sb3_uav/hyperparams/defaults.yaml)."""
+    get_learner(name)
+    text = resources.files("sb3_uav").joinpath("hyperparams/defaults.yaml").read_text()
+    defaults = yaml.safe_load(text)
+    return copy.deepcopy(defaults.get(name, defaults["common"]))
+
+
+def load_hyperparams(path: str | Path) -> dict[str, Any]:
+    """Read a hyperparameter YAML file: a mapping of SB3 constructor kwargs (data only).
+
+    :raises ValueError: the file cannot be read, is not YAML or holds no mapping.
+    """
+    return read_yaml_mapping(path, "hyperparameter file")
+
+
+def merge_hyperparams(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``changes``, recursing into nested mappings (``policy_kwargs``).
+
+    The update-to-data ratio is given one way: ``changes`` that set ``train_freq`` or
+    ``gradient_steps`` drop ``base``'s ``updates_per_episode``, and ``changes`` that set
+    ``updates_per_episode`` drop ``base``'s ``train_freq`` and ``gradient_steps``.
+    """
+    merged = copy.deepcopy(base)
+    if {"train_freq", "gradient_steps"} & set(changes):
+        merged.pop("updates_per_episode", None)
+    if "updates_per_episode" in changes:
+        merged.pop("train_freq", None)
+        merged.pop("gradient_steps", None)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = merge_hyperparams(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
