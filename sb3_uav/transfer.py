@@ -426,7 +426,7 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     :param out: the output folder (created if missing).
     :return: the files written.
     """
-    from sb3_uav import plots
+    from sb3_uav import plot_data, plots
     from sb3_uav.benchmark.report import write_csv
 
     out = Path(out)
@@ -438,7 +438,7 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
         out / f"heatmap_{_file_name(method)}.png": plots.plot_transfer_heatmap(
             rows, method, HEATMAP_METRICS
         )
-        for method in plots.method_order(rows)
+        for method in plot_data.method_order(rows)
     }
     figures[out / LINE_FIGURE] = plots.plot_transfer_lines(rows)
     for path, figure in figures.items():

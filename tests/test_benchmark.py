@@ -16,7 +16,7 @@ import yaml
 from conftest import TINY_PRESET
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav import benchmark, cli, plots
+from sb3_uav import benchmark, cli, plot_data
 from sb3_uav.benchmark import (
     FIGURES,
     BenchmarkError,
@@ -108,38 +108,38 @@ def test_non_dominated_on_hand_made_points():
             [1.0, 4.0],  # dominated by (1, 3): equal in one objective, worse in the other
         ]
     )
-    assert plots.non_dominated(points).tolist() == [True, True, True, False, True, False]
-    assert plots.non_dominated(np.array([[5.0, 5.0]])).tolist() == [True]
+    assert plot_data.non_dominated(points).tolist() == [True, True, True, False, True, False]
+    assert plot_data.non_dominated(np.array([[5.0, 5.0]])).tolist() == [True]
 
 
 def test_hypervolume_of_a_staircase():
     # Reference (4, 4); rectangles from x = 1, 2, 3 to the next x: 1*1 + 1*2 + 1*3 = 6.
     front = [[1.0, 3.0], [2.0, 2.0], [3.0, 1.0]]
-    assert plots.hypervolume_2d(np.array(front), (4.0, 4.0)) == pytest.approx(6.0)
+    assert plot_data.hypervolume_2d(np.array(front), (4.0, 4.0)) == pytest.approx(6.0)
     # Order, dominated points and duplicates change nothing.
     messy = [[3.0, 1.0], [3.0, 3.0], [1.0, 3.0], [2.0, 2.0], [2.0, 2.0], [3.5, 3.5]]
-    assert plots.hypervolume_2d(np.array(messy), (4.0, 4.0)) == pytest.approx(6.0)
+    assert plot_data.hypervolume_2d(np.array(messy), (4.0, 4.0)) == pytest.approx(6.0)
     # A single point: the rectangle to the reference.
-    assert plots.hypervolume_2d(np.array([[1.0, 2.0]]), (4.0, 5.0)) == pytest.approx(9.0)
+    assert plot_data.hypervolume_2d(np.array([[1.0, 2.0]]), (4.0, 5.0)) == pytest.approx(9.0)
     # Points not strictly inside the reference add nothing.
-    assert plots.hypervolume_2d(np.array([[4.0, 1.0], [5.0, 0.0]]), (4.0, 4.0)) == 0.0
-    assert plots.hypervolume_2d(np.zeros((0, 2)), (4.0, 4.0)) == 0.0
+    assert plot_data.hypervolume_2d(np.array([[4.0, 1.0], [5.0, 0.0]]), (4.0, 4.0)) == 0.0
+    assert plot_data.hypervolume_2d(np.zeros((0, 2)), (4.0, 4.0)) == 0.0
 
 
 def test_normalised_hypervolume_bounds():
     config = UAVAoIConfig()
-    ideal, worst = plots.objective_bounds(config)
+    ideal, worst = plot_data.objective_bounds(config)
     # T = 25: the AoI after slot t without any upload is 1 + t, mean 1 + 26 / 2 = 14 slots.
     assert worst.tolist() == [14.0, 1.0]
     assert ideal == pytest.approx([1.0, 1.0 / (1.0 + 3.0 * 0.2**2)])
-    reference = plots.hypervolume_reference(config)
+    reference = plot_data.hypervolume_reference(config)
     assert reference == pytest.approx(worst + 0.1 * (worst - ideal))
     # The ideal point dominates the whole box; the worst corner only the 10% margin: 0.01/1.21.
-    assert plots.normalised_hypervolume(ideal[None], config) == pytest.approx(1.0)
-    assert plots.normalised_hypervolume(worst[None], config) == pytest.approx(0.01 / 1.21)
+    assert plot_data.normalised_hypervolume(ideal[None], config) == pytest.approx(1.0)
+    assert plot_data.normalised_hypervolume(worst[None], config) == pytest.approx(0.01 / 1.21)
     # Half-way in both objectives: (1.1 - 0.5)^2 / 1.21.
     middle = (ideal + worst) / 2
-    assert plots.normalised_hypervolume(middle[None], config) == pytest.approx(0.36 / 1.21)
+    assert plot_data.normalised_hypervolume(middle[None], config) == pytest.approx(0.36 / 1.21)
 
 
 def test_aggregate_averages_each_layout_over_seeds():
@@ -160,7 +160,7 @@ def test_aggregate_averages_each_layout_over_seeds():
                     "served": 0.0,
                 }
             )
-    (row,) = plots.aggregate(rows)
+    (row,) = plot_data.aggregate(rows)
     assert row["n_seeds"] == 2
     # Per layout: (2 + 4) / 2 = 3 and (4 + 6) / 2 = 5 -> mean 4, s = sqrt(2), t_{0.975, 1} = 12.706.
     assert row["mean_aoi"] == pytest.approx(4.0)
@@ -172,13 +172,13 @@ def test_aggregate_averages_each_layout_over_seeds():
 
 def test_hypervolumes_per_method_and_front():
     config = UAVAoIConfig(episode_length=9)  # worst AoI 1 + 10 / 2 = 6
-    ideal, worst = plots.objective_bounds(config)
+    ideal, worst = plot_data.objective_bounds(config)
     assert worst.tolist() == [6.0, 1.0]
     aggregated = [
         {"method": "a", "aoi_weight": 0.0, "mean_aoi": 1.0, "mean_energy": ideal[1]},
         {"method": "a", "aoi_weight": 1.0, "mean_aoi": 6.0, "mean_energy": 1.0},
     ]
-    (volume,) = plots.hypervolumes(aggregated, config)
+    (volume,) = plot_data.hypervolumes(aggregated, config)
     assert volume["hypervolume"] == pytest.approx(1.0)
     assert volume["front_aoi_weights"] == [0.0]
     assert volume["seed_hypervolumes"] == []

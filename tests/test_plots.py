@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.collections import PathCollection
 
-from sb3_uav import plots
+from sb3_uav import plot_data, plots
 
 T_975_1 = 12.7062  # Student-t quantile 0.975 with 1 degree of freedom
 
@@ -37,14 +37,14 @@ def test_learning_curve_mean_and_ci_over_seeds():
         curve_row(0, 20.0, 3.0, math.nan),  # one seed only, no CPU time recorded
         curve_row(0, 10.0, 9.0, 1.0, method="cadtc"),  # another method: not in ddpg's curve
     ]
-    curve = plots.learning_curve(rows, "ddpg", "mean_aoi")
+    curve = plot_data.learning_curve(rows, "ddpg", "mean_aoi")
     assert curve["episodes"].tolist() == [10.0, 20.0]
     assert curve["mean"].tolist() == [5.0, 3.0]
     # Two seeds: s = sqrt(2), half-width t * s / sqrt(2) = t; one seed: its own CI over layouts.
     assert curve["band"] == pytest.approx([T_975_1, 0.5], rel=1e-4)
     assert curve["cpu_seconds"][0] == 15.0 and math.isnan(curve["cpu_seconds"][1])
     assert curve["n_seeds"].tolist() == [2, 1]
-    energy = plots.learning_curve(rows, "ddpg", "mean_energy")
+    energy = plot_data.learning_curve(rows, "ddpg", "mean_energy")
     assert energy["mean"] == pytest.approx([0.905, 0.9])
 
 
@@ -52,7 +52,7 @@ def test_a_resumed_seeds_points_a_vector_step_off_the_grid_join_the_others():
     # A resumed run evaluates 1.3 episodes (one vector step of 32 copies) after the grid.
     rows = [curve_row(0, 5000.0, 4.0, 1.0), curve_row(1, 4998.72, 6.0, 1.0)]
     rows.append(curve_row(0, 6000.0, 3.0, 2.0))
-    curve = plots.learning_curve(rows, "ddpg", "mean_aoi")
+    curve = plot_data.learning_curve(rows, "ddpg", "mean_aoi")
     assert curve["episodes"] == pytest.approx([4999.36, 6000.0])
     assert curve["n_seeds"].tolist() == [2, 1] and curve["mean"].tolist() == [5.0, 3.0]
 
@@ -62,14 +62,14 @@ def test_a_seed_resumed_between_evaluations_joins_the_others_at_each_point():
     # the grid of the others (every 2,000); one point per grid point, never two of one seed.
     rows = [curve_row(0, 2000.0 * k - 77.0, 4.0, 10.0 * k) for k in (1, 2, 3)]
     rows += [curve_row(seed, 2000.0 * k, 6.0, 5.0 * k) for seed in (1, 2) for k in (1, 2, 3)]
-    curve = plots.learning_curve(rows, "ddpg", "mean_aoi")
+    curve = plot_data.learning_curve(rows, "ddpg", "mean_aoi")
     assert curve["n_seeds"].tolist() == [3, 3, 3]
     assert curve["mean"] == pytest.approx([16 / 3] * 3)
     assert curve["cpu_seconds"] == pytest.approx([20 / 3, 40 / 3, 20.0])
     # Two points of one seed closer than the tolerance stay two points.
     close = [curve_row(0, 2000.0, 4.0, 1.0), curve_row(0, 2100.0, 5.0, 2.0)]
     close += [curve_row(0, 4000.0, 4.0, 3.0), curve_row(0, 6000.0, 4.0, 4.0)]
-    assert plots.learning_curve(close, "ddpg", "mean_aoi")["n_seeds"].tolist() == [1, 1, 1, 1]
+    assert plot_data.learning_curve(close, "ddpg", "mean_aoi")["n_seeds"].tolist() == [1, 1, 1, 1]
 
 
 def lines_of(ax) -> list[tuple[list[float], list[float]]]:

@@ -32,7 +32,7 @@ Outputs in ``OUT``: ``results.csv`` (one row per method x lambda x seed: means, 
 half-widths over the layouts, budget, wall and CPU time), ``episodes.csv`` (every evaluated
 layout), ``curves.csv`` (learning-curve points with the training CPU seconds up to each),
 ``fig3_learning_curves.png``, ``fig4_pareto.png``, ``hypervolume.png``, ``table.md`` (per
-method and lambda, aggregated over seeds; see :func:`sb3_uav.plots.aggregate`),
+method and lambda, aggregated over seeds; see :func:`sb3_uav.plot_data.aggregate`),
 ``preset.yaml`` (the resolved preset) and ``summary.json`` (wall time and counts of every
 call that ran runs). ``--replot`` rebuilds the figures and the table from ``results.csv``,
 ``episodes.csv``, ``curves.csv`` and ``preset.yaml`` (plus ``summary.json`` for the

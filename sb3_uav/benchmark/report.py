@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_uav import plots
+from sb3_uav import plot_data, plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
@@ -206,15 +206,18 @@ class BenchmarkResults:
     @property
     def methods(self) -> list[str]:
         """Methods present, learners first in the preset's order."""
-        return plots.method_order(self.results, (*self.preset.learners, *self.preset.heuristics))
+        return plot_data.method_order(
+            self.results, (*self.preset.learners, *self.preset.heuristics)
+        )
 
     def aggregated(self) -> list[dict[str, Any]]:
-        """Per method and lambda over seeds (:func:`sb3_uav.plots.aggregate`)."""
-        return plots.aggregate(self.episodes)
+        """Per method and lambda over seeds (:func:`sb3_uav.plot_data.aggregate`)."""
+        return plot_data.aggregate(self.episodes)
 
     def hypervolumes(self) -> list[dict[str, Any]]:
-        """Per method, its front's normalised hypervolume (:func:`sb3_uav.plots.hypervolumes`)."""
-        volumes = plots.hypervolumes(self.aggregated(), self.config, self.results)
+        """Per method, its front's normalised hypervolume
+        (:func:`sb3_uav.plot_data.hypervolumes`)."""
+        volumes = plot_data.hypervolumes(self.aggregated(), self.config, self.results)
         order = self.methods
         return sorted(volumes, key=lambda v: order.index(v["method"]))
 
@@ -339,8 +342,8 @@ def markdown_table(loaded: BenchmarkResults) -> str:
                     _number_text(row["mean_energy_seed_ci95"]),
                 ]
             lines.append("| " + " | ".join(cells) + " |")
-    ideal, worst = plots.objective_bounds(config)
-    reference = plots.hypervolume_reference(config)
+    ideal, worst = plot_data.objective_bounds(config)
+    reference = plot_data.hypervolume_reference(config)
     lines += [
         "",
         "## Hypervolume of each method's AoI/energy front",
@@ -348,7 +351,7 @@ def markdown_table(loaded: BenchmarkResults) -> str:
         f"Objectives normalised so that the ideal (AoI {ideal[0]:g} slot, energy C_min/C_max "
         f"= {ideal[1]:.4f}) is 0 and the worst corner (AoI {worst[0]:g} slots = 1 + (T+1)/2, "
         "no SN ever served; energy 1, full speed every slot) is 1. The common reference point "
-        f"lies {plots.REFERENCE_MARGIN:.0%} of the range beyond the worst corner (AoI "
+        f"lies {plot_data.REFERENCE_MARGIN:.0%} of the range beyond the worst corner (AoI "
         f"{reference[0]:.4g}, energy {reference[1]:.4g}); hypervolume = the area the front "
         "dominates over the area of the box from the ideal to the reference point, in [0, 1].",
         "",

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# mypy over sb3_uav with its two folders mapped in (sb3_uav.envs is envs/, sb3_uav.tuning is
+# tuning/: pyproject.toml's package-dir, which mypy cannot read): a tree of links in a temporary
+# folder holds the installed layout, and mypy reads pyproject.toml's [tool.mypy].
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+tree=$(mktemp -d)
+trap 'rm -rf "$tree"' EXIT
+mkdir "$tree/sb3_uav"
+for entry in "$root"/sb3_uav/*; do
+    ln -s "$entry" "$tree/sb3_uav/$(basename "$entry")"
+done
+ln -s "$root/envs" "$tree/sb3_uav/envs"
+ln -s "$root/tuning" "$tree/sb3_uav/tuning"
+cd "$tree"
+python -m mypy --config-file "$root/pyproject.toml" sb3_uav "$@"
