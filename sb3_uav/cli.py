@@ -32,12 +32,12 @@ from sb3_uav.cli_args import (
     add_budget_arguments,
     add_config_arguments,
     add_message_channel_arguments,
-    budget_timesteps,
     config_from_args,
     learner_names,
     message_channel_from_args,
     non_negative_int,
     positive_int,
+    timesteps_per_env_step,
 )
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
@@ -278,14 +278,14 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-freq",
         type=positive_int,
-        default=50_000,
-        help="SB3 timesteps between checkpoints (model + replay buffer; default 50000)",
+        default=10_000,
+        help="env steps between checkpoints (model + replay buffer; default 10000)",
     )
     parser.add_argument(
         "--eval-freq",
         type=non_negative_int,
-        default=25_000,
-        help="SB3 timesteps between held-out evaluations, 0 for none (default 25000)",
+        default=5_000,
+        help="env steps between held-out evaluations, 0 for none (default 5000)",
     )
     parser.add_argument(
         "--eval-episodes",
@@ -323,18 +323,19 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     config = config_from_args(args, parser)
     try:
+        per_step = timesteps_per_env_step(args.algo, config)
         hyperparams = load_hyperparams(args.hyperparams) if args.hyperparams else {}
         run = TrainingRun(
             algo=args.algo,
             config=config,
-            timesteps=budget_timesteps(args, parser, args.algo, config),
+            timesteps=args.env_steps * per_step,
             seed=args.seed,
             n_envs=args.n_envs,
             hyperparams=hyperparams,
             out=args.out,
             tensorboard_log=args.tensorboard_log,
-            checkpoint_freq=args.checkpoint_freq,
-            eval_freq=args.eval_freq,
+            checkpoint_freq=args.checkpoint_freq * per_step,
+            eval_freq=args.eval_freq * per_step,
             eval_episodes=args.eval_episodes,
             eval_seed=args.eval_seed,
             device=args.device,

@@ -185,15 +185,14 @@ def _config_field_types() -> dict[str, type]:
 def add_budget_arguments(
     parser: argparse.ArgumentParser | argparse._ArgumentGroup, default_env_steps: int, per: str
 ) -> None:
-    """Add ``--env-steps``, a training budget counted in env steps for every learner, and the
-    deprecated ``--timesteps`` it replaces (SB3 timesteps, whose meaning varies by learner).
+    """Add ``--env-steps``, a training budget counted in env steps for every learner (SB3's
+    timesteps stay inside SB3: their meaning varies by learner).
 
     :param parser: the subcommand's parser or one of its argument groups.
     :param default_env_steps: the budget without either flag.
     :param per: what the budget is of, e.g. ``"per training run"``.
     """
-    budget = parser.add_mutually_exclusive_group()
-    budget.add_argument(
+    parser.add_argument(
         "--env-steps",
         type=positive_int,
         default=default_env_steps,
@@ -202,39 +201,21 @@ def add_budget_arguments(
         "scenario copy once), the same for every learner: SB3 counts N timesteps per env step "
         f"for the per-agent learners, 1 for maddpg/matd3 (default {default_env_steps})",
     )
-    budget.add_argument(
-        "--timesteps",
-        type=positive_int,
-        metavar="T",
-        help="deprecated: the budget in SB3 timesteps (T / N env steps for the per-agent "
-        "learners, T for maddpg/matd3); use --env-steps",
-    )
 
 
-def budget_timesteps(
-    args: argparse.Namespace, parser: argparse.ArgumentParser, algo: str, config: UAVAoIConfig
-) -> int:
-    """The SB3 timesteps of the budget of :func:`add_budget_arguments`: ``--env-steps`` times
-    the learner's SB3 timesteps per env step (``sb3_uav.training.slots_per_env``, the one
-    conversion, the benchmark's too), or the deprecated ``--timesteps`` as given, with a
-    deprecation message on stderr. Imports the learners (torch): call it when running.
+def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
+    """The learner's SB3 timesteps per env step (``sb3_uav.training.slots_per_env``, the one
+    conversion of the console's env steps, the benchmark's too): every ``--env-steps``,
+    ``--eval-freq``, ``--checkpoint-freq`` and ``--pruner-warmup-steps`` is multiplied by it.
+    Imports the learners (torch): call it when running.
 
-    :param args: parsed arguments of a parser given :func:`add_budget_arguments`.
-    :param parser: that parser (its ``prog`` starts the message).
     :param algo: the learner's name.
     :param config: the scenario (its ``num_uavs``).
     """
-    if args.timesteps is not None:
-        print(
-            f"{parser.prog}: warning: --timesteps is deprecated and will be removed: give the "
-            "budget in env steps with --env-steps (the same for every learner)",
-            file=sys.stderr,
-        )
-        return args.timesteps
     from sb3_uav.registry import get_learner
     from sb3_uav.training import slots_per_env
 
-    return args.env_steps * slots_per_env(get_learner(algo), config)
+    return slots_per_env(get_learner(algo), config)
 
 
 def positive_int(text: str) -> int:

@@ -9,7 +9,6 @@ the local observation, the joint one (own and neighbours', CADTC) or the central
 ``(N, d)`` (MADDPG), so a CADTC model trained in plain Python evaluates as it is. An oracle
 that sees the whole state (``SeesState``, e.g. the full-information planner
 ``sb3_uav.planner.PlannerPolicy``) is handed the core instead of the observations.
-``evaluate_policy`` is the former, deprecated name.
 
 Held-out layouts: evaluation draws its layouts from the seed ``EVAL_SEED_OFFSET + seed``
 while every training seed must lie in ``[0, EVAL_SEED_OFFSET)`` (``check_training_seed``), so
@@ -21,7 +20,6 @@ from __future__ import annotations
 import math
 import numbers
 import sys
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -458,46 +456,6 @@ def _channel_observations(
     layout = JointObservationLayout(local_low.size, config.observed_uavs)
     link = MessageLink(channel, layout, local_low, local_high, seed=evaluation_seed(seed))
     return link.core_observations
-
-
-def evaluate_policy(
-    policy: PredictsActions | SeesState,
-    config: UAVAoIConfig | None = None,
-    n_episodes: int = 100,
-    seed: int = 0,
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None,
-    progress_bar: bool = False,
-    deterministic: bool = True,
-    max_envs_per_batch: int = MAX_ENVS_PER_BATCH,
-) -> EvaluationResult:
-    """Deprecated name of :func:`evaluate_on_heldout` (whose ``config`` is required);
-    ``config=None`` here means the default scenario.
-
-    :param policy: see :func:`evaluate_on_heldout` (``model_or_policy``).
-    :param config: the scenario; ``None`` uses the defaults.
-    :param n_episodes: number of held-out episodes (>= 1).
-    :param seed: evaluation seed (>= 0).
-    :param observation_fn: the policy's input builder (``None``: from its observation space).
-    :param progress_bar: show a tqdm bar over the slots stepped.
-    :param deterministic: passed to ``policy.predict``.
-    :param max_envs_per_batch: largest batch of episodes stepped at once (>= 1).
-    """
-    warnings.warn(
-        "sb3_uav.evaluation.evaluate_policy is deprecated: use evaluate_on_heldout(model, "
-        "config, n_episodes, seed), which takes the scenario explicitly",
-        DeprecationWarning,
-        stacklevel=2,
-    )
-    return evaluate_on_heldout(
-        policy,
-        config if config is not None else UAVAoIConfig(),
-        n_episodes=n_episodes,
-        seed=seed,
-        observation_fn=observation_fn,
-        progress_bar=progress_bar,
-        deterministic=deterministic,
-        max_envs_per_batch=max_envs_per_batch,
-    )
 
 
 def _run_batch(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import yaml
 
 from sb3_uav import cli
 from sb3_uav.evaluation import METRICS
@@ -114,22 +115,35 @@ def test_subcommands_come_from_the_registry(capsys, monkeypatch):
         cli.register_subcommand(extra)
 
 
-@pytest.mark.parametrize("command", ["train", "tune"])
-def test_budgets_count_env_steps_and_the_deprecated_timesteps_still_work(capsys, command):
+def test_the_console_counts_env_steps_and_sb3_timesteps_stay_inside(tmp_path, capsys):
     from sb3_uav.envs.config import UAVAoIConfig
 
-    from sb3_uav.cli_args import budget_timesteps
+    from sb3_uav.cli_args import timesteps_per_env_step
 
     config = UAVAoIConfig(num_uavs=3)
-    parse = cli.build_parser().parse_args
-    given = ["--algo", "ddpg", "--out", "m"] if command == "train" else ["--algo", "ddpg"]
-    args = parse([command, *given, "--env-steps", "10"])
-    assert budget_timesteps(args, args._parser, "ddpg", config) == 30
-    assert budget_timesteps(args, args._parser, "maddpg", config) == 10
-    assert capsys.readouterr().err == ""
-    args = parse([command, *given, "--timesteps", "100"])
-    assert budget_timesteps(args, args._parser, "ddpg", config) == 100
-    assert "--timesteps is deprecated" in capsys.readouterr().err
-    assert "not allowed with" in usage_error(
-        capsys, [command, *given, "--env-steps", "10", "--timesteps", "100"]
+    assert timesteps_per_env_step("ddpg", config) == 3
+    assert timesteps_per_env_step("maddpg", config) == 1
+    out = tmp_path / "run"
+    argv = [
+        "train", "--algo", "ddpg", "--env-steps", "20", "--eval-freq", "10",
+        "--checkpoint-freq", "10", "--eval-episodes", "1", "--n-envs", "2", "--no-progress",
+        "--set", "num_uavs=3", "--set", "num_sensors=3", "--set", "episode_length=5",
+        "--hyperparams", str(fast_hyperparams(tmp_path)), "--out", str(out),
+    ]  # fmt: skip
+    assert cli.main(argv) == 0
+    recorded = yaml.safe_load((tmp_path / "run.yaml").read_text())
+    # Every flag counts env steps; the record holds SB3's timesteps (x N per-agent slots).
+    assert (recorded["timesteps"], recorded["eval_freq"], recorded["checkpoint_freq"]) == (
+        60,
+        30,
+        30,
     )
+    assert "trained ddpg for 20 env steps" in capsys.readouterr().out
+    for command in (["train", "--algo", "ddpg", "--out", "m"], ["tune", "--algo", "ddpg"]):
+        assert "--timesteps" in usage_error(capsys, [*command, "--timesteps", "100"])
+
+
+def fast_hyperparams(folder):
+    path = folder / "fast.yaml"
+    path.write_text(yaml.safe_dump({"learning_starts": 10, "batch_size": 8, "buffer_size": 500}))
+    return path

@@ -21,7 +21,6 @@ from sb3_uav.evaluation import (
     check_training_seed,
     confidence_half_width,
     evaluate_on_heldout,
-    evaluate_policy,
     evaluation_seed,
 )
 from sb3_uav.heuristics import GreedyPolicy, RandomPolicy
@@ -197,13 +196,6 @@ def test_summary_only_without_episodes():
     result = evaluate_on_heldout(Hover(), SMALL, n_episodes=2)
     assert "episodes" not in result.to_dict(episodes=False)
     assert len(result.to_dict()["episodes"]["mean_aoi"]) == 2
-
-
-def test_evaluate_policy_is_a_deprecated_alias():
-    with pytest.warns(DeprecationWarning, match="use evaluate_on_heldout"):
-        old = evaluate_policy(GreedyPolicy(UAVAoIConfig()), n_episodes=2, seed=1)
-    new = evaluate_on_heldout(GreedyPolicy(UAVAoIConfig()), UAVAoIConfig(), n_episodes=2, seed=1)
-    np.testing.assert_array_equal(old.episode_return, new.episode_return)
 
 
 def test_the_view_comes_from_the_model():

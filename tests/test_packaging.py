@@ -412,7 +412,7 @@ def test_evaluate_and_train_run_without_the_tuning_extra(tmp_path):
     assert json.loads(done.stdout)["n_episodes"] == 2
     out = tmp_path / "models" / "ddpg"
     train = [
-        "train", "--algo", "ddpg", "--timesteps", "40", "--eval-freq", "0", "--out", str(out),
+        "train", "--algo", "ddpg", "--env-steps", "20", "--eval-freq", "0", "--out", str(out),
         "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
         "--no-progress",
     ]  # fmt: skip

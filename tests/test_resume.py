@@ -261,9 +261,9 @@ def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
     hyperparams = copy / "fast.yaml"
     hyperparams.write_text(yaml.safe_dump(FAST))
     args = [
-        "train", "--algo", "ddpg", "--timesteps", str(TIMESTEPS), "--n-envs", "2",
+        "train", "--algo", "ddpg", "--env-steps", str(TIMESTEPS // 3), "--n-envs", "2",
         "--hyperparams", str(hyperparams), "--out", str(copy / "models" / "run"),
-        "--eval-freq", "0", "--checkpoint-freq", "80", "--eval-episodes", "3", "--resume",
+        "--eval-freq", "0", "--checkpoint-freq", "40", "--eval-episodes", "3", "--resume",
         "--set", "num_uavs=3", "--set", "num_sensors=3", "--set", "episode_length=5",
         "--set", "wind_std_mps=0", "--no-progress",
     ]  # fmt: skip
@@ -322,9 +322,9 @@ def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
     out = tmp_path / "models" / "run"
     # No periodic checkpoint ever falls due: only the interrupt can write one.
     args = [
-        "train", "--algo", "ddpg", "--timesteps", "100000000", "--n-envs", "1",
+        "train", "--algo", "ddpg", "--env-steps", "50000000", "--n-envs", "1",
         "--hyperparams", str(hyperparams), "--out", str(out), "--eval-freq", "0",
-        "--checkpoint-freq", "100000000", "--no-progress",
+        "--checkpoint-freq", "50000000", "--no-progress",
         "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
     ]  # fmt: skip
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

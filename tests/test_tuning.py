@@ -42,12 +42,12 @@ from sb3_uav.training import train
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
 SCENARIO_ARGS = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
-BUDGET_ARGS = ["--timesteps", "200", "--n-envs", "2", "--eval-freq", "80", "--eval-episodes", "3"]
+BUDGET_ARGS = ["--env-steps", "100", "--n-envs", "2", "--eval-freq", "40", "--eval-episodes", "3"]
 # The study tests run on the budget above (slow) and, in the default suite, on a smoke budget:
 # the same code path and assertions, a few dozen timesteps per trial.
 SMOKE = {"timesteps": 64, "eval_freq": 32, "eval_episodes": 1}
 SMOKE_BUDGET_ARGS = [
-    "--timesteps", "64", "--n-envs", "2", "--eval-freq", "32", "--eval-episodes", "1",
+    "--env-steps", "32", "--n-envs", "2", "--eval-freq", "16", "--eval-episodes", "1",
 ]  # fmt: skip
 FULL_OR_SMOKE = pytest.mark.parametrize(
     "budget", [pytest.param({}, marks=pytest.mark.slow, id="full"), pytest.param(SMOKE, id="smoke")]
@@ -443,7 +443,7 @@ def test_single_study_from_the_cli_exports_a_file_train_reads(
         "seed_1_1",
     ]
     code = cli.main(
-        ["train", "--algo", "cadtc", "--timesteps", train_timesteps, "--n-envs", "2",
+        ["train", "--algo", "cadtc", "--env-steps", str(int(train_timesteps) // 2), "--n-envs", "2",
          "--eval-freq", "0",
          "--hyperparams", str(tmp_path / "best.yaml"), "--out", str(tmp_path / "models" / "b"),
          "--no-progress", *SCENARIO_ARGS]

@@ -26,7 +26,7 @@ WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))
 """A worker: `sb3-uav tune` (sb3_uav.cli registers the subcommand of sb3_uav.tuning.cli)."""
 
 BUDGET = [
-    "--algo", "ddpg", "--timesteps", "240", "--n-envs", "2", "--eval-freq", "80",
+    "--algo", "ddpg", "--env-steps", "120", "--n-envs", "2", "--eval-freq", "40",
     "--eval-episodes", "3", "--sampler", "random", "--pruner", "none", "--no-plots",
     "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
 ]  # fmt: skip
@@ -118,7 +118,7 @@ def test_two_workers_share_one_study(tmp_path, postgres_url, fast_hyperparams):
 def test_two_workers_share_one_study_smoke(tmp_path, postgres_url, fast_hyperparams):
     """The smoke version of the test above: two workers, two trials of 64 timesteps."""
     study = f"two-workers-smoke-{uuid.uuid4().hex[:8]}"
-    tiny = ["--timesteps", "64", "--eval-freq", "32", "--eval-episodes", "1"]
+    tiny = ["--env-steps", "32", "--eval-freq", "16", "--eval-episodes", "1"]
     workers = [
         start_worker(tmp_path, postgres_url, study, 2, seed, fast_hyperparams, *tiny)
         for seed in (1, 2)
@@ -141,7 +141,7 @@ def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
     study = f"killed-{uuid.uuid4().hex[:8]}"
     # Heartbeat every second, stale after 2 s; trials of about a second (600 timesteps),
     # enough of them that the survivor starts several after the killed one turned stale.
-    heartbeat = ["--heartbeat-interval", "1", "--grace-period", "2", "--timesteps", "600"]
+    heartbeat = ["--heartbeat-interval", "1", "--grace-period", "2", "--env-steps", "300"]
     victim, survivor = (
         start_worker(tmp_path, postgres_url, study, 12, seed, fast_hyperparams, *heartbeat)
         for seed in (1, 2)
@@ -180,7 +180,7 @@ def test_a_killed_workers_trial_is_failed_and_retried_by_the_survivor(
 
 
 # Heartbeat every second, stale after 2 s, trials of about a second.
-HEARTBEAT = ["--heartbeat-interval", "1", "--grace-period", "2", "--timesteps", "600"]
+HEARTBEAT = ["--heartbeat-interval", "1", "--grace-period", "2", "--env-steps", "300"]
 
 
 # Several worker processes and grace periods to wait out: a minute or more each on the

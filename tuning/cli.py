@@ -25,12 +25,12 @@ from sb3_uav.cli_args import (
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
-    budget_timesteps,
     config_from_args,
     learner_names,
     non_negative_int,
     positive_float,
     positive_int,
+    timesteps_per_env_step,
 )
 
 from . import OBJECTIVES, PRUNERS, SAMPLERS
@@ -132,7 +132,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         "--pruner-warmup-steps",
         type=non_negative_int,
         default=0,
-        help="median pruner: SB3 timesteps of a trial before it may be pruned (default 0)",
+        help="median pruner: env steps of a trial before it may be pruned (default 0)",
     )
     study.add_argument(
         "--enqueue",
@@ -164,8 +164,8 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     trial.add_argument(
         "--eval-freq",
         type=non_negative_int,
-        default=5_000,
-        help="SB3 timesteps between held-out evaluations reported to the pruner (default 5000)",
+        default=1_000,
+        help="env steps between held-out evaluations reported to the pruner (default 1000)",
     )
     trial.add_argument(
         "--eval-episodes",
@@ -255,14 +255,15 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
         torch.set_num_threads(args.torch_threads)
     try:
+        per_step = timesteps_per_env_step(args.algo, config)
         setup = TuningSetup(
             algo=args.algo,
             objective=args.objective,
             config=config,
-            timesteps=budget_timesteps(args, parser, args.algo, config),
+            timesteps=args.env_steps * per_step,
             seeds=tuple(range(args.seed, args.seed + args.seeds_per_trial)),
             n_envs=args.n_envs,
-            eval_freq=args.eval_freq,
+            eval_freq=args.eval_freq * per_step,
             eval_episodes=args.eval_episodes,
             eval_seed=args.eval_seed,
             hyperparams=load_hyperparams(args.hyperparams) if args.hyperparams else {},
@@ -277,7 +278,9 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             multi_objective=args.objective == "pareto",
             population_size=args.population_size,
         )
-        pruner = make_pruner(args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps)
+        pruner = make_pruner(
+            args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps * per_step
+        )
         heartbeat = heartbeat_from_args(args)
         storage = make_storage(args.storage, heartbeat)
         study_name = args.study_name or default_study_name(setup)

@@ -31,7 +31,8 @@ from optuna.study import MaxTrialsCallback
 from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
-from sb3_uav.registry import default_hyperparams, merge_hyperparams
+from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
+from sb3_uav.training import slots_per_env
 
 from . import PRUNERS, SAMPLERS
 from .objective import PARETO_TARGETS, Objective, TuningSetup
@@ -445,18 +446,21 @@ def _export_header(
         for key, value in scenario.items()
         if key != "aoi_weight" and value != defaults.get(key)
     ]
+    per_step = slots_per_env(get_learner(setup["algo"]), UAVAoIConfig.from_dict(scenario))
+    env_steps = setup["timesteps"] // per_step
     command = " ".join(
         [
             f"sb3-uav train --algo {setup['algo']}",
             f"--aoi-weight {scenario['aoi_weight']}",
             *changes,
-            f"--timesteps {setup['timesteps']}",
+            f"--env-steps {env_steps}",
+            *([f"--n-envs {setup['n_envs']}"] if setup.get("n_envs", 1) != 1 else []),
             f"--hyperparams {path.name} --out models/{study.study_name}-trial{trial.number}",
         ]
     )
     return (
         f"# sb3-uav tune: study {study.study_name!r}, trial {trial.number}: {score}\n"
-        f"# over seeds {setup['seeds']}, {setup['timesteps']} timesteps each. Train with:\n"
+        f"# over seeds {setup['seeds']}, {env_steps} env steps each. Train with:\n"
         f"#   {command}\n"
     )
 
