@@ -31,7 +31,7 @@ from sb3_uav.registry import (
     get_learner,
     merge_hyperparams,
 )
-from sb3_uav.vec_env import SlotView, make_vec_env
+from sb3_uav.vec_env import JointView, SlotView, make_vec_env
 
 # Keys of the hyperparameter data that are this project's, not an SB3 constructor's:
 # ``sb3_kwargs`` turns them into SB3 arguments.
@@ -204,6 +204,8 @@ def make_model(
         env_copies=n_envs,
         episode_length=config.episode_length,
     )
+    if learner.view is JointView:
+        kwargs["policy_kwargs"] = joint_policy_kwargs(kwargs.get("policy_kwargs"), config)
     model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor
@@ -214,3 +216,27 @@ def make_model(
             model, config, spec, seed=0 if seed is None else seed, progress_bar=progress_bar
         )
     return model
+
+
+def joint_policy_kwargs(
+    policy_kwargs: dict[str, Any] | None, config: UAVAoIConfig
+) -> dict[str, Any]:
+    """``policy_kwargs`` of a learner reading the joint view, with the scenario's neighbour
+    count (``observed_uavs``) as its features extractor's ``num_neighbours``: the extractor
+    splits each joint observation into the own and the neighbours' parts by it.
+
+    :param policy_kwargs: the policy kwargs from the hyperparameters (not changed).
+    :param config: the scenario the model trains on.
+    :raises ValueError: ``features_extractor_kwargs.num_neighbours`` given and not the
+        scenario's ``observed_uavs``.
+    """
+    resolved = copy.deepcopy(policy_kwargs) if policy_kwargs else {}
+    extractor = resolved.setdefault("features_extractor_kwargs", {})
+    given = extractor.setdefault("num_neighbours", config.observed_uavs)
+    if given != config.observed_uavs:
+        raise ValueError(
+            f"policy_kwargs.features_extractor_kwargs.num_neighbours = {given!r} but the "
+            f"scenario observes {config.observed_uavs} neighbours (observed_uavs): leave it out, "
+            "it follows the scenario"
+        )
+    return resolved

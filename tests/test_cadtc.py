@@ -284,3 +284,55 @@ def test_load_in_a_fresh_process_without_custom_objects(tmp_path):
     np.testing.assert_array_equal(
         np.load(tmp_path / "actions.npy"), model.predict(observations, deterministic=True)[0]
     )
+
+
+@pytest.mark.parametrize("algo", ["cadtc", "cadtc-nosc"])
+@pytest.mark.parametrize(
+    ("num_uavs", "observed_uavs", "observed_sensors"),
+    [(1, 0, 2), (2, 1, 1), (4, 3, 2), (6, 3, 2), (6, 2, 4)],
+)
+def test_the_scenarios_counts_reach_the_features_extractor(
+    tmp_path, algo, num_uavs, observed_uavs, observed_sensors
+):
+    from sb3_uav.learners import make_model
+
+    config = UAVAoIConfig(
+        num_uavs=num_uavs,
+        num_sensors=5,
+        observed_uavs=observed_uavs,
+        observed_sensors=observed_sensors,
+        episode_length=5,
+    )
+    model = make_model(algo, config=config, seed=0, learning_starts=10, batch_size=8)
+    extractor = model.actor.features_extractor
+    assert extractor.layout.num_neighbours == observed_uavs
+    model.learn(2 * 5 * num_uavs)
+    model.save(tmp_path / "m.zip")
+    loaded = type(model).load(tmp_path / "m.zip")
+    observations = model.env.reset()
+    np.testing.assert_array_equal(
+        loaded.predict(observations, deterministic=True)[0],
+        model.predict(observations, deterministic=True)[0],
+    )
+
+
+def test_a_neighbour_count_other_than_the_scenarios_is_refused():
+    from sb3_uav.learners import make_model
+
+    with pytest.raises(ValueError, match="observes 3 neighbours"):
+        make_model(
+            "cadtc",
+            config=UAVAoIConfig(num_uavs=6, observed_uavs=3),
+            policy_kwargs={"features_extractor_kwargs": {"num_neighbours": 2}},
+        )
+
+
+def test_train_builds_cadtc_for_another_neighbour_count(tmp_path):
+    from sb3_uav import cli
+
+    argv = [
+        "train", "--algo", "cadtc", "--set", "observed_uavs=3", "--set", "num_uavs=6",
+        "--set", "episode_length=5", "--env-steps", "10", "--eval-freq", "0", "--no-progress",
+        "--out", str(tmp_path / "m"),
+    ]  # fmt: skip
+    assert cli.main(argv) == 0
