@@ -17,6 +17,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
+from sb3_uav.files import write_with
 
 EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")
 """Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``: the
@@ -152,7 +153,7 @@ class UAVEvalCallback(BaseCallback):
         if episode_return > self.best_episode_return:
             self.best_episode_return = episode_return
             if self.best_model_path is not None:
-                self.model.save(self.best_model_path)
+                write_with(self.best_model_path, self.model.save)
         self.logger.dump(self.num_timesteps)
         if self.on_result is not None:
             return bool(self.on_result(self.num_timesteps, result))

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import re
+import secrets
 import time
 import zipfile
 from collections.abc import Iterator
@@ -23,10 +23,30 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.files import read_yaml_mapping
+from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
 from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
 
 logger = logging.getLogger(__name__)
+
+RUN_ID_KEY = "run_id"
+"""The key of ``NAME.yaml`` naming the run (a fresh id per fresh run), also recorded in each
+of its checkpoints."""
+
+
+def new_run_id() -> str:
+    """A fresh run id: 12 hex digits."""
+    return secrets.token_hex(6)
+
+
+def recorded_run_id(config_path: Path) -> str | None:
+    """The run id of the record ``config_path`` (None: no record, or one without an id)."""
+    if not config_path.exists():
+        return None
+    try:
+        value = read_yaml_mapping(config_path, "the run record").get(RUN_ID_KEY)
+    except ValueError:
+        return None
+    return value if isinstance(value, str) else None
 
 
 class SafeCheckpointCallback(BaseCallback):
@@ -49,6 +69,8 @@ class SafeCheckpointCallback(BaseCallback):
     :param keep: number of most recent checkpoints kept (>= 1).
     :param cpu_seconds_before: CPU seconds the run spent before this process (those of the
         checkpoint it resumed from): each checkpoint records them plus this process's.
+    :param run_id: the run the checkpoints belong to (``run_id`` of ``NAME.yaml``), recorded
+        in each checkpoint's progress file: a resume uses only its own run's checkpoints.
     """
 
     def __init__(
@@ -58,8 +80,10 @@ class SafeCheckpointCallback(BaseCallback):
         name_prefix: str = "model",
         keep: int = 2,
         cpu_seconds_before: float = 0.0,
+        run_id: str | None = None,
     ) -> None:
         super().__init__()
+        self.run_id = run_id
         if save_freq < 1 or keep < 1:
             raise ValueError(f"save_freq and keep must be >= 1, got {save_freq}, {keep}")
         self.save_freq = save_freq
@@ -97,21 +121,16 @@ class SafeCheckpointCallback(BaseCallback):
         self.save_path.mkdir(parents=True, exist_ok=True)
         files = checkpoint_files(self.save_path, self.name_prefix, self.model.num_timesteps)
         if getattr(self.model, "replay_buffer", None) is not None:
-            temporary = files.replay_buffer.with_suffix(".pkl.tmp")
-            self.model.save_replay_buffer(temporary)
-            os.replace(temporary, files.replay_buffer)
+            write_with(files.replay_buffer, self.model.save_replay_buffer)
         state = env_rng_state(self.training_env)
         if state is not None:
-            temporary = files.env_rng.with_suffix(".json.tmp")
-            temporary.write_text(json.dumps(state), encoding="utf-8")
-            os.replace(temporary, files.env_rng)
+            write_text_atomic(files.env_rng, json.dumps(state))
         cpu_seconds = self.cpu_seconds_before + time.process_time() - self._cpu_start
-        temporary = files.progress.with_suffix(".json.tmp")
-        temporary.write_text(json.dumps({"cpu_seconds": cpu_seconds}), encoding="utf-8")
-        os.replace(temporary, files.progress)
-        temporary = files.model.with_suffix(".tmp.zip")
-        self.model.save(temporary)
-        os.replace(temporary, files.model)
+        progress: dict[str, Any] = {"cpu_seconds": cpu_seconds}
+        if self.run_id is not None:
+            progress["run_id"] = self.run_id
+        write_text_atomic(files.progress, json.dumps(progress))
+        write_with(files.model, self.model.save)
         self._prune()
         return files.model
 
@@ -151,6 +170,17 @@ def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> Che
         env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
         progress=folder / f"{name_prefix}_progress_{steps}_steps.json",
     )
+
+
+def checkpoint_run_id(save_path: str | Path, name_prefix: str, steps: int) -> str | None:
+    """The run id recorded in the checkpoint at ``steps`` (None: none recorded, written by an
+    older sb3-uav, or its progress file does not read)."""
+    path = checkpoint_files(save_path, name_prefix, steps).progress
+    try:
+        value = json.loads(path.read_text(encoding="utf-8")).get("run_id")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return value if isinstance(value, str) else None
 
 
 def checkpoint_cpu_seconds(save_path: str | Path, name_prefix: str, steps: int) -> float | None:
@@ -253,6 +283,8 @@ def check_resume_settings(run: TrainingRun) -> None:
         raise RunSetupError(str(error)) from None
     if "algo" not in recorded:
         raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
+    # The run id names the run; it is no setting to compare.
+    recorded.pop(RUN_ID_KEY, None)
     refused, accepted = resume_differences(recorded, run.to_dict())
     if refused:
         allowed = ", ".join(_flag(name) for name in RESUMABLE_SETTINGS)
@@ -357,14 +389,27 @@ def load_newest_checkpoint(
     env: VecEnv,
     checkpoints: list[tuple[int, Path]],
     resume_without_buffer: bool,
+    run_id: str | None = None,
 ) -> BaseAlgorithm | None:
-    """The model of the newest of ``checkpoints`` that loads, with its replay buffer and env
-    RNG state restored, or None if there are none; RunSetupError if none loads."""
+    """The model of the newest of ``checkpoints`` that loads and belongs to run ``run_id``,
+    with its replay buffer and env RNG state restored, or None if there are none;
+    RunSetupError if none loads. A checkpoint that records another run id is another run's
+    (left by an earlier run to the same ``--out``) and is skipped; with ``run_id`` None (a
+    record written before run ids) only checkpoints without one are taken."""
     if not checkpoints:
         return None
     skipped = []
     for steps, _ in reversed(checkpoints):
         files = checkpoint_files(run.checkpoint_dir, run.name, steps)
+        owner = checkpoint_run_id(run.checkpoint_dir, run.name, steps)
+        if owner != run_id:
+            reason = (
+                f"it belongs to run {owner or '(none recorded)'}, not to this run "
+                f"({run_id or 'none recorded'})"
+            )
+            skipped.append(f"  {files.model.name}: {reason}")
+            logger.warning(f"skipping checkpoint {files.model}: {reason}")
+            continue
         try:
             model = _load_checkpoint(run, env, files, steps, resume_without_buffer)
         except _Unloadable as error:

@@ -270,6 +270,12 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--eval-episodes, --eval-seed, --tensorboard-log and --device may change)",
     )
     parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run --out holds (its NAME.zip, NAME.yaml, NAME_best.zip and "
+        "checkpoints are removed first); without it a fresh run to a used --out is refused",
+    )
+    parser.add_argument(
         "--resume-without-buffer",
         action="store_true",
         help="with --resume: resume a checkpoint whose replay buffer is missing with an empty "
@@ -345,6 +351,8 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         parser.error(str(error))
     if args.resume_without_buffer and not args.resume:
         parser.error("--resume-without-buffer goes with --resume")
+    if args.overwrite and args.resume:
+        parser.error("--resume continues the run of --out, --overwrite replaces it: not both")
     # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("sb3-uav train: %(message)s"))
@@ -358,6 +366,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             resume=args.resume,
             progress_bar=not args.no_progress,
             resume_without_buffer=args.resume_without_buffer,
+            overwrite=args.overwrite,
         )
     except RunSetupError as error:
         parser.error(str(error))

@@ -12,6 +12,7 @@ an interrupt (Ctrl-C or SIGTERM) writes a checkpoint before stopping.
 from __future__ import annotations
 
 import logging
+import shutil
 import signal
 import tempfile
 import threading
@@ -27,16 +28,20 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.callbacks import StopOnSignal, UAVEvalCallback, UAVMetricsCallback
 from sb3_uav.checkpoints import (
+    RUN_ID_KEY,
     SafeCheckpointCallback,
     check_resume_settings,
     checkpoint_cpu_seconds,
     finished_timesteps,
     list_checkpoints,
     load_newest_checkpoint,
+    new_run_id,
+    recorded_run_id,
 )
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
+from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners import make_model
 from sb3_uav.registry import Learner
 from sb3_uav.run import RunSetupError, TrainingRun
@@ -109,8 +114,18 @@ def train(
     extra_callbacks: list[BaseCallback] | None = None,
     on_eval: Callable[[int, EvaluationResult], bool] | None = None,
     resume_without_buffer: bool = False,
+    overwrite: bool = False,
 ) -> BaseAlgorithm:
     """Train ``run`` (resuming from its newest checkpoint if ``resume``); return the model.
+
+    **One writer, one run per output.** The outputs of ``run.out`` are locked for the whole
+    call (:class:`sb3_uav.files.OutputLock`): a second process training to the same ``--out``
+    is refused at once, naming the first one's PID. A fresh run (not ``resume``) to an
+    ``--out`` that holds another run's files (``NAME.zip``, ``NAME.yaml``, ``NAME_best.zip``,
+    checkpoints) raises :class:`RunSetupError` unless ``overwrite``, which removes them all
+    first, so the folder never mixes two runs. Each fresh run gets a run id, recorded in
+    ``NAME.yaml`` and in each of its checkpoints; a resume uses only its own run's.
+    Every output is written atomically (:func:`sb3_uav.files.atomic_write`).
 
     **Resume.** The run's recorded configuration (``NAME.yaml``) is the truth: a setting of
     ``run`` that differs from it raises :class:`RunSetupError` listing each difference,
@@ -137,8 +152,64 @@ def train(
         (how an Optuna trial reports and gets pruned).
     :param resume_without_buffer: resume a checkpoint whose replay buffer is missing with an
         empty buffer (``--resume-without-buffer``) instead of refusing it.
+    :param overwrite: a fresh run replaces the files of an earlier run to the same ``out``
+        (``--overwrite``); without it, such files make it refuse to start.
     """
+    if resume and overwrite:
+        raise RunSetupError("resume continues the run of --out, overwrite replaces it: not both")
     check_output_folders(run)
+    try:
+        with OutputLock(run.out):
+            return _train_locked(
+                run,
+                resume,
+                progress_bar,
+                extra_callbacks,
+                on_eval,
+                resume_without_buffer,
+                overwrite,
+            )
+    except OutputLocked as error:
+        raise RunSetupError(str(error)) from None
+
+
+def run_outputs(run: TrainingRun) -> list[Path]:
+    """The files and folders of ``run.out`` that hold a run: its model, record, best model and
+    checkpoints (those that exist)."""
+    best = run.out.parent / f"{run.name}_best.zip"
+    candidates = [run.model_path, run.config_path, best, run.checkpoint_dir]
+    return [path for path in candidates if path.exists()]
+
+
+def _clear_for_fresh_run(run: TrainingRun, overwrite: bool) -> None:
+    existing = run_outputs(run)
+    if not existing:
+        return
+    if not overwrite:
+        names = ", ".join(path.name for path in existing)
+        raise RunSetupError(
+            f"{run.out} already holds a run ({names}): --resume continues it, --overwrite "
+            "replaces it (its files are removed first), or train to another --out"
+        )
+    for path in existing:
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    logger.warning(f"--overwrite: removed the earlier run of {run.out} ({len(existing)} outputs)")
+
+
+def _train_locked(
+    run: TrainingRun,
+    resume: bool,
+    progress_bar: bool,
+    extra_callbacks: list[BaseCallback] | None,
+    on_eval: Callable[[int, EvaluationResult], bool] | None,
+    resume_without_buffer: bool,
+    overwrite: bool,
+) -> BaseAlgorithm:
+    if not resume:
+        _clear_for_fresh_run(run, overwrite)
     checkpoints = list_checkpoints(run.checkpoint_dir, run.name) if resume else []
     if resume:
         finished = finished_timesteps(run.model_path)
@@ -164,8 +235,12 @@ def train(
                 f"no checkpoint of {run.name} in {run.checkpoint_dir}: nothing to resume, "
                 "training from scratch"
             )
+    recorded_id = recorded_run_id(run.config_path) if resume else None
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
-    resumed = load_newest_checkpoint(run, env, checkpoints, resume_without_buffer)
+    resumed = load_newest_checkpoint(run, env, checkpoints, resume_without_buffer, recorded_id)
+    # A resumed run keeps its id (or, recorded before ids, goes on without one); a fresh one,
+    # also one a resume starts from scratch, gets a new one.
+    run_id = recorded_id if resumed is not None else new_run_id()
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
     imitation = run.resolved_hyperparams.get("imitation")
     if resumed is not None and imitation is not None:
@@ -173,7 +248,8 @@ def train(
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective
 
         keep_teacher_in_objective(model, run.config, ImitationSpec.from_mapping(imitation))
-    run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
+    record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
+    write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 
     num_slots = env.num_envs
     stop = StopOnSignal()
@@ -194,6 +270,7 @@ def train(
             run.checkpoint_dir,
             name_prefix=run.name,
             cpu_seconds_before=cpu_before,
+            run_id=run_id,
         )
         callbacks.append(checkpointer)
     if run.eval_freq > 0:
@@ -227,7 +304,7 @@ def train(
             if stop.signum is not None:
                 saved = checkpointer.save_interrupted() if checkpointer is not None else None
                 raise TrainingInterrupted(stop.signum, saved)
-    model.save(run.model_path)
+    write_with(run.model_path, model.save)
     return model
 
 

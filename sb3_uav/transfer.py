@@ -427,13 +427,13 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     :return: the files written.
     """
     from sb3_uav import plot_data, plots
-    from sb3_uav.benchmark.report import write_csv
+    from sb3_uav.files import write_csv, write_text_atomic, write_with
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / CSV_NAME, out / TABLE_NAME]
-    write_csv(written[0], COLUMNS, list(rows))
-    written[1].write_text(markdown_table(rows), encoding="utf-8")
+    write_csv(written[0], list(rows), COLUMNS)
+    write_text_atomic(written[1], markdown_table(rows))
     figures = {
         out / f"heatmap_{_file_name(method)}.png": plots.plot_transfer_heatmap(
             rows, method, HEATMAP_METRICS
@@ -442,7 +442,7 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     }
     figures[out / LINE_FIGURE] = plots.plot_transfer_lines(rows)
     for path, figure in figures.items():
-        figure.savefig(path, dpi=120)
+        write_with(path, lambda target, figure=figure: figure.savefig(target, dpi=120))
         written.append(path)
     return written
 

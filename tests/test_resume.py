@@ -3,6 +3,7 @@ resume, the env's layout stream, SIGTERM."""
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import shutil
@@ -151,7 +152,8 @@ def test_a_resumed_run_counts_the_cpu_seconds_of_its_earlier_part(copy):
     folder = copy / "models" / "run_checkpoints"
     before = checkpoint_cpu_seconds(folder, "run", 196)
     # Pretend the first part was slower: the resumed checkpoints add to what was recorded.
-    files_of(copy, 196).progress.write_text('{"cpu_seconds": 1000.0}')
+    progress = files_of(copy, 196).progress
+    progress.write_text(json.dumps({**json.loads(progress.read_text()), "cpu_seconds": 1000.0}))
     with pytest.raises(KeyboardInterrupt):
         train(make_run(copy), resume=True, progress_bar=False, extra_callbacks=[InterruptAt(240)])
     newest = steps_of(copy)[-1]

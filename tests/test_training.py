@@ -246,3 +246,70 @@ def test_bad_hyperparams_are_refused_before_anything_is_built(tmp_path, capsys):
     assert exit_info.value.code == 2
     assert "'gama'" in capsys.readouterr().err
     assert not out.parent.exists()
+
+
+# One writer, one run per output ------------------------------------------------------------
+
+
+def test_a_fresh_run_never_replaces_another_run_unless_told(tmp_path):
+    first = small_run(tmp_path, seed=1)
+    train(first, progress_bar=False)
+    record = yaml.safe_load(first.config_path.read_text())
+    second = small_run(tmp_path, seed=2)
+    with pytest.raises(RunSetupError, match=r"already holds a run .*--overwrite"):
+        train(second, progress_bar=False)
+    # Refused before anything was written: the first run is as it was.
+    assert yaml.safe_load(first.config_path.read_text()) == record
+    stale = first.out.parent / f"{first.name}_best.zip"
+    stale.write_bytes(b"an earlier run's best model")
+    train(second, progress_bar=False, overwrite=True)
+    replaced = yaml.safe_load(second.config_path.read_text())
+    assert replaced["seed"] == 2 and replaced["run_id"] != record["run_id"]
+    # Nothing of the first run is left beside the second (its best model is the second's own).
+    assert stale.read_bytes() != b"an earlier run's best model"
+    with pytest.raises(RunSetupError, match="not both"):
+        train(second, resume=True, overwrite=True)
+
+
+def test_a_resume_uses_only_its_own_runs_checkpoints(tmp_path, caplog):
+    first = small_run(tmp_path, seed=1, checkpoint_freq=40)
+    train(first, progress_bar=False)
+    leftovers = sorted(first.checkpoint_dir.iterdir())
+    saved = {path.name: path.read_bytes() for path in leftovers}
+    second = small_run(tmp_path, seed=1, checkpoint_freq=40, timesteps=first.timesteps * 2)
+    with pytest.raises(KeyboardInterrupt):
+        train(second, progress_bar=False, overwrite=True, extra_callbacks=[interrupt_at(20)])
+    # Put the first run's checkpoints back beside the second's record: a resume skips them.
+    for name, data in saved.items():
+        (second.checkpoint_dir / name).write_bytes(data)
+    first_id = json.loads(saved["run_progress_200_steps.json"])["run_id"]
+    train(second, resume=True, progress_bar=False)
+    assert f"run_200_steps.zip: it belongs to run {first_id}, not to this run" in caplog.text
+    assert "resuming from" in caplog.text and "run_16_steps.zip" in caplog.text
+
+
+def test_a_second_writer_to_one_output_is_refused_with_the_first_ones_pid(tmp_path):
+    from sb3_uav.files import OutputLock
+
+    run = small_run(tmp_path)
+    with OutputLock(run.out), pytest.raises(RunSetupError, match=rf"process {os.getpid()}"):
+        train(run, progress_bar=False)
+    # Released: the run trains, and its lock file is gone after.
+    train(run, progress_bar=False)
+    assert not (run.out.parent / f"{run.name}.lock").exists()
+
+
+def test_a_failed_final_write_keeps_the_previous_file_and_leaves_no_temporary(tmp_path):
+    from sb3_uav.files import ResultWriteError, write_with
+
+    target = tmp_path / "NAME.zip"
+    target.write_bytes(b"the previous version")
+
+    def full_disk(path):
+        path.write_bytes(b"half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(ResultWriteError, match=r"NAME\.zip: No space left on device; its previous"):
+        write_with(target, full_disk)
+    assert target.read_bytes() == b"the previous version"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["NAME.zip"]

@@ -403,17 +403,17 @@ def _report(study: Any, folder: Path, args: argparse.Namespace) -> int:
         is_pareto,
         pareto_rows,
         trial_rows,
-        write_csv,
         write_plots,
+        write_rows,
     )
 
     print(f"trials: {_counts(study)}")
-    write_csv(trial_rows(study), folder / "trials.csv")
+    write_rows(trial_rows(study), folder / "trials.csv")
     code = 0
     try:
         if is_pareto(study):
             rows = pareto_rows(study)
-            path = write_csv(rows, folder / "pareto_front.csv")
+            path = write_rows(rows, folder / "pareto_front.csv")
             print(f"Pareto front ({len(rows)} trials, {path}):")
             for row in rows:
                 print(

@@ -291,6 +291,9 @@ class Objective:
         )
         model = train(
             run,
+            # A trial's folder is its own (trial numbers are never reused in a study): files
+            # there are a dead attempt's, never another run's results.
+            overwrite=True,
             progress_bar=False,
             extra_callbacks=[DivergenceGuard(setup.max_loss)],
             on_eval=reporter,

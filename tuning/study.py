@@ -12,7 +12,6 @@ or the Pareto front, CSV tables, the best hyperparameters as a ``sb3-uav train
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import math
 import re
@@ -31,6 +30,7 @@ from optuna.study import MaxTrialsCallback
 from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
+from sb3_uav.files import write_csv, write_text_atomic, write_with
 from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
 from sb3_uav.training import slots_per_env
 
@@ -352,19 +352,12 @@ def state_counts(study: optuna.Study) -> dict[str, int]:
     return counts
 
 
-def write_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
-    """Write ``rows`` (dicts; the union of their keys, first-seen order) as CSV."""
+def write_rows(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """Write ``rows`` (dicts; the union of their keys, first-seen order) as CSV, atomically,
+    with lists and mappings as JSON."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    columns: list[str] = []
-    for row in rows:
-        columns.extend(key for key in row if key not in columns)
-    with path.open("w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: _csv_value(value) for key, value in row.items()})
-    return path
+    return write_csv(path, [{key: _csv_value(value) for key, value in row.items()} for row in rows])
 
 
 def trial_rows(study: optuna.Study) -> list[dict[str, Any]]:
@@ -426,7 +419,7 @@ def export_hyperparams(
         text = _export_header(study, setup, trial, target) + yaml.safe_dump(
             hyperparams, sort_keys=False
         )
-        target.write_text(text, encoding="utf-8")
+        write_text_atomic(target, text)
         written.append(target)
     return written
 
@@ -527,7 +520,9 @@ def write_plots(study: optuna.Study, folder: str | Path) -> tuple[list[Path], li
                 continue
             figure = _figure_of(axes)
             png = folder / f"{name}.png"
-            figure.savefig(png, dpi=120, bbox_inches="tight")
+            write_with(
+                png, lambda path, figure=figure: figure.savefig(path, dpi=120, bbox_inches="tight")
+            )
             plt.close(figure)
             written.append(png)
             if has_plotly:

@@ -56,6 +56,7 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, write_tables
 from sb3_uav.benchmark.runner import read_finished_run, run_job
+from sb3_uav.files import write_text_atomic
 from sb3_uav.tuning.objective import worker_id
 from sb3_uav.tuning.storage import Heartbeat, make_storage
 from sb3_uav.tuning.study import SETUP_ATTR, check_study_name, fail_stale_trials
@@ -287,9 +288,9 @@ def write_grid_outputs(
     ``table.md`` of a grid's run records (:func:`grid_records`) into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "preset.yaml").write_text(
+    write_text_atomic(
+        out / "preset.yaml",
         yaml.safe_dump({"name": preset.name, **preset.to_dict()}, sort_keys=False),
-        encoding="utf-8",
     )
     write_tables(records, preset, out)
     if records:

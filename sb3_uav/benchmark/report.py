@@ -14,7 +14,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,7 @@ from sb3_uav import plot_data, plots
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
-from sb3_uav.files import read_yaml_mapping
+from sb3_uav.files import read_yaml_mapping, write_csv, write_text_atomic, write_with
 
 __all__ = [
     "CURVE_COLUMNS",
@@ -132,25 +131,9 @@ def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Pa
                     "power_w_ci95": point_summary["mean_energy"]["ci95"] * watts,
                 }
             )
-    write_csv(out / "results.csv", RESULT_COLUMNS, results)
-    write_csv(out / "episodes.csv", EPISODE_COLUMNS, episodes)
-    write_csv(out / "curves.csv", CURVE_COLUMNS, curves)
-
-
-def write_csv(path: Path, columns: Sequence[str], rows: list[dict[str, Any]]) -> None:
-    """Write ``rows`` to the CSV file ``path`` (through a temporary file, so a reader never
-    sees half a table).
-
-    :param path: the CSV file.
-    :param columns: the header, in order; every row has these keys.
-    :param rows: the rows.
-    """
-    temporary = path.with_suffix(".csv.tmp")
-    with open(temporary, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(temporary, path)
+    write_csv(out / "results.csv", results, RESULT_COLUMNS)
+    write_csv(out / "episodes.csv", episodes, EPISODE_COLUMNS)
+    write_csv(out / "curves.csv", curves, CURVE_COLUMNS)
 
 
 def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, Any]]:
@@ -269,8 +252,8 @@ def draw(out: str | Path) -> BenchmarkResults:
         hypervolume: plots.plot_hypervolume(loaded.hypervolumes()),
     }
     for name, figure in figures.items():
-        figure.savefig(out / name, dpi=120)
-    (out / "table.md").write_text(markdown_table(loaded), encoding="utf-8")
+        write_with(out / name, lambda path, figure=figure: figure.savefig(path, dpi=120))
+    write_text_atomic(out / "table.md", markdown_table(loaded))
     return loaded
 
 

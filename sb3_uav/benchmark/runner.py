@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import os
 import shutil
 import time
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -29,6 +28,7 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.evaluation import METRICS, evaluate_on_heldout
+from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
 from sb3_uav.registry import get_learner
 
@@ -180,9 +180,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         "curve": curve,
     }
     path = run_path(out, job)
-    temporary = path.with_suffix(".json.tmp")
-    temporary.write_text(json.dumps(record, indent=1), encoding="utf-8")
-    os.replace(temporary, path)
+    write_text_atomic(path, json.dumps(record, indent=1))
     if job.kind == "learner":
         # Replay-buffer checkpoints are large and only serve an unfinished run.
         shutil.rmtree(run.checkpoint_dir, ignore_errors=True)
@@ -204,7 +202,7 @@ def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
         curve_file.unlink()
         return None
     kept = [p for p in _read_curve(curve_file) if p["timesteps"] <= steps]
-    curve_file.write_text("".join(json.dumps(p) + "\n" for p in kept), encoding="utf-8")
+    write_text_atomic(curve_file, "".join(json.dumps(p) + "\n" for p in kept))
     return steps
 
 
@@ -276,9 +274,9 @@ def run_benchmark(
     pending = [job for job in all_jobs if read_finished_run(preset, job, out) is None]
     pending.sort(key=lambda job: -_RELATIVE_COST.get(job.method, 0))
     out.mkdir(parents=True, exist_ok=True)
-    (out / "preset.yaml").write_text(
+    write_text_atomic(
+        out / "preset.yaml",
         yaml.safe_dump({"name": preset.name, **preset.to_dict()}, sort_keys=False),
-        encoding="utf-8",
     )
     failed: dict[str, str] = {}
     bar = tqdm(total=len(pending), desc="benchmark runs", unit="run", disable=not progress_bar)
@@ -329,9 +327,7 @@ def run_benchmark(
     if pending:
         # A call that only reused finished runs adds nothing to the record of the work done.
         invocations = [*read_invocations(out), asdict(summary)]
-        (out / "summary.json").write_text(
-            json.dumps({"invocations": invocations}, indent=1), encoding="utf-8"
-        )
+        write_text_atomic(out / "summary.json", json.dumps({"invocations": invocations}, indent=1))
     records = [
         json.loads(run_path(out, job).read_text(encoding="utf-8"))
         for job in all_jobs
