@@ -6,6 +6,7 @@ episodes and ``eval/...`` for the held-out evaluation, so TensorBoard shows both
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
@@ -13,10 +14,16 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
+from tqdm import tqdm
 
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
+from sb3_uav.evaluation import (
+    EvaluationResult,
+    evaluate_on_heldout,
+    format_mean_ci,
+    format_metric,
+)
 from sb3_uav.files import write_with
 
 EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")
@@ -178,3 +185,65 @@ class StopOnSignal(BaseCallback):
 
     def _on_step(self) -> bool:
         return self.signum is None
+
+
+class EnvStepProgressBar(BaseCallback):
+    """A progress bar in env steps (one env step moves the N UAVs of one env copy once), the
+    console's one unit: SB3's own bar counts its timesteps, whose meaning varies by learner.
+
+    :param total_env_steps: the run's budget in env steps.
+    :param timesteps_per_env_step: SB3 timesteps per env step (``slots_per_env``).
+    """
+
+    def __init__(self, total_env_steps: int, timesteps_per_env_step: int) -> None:
+        super().__init__()
+        self.total_env_steps = total_env_steps
+        self.timesteps_per_env_step = timesteps_per_env_step
+        self.bar: Any = None
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(
+            total=self.total_env_steps,
+            initial=self.num_timesteps // self.timesteps_per_env_step,
+            unit=" env steps",
+            unit_scale=True,
+            dynamic_ncols=True,
+        )
+
+    def _on_step(self) -> bool:
+        done = min(self.num_timesteps // self.timesteps_per_env_step, self.total_env_steps)
+        self.bar.update(done - self.bar.n)
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class EvaluationPrinter:
+    """An ``on_eval`` hook of :func:`sb3_uav.training.train` printing one line per held-out
+    evaluation: env steps, mean AoI and return with their 95% CIs, and the best return so far
+    (above a progress bar, if one is shown).
+
+    :param timesteps_per_env_step: SB3 timesteps per env step (``slots_per_env``).
+    :param print_fn: where the lines go (default: ``tqdm.write``, which keeps a bar intact).
+    """
+
+    def __init__(
+        self, timesteps_per_env_step: int, print_fn: Callable[[str], None] | None = None
+    ) -> None:
+        self.timesteps_per_env_step = timesteps_per_env_step
+        self.print_fn = print_fn or tqdm.write
+        self.best = -math.inf
+
+    def __call__(self, num_timesteps: int, result: EvaluationResult) -> bool:
+        summary = result.summary()
+        value = summary["episode_return"]["mean"]
+        self.best = max(self.best, value)
+        self.print_fn(
+            f"eval at {num_timesteps // self.timesteps_per_env_step:,} env steps: "
+            f"mean AoI {format_mean_ci('mean_aoi', summary['mean_aoi'])}, "
+            f"return {format_mean_ci('episode_return', summary['episode_return'])} "
+            f"(best {format_metric('episode_return', self.best)}; {result.n_episodes} layouts)"
+        )
+        return True

@@ -19,8 +19,8 @@ needs.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -207,11 +207,13 @@ def _print_table(result: EvaluationResult, title: str) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from sb3_uav.evaluation import METRICS
+    from sb3_uav.evaluation import METRICS, format_metric
 
+    # A zero-width space after each "/" lets a long model path wrap between its folders.
+    breakable = title.replace("/", "/\u200b")
     table = Table(
         title=(
-            f"{title}\nheld-out episodes {result.n_episodes}, seed {result.seed}\n"
+            f"{breakable}\nheld-out episodes {result.n_episodes}, seed {result.seed}\n"
             f"{_scenario_lines(result.config)}"
         ),
         caption="± half-width of the 95% Student-t CI",
@@ -220,8 +222,11 @@ def _print_table(result: EvaluationResult, title: str) -> None:
     table.add_column("mean", justify="right")
     table.add_column("± 95% CI", justify="right")
     for name, stats in result.summary().items():
-        half_width = "n/a" if math.isnan(stats["ci95"]) else f"{stats['ci95']:.4g}"
-        table.add_row(METRICS[name], f"{stats['mean']:.4g}", half_width)
+        table.add_row(
+            METRICS[name],
+            format_metric(name, stats["mean"]),
+            f"± {format_metric(name, stats['ci95'])}",
+        )
     Console(file=sys.stdout).print(table)
 
 
@@ -309,6 +314,9 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument(
+        "--quiet", action="store_true", help="print no line per held-out evaluation"
+    )
     add_config_arguments(parser)
     add_message_channel_arguments(
         parser,
@@ -323,6 +331,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     import yaml
 
+    from sb3_uav.callbacks import EvaluationPrinter
     from sb3_uav.registry import load_hyperparams
     from sb3_uav.run import RunSetupError, TrainingRun
     from sb3_uav.training import TrainingInterrupted, slots_per_env, train
@@ -367,6 +376,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             progress_bar=not args.no_progress,
             resume_without_buffer=args.resume_without_buffer,
             overwrite=args.overwrite,
+            on_eval=None if args.quiet else EvaluationPrinter(per_step),
         )
     except RunSetupError as error:
         parser.error(str(error))
@@ -601,8 +611,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     :param argv: the command-line arguments, without the program name.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        # The subcommand's usage, with the closest of its options: argparse would print the
+        # top-level usage for an option only a subcommand can misspell.
+        args._parser.error(unrecognized_message(args._parser, unknown))
     return args._subcommand.run(args, args._parser)
+
+
+def unrecognized_message(parser: argparse.ArgumentParser, unknown: Sequence[str]) -> str:
+    """``unrecognized arguments: ...`` for ``parser``, each unknown option with the closest of
+    the parser's options ("did you mean --n-envs?": underscores and case count little).
+
+    :param parser: the subcommand's parser.
+    :param unknown: the arguments it did not recognise.
+    """
+    options = [option for action in parser._actions for option in action.option_strings]
+    hints = []
+    for argument in unknown:
+        if not argument.startswith("--"):
+            continue
+        name = argument.split("=", 1)[0]
+        normalised = {option.replace("_", "-").lower(): option for option in options}
+        close = difflib.get_close_matches(name.replace("_", "-").lower(), normalised, n=1)
+        if close:
+            hints.append(f"{name}: did you mean {normalised[close[0]]}?")
+    message = f"unrecognized arguments: {' '.join(unknown)}"
+    return message + ("" if not hints else " (" + "; ".join(hints) + ")")
 
 
 if __name__ == "__main__":

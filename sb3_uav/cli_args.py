@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import math
 import sys
 import typing
@@ -168,7 +169,11 @@ def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, An
         parser.error(f"--set expects FIELD=VALUE, got {item!r}")
     types = _config_field_types()
     if name not in types:
-        parser.error(f"--set: unknown UAVAoIConfig field {name!r}; valid fields: {field_names()}")
+        close = difflib.get_close_matches(name, list(types), n=3)
+        hint = f"did you mean {', '.join(close)}? " if close else ""
+        parser.error(
+            f"--set: unknown UAVAoIConfig field {name!r}; {hint}valid fields: {field_names()}"
+        )
     field_type = types[name]
     try:
         return name, field_type(text)

@@ -52,6 +52,28 @@ METRICS: dict[str, str] = {
 }
 """Per-episode metrics of an ``EvaluationResult``: field name -> human-readable label."""
 
+METRIC_DECIMALS: dict[str, int] = {
+    "mean_aoi": 3,
+    "mean_energy": 3,
+    "collisions": 2,
+    "episode_return": 1,
+    "served": 2,
+}
+"""Decimals each metric is shown with (tables, training's evaluation lines): fixed per metric,
+never scientific notation."""
+
+
+def format_metric(name: str, value: float) -> str:
+    """``value`` of metric ``name`` with its fixed decimals (:data:`METRIC_DECIMALS`)."""
+    if math.isnan(value):
+        return "n/a"
+    return f"{value:.{METRIC_DECIMALS.get(name, 3)}f}"
+
+
+def format_mean_ci(name: str, stats: dict[str, float]) -> str:
+    """``mean ± ci95`` of metric ``name`` (a :meth:`EvaluationResult.summary` entry)."""
+    return f"{format_metric(name, stats['mean'])} ± {format_metric(name, stats['ci95'])}"
+
 
 class PredictsActions(Protocol):
     """Anything with Stable-Baselines3's ``predict``: a heuristic or a trained model."""

@@ -26,7 +26,12 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_uav.callbacks import StopOnSignal, UAVEvalCallback, UAVMetricsCallback
+from sb3_uav.callbacks import (
+    EnvStepProgressBar,
+    StopOnSignal,
+    UAVEvalCallback,
+    UAVMetricsCallback,
+)
 from sb3_uav.checkpoints import (
     RUN_ID_KEY,
     SafeCheckpointCallback,
@@ -145,7 +150,7 @@ def train(
 
     :param run: what to train.
     :param resume: continue from ``run.checkpoint_dir``'s newest checkpoint that loads.
-    :param progress_bar: show SB3's progress bar.
+    :param progress_bar: show a progress bar in env steps.
     :param extra_callbacks: more callbacks (e.g. an Optuna pruning one).
     :param on_eval: the held-out evaluation's ``on_result`` hook, called with
         ``(num_timesteps, result)`` after each evaluation; returning False stops training
@@ -285,6 +290,9 @@ def _train_locked(
                 on_result=on_eval,
             )
         )
+    if progress_bar:
+        per_step = slots_per_env(run.learner, run.config)
+        callbacks.append(EnvStepProgressBar(run.timesteps // per_step, per_step))
     callbacks.extend(extra_callbacks or [])
     remaining = run.timesteps - model.num_timesteps
     if remaining > 0:
@@ -293,7 +301,7 @@ def _train_locked(
                 model.learn(
                     remaining,
                     callback=CallbackList(callbacks),
-                    progress_bar=progress_bar,
+                    progress_bar=False,
                     reset_num_timesteps=resumed is None,
                     tb_log_name=run.name,
                 )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import yaml
@@ -147,3 +148,39 @@ def fast_hyperparams(folder):
     path = folder / "fast.yaml"
     path.write_text(yaml.safe_dump({"learning_starts": 10, "batch_size": 8, "buffer_size": 500}))
     return path
+
+
+def test_a_misspelt_option_gets_the_subcommands_usage_and_the_closest_option(capsys):
+    message = usage_error(capsys, ["train", "--algo", "cadtc", "--n_envs", "4", "--out", "m"])
+    assert message.startswith("usage: sb3-uav train")
+    assert "unrecognized arguments: --n_envs 4 (--n_envs: did you mean --n-envs?)" in message
+    scenario = usage_error(capsys, ["evaluate", "--policy", "greedy", "--set", "num_uav=3"])
+    assert "unknown UAVAoIConfig field 'num_uav'; did you mean num_uavs?" in scenario
+
+
+def test_the_evaluation_table_has_fixed_decimals_and_no_scientific_notation(capsys):
+    assert cli.main(["evaluate", "--policy", "greedy", "--episodes", "3"]) == 0
+    table = capsys.readouterr().out
+    assert "e-" not in table and "e+" not in table
+    # energy: 3 decimals; return: 1; collisions and uploads: 2.
+    assert re.search(r"mean energy \(C/C_max\) +│ +1\.000 │ +± 0\.000", table)
+    assert re.search(r"return +│ +-\d+\.\d │ +± \d+\.\d │", table)
+    assert re.search(r"uploads served +│ +\d+\.\d\d │", table)
+
+
+def test_training_prints_one_line_per_evaluation_unless_quiet(tmp_path, capsys):
+    argv = [
+        "train", "--algo", "ddpg", "--env-steps", "40", "--eval-freq", "20", "--eval-episodes",
+        "2", "--n-envs", "2", "--no-progress", "--set", "num_uavs=2", "--set", "num_sensors=3",
+        "--set", "episode_length=5", "--hyperparams", str(fast_hyperparams(tmp_path)),
+    ]  # fmt: skip
+    assert cli.main([*argv, "--out", str(tmp_path / "a")]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("eval at")]
+    assert len(lines) == 2 and lines[0].startswith("eval at 20 env steps: mean AoI ")
+    assert re.fullmatch(
+        r"eval at 40 env steps: mean AoI \d+\.\d{3} ± \d+\.\d{3}, return -\d+\.\d ± \d+\.\d "
+        r"\(best -\d+\.\d; 2 layouts\)",
+        lines[1],
+    )
+    assert cli.main([*argv, "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    assert "eval at" not in capsys.readouterr().out
