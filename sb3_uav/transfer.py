@@ -29,7 +29,7 @@ import argparse
 import math
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -137,12 +137,14 @@ def parse_counts(text: str, what: str) -> tuple[int, ...]:
     return tuple(sorted(set(counts)))
 
 
-def parse_area_scale(text: str | None, num_uavs: Sequence[int]) -> str | tuple[float, ...]:
-    """``--area-scale``: ``"none"`` (the default), ``"sqrt"`` or one factor per team size.
+def parse_area_scale(text: str | None, num_uavs_text: str) -> str | dict[int, float]:
+    """``--area-scale``: ``"none"`` (the default), ``"sqrt"`` or one factor per team size, in
+    the order ``--num-uavs`` gives them (``--num-uavs 8,3 --area-scale 2,1``: N = 8 gets 2).
 
     :param text: the argument (``None``: ``"none"``).
-    :param num_uavs: the team sizes of the grid, as :func:`parse_counts` gives them.
-    :raises ValueError: neither word nor a list of positive numbers, one per team size.
+    :param num_uavs_text: the ``--num-uavs`` argument as given.
+    :raises ValueError: neither word nor a list of positive numbers, one per team size (a team
+        size given twice is refused with factors: which one would it take?).
     """
     if text is None or text.strip() in ("none", "sqrt"):
         return "none" if text is None else text.strip()
@@ -153,32 +155,36 @@ def parse_area_scale(text: str | None, num_uavs: Sequence[int]) -> str | tuple[f
         raise ValueError(
             f"--area-scale: expected none, sqrt or comma-separated factors, got {text!r}"
         ) from None
-    if len(factors) != len(num_uavs):
+    parse_counts(num_uavs_text, "--num-uavs")  # checked: integers >= 1
+    given = [int(item) for item in num_uavs_text.split(",") if item.strip()]
+    if len(factors) != len(given):
         raise ValueError(
-            f"--area-scale: {len(factors)} factors for {len(num_uavs)} team sizes "
-            f"{list(num_uavs)}: give one per team size, in increasing N"
+            f"--area-scale: {len(factors)} factors for {len(given)} team sizes {given}: give "
+            "one per --num-uavs entry, in its order"
         )
+    if len(set(given)) != len(given):
+        raise ValueError(f"--area-scale: --num-uavs {given} names a team size twice")
     if not all(math.isfinite(f) and f > 0 for f in factors):
         raise ValueError(f"--area-scale: every factor must be a number > 0, got {text!r}")
-    return factors
+    return dict(zip(given, factors, strict=True))
 
 
 def area_sides(
-    base: UAVAoIConfig, num_uavs: Sequence[int], area_scale: str | Sequence[float] = "none"
+    base: UAVAoIConfig, num_uavs: Sequence[int], area_scale: str | Mapping[int, float] = "none"
 ) -> dict[int, float]:
     """The area's side (m) at each team size.
 
     :param base: the scenario (its ``area_size_m`` and ``num_uavs`` are the reference).
     :param num_uavs: the team sizes.
     :param area_scale: ``"none"`` (the base side everywhere), ``"sqrt"`` (side x
-        ``sqrt(N / base.num_uavs)``: the area per UAV of the base scenario) or one factor per
-        team size, in the order of ``num_uavs``.
+        ``sqrt(N / base.num_uavs)``: the area per UAV of the base scenario) or each team
+        size's factor.
     """
     if area_scale == "none":
         return {n: base.area_size_m for n in num_uavs}
     if area_scale == "sqrt":
         return {n: base.area_size_m * math.sqrt(n / base.num_uavs) for n in num_uavs}
-    return {n: base.area_size_m * float(f) for n, f in zip(num_uavs, area_scale, strict=True)}
+    return {n: base.area_size_m * float(area_scale[n]) for n in num_uavs}
 
 
 def density_sensors(num_uavs: int, sensors_per_uav: float) -> int:
@@ -247,7 +253,7 @@ def run_transfer(
     base: UAVAoIConfig,
     num_uavs: Sequence[int],
     num_sensors: Sequence[int],
-    area_scale: str | Sequence[float] = "none",
+    area_scale: str | Mapping[int, float] = "none",
     sensors_per_uav: float | None = None,
     n_episodes: int = 100,
     seed: int = 0,
@@ -465,7 +471,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     try:
         num_uavs = parse_counts(args.num_uavs, "--num-uavs")
         num_sensors = parse_counts(args.num_sensors, "--num-sensors")
-        area_scale = parse_area_scale(args.area_scale, num_uavs)
+        area_scale = parse_area_scale(args.area_scale, args.num_uavs)
         names = [] if args.heuristics.strip() == "none" else args.heuristics.split(",")
         heuristics = [name.strip() for name in names if name.strip()]
         if args.sensors_per_uav is not None and not args.sensors_per_uav > 0:
@@ -491,6 +497,14 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         parser.error(str(error))
     for note in notes:
         print(f"note: {note}")
+    added = sorted({(row["num_uavs"], row["num_sensors"]) for row in rows if not row["in_grid"]})
+    if added:
+        density = args.sensors_per_uav or base.num_sensors / base.num_uavs
+        print(
+            f"note: {len(added)} points beyond the --num-uavs x --num-sensors grid lie on the "
+            f"density line (K = round({density:g} N), --sensors-per-uav): "
+            + ", ".join(f"N={n}, K={k}" for n, k in added)
+        )
     written = write_report(rows, args.out)
     print(f"evaluated {len(methods)} methods at {len(rows) // len(methods)} points: ", end="")
     print(", ".join(str(path) for path in written))

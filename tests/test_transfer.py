@@ -30,19 +30,23 @@ def test_counts_area_scale_and_points():
             parse_counts(text, "--num-uavs")
     with pytest.raises(ValueError, match="must be >= 1, got 0"):
         parse_counts("0,2", "--num-uavs")
-    assert parse_area_scale(None, (2, 3)) == "none"
-    assert parse_area_scale("1, 1.5", (2, 3)) == (1.0, 1.5)
+    assert parse_area_scale(None, "2,3") == "none"
+    assert parse_area_scale("1, 1.5", "2,3") == {2: 1.0, 3: 1.5}
+    # The factors follow the order --num-uavs gives, not the sorted grid.
+    assert parse_area_scale("2,1", "8,3") == {8: 2.0, 3: 1.0}
     with pytest.raises(ValueError, match="3 factors for 2 team sizes"):
-        parse_area_scale("1,2,3", (2, 3))
+        parse_area_scale("1,2,3", "2,3")
+    with pytest.raises(ValueError, match="names a team size twice"):
+        parse_area_scale("1,2", "3,3")
     with pytest.raises(ValueError, match="> 0"):
-        parse_area_scale("1,-2", (2, 3))
+        parse_area_scale("1,-2", "2,3")
     with pytest.raises(ValueError, match="none, sqrt or"):
-        parse_area_scale("square", (2, 3))
+        parse_area_scale("square", "2,3")
     base = UAVAoIConfig()  # 200 m, N = 5
     assert area_sides(base, (5, 8)) == {5: 200.0, 8: 200.0}
     sides = area_sides(base, (5, 20), "sqrt")
     assert sides[5] == 200.0 and math.isclose(sides[20], 400.0)
-    assert area_sides(base, (5, 8), (1.0, 2.0)) == {5: 200.0, 8: 400.0}
+    assert area_sides(base, (5, 8), {5: 1.0, 8: 2.0}) == {5: 200.0, 8: 400.0}
     # The grid, and the density line K = round(2 N) through it.
     assert transfer_points((2, 3), (4, 10), 2.0) == [
         (2, 4, True, True),
@@ -166,3 +170,19 @@ def test_evaluate_notices_a_transfer_of_a_cadtc_model(tmp_path, capsys):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "a CADTC policy reads the joint view" in err and "observed_uavs=2 (here 1)" in err
+
+
+def test_area_factors_follow_the_order_given_and_added_points_are_named(tmp_path, capsys):
+    from sb3_uav import cli
+
+    argv = [
+        "transfer", "--heuristics", "greedy", "--num-uavs", "8,3", "--num-sensors", "6",
+        "--area-scale", "2,1", "--episodes", "1", "--no-progress", "--out", str(tmp_path),
+    ]  # fmt: skip
+    assert cli.main(argv) == 0
+    with open(tmp_path / "transfer.csv", newline="") as handle:
+        sides = {int(r["num_uavs"]): float(r["area_size_m"]) for r in csv.DictReader(handle)}
+    assert sides == {3: 200.0, 8: 400.0}
+    assert "lie on the density line (K = round(2 N), --sensors-per-uav): N=8, K=16" in (
+        capsys.readouterr().out
+    )
