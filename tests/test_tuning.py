@@ -584,3 +584,29 @@ def test_the_study_opens_in_optuna_dashboard(tmp_path):
     details = get(f"/api/studies/{summary['study_id']}")
     assert len(details["trials"]) == 2
     assert statuses == ["200 OK", "200 OK"]
+
+
+def test_sigterm_in_a_trials_final_evaluation_fails_the_trial_and_exits_143(
+    tmp_path, monkeypatch, capsys
+):
+    import signal
+
+    import sb3_uav.tuning.objective as objective
+
+    def terminated(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        raise AssertionError("SIGTERM did not interrupt the evaluation")
+
+    monkeypatch.setattr(objective, "evaluate_on_heldout", terminated)
+    storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    argv = [
+        "tune", "--algo", "ddpg", "--n-trials", "2", "--env-steps", "16", "--n-envs", "2",
+        "--eval-freq", "0", "--eval-episodes", "1", "--storage", storage, "--no-plots",
+        "--log-dir", str(tmp_path / "runs"), *SCENARIO_ARGS,
+    ]  # fmt: skip
+    assert cli.main(argv) == 128 + signal.SIGTERM
+    assert "interrupted: rerun the same command" in capsys.readouterr().out
+    study = optuna.load_study(study_name="ddpg-single", storage=storage)
+    (trial,) = study.trials
+    assert trial.state == TrialState.FAIL
+    assert trial.user_attrs["fail_reason"] == "interrupted by SIGTERM"

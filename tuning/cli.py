@@ -309,6 +309,10 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             print("--cleanup: this storage keeps no heartbeat: dead workers cannot be told")
         print(f"trials: {_counts(study)}")
         return 0
+    # SIGTERM anywhere in the study (a trial's training installs its own handler, which
+    # checkpoints first) ends the running trial as FAIL with the reason, and the call with
+    # 128 + 15, as Ctrl-C does with 130: no traceback.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         run_study(
             study,
@@ -321,8 +325,22 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except KeyboardInterrupt as interrupt:
         print(f"interrupted: rerun the same command to resume study {study_name!r}")
         return 128 + getattr(interrupt, "signum", signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     clean_up()
     return _report(study, folder, args)
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """SIGTERM outside a trial's training (e.g. in its final evaluation)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise StudyInterrupted(signum)
 
 
 def _enqueue(study: Any, setup: Any, path: Path) -> str:

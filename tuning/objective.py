@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import socket
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -241,6 +242,11 @@ class Objective:
         try:
             for index, seed in enumerate(setup.seeds):
                 summaries.append(self._train_seed(trial, index, seed, hyperparams, config, folder))
+        except KeyboardInterrupt as interrupt:
+            # Optuna fails the trial and re-raises: say why in the trial itself.
+            signum = getattr(interrupt, "signum", signal.SIGINT)
+            trial.set_user_attr("fail_reason", f"interrupted by {signal.Signals(signum).name}")
+            raise
         except TrialDiverged as error:
             # A failed trial, not an error of the study: one log line, no traceback, and a
             # NaN value, which Optuna records as a failed trial.
