@@ -97,7 +97,11 @@ def check_seed(seed: Any, name: str = "seed") -> int | None:
 
 
 def check_finite_float(
-    value: Any, name: str, low: float | None = None, high: float | None = None
+    value: Any,
+    name: str,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
 ) -> float:
     """``value`` as a Python float, checked to be a finite real number in ``[low, high]``.
 
@@ -105,12 +109,14 @@ def check_finite_float(
     :param name: the argument's name, to start the message.
     :param low: the smallest value allowed (None: no bound).
     :param high: the largest value allowed (None: no bound).
+    :param low_open: ``low`` itself is not allowed (``> low``).
     :raises ValueError: not a finite real number, or outside the bounds.
     """
+    above = ">" if low_open else ">="
     bounds = (
-        f" in [{low}, {high}]"
+        f" in {'(' if low_open else '['}{low}, {high}]"
         if low is not None and high is not None
-        else (f" >= {low}" if low is not None else (f" <= {high}" if high is not None else ""))
+        else (f" {above} {low}" if low is not None else (f" <= {high}" if high is not None else ""))
     )
     what = f"{name} must be a finite number{bounds}"
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
@@ -118,7 +124,8 @@ def check_finite_float(
     number = float(value)
     if not np.isfinite(number):
         raise ValueError(f"{what}, got {number}")
-    if (low is not None and number < low) or (high is not None and number > high):
+    below = low is not None and (number <= low if low_open else number < low)
+    if below or (high is not None and number > high):
         raise ValueError(f"{what}, got {number}")
     return number
 

@@ -13,6 +13,7 @@ from types import FrameType
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
@@ -246,4 +247,56 @@ class EvaluationPrinter:
             f"return {format_mean_ci('episode_return', summary['episode_return'])} "
             f"(best {format_metric('episode_return', self.best)}; {result.n_episodes} layouts)"
         )
+        return True
+
+
+DEFAULT_MAX_LOSS = 1e10
+"""A loss above this counts as diverged. Losses of converging runs stay far below it: the
+reward is at most a few hundred per slot here, so ``|Q| <= max|r| / (1 - gamma)``."""
+
+
+class TrainingDiverged(RuntimeError):
+    """Training diverged (the message says how): it stops at once and writes no model."""
+
+
+class DivergenceGuard(BaseCallback):
+    """Raises :class:`TrainingDiverged` once training diverges, before a NaN reaches the env.
+
+    Checked at the start of every rollout after new gradient steps: the last recorded
+    ``train/*_loss`` values (non-finite or above ``max_loss``) and the actor's parameters
+    (non-finite), so the NaN actions of a broken actor are never stepped.
+
+    :param max_loss: the largest absolute loss accepted.
+    """
+
+    LOSS_KEYS = ("train/critic_loss", "train/actor_loss")
+
+    def __init__(self, max_loss: float = DEFAULT_MAX_LOSS) -> None:
+        super().__init__()
+        self.max_loss = max_loss
+        self._checked_updates = -1
+
+    def _on_rollout_start(self) -> None:
+        updates = getattr(self.model, "_n_updates", 0)
+        if updates == self._checked_updates:
+            return
+        self._checked_updates = updates
+        for key in self.LOSS_KEYS:
+            value = self.logger.name_to_value.get(key)
+            if value is not None and not abs(float(value)) <= self.max_loss:
+                raise TrainingDiverged(
+                    f"{key} = {float(value):.6g} after {self.num_timesteps} timesteps "
+                    f"(limit {self.max_loss:.3g}) with learning_rate = "
+                    f"{getattr(self.model, 'learning_rate', '?')}: lower it"
+                )
+        actor = getattr(self.model, "actor", None)
+        if actor is None:
+            actor = self.model.policy
+        parameters = th.nn.utils.parameters_to_vector(actor.parameters())
+        if not bool(th.isfinite(parameters).all()):
+            raise TrainingDiverged(
+                f"non-finite actor parameters after {self.num_timesteps} timesteps"
+            )
+
+    def _on_step(self) -> bool:
         return True

@@ -331,7 +331,9 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     import yaml
 
-    from sb3_uav.callbacks import EvaluationPrinter
+    from sb3_uav.callbacks import EvaluationPrinter, TrainingDiverged
+    from sb3_uav.files import ResultWriteError
+    from sb3_uav.imitation import ImitationDiverged
     from sb3_uav.registry import load_hyperparams
     from sb3_uav.run import RunSetupError, TrainingRun
     from sb3_uav.training import TrainingInterrupted, slots_per_env, train
@@ -380,6 +382,9 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         )
     except RunSetupError as error:
         parser.error(str(error))
+    except (TrainingDiverged, ImitationDiverged, ResultWriteError) as error:
+        print(f"sb3-uav train: error: {error}", file=sys.stderr)
+        return 1
     except TrainingInterrupted as interrupt:
         name = signal.Signals(interrupt.signum).name
         if interrupt.checkpoint is None:

@@ -37,6 +37,7 @@ a benchmark preset's ``hyperparams``, or ``make_model(..., imitation={...})``), 
 from __future__ import annotations
 
 import collections
+import math
 import time
 from dataclasses import asdict, dataclass, fields
 from typing import Any
@@ -49,7 +50,11 @@ from tqdm.auto import tqdm
 
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
+from sb3_uav.envs.validation import (
+    check_finite_float,
+    check_non_negative_int,
+    check_positive_int,
+)
 from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, sees_state
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 
@@ -94,25 +99,16 @@ class ImitationSpec:
             raise ValueError(f"imitation.teacher must be one of {choices}, got {self.teacher!r}")
         for name in ("episodes", "gradient_steps", "batch_size"):
             check_positive_int(getattr(self, name), f"imitation.{name}")
-        if not np.isfinite(self.learning_rate) or self.learning_rate <= 0:
-            raise ValueError(
-                f"imitation.learning_rate must be a finite number > 0, got {self.learning_rate!r}"
-            )
+        check_finite_float(self.learning_rate, "imitation.learning_rate", low=0.0, low_open=True)
         check_non_negative_int(self.critic_warmup_episodes, "imitation.critic_warmup_episodes")
-        if self.bc_alpha is not None and (
-            isinstance(self.bc_alpha, bool)
-            or not isinstance(self.bc_alpha, int | float)
-            or not np.isfinite(self.bc_alpha)
-            or self.bc_alpha <= 0
-        ):
-            raise ValueError(
-                f"imitation.bc_alpha must be a finite number > 0 or null, got {self.bc_alpha!r}"
-            )
-        if not np.isfinite(self.exploration_sigma) or self.exploration_sigma < 0:
-            raise ValueError(
-                "imitation.exploration_sigma must be a finite number >= 0, got "
-                f"{self.exploration_sigma!r}"
-            )
+        if self.bc_alpha is not None:
+            try:
+                check_finite_float(self.bc_alpha, "imitation.bc_alpha", low=0.0, low_open=True)
+            except ValueError:
+                raise ValueError(
+                    f"imitation.bc_alpha must be a finite number > 0 or null, got {self.bc_alpha!r}"
+                ) from None
+        check_finite_float(self.exploration_sigma, "imitation.exploration_sigma", low=0.0)
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> ImitationSpec:
@@ -207,6 +203,10 @@ def collect_demonstrations(
     )
 
 
+class ImitationDiverged(ValueError):
+    """The behaviour-cloning fit diverged (its loss is not finite): nothing is trained on."""
+
+
 def pretrain_actor(
     model: OffPolicyAlgorithm,
     config: UAVAoIConfig,
@@ -252,6 +252,12 @@ def pretrain_actor(
         loss.backward()
         optimizer.step()
         recent.append(loss.item())
+        if not math.isfinite(recent[-1]):
+            # Stop at once: a diverged actor must never reach TD training or a saved model.
+            raise ImitationDiverged(
+                f"the imitation fit diverged (MSE {recent[-1]} after {len(recent)} updates) "
+                f"with imitation.learning_rate = {spec.learning_rate:g}: lower it"
+            )
     model.policy.set_training_mode(False)
     target.load_state_dict(actor.state_dict())
     return ImitationResult(

@@ -21,14 +21,17 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import torch as th
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.callbacks import (
+    DivergenceGuard,
     EnvStepProgressBar,
     StopOnSignal,
+    TrainingDiverged,
     UAVEvalCallback,
     UAVMetricsCallback,
 )
@@ -290,6 +293,9 @@ def _train_locked(
                 on_result=on_eval,
             )
         )
+    if not any(isinstance(callback, DivergenceGuard) for callback in extra_callbacks or []):
+        # Every run stops at the first non-finite loss or parameter: no diverged model is saved.
+        callbacks.append(DivergenceGuard())
     if progress_bar:
         per_step = slots_per_env(run.learner, run.config)
         callbacks.append(EnvStepProgressBar(run.timesteps // per_step, per_step))
@@ -312,8 +318,26 @@ def _train_locked(
             if stop.signum is not None:
                 saved = checkpointer.save_interrupted() if checkpointer is not None else None
                 raise TrainingInterrupted(stop.signum, saved)
+    check_finite_parameters(model, run.name)
     write_with(run.model_path, model.save)
     return model
+
+
+def check_finite_parameters(model: BaseAlgorithm, name: str) -> None:
+    """TrainingDiverged unless every tensor of ``model``'s policy is finite (checked before a
+    model file is written).
+
+    :param model: the trained model.
+    :param name: the run's name, for the message.
+    """
+    broken = [
+        key for key, tensor in model.policy.state_dict().items() if not th.isfinite(tensor).all()
+    ]
+    if broken:
+        raise TrainingDiverged(
+            f"{name}: {len(broken)} of {len(model.policy.state_dict())} policy tensors are not "
+            f"finite (e.g. {broken[0]}): the model is not saved; lower the learning rate"
+        )
 
 
 def check_output_folders(run: TrainingRun) -> None:

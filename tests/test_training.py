@@ -313,3 +313,38 @@ def test_a_failed_final_write_keeps_the_previous_file_and_leaves_no_temporary(tm
         write_with(target, full_disk)
     assert target.read_bytes() == b"the previous version"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["NAME.zip"]
+
+
+# No non-finite model is ever saved -------------------------------------------------------
+
+
+def test_a_diverged_imitation_fit_stops_at_once_and_writes_no_model(tmp_path):
+    from sb3_uav.imitation import ImitationDiverged
+
+    imitation = {"teacher": "greedy", "learning_rate": 1e30, "episodes": 2, "batch_size": 16}
+    run = small_run(tmp_path, hyperparams={**FAST, "imitation": imitation})
+    with pytest.raises(ImitationDiverged, match=r"imitation\.learning_rate = 1e\+30: lower it"):
+        train(run, progress_bar=False)
+    assert not run.model_path.exists()
+
+
+def test_diverged_td_training_stops_with_the_setting_and_writes_no_model(tmp_path, capsys):
+    run = small_run(tmp_path, hyperparams={**FAST, "learning_rate": 1e30}, checkpoint_freq=None)
+    from sb3_uav.callbacks import TrainingDiverged
+
+    with pytest.raises(TrainingDiverged, match="learning_rate = 1e"):
+        train(run, progress_bar=False)
+    assert not run.model_path.exists()
+    assert not (run.out.parent / f"{run.name}_best.zip").exists()
+    hyperparams = tmp_path / "diverging.yaml"
+    hyperparams.write_text(yaml.safe_dump({**FAST, "learning_rate": 1e30}))
+    argv = [
+        "train", "--algo", "ddpg", "--env-steps", "100", "--n-envs", "2", "--eval-freq", "0",
+        "--hyperparams", str(hyperparams), "--out", str(tmp_path / "cli" / "run"),
+        "--no-progress", "--set", "num_uavs=2", "--set", "num_sensors=3",
+        "--set", "episode_length=5",
+    ]  # fmt: skip
+    assert cli.main(argv) == 1
+    error = capsys.readouterr().err
+    assert error.startswith("sb3-uav train: error: train/") and "Traceback" not in error
+    assert not (tmp_path / "cli" / "run.zip").exists()

@@ -19,7 +19,7 @@ import yaml
 from optuna.trial import TrialState
 from sb3_uav.envs import UAVAoIConfig
 from sb3_uav.tuning import PRUNERS, SAMPLERS
-from sb3_uav.tuning.objective import DivergenceGuard, Objective, TuningSetup
+from sb3_uav.tuning.objective import Objective, TuningSetup
 from sb3_uav.tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
 from sb3_uav.tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage, normalise_url
 from sb3_uav.tuning.study import (
@@ -34,6 +34,7 @@ from sb3_uav.tuning.study import (
 )
 
 from sb3_uav import cli
+from sb3_uav.callbacks import DivergenceGuard, TrainingDiverged
 from sb3_uav.learners import sb3_kwargs
 from sb3_uav.registry import LEARNERS, default_hyperparams, load_hyperparams, merge_hyperparams
 from sb3_uav.run import TrainingRun
@@ -307,11 +308,11 @@ def test_divergence_guard_stops_on_a_huge_loss():
 
     guard = DivergenceGuard(max_loss=1e10)
     guard.init_callback(Model())
-    with pytest.raises(sb3_uav.tuning.objective.TrialDiverged, match="critic_loss = 3e"):
+    with pytest.raises(TrainingDiverged, match="critic_loss = 3e"):
         guard.on_rollout_start()
     Logger.name_to_value = {"train/critic_loss": float("nan")}
     Model._n_updates = 2
-    with pytest.raises(sb3_uav.tuning.objective.TrialDiverged, match="critic_loss = nan"):
+    with pytest.raises(TrainingDiverged, match="critic_loss = nan"):
         guard.on_rollout_start()
 
 

@@ -29,11 +29,10 @@ from typing import Any
 
 import numpy as np
 import optuna
-import torch as th
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
-from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
@@ -47,14 +46,6 @@ PARETO_TARGETS = ("mean_aoi", "mean_energy")
 """The evaluation metrics a Pareto study minimises, in the order of its objective values."""
 
 _logger = optuna.logging.get_logger(__name__)
-
-DEFAULT_MAX_LOSS = 1e10
-"""A loss above this counts as diverged. Losses of converging runs stay far below it: the
-reward is at most a few hundred per slot here, so ``|Q| <= max|r| / (1 - gamma)``."""
-
-
-class TrialDiverged(Exception):
-    """A trial's training diverged (the message says how); the objective fails the trial."""
 
 
 @dataclass
@@ -168,46 +159,6 @@ class TuningSetup:
         return merge_hyperparams(sampled, self.hyperparams), self.config.replace(**scenario)
 
 
-class DivergenceGuard(BaseCallback):
-    """Raises :class:`TrialDiverged` once training diverges, before a NaN reaches the env.
-
-    Checked at the start of every rollout after new gradient steps: the last recorded
-    ``train/*_loss`` values (non-finite or above ``max_loss``) and the actor's parameters
-    (non-finite), so the NaN actions of a broken actor are never stepped.
-
-    :param max_loss: the largest absolute loss accepted.
-    """
-
-    LOSS_KEYS = ("train/critic_loss", "train/actor_loss")
-
-    def __init__(self, max_loss: float = DEFAULT_MAX_LOSS) -> None:
-        super().__init__()
-        self.max_loss = max_loss
-        self._checked_updates = -1
-
-    def _on_rollout_start(self) -> None:
-        updates = getattr(self.model, "_n_updates", 0)
-        if updates == self._checked_updates:
-            return
-        self._checked_updates = updates
-        for key in self.LOSS_KEYS:
-            value = self.logger.name_to_value.get(key)
-            if value is not None and not abs(float(value)) <= self.max_loss:
-                raise TrialDiverged(
-                    f"{key} = {float(value):.6g} after {self.num_timesteps} timesteps "
-                    f"(limit {self.max_loss:.3g})"
-                )
-        actor = getattr(self.model, "actor", None)
-        if actor is None:
-            actor = self.model.policy
-        parameters = th.nn.utils.parameters_to_vector(actor.parameters())
-        if not bool(th.isfinite(parameters).all()):
-            raise TrialDiverged(f"non-finite actor parameters after {self.num_timesteps} timesteps")
-
-    def _on_step(self) -> bool:
-        return True
-
-
 def worker_id() -> str:
     """``host:pid`` of this process, stored in every trial it runs."""
     return f"{socket.gethostname()}:{os.getpid()}"
@@ -247,7 +198,7 @@ class Objective:
             signum = getattr(interrupt, "signum", signal.SIGINT)
             trial.set_user_attr("fail_reason", f"interrupted by {signal.Signals(signum).name}")
             raise
-        except TrialDiverged as error:
+        except TrainingDiverged as error:
             # A failed trial, not an error of the study: one log line, no traceback, and a
             # NaN value, which Optuna records as a failed trial.
             trial.set_user_attr("fail_reason", f"diverged: {error}")
@@ -352,9 +303,9 @@ class _Reporter:
         return True
 
     def raise_if_stopped(self) -> None:
-        """Raise TrialDiverged or TrialPruned if an evaluation stopped the run."""
+        """Raise TrainingDiverged or TrialPruned if an evaluation stopped the run."""
         if self.diverged is not None:
-            raise TrialDiverged(self.diverged)
+            raise TrainingDiverged(self.diverged)
         if self.pruned is not None:
             self.trial.set_user_attr("pruned_reason", self.pruned)
             raise optuna.TrialPruned(self.pruned)
