@@ -101,6 +101,11 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --json, also each metric's per-episode values (default: the summary only)",
     )
+    parser.add_argument(
+        "--no-bound",
+        action="store_true",
+        help="skip the AoI lower bound (a MILP; skipped anyway beyond 200-slot episodes)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
     add_message_channel_arguments(
@@ -112,7 +117,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
-    from sb3_uav.planner import ORACLE_NOTE, aoi_lower_bound
+    from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, ORACLE_NOTE, aoi_lower_bound
 
     notes: list[str] = []
     trained_config = None
@@ -177,20 +182,33 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         progress_bar=not args.no_progress,
         message_channel=channel,
     )
-    bound = aoi_lower_bound(config)
+    bound = None
+    if args.no_bound:
+        pass
+    elif config.episode_length > BOUND_MAX_EPISODE_LENGTH:
+        # The exact bound is a MILP of O(T^2) variables (docs/performance.md): minutes at
+        # T = 1,000 for an evaluation of seconds.
+        notes.append(
+            f"the AoI lower bound is skipped for episode_length {config.episode_length} > "
+            f"{BOUND_MAX_EPISODE_LENGTH} (its MILP grows as T^2 variables); --no-bound skips it "
+            "always"
+        )
+    else:
+        bound = aoi_lower_bound(config)
     if args.json:
         output = {
             **description,
             **result.to_dict(episodes=args.per_episode),
             "notes": notes,
-            "lower_bound": bound.to_dict(),
+            "lower_bound": None if bound is None else bound.to_dict(),
         }
         print(json.dumps(output, indent=2))
     else:
         for note in notes:
             print(f"note: {note}")
         _print_table(result, title=label)
-        print(bound.describe())
+        if bound is not None:
+            print(bound.describe())
     return 0
 
 

@@ -390,6 +390,11 @@ def completion_capacity(config: UAVAoIConfig) -> np.ndarray:
     return np.floor(per_slot * slots * (1.0 + _ROUNDING_SLACK)).astype(np.int64)
 
 
+BOUND_MAX_EPISODE_LENGTH = 200
+"""``sb3-uav evaluate`` computes :func:`aoi_lower_bound` up to this episode length (about
+1.5 s at T = 200; the MILP has O(T^2) variables) and skips it with a note beyond."""
+
+
 def aoi_lower_bound(config: UAVAoIConfig | None = None) -> AoILowerBound:
     """The least episode-mean AoI any policy can reach, and the return bound that follows.
 

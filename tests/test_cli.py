@@ -184,3 +184,15 @@ def test_training_prints_one_line_per_evaluation_unless_quiet(tmp_path, capsys):
     )
     assert cli.main([*argv, "--out", str(tmp_path / "b"), "--quiet"]) == 0
     assert "eval at" not in capsys.readouterr().out
+
+
+def test_the_lower_bound_is_skipped_for_long_episodes_and_on_request(capsys):
+    argv = ["evaluate", "--policy", "greedy", "--episodes", "1", "--no-progress"]
+    assert cli.main([*argv, "--set", "episode_length=201"]) == 0
+    out = capsys.readouterr().out
+    assert "note: the AoI lower bound is skipped for episode_length 201 > 200" in out
+    assert "lower bound (any policy)" not in out
+    assert cli.main([*argv, "--set", "episode_length=5", "--no-bound", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["lower_bound"] is None
+    assert cli.main([*argv, "--set", "episode_length=5"]) == 0
+    assert "lower bound (any policy)" in capsys.readouterr().out
