@@ -36,6 +36,7 @@ from sb3_uav.cli_args import (
     learner_names,
     message_channel_from_args,
     non_negative_int,
+    positive_float,
     positive_int,
     timesteps_per_env_step,
 )
@@ -160,7 +161,10 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         if sees_state(policy):
             label = f"{label} ({ORACLE_NOTE})"
             description["oracle"] = ORACLE_NOTE
-    channel = message_channel_from_args(args)
+    try:
+        channel = message_channel_from_args(args, config)
+    except ValueError as error:
+        parser.error(str(error))
     if channel is not None:
         view = check_model(policy, config, trained_config).view
         if view == "joint":
@@ -374,7 +378,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             eval_episodes=args.eval_episodes,
             eval_seed=args.eval_seed,
             device=args.device,
-            message_channel=message_channel_from_args(args),
+            message_channel=message_channel_from_args(args, config),
         )
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))
@@ -564,7 +568,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--sensors-per-uav",
-        type=float,
+        type=positive_float,
         metavar="K/N",
         help="SNs per UAV of the density line of the line plot (default: the scenario's K/N)",
     )

@@ -152,13 +152,30 @@ def add_message_channel_arguments(parser: argparse.ArgumentParser, use: str) -> 
     )
 
 
-def message_channel_from_args(args: argparse.Namespace) -> MessageChannel | None:
+def message_channel_from_args(
+    args: argparse.Namespace, config: UAVAoIConfig
+) -> MessageChannel | None:
     """The channel of :func:`add_message_channel_arguments`; None when every message arrives.
 
     :param args: parsed arguments of a parser given :func:`add_message_channel_arguments`.
+    :param config: the scenario the channel carries messages in.
+    :raises ValueError: a channel where no message can be exchanged (one UAV, or no observed
+        neighbour) or a delay of a whole episode or more (no message would ever arrive).
     """
     channel = MessageChannel(args.message_loss, args.message_delay, args.message_noise)
-    return None if channel.is_perfect else channel
+    if channel.is_perfect:
+        return None
+    if config.num_uavs == 1 or config.observed_uavs == 0:
+        raise ValueError(
+            "--message-loss/--message-delay/--message-noise: this scenario exchanges no "
+            f"message (num_uavs={config.num_uavs}, observed_uavs={config.observed_uavs})"
+        )
+    if channel.delay_slots >= config.episode_length:
+        raise ValueError(
+            f"--message-delay {channel.delay_slots} is an episode or more (episode_length "
+            f"{config.episode_length}): no message would arrive"
+        )
+    return channel
 
 
 def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:

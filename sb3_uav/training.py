@@ -358,6 +358,18 @@ def check_output_folders(run: TrainingRun) -> None:
             raise RunSetupError(
                 f"cannot write the run's outputs ({what}): {_unwritable_reason(folder, error)}"
             ) from None
+    # A folder where a file goes, or a file where a folder goes, would fail late (SB3 even
+    # saves NAME.zip_2 beside a folder named NAME.zip): refuse it before anything runs.
+    for path in (run.model_path, run.config_path, run.out.parent / f"{run.name}_best.zip"):
+        if path.is_dir():
+            raise RunSetupError(
+                f"cannot write {path}: it is a folder; remove it or pick another --out"
+            )
+    if run.checkpoint_dir.exists() and not run.checkpoint_dir.is_dir():
+        raise RunSetupError(
+            f"cannot write checkpoints to {run.checkpoint_dir}: it is a file, not a folder; "
+            "remove it or pick another --out"
+        )
 
 
 def _unwritable_reason(folder: Path, error: OSError) -> str:

@@ -468,14 +468,16 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """
     from sb3_uav.cli_args import config_from_args
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        # Checked first: the evaluations take minutes, the refusal none.
+        parser.error(f"--out {out} is a file: name a folder for the tables and figures")
     try:
         num_uavs = parse_counts(args.num_uavs, "--num-uavs")
         num_sensors = parse_counts(args.num_sensors, "--num-sensors")
         area_scale = parse_area_scale(args.area_scale, args.num_uavs)
         names = [] if args.heuristics.strip() == "none" else args.heuristics.split(",")
         heuristics = [name.strip() for name in names if name.strip()]
-        if args.sensors_per_uav is not None and not args.sensors_per_uav > 0:
-            raise ValueError(f"--sensors-per-uav must be > 0, got {args.sensors_per_uav}")
         methods = load_methods(args.model, heuristics, device=args.device)
     except ValueError as error:
         parser.error(str(error))

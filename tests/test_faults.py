@@ -517,3 +517,56 @@ def test_the_shipped_hyperparameters_are_valid():
             validate_hyperparams(algo, merge_hyperparams(defaults, changes))
     # Schedules and SB3's own objects pass: the data may hold more than YAML can.
     validate_hyperparams("ddpg", {"learning_rate": lambda progress: 1e-3 * progress})
+
+
+# One clear line, checked before any work starts ----------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (
+            ["evaluate", "--policy", "greedy", "--set", "num_uavs=1", "--message-loss", "0.3"],
+            "this scenario exchanges no message",
+        ),
+        (
+            ["evaluate", "--policy", "greedy", "--message-delay", "99999999999999999999"],
+            "no message would arrive",
+        ),
+        (
+            ["transfer", "--heuristics", "greedy", "--sensors-per-uav", "inf", "--out", "x"],
+            "--sensors-per-uav: must be a finite number > 0, got inf",
+        ),
+    ],
+)
+def test_silent_accepts_and_tracebacks_are_one_usage_line(capsys, argv, message):
+    from sb3_uav import cli
+
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert message in error and "Traceback" not in error
+
+
+@pytest.mark.parametrize("kind", ["zip-folder", "checkpoints-file", "transfer-out-file"])
+def test_outputs_of_the_wrong_kind_are_refused_before_anything_runs(tmp_path, capsys, kind):
+    from sb3_uav import cli
+
+    if kind == "zip-folder":
+        (tmp_path / "run.zip").mkdir()
+        argv, message = ["train", "--algo", "ddpg", "--out", str(tmp_path / "run")], "a folder"
+    elif kind == "checkpoints-file":
+        (tmp_path / "run_checkpoints").write_text("")
+        argv = ["train", "--algo", "ddpg", "--out", str(tmp_path / "run")]
+        message = "it is a file, not a folder"
+    else:
+        (tmp_path / "out").write_text("")
+        argv = ["transfer", "--heuristics", "greedy", "--out", str(tmp_path / "out")]
+        message = "is a file: name a folder"
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    assert message in capsys.readouterr().err
+    # Nothing trained, nothing written beside.
+    assert not (tmp_path / "run.yaml").exists()
