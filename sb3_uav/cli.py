@@ -150,7 +150,10 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             parser.error(f"--model {args.model}: {error}")
         label = f"model {args.model} ({learner.name})"
         description = {"model": str(args.model), "algo": learner.name}
-        trained_channel = trained_message_channel(args.model)
+        try:
+            trained_channel = trained_message_channel(args.model)
+        except ValueError as error:
+            parser.error(f"--model: the message_channel of its run record: {error}")
         if trained_channel is not None:
             notes.append(f"trained with {trained_channel.describe()}")
     else:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 import warnings
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -570,3 +571,22 @@ def test_outputs_of_the_wrong_kind_are_refused_before_anything_runs(tmp_path, ca
     assert message in capsys.readouterr().err
     # Nothing trained, nothing written beside.
     assert not (tmp_path / "run.yaml").exists()
+
+
+@pytest.mark.parametrize("recorded", ["5", "[1]", "{loss: 2}", "{delay: 1}"])
+def test_a_bad_recorded_message_channel_is_one_usage_line(tmp_path, capsys, recorded):
+    import shutil
+
+    from sb3_uav import cli
+
+    shipped = Path(__file__).resolve().parents[1] / "docs/benchmark-data/imitation/models"
+    for suffix in (".zip", ".yaml"):
+        shutil.copy(shipped / f"cadtc_lam0.5_seed0{suffix}", tmp_path / f"m{suffix}")
+    record = tmp_path / "m.yaml"
+    record.write_text(f"message_channel: {recorded}\n" + record.read_text())
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["evaluate", "--model", str(tmp_path / "m.zip"), "--episodes", "1"])
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "message_channel" in error or "MessageChannel" in error
+    assert "Traceback" not in error

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,7 +90,12 @@ class MessageChannel:
 
         :param values: a mapping of some of the fields.
         """
-        unknown = sorted(set(values) - {"loss", "delay_slots", "noise_std"})
+        if not isinstance(values, Mapping):
+            raise ValueError(
+                "a message channel must be a mapping of loss, delay_slots and noise_std, got "
+                f"{type(values).__name__}"
+            )
+        unknown = sorted(set(values) - {"loss", "delay_slots", "noise_std"}, key=str)
         if unknown:
             raise ValueError(
                 f"unknown MessageChannel fields {unknown}; valid: loss, delay_slots, noise_std"
