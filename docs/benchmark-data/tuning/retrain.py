@@ -58,8 +58,8 @@ def main() -> None:
                 "sb3-uav", "train", "--algo", algo, "--aoi-weight", "0.5",
                 "--set", "reward_mode=difference", "--n-envs", "32", "--seed", str(seed),
                 "--env-steps", str(FULL_EPISODES * EPISODE_LENGTH), "--hyperparams", str(path),
-                "--eval-seed", "1", "--eval-episodes", "50", "--eval-freq", "125000",
-                "--checkpoint-freq", "250000", "--no-progress", "--out", str(out),
+                "--eval-seed", "1", "--eval-episodes", "50", "--eval-freq", "25000",
+                "--checkpoint-freq", "50000", "--no-progress", "--out", str(out),
             ]  # fmt: skip
             print(shlex.join(command))
 

@@ -5,8 +5,9 @@
 # Stages: cadtc and ddpg (a study each: 40 finished trials of 2,000 episodes, two worker
 # processes on one JournalStorage file, TPE, median pruning on 50 validation layouts, seed 1),
 # retrain-cadtc and retrain-ddpg (the top TOP_<algo> trials of a study at 12,000 episodes,
-# seed 0, and the best at seeds 1 and 2: two at a time; docs/results.md ran TOP_cadtc=3 and
-# TOP_ddpg=5 for the CPU time of one session), retrain (both). Rerunning a stage resumes it:
+# seed 0, and the best at seeds 1 and 2: JOBS at a time, default 2; docs/results.md ran
+# TOP_cadtc=1 JOBS=3 beside the ddpg study, then TOP_ddpg=5, for the CPU time of one
+# session), retrain (both). Rerunning a stage resumes it:
 # the studies count finished trials, a trained run is skipped, an interrupted one resumes
 # from its checkpoint.
 set -euo pipefail
@@ -20,8 +21,8 @@ study() {
     local algo=$1
     local common=(--algo "$algo" --study-name "$algo-tuned" --storage "$storage" --log-dir "$out"
         --n-trials 40 --env-steps 50000 --n-envs 32 --aoi-weight 0.5 --set reward_mode=difference
-        --eval-freq 31250 --eval-episodes 50 --eval-seed 1 --sampler tpe --pruner median
-        --pruner-startup-trials 5 --pruner-warmup-steps 62500 --torch-threads 1 --no-plots)
+        --eval-freq 6250 --eval-episodes 50 --eval-seed 1 --sampler tpe --pruner median
+        --pruner-startup-trials 5 --pruner-warmup-steps 12500 --torch-threads 1 --no-plots)
     sb3-uav tune "${common[@]}" --sampler-seed 0 --enqueue "$here/$algo/defaults-2k.yaml" \
         >>"$out/$algo-worker0.log" 2>&1 &
     sleep 30
@@ -47,7 +48,7 @@ retrain() {
         python "$here/retrain.py" --storage "$storage" --study "$algo-tuned" --top "${!top:-5}" \
             --out "$out/retrain" >>"$jobs"
     done
-    tr '\n' '\0' <"$jobs" | xargs -0 -P 2 -I{} bash -c 'retrain_one "$1"' _ {}
+    tr '\n' '\0' <"$jobs" | xargs -0 -P "${JOBS:-2}" -I{} bash -c 'retrain_one "$1"' _ {}
 }
 
 for stage in ${STAGES:-cadtc ddpg retrain}; do
