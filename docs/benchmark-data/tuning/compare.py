@@ -1,0 +1,132 @@
+"""Tuned against default hyperparameters on the same held-out layouts, paired; the ranking of
+the short budget against the full one.
+
+Every model (and auction, the reference) is evaluated with ``evaluate_on_heldout`` on the
+test layouts (evaluation seed 0, 100 layouts: those of docs/results.md) and on the
+validation layouts the studies tuned on (seed 1). A set's per-layout value is the mean over
+its seeds; a paired difference is taken layout by layout, with the half-width of its 95%
+Student-t CI. Writes ``OUT/models.csv`` (one row per model and layout set), ``OUT/paired.csv``
+and prints a Markdown table.
+
+    python docs/benchmark-data/tuning/compare.py --out docs/benchmark-data/tuning \\
+        --set cadtc-defaults=docs/benchmark-data/models/cadtc_lam0.5_seed{0,1,2}.zip \\
+        --set cadtc-tuned=runs/tuning/retrain/cadtc_trial20_seed{0,1,2}.zip ...
+        --pair cadtc-tuned:cadtc-defaults --rank ddpg-tuned
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+from sb3_uav.envs import UAVAoIConfig
+from scipy import stats
+
+from sb3_uav.evaluation import confidence_half_width, evaluate_on_heldout
+from sb3_uav.files import write_csv
+from sb3_uav.heuristics import make_heuristic
+from sb3_uav.model_files import load_model
+
+LAYOUT_SETS = {"test": 0, "validation": 1}
+"""Evaluation seed of each layout set."""
+
+METRICS = ("episode_return", "mean_aoi", "mean_energy")
+
+
+@functools.cache
+def evaluate(path: str, seed: int, episodes: int) -> dict[str, np.ndarray]:
+    """Per-layout metrics of a model file (or ``auction``) on evaluation seed ``seed``."""
+    if path == "auction":
+        policy, config = make_heuristic("auction", UAVAoIConfig()), UAVAoIConfig()
+    else:
+        policy, _, config = load_model(path)
+    result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
+    return {metric: np.asarray(getattr(result, metric), dtype=float) for metric in METRICS}
+
+
+def mean_ci(values: np.ndarray) -> tuple[float, float]:
+    return float(np.mean(values)), confidence_half_width(values)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=M1,M2,...")
+    parser.add_argument("--pair", action="append", default=[], metavar="A:B")
+    parser.add_argument(
+        "--rank",
+        action="append",
+        default=[],
+        metavar="NAME=SHORT1,SHORT2,...",
+        help="a set of one-seed models and their short-budget validation scores, in order",
+    )
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    sets = {"auction": ["auction"]}
+    for item in args.set:
+        name, _, paths = item.partition("=")
+        sets[name] = [p for p in paths.split(",") if p]
+    per_layout: dict[tuple[str, str], dict[str, np.ndarray]] = {}
+    rows = []
+    for name, paths in sets.items():
+        for layouts, seed in LAYOUT_SETS.items():
+            results = [evaluate(path, seed, args.episodes) for path in paths]
+            per_layout[name, layouts] = {
+                metric: np.mean([r[metric] for r in results], axis=0) for metric in METRICS
+            }
+            for path, result in zip(paths, results, strict=True):
+                row = {"set": name, "model": path, "layouts": layouts, "eval_seed": seed}
+                for metric in METRICS:
+                    row[metric], row[f"{metric}_ci95"] = mean_ci(result[metric])
+                rows.append(row)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_csv(args.out / "models.csv", rows)
+    print("| set | layouts | seeds | return | mean AoI | energy |")
+    print("|---|---|---|---|---|---|")
+    for (name, layouts), values in per_layout.items():
+        cells = []
+        for metric, digits in zip(METRICS, (1, 3, 3), strict=True):
+            mean, ci = mean_ci(values[metric])
+            cells.append(f"{mean:.{digits}f} ± {ci:.{digits}f}")
+        print(f"| {name} | {layouts} | {len(sets[name])} | " + " | ".join(cells) + " |")
+    paired = []
+    for pair in args.pair:
+        first, _, second = pair.partition(":")
+        for layouts in LAYOUT_SETS:
+            row = {"a": first, "b": second, "layouts": layouts}
+            for metric in METRICS:
+                difference = (
+                    per_layout[first, layouts][metric] - per_layout[second, layouts][metric]
+                )
+                row[f"{metric}_diff"], row[f"{metric}_diff_ci95"] = mean_ci(difference)
+            paired.append(row)
+            print(
+                f"paired {first} - {second} ({layouts}): return "
+                f"{row['episode_return_diff']:+.1f} ± {row['episode_return_diff_ci95']:.1f}, "
+                f"mean AoI {row['mean_aoi_diff']:+.3f} ± {row['mean_aoi_diff_ci95']:.3f}"
+            )
+    if paired:
+        write_csv(args.out / "paired.csv", paired)
+    for item in args.rank:
+        name, _, scores = item.partition("=")
+        short = [float(s) for s in scores.split(",")]
+        full = [
+            float(
+                np.mean(evaluate(path, LAYOUT_SETS["validation"], args.episodes)["episode_return"])
+            )
+            for path in sets[name]
+        ]
+        rho, p_value = stats.spearmanr(short, full)
+        print(
+            f"rank correlation {name}: Spearman {rho:.2f} (p = {p_value:.2f}, n = {len(full)}); "
+            f"short {short}, full {[round(v, 1) for v in full]}"
+        )
+        if math.isnan(rho):
+            print("  (undefined: a constant ranking)")
+
+
+if __name__ == "__main__":
+    main()
