@@ -34,13 +34,21 @@ def uplink(
     """Association, channel, TDMA rate and eq. (2) for UAV-to-SN distances ``(..., N, K)``.
 
     The uplink of one slot, shared by the core, its shadow worlds and the planner's rollouts;
-    the inputs are not changed.
+    the inputs are not changed. With ``config.uplink == "instant"`` the rate of an active SN
+    is infinite (``physics.instant_rate_bps``): its upload completes in the slot it is
+    covered, and no channel is evaluated.
 
     :return: ``(serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed)``, each
         ``(..., K)``.
     """
     cfg = config
     serving_uav, nearest_m, active = physics.associate(distance_m, cfg.comm_radius_m)
+    if cfg.uplink == "instant":
+        rate_bps = physics.instant_rate_bps(active)
+        remaining_bits, aoi_slots, completed = physics.transmit(
+            remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
+        )
+        return serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed
     # The channel of an inactive SN is never used (its rate is 0): evaluate the costly
     # transcendental functions for the active ones only.
     gain = np.zeros_like(nearest_m)
@@ -60,6 +68,26 @@ def uplink(
         remaining_bits, aoi_slots, rate_bps, active, cfg.slot_s, cfg.data_size_bits
     )
     return serving_uav, active, rate_bps, remaining_bits, aoi_slots, completed
+
+
+def energy_shares(
+    config: UAVAoIConfig, velocities: np.ndarray, energy_fraction: np.ndarray | None = None
+) -> np.ndarray:
+    """Each UAV's share ``(..., N)`` of the reward's energy term under ``config``'s energy
+    weighting (``physics.energy_cost``); shared by the core, its shadow worlds, the planner
+    and the lower bound.
+
+    :param velocities: the projected, normalised commands ``(..., N, 2)``.
+    :param energy_fraction: their ``C_n / C_max``, if the caller has it.
+    """
+    return physics.energy_cost(
+        velocities,
+        config.speed_ratio_sq,
+        config.energy_normalisation,
+        config.energy_weight,
+        config.energy_over_uavs,
+        energy_fraction,
+    )
 
 
 class UAVAoIBatch:
@@ -254,13 +282,14 @@ class UAVAoIBatch:
             self.config, distance_m, self.remaining_bits, self.aoi_slots
         )
         energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
+        shares = energy_shares(cfg, velocities, energy)
         separation_m = physics.uav_separation_m(self.uav_positions_m)
         collided = physics.collisions(self.uav_positions_m, cfg.collision_distance_m, separation_m)
         rewards = physics.team_reward(
-            self.aoi_slots, energy, collided, cfg.aoi_weight, cfg.collision_penalty
+            self.aoi_slots, shares, collided, cfg.aoi_weight, cfg.collision_penalty
         )
         if cfg.reward_mode == "difference":
-            agent_rewards = self._difference_rewards(distance_m, separation_m, energy, collided)
+            agent_rewards = self._difference_rewards(distance_m, separation_m, shares, collided)
         else:
             agent_rewards = np.repeat(rewards[:, None], cfg.num_uavs, axis=1)
         # Uploads completed per (env, UAV): count the serving UAV's flat index of each
@@ -297,7 +326,9 @@ class UAVAoIBatch:
         """Advance the N shadow worlds (one without each UAV) and return ``r - r_{-n}`` (B, N).
 
         All N counterfactuals are one extra batch axis: the distances with UAV n's row at
-        ``inf`` go through the same uplink as the real world.
+        ``inf`` go through the same uplink as the real world (TDMA or instant).
+
+        :param energy: each UAV's share of the energy term (``energy_shares``).
         """
         cfg = self.config
         *_, self.shadow_remaining_bits, self.shadow_aoi_slots, _ = uplink(

@@ -85,6 +85,10 @@ class UAVAoIConfig:
     observed_sensors: int = 2
     observed_uavs: int = 2
     reward_mode: str = "team"
+    uplink: str = "tdma"
+    energy_normalisation: str = "max"
+    energy_weight: float = 1.0
+    energy_over_uavs: str = "sum"
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -203,11 +207,21 @@ _RANGES: dict[str, tuple[str, float, float, bool]] = {
     "episode_length": ("int", 1, 1_000_000, False),
     "observed_sensors": ("int", 1, 1_000, False),
     "observed_uavs": ("int", 0, 1_000, False),
+    # Up to 1e6, as collision_penalty: the energy term of 10,000 UAVs stays far from overflow.
+    "energy_weight": ("float", 0.0, 1.0e6, False),
 }
 
 
 REWARD_MODES = ("team", "difference")
-_CHOICES: dict[str, tuple[str, ...]] = {"reward_mode": REWARD_MODES}
+UPLINK_MODES = ("tdma", "instant")
+ENERGY_NORMALISATIONS = ("max", "min-max")
+ENERGY_AGGREGATIONS = ("sum", "mean")
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "reward_mode": REWARD_MODES,
+    "uplink": UPLINK_MODES,
+    "energy_normalisation": ENERGY_NORMALISATIONS,
+    "energy_over_uavs": ENERGY_AGGREGATIONS,
+}
 
 
 def _format_bound(value: float) -> str:

@@ -181,6 +181,18 @@ def transmit(
     return remaining_bits, aoi_slots, completed
 
 
+def instant_rate_bps(active: np.ndarray) -> np.ndarray:
+    """The rate of the instant uplink (the authors' code): ``inf`` for active SNs, 0 else.
+
+    An infinite rate makes ``transmit`` complete every active SN's upload in the slot it is
+    covered, whatever the number of active SNs, so eq. (2) and the full-buffer refill apply
+    unchanged: the AoI of a covered SN resets to 1 at once.
+
+    :param active: ``(..., K)`` booleans.
+    """
+    return np.where(active, np.inf, 0.0)
+
+
 def normalised_energy(velocities: np.ndarray, speed_ratio_sq: float) -> np.ndarray:
     """``C_n / C_max = (1 + 3 ||v||^2 V_max^2 / U_tip^2) / (1 + 3 V_max^2 / U_tip^2)``.
 
@@ -190,6 +202,50 @@ def normalised_energy(velocities: np.ndarray, speed_ratio_sq: float) -> np.ndarr
     """
     speed_sq = np.einsum("...d,...d->...", velocities, velocities)
     return (1.0 + 3.0 * speed_sq * speed_ratio_sq) / (1.0 + 3.0 * speed_ratio_sq)
+
+
+def energy_cost(
+    velocities: np.ndarray,
+    speed_ratio_sq: float,
+    normalisation: str = "max",
+    weight: float = 1.0,
+    over_uavs: str = "sum",
+    energy_fraction: np.ndarray | None = None,
+) -> np.ndarray:
+    """Each UAV's share ``w_E e_n`` (``w_E e_n / N`` for a mean) of the reward's energy term.
+
+    The team's energy term is the sum of the shares, so ``team_reward`` and
+    ``difference_reward`` take them in place of ``C_n / C_max``. With the paper's choices
+    (``"max"``, weight 1, ``"sum"``) the shares are ``C_n / C_max`` themselves, unchanged to
+    the bit.
+
+    :param velocities: the projected, normalised commands ``(..., N, 2)``.
+    :param speed_ratio_sq: ``(V_max / U_tip)^2``.
+    :param normalisation: ``"max"``: ``e_n = C_n / C_max`` (``normalised_energy``);
+        ``"min-max"``: ``e_n = (C_n - C_min) / (C_max - C_min)``, which is ``||v_n||^2``
+        exactly (computed so: no cancellation, and no 0/0 when V_max << U_tip).
+    :param weight: w_E >= 0.
+    :param over_uavs: ``"sum"``, or ``"mean"``: each share divided by N.
+    :param energy_fraction: ``normalised_energy(velocities, speed_ratio_sq)`` if the caller
+        has it (``"max"`` only).
+    :return: ``(..., N)``.
+    """
+    if normalisation == "max":
+        energy = (
+            normalised_energy(velocities, speed_ratio_sq)
+            if energy_fraction is None
+            else energy_fraction
+        )
+    elif normalisation == "min-max":
+        energy = np.einsum("...d,...d->...", velocities, velocities)
+    else:
+        raise ValueError(f"normalisation must be 'max' or 'min-max', got {normalisation!r}")
+    if over_uavs == "mean":
+        weight = weight / velocities.shape[-2]
+    elif over_uavs != "sum":
+        raise ValueError(f"over_uavs must be 'sum' or 'mean', got {over_uavs!r}")
+    # Multiplying by 1.0 would not change a bit either; skipping it saves a pass.
+    return energy if weight == 1.0 else energy * weight
 
 
 def collisions(
@@ -215,7 +271,8 @@ def team_reward(
 ) -> np.ndarray:
     """``r = -(lambda mean_k AoI_k + (1 - lambda) sum_n C_n / C_max) - penalty * #colliding``.
 
-    :param aoi_slots: ``(..., K)``; :param energy_fraction: ``(..., N)``;
+    :param aoi_slots: ``(..., K)``; :param energy_fraction: ``(..., N)``, ``C_n / C_max`` or
+        the shares of another energy weighting (``energy_cost``);
         :param collided: ``(..., N)``. Returns ``(...)``.
     """
     cost = aoi_weight * aoi_slots.mean(axis=-1) + (1.0 - aoi_weight) * energy_fraction.sum(axis=-1)
@@ -252,7 +309,8 @@ def difference_reward(
     and the AoI it saves with ``+lambda``.
 
     :param aoi_slots: ``(..., K)`` the real AoI; :param shadow_aoi_slots: ``(..., N, K)`` AoI of
-        the shadow worlds, row n without UAV n; :param energy_fraction: ``(..., N)``;
+        the shadow worlds, row n without UAV n; :param energy_fraction: ``(..., N)``, as in
+        ``team_reward``;
     :param collided: ``(..., N)`` real collisions; :param collided_without: ``(..., N, N)``
         row n: which UAVs collide when UAV n is absent (column n False).
     :return: ``(..., N)``.

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 from sb3_uav import __version__
 from sb3_uav.cli_args import (
+    SCENARIO_NAMES,
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
@@ -177,21 +178,28 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         progress_bar=not args.no_progress,
         message_channel=channel,
     )
-    bound = aoi_lower_bound(config)
+    # The bound is the TDMA uplink's capacity; the instant uplink has none (planner.py).
+    bound = aoi_lower_bound(config) if config.uplink == "tdma" else None
     if args.json:
         output = {
             **description,
             **result.to_dict(episodes=args.per_episode),
             "notes": notes,
-            "lower_bound": bound.to_dict(),
+            "lower_bound": None if bound is None else bound.to_dict(),
         }
         print(json.dumps(output, indent=2))
     else:
         for note in notes:
             print(f"note: {note}")
         _print_table(result, title=label)
-        print(bound.describe())
+        print(NO_BOUND_LINE if bound is None else bound.describe())
     return 0
+
+
+NO_BOUND_LINE = (
+    "lower bound: none for uplink='instant' (it bounds the TDMA uplink's capacity; with every "
+    "covered SN completing at once, only mean AoI >= 1 holds for every layout)"
+)
 
 
 def _scenario_lines(config: UAVAoIConfig) -> str:
@@ -458,6 +466,13 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     )
     overrides.add_argument(
         "--n-envs", type=positive_int, metavar="N", help="env copies per training run"
+    )
+    overrides.add_argument(
+        "--config",
+        metavar="NAME|FILE.yaml",
+        help=f"the scenario: a built-in one ({SCENARIO_NAMES}) or a YAML mapping of "
+        "UAVAoIConfig fields without aoi_weight; its values replace the preset's scenario "
+        "values (the preset's reward_mode stays unless it sets one)",
     )
     grid = parser.add_argument_group(
         "a grid shared by many workers (Optuna storage, the tuning extra)",

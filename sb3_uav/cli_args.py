@@ -54,6 +54,11 @@ def learner_names() -> list[str]:
     return sorted(BUILTIN_LEARNERS if learners is None else learners)
 
 
+SCENARIO_NAMES = "paper, authors-code"
+"""The built-in scenarios (``sb3_uav.scenarios``), named in ``--config``'s help without
+listing the package's files for every ``sb3-uav`` call; tests/test_scenarios.py checks them."""
+
+
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the scenario arguments shared by every subcommand that builds an env.
 
@@ -61,7 +66,10 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """
     group = parser.add_argument_group("scenario")
     group.add_argument(
-        "--config", type=Path, metavar="FILE.yaml", help="YAML mapping of UAVAoIConfig fields"
+        "--config",
+        metavar="NAME|FILE.yaml",
+        help=f"a built-in scenario ({SCENARIO_NAMES}; docs/environment.md) or a YAML "
+        "mapping of UAVAoIConfig fields",
     )
     group.add_argument(
         "--set",
@@ -96,8 +104,10 @@ def config_from_args(
     """
     values: dict[str, Any] = {} if base is None else base.to_dict()
     if args.config is not None:
+        from sb3_uav.scenarios import scenario_values
+
         try:
-            values.update(read_yaml_mapping(args.config, "--config"))
+            values.update(scenario_values(args.config, "--config"))
         except ValueError as error:
             parser.error(str(error))
     for item in args.overrides:

@@ -21,7 +21,7 @@ from scipy import sparse
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from sb3_uav.envs import physics
-from sb3_uav.envs.batch import UAVAoIBatch, uplink
+from sb3_uav.envs.batch import UAVAoIBatch, energy_shares, uplink
 from sb3_uav.envs.config import UAVAoIConfig
 
 ORACLE_NOTE = "oracle: sees the whole state, not a deployable policy"
@@ -239,6 +239,9 @@ class PlannerPolicy:
     ) -> tuple[np.ndarray, ...]:
         """One slot of ``UAVAoIBatch.step`` on arrays, without wind; the inputs are not changed.
 
+        The uplink (TDMA or instant) and the energy weighting are the config's, through the
+        functions the core uses (``uplink``, ``energy_shares``).
+
         :param velocities: normalised velocities ``(B, N, 2)``, projected onto the unit disc
             as the core does.
         :return: ``(uav_positions_m, uav_to_sensor_distance_m (B, N, K), aoi_slots,
@@ -251,7 +254,7 @@ class PlannerPolicy:
         )
         distance_m = physics.pairwise_distance_m(positions, sensor_positions_m)
         *_, bits, aoi, completed = uplink(cfg, distance_m, remaining_bits, aoi_slots)
-        energy = physics.normalised_energy(velocities, cfg.speed_ratio_sq)
+        energy = energy_shares(cfg, velocities)
         collided = physics.collisions(positions, cfg.collision_distance_m)
         rewards = physics.team_reward(aoi, energy, collided, cfg.aoi_weight, cfg.collision_penalty)
         return positions, distance_m, aoi, bits, completed, rewards
@@ -429,13 +432,25 @@ def aoi_lower_bound(config: UAVAoIConfig | None = None) -> AoILowerBound:
     Each UAV's energy is at least ``C_min / C_max`` (hovering), and collisions only cost. So
     every episode return is at most
     ``-(lambda T mean_aoi_bound + (1 - lambda) T N C_min / C_max)``. This bound is not tight:
-    hovering everywhere cannot also reach the AoI bound.
+    hovering everywhere cannot also reach the AoI bound. Under another energy weighting
+    (``energy_normalisation``, ``energy_weight``, ``energy_over_uavs``) the hovering share
+    of that weighting replaces ``C_min / C_max`` (0 for ``"min-max"``).
 
     :param config: the scenario; ``None`` uses the defaults.
+    :raises ValueError: ``config.uplink == "instant"``. The bound is the uplink's capacity,
+        and the instant uplink has none: any number of covered SNs complete in a slot, and a
+        layout with every SN under a UAV's start reaches AoI 1, so the only bound that holds
+        for every layout is the trivial ``mean AoI >= 1``.
     """
     cfg = config if config is not None else UAVAoIConfig()
     if not isinstance(cfg, UAVAoIConfig):
         raise ValueError(f"config must be a UAVAoIConfig, got {type(cfg).__name__}")
+    if cfg.uplink != "tdma":
+        raise ValueError(
+            f"aoi_lower_bound needs uplink='tdma', got uplink={cfg.uplink!r}: the bound is the "
+            "TDMA uplink's capacity, and the instant uplink has none (every covered SN "
+            "completes at once), so no layout-independent bound above mean AoI 1 exists"
+        )
     horizon, num_sensors = cfg.episode_length, cfg.num_sensors
     capacity = completion_capacity(cfg)
     per_slot = max_uplink_rate_bps(cfg) * cfg.slot_s / cfg.data_size_bits
@@ -483,5 +498,7 @@ def aoi_lower_bound(config: UAVAoIConfig | None = None) -> AoILowerBound:
     if result.status != 0:
         raise RuntimeError(f"the AoI lower-bound MILP did not solve: {result.message}")
     mean_aoi = float(round(result.fun)) / (num_sensors * horizon)
-    energy = (1.0 - cfg.aoi_weight) * horizon * cfg.num_uavs * cfg.min_energy_fraction
+    # One hovering UAV's share: C_min / C_max itself at the paper's energy weighting.
+    hover = float(energy_shares(cfg, np.zeros((cfg.num_uavs, 2)))[0])
+    energy = (1.0 - cfg.aoi_weight) * horizon * cfg.num_uavs * hover
     return AoILowerBound(mean_aoi, -(cfg.aoi_weight * horizon * mean_aoi + energy))

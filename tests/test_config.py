@@ -78,6 +78,10 @@ def test_defaults_are_the_paper_values_and_our_documented_choices():
         "episode_length": 25,
         "observed_sensors": 2,
         "observed_uavs": 2,
+        "uplink": "tdma",
+        "energy_normalisation": "max",
+        "energy_weight": 1.0,
+        "energy_over_uavs": "sum",
     }
     ours = {
         "bandwidth_hz": 1.0e6,

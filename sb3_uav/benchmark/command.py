@@ -26,7 +26,8 @@ from sb3_uav.benchmark.runner import run_benchmark
 __all__ = ["preset_from_args", "run"]
 
 OVERRIDE_ARGUMENTS = ("episodes", "seeds", "aoi_weights", "learners", "heuristics", "n_envs")
-"""The ``argparse`` destinations of the flags that override the preset's values."""
+"""The ``argparse`` destinations of the flags that override the preset's values (and
+``config``, ``--config``, read into the preset's ``scenario``)."""
 
 
 def preset_from_args(args: argparse.Namespace) -> BenchmarkPreset:
@@ -36,6 +37,14 @@ def preset_from_args(args: argparse.Namespace) -> BenchmarkPreset:
     """
     preset = load_preset(args.preset)
     given = {name: getattr(args, name, None) for name in OVERRIDE_ARGUMENTS}
+    config = getattr(args, "config", None)
+    if config is not None:
+        from sb3_uav.scenarios import scenario_values
+
+        try:
+            given["scenario"] = scenario_values(config, "--config")
+        except ValueError as error:
+            raise BenchmarkError(str(error)) from None
     return override_preset(preset, **given)
 
 
@@ -48,6 +57,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     given = [
         OVERRIDE_FLAGS[name] for name in OVERRIDE_ARGUMENTS if getattr(args, name, None) is not None
     ]
+    if getattr(args, "config", None) is not None:
+        given.append("--config")
     if given and (args.list_presets or args.replot):
         mode = "--list-presets" if args.list_presets else "--replot"
         parser.error(f"{', '.join(given)}: no effect with {mode}, which trains nothing")

@@ -51,6 +51,7 @@ OVERRIDE_FLAGS = {
     "heuristics": "--heuristics",
     "n_envs": "--n-envs",
     "small_budget": "--episodes",
+    "scenario": "--config",
 }
 """The keys of ``BenchmarkPreset.overrides`` and the command-line flag that sets each:
 ``curve_aoi_weight`` follows ``--aoi-weights`` when the preset's Fig. 3 lambda is not among
@@ -301,6 +302,16 @@ class BenchmarkPreset:
             given, original = (_override_value(self.overrides[key][k]) for k in ("value", "preset"))
             if key == "episodes" and "small_budget" in self.overrides:
                 parts.append(f"--episodes {given} (preset {self.name}: {original}; small budget)")
+            elif key == "scenario":
+                # The fields whose value the --config file changed, not both whole mappings.
+                value, before = self.overrides[key]["value"], self.overrides[key]["preset"]
+                defaults = UAVAoIConfig().to_dict()
+                changed = [
+                    f"{name}={_override_value(value[name])}"
+                    for name in value
+                    if value[name] != before.get(name, defaults.get(name))
+                ]
+                parts.append(f"--config {' '.join(changed) or '(no change)'}")
             elif key == "curve_aoi_weight":
                 parts.append(
                     f"Fig. 3 at λ = {given} (preset {self.name}: {original}, not among "
@@ -383,6 +394,7 @@ def override_preset(
     learners: Sequence[str] | None = None,
     heuristics: Sequence[str] | None = None,
     n_envs: int | None = None,
+    scenario: dict[str, Any] | None = None,
 ) -> BenchmarkPreset:
     """``preset`` with the values the command line gives (``None``: keep the preset's).
 
@@ -400,12 +412,24 @@ def override_preset(
     :param learners: the learners trained (empty: none).
     :param heuristics: the heuristics evaluated (empty: none).
     :param n_envs: env copies per training run.
+    :param scenario: UAVAoIConfig fields (``--config``, e.g. ``scenario_values("authors-code")``)
+        that replace the preset's own scenario values; the preset's other scenario values
+        (its ``reward_mode``) stay. ``aoi_weight`` is refused: the lambdas are the grid's.
     """
     changes: dict[str, Any] = {}
     recorded: dict[str, tuple[Any, Any]] = {}
+    if scenario is not None:
+        if not isinstance(scenario, dict) or "aoi_weight" in scenario:
+            raise BenchmarkError(
+                "--config: a benchmark's scenario sets no aoi_weight (the lambdas come from the "
+                "preset's aoi_weights or --aoi-weights)"
+            )
+        changes["scenario"] = {**preset.scenario, **scenario}
+        recorded["scenario"] = (changes["scenario"], preset.scenario)
     if episodes is not None:
         _check_int("--episodes", "the number of episodes", episodes, 1)
-        length = preset.base_config.episode_length
+        # The episode length of the scenario the runs will use.
+        length = UAVAoIConfig.from_dict(changes.get("scenario", preset.scenario)).episode_length
         changes["env_steps"] = episodes * length
         per_run = preset.env_steps / length
         recorded["episodes"] = (episodes, int(per_run) if per_run.is_integer() else per_run)
