@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 from sb3_uav import __version__
 from sb3_uav.cli_args import (
+    SCENARIO_NAMES,
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
@@ -192,6 +193,9 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     bound = None
     if args.no_bound:
         pass
+    elif config.uplink != "tdma":
+        # The bound is the TDMA uplink's capacity; the instant uplink has none (planner.py).
+        notes.append(NO_BOUND_LINE)
     elif config.episode_length > BOUND_MAX_EPISODE_LENGTH:
         # The exact bound is a MILP of O(T^2) variables (docs/performance.md): minutes at
         # T = 1,000 for an evaluation of seconds.
@@ -217,6 +221,12 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         if bound is not None:
             print(bound.describe())
     return 0
+
+
+NO_BOUND_LINE = (
+    "lower bound: none for uplink='instant' (it bounds the TDMA uplink's capacity; with every "
+    "covered SN completing at once, only mean AoI >= 1 holds for every layout)"
+)
 
 
 def _scenario_lines(config: UAVAoIConfig) -> str:
@@ -503,6 +513,13 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     )
     overrides.add_argument(
         "--n-envs", type=positive_int, metavar="N", help="env copies per training run"
+    )
+    overrides.add_argument(
+        "--config",
+        metavar="NAME|FILE.yaml",
+        help=f"the scenario: a built-in one ({SCENARIO_NAMES}) or a YAML mapping of "
+        "UAVAoIConfig fields without aoi_weight; its values replace the preset's scenario "
+        "values (the preset's reward_mode stays unless it sets one)",
     )
     grid = parser.add_argument_group(
         "a grid shared by many workers (Optuna storage, the tuning extra)",
