@@ -76,11 +76,25 @@ def default_hyperparams(name: str) -> dict[str, Any]:
     return copy.deepcopy(defaults.get(name, defaults["common"]))
 
 
-def load_hyperparams(path: str | Path) -> dict[str, Any]:
+BUILTIN_HYPERPARAMS = ("tuned",)
+"""Names ``--hyperparams`` takes besides a file: ``tuned`` is
+``sb3_uav/hyperparams/tuned/<algo>.yaml``, the best trial of the learner's shipped study."""
+
+
+def load_hyperparams(path: str | Path, algo: str | None = None) -> dict[str, Any]:
     """Read a hyperparameter YAML file: a mapping of SB3 constructor kwargs (data only).
 
-    :raises ValueError: the file cannot be read, is not YAML or holds no mapping.
+    :param path: the file, or a name of :data:`BUILTIN_HYPERPARAMS` (with ``algo``) when no
+        file of that name exists.
+    :param algo: the learner, for a built-in name.
+    :raises ValueError: the file cannot be read, is not YAML or holds no mapping; a built-in
+        name for a learner without that set.
     """
+    if str(path) in BUILTIN_HYPERPARAMS and not Path(path).exists() and algo is not None:
+        shipped = resources.files("sb3_uav") / "hyperparams" / str(path) / f"{algo}.yaml"
+        if not shipped.is_file():
+            raise ValueError(f"--hyperparams {path}: no {path} hyperparameters for {algo}")
+        return read_yaml_mapping(Path(str(shipped)), f"the {path} hyperparameters of {algo}")
     return read_yaml_mapping(path, "hyperparameter file")
 
 

@@ -38,8 +38,9 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--hyperparams",
         type=Path,
-        metavar="FILE.yaml",
-        help="YAML mapping of SB3 kwargs changing the learner's defaults",
+        metavar="FILE.yaml|tuned",
+        help="YAML mapping of SB3 kwargs changing the learner's defaults; 'tuned': the best "
+        "trial of the learner's shipped Optuna study (sb3_uav/hyperparams/tuned/)",
     )
     parser.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard log folder")
     parser.add_argument(
@@ -123,7 +124,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     config = config_from_args(args, parser)
     try:
         per_step = timesteps_per_env_step(args.algo, config)
-        hyperparams = load_hyperparams(args.hyperparams) if args.hyperparams else {}
+        hyperparams = load_hyperparams(args.hyperparams, args.algo) if args.hyperparams else {}
         run = TrainingRun(
             algo=args.algo,
             config=config,

@@ -195,3 +195,22 @@ def test_any_valid_config_steps_to_finite_values_inside_the_area(scenario):
             assert np.all((positions >= 0.0) & (positions <= config.area_size_m))
             assert np.all(np.isfinite(core.remaining_bits)) and np.all(core.remaining_bits > 0)
             assert np.all((info["energy"] >= 0.0) & (info["energy"] <= 1.0 + 1e-12))
+
+
+def test_a_second_episode_starts_from_clean_shadow_worlds():
+    """State a reset should clear (the difference reward's shadow worlds): the second episode
+    of a core equals the first episode of a fresh core reset with the same seed."""
+    config = UAVAoIConfig(num_uavs=3, num_sensors=6, episode_length=6, reward_mode="difference")
+    actions = np.random.default_rng(0).uniform(-1, 1, (2, config.episode_length, 4, 3, 2))
+    used = UAVAoIBatch(config, num_envs=4)
+    used.reset(seed=1)
+    for t in range(config.episode_length):
+        used.step(actions[0, t])
+    fresh = UAVAoIBatch(config, num_envs=4)
+    for core in (used, fresh):
+        core.reset(seed=2)
+    for t in range(config.episode_length):
+        _, rewards_used, _, info_used = used.step(actions[1, t])
+        _, rewards_fresh, _, info_fresh = fresh.step(actions[1, t])
+        np.testing.assert_array_equal(rewards_used, rewards_fresh)
+        np.testing.assert_array_equal(info_used["agent_reward"], info_fresh["agent_reward"])

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
+import torch as th
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
@@ -348,3 +350,43 @@ def test_diverged_td_training_stops_with_the_setting_and_writes_no_model(tmp_pat
     error = capsys.readouterr().err
     assert error.startswith("sb3-uav train: error: train/") and "Traceback" not in error
     assert not (tmp_path / "cli" / "run.zip").exists()
+
+
+def test_a_resumed_warm_started_run_keeps_the_cloning_term():
+    """The TD3+BC objective is code, not saved state: a resume must set it again (a mutation
+    that drops it would train the resumed part as plain DDPG and pass every end-state test)."""
+    import tempfile
+
+    imitation = {
+        "teacher": "auction-local", "bc_alpha": 2.5, "episodes": 2, "gradient_steps": 20,
+        "batch_size": 16,
+    }  # fmt: skip
+    with tempfile.TemporaryDirectory() as folder:
+        run = small_run(
+            Path(folder), hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=40
+        )
+        with pytest.raises(KeyboardInterrupt):
+            train(run, progress_bar=False, extra_callbacks=[interrupt_at(60)])
+        resumed = train(run, resume=True, progress_bar=False)
+        critic = resumed.critic
+        assert critic.q1_forward is not critic.td_q1_forward
+        observations = th.zeros((4, *resumed.observation_space.shape))
+        actions = th.zeros((4, 2))
+        resumed.num_timesteps = 10**9  # past any critic warm-up
+        assert not th.allclose(
+            critic.q1_forward(observations, actions + 1.0)
+            - critic.td_q1_forward(observations, actions + 1.0),
+            th.zeros(4, 1),
+        )
+
+
+def test_the_run_record_holds_exactly_its_settings(tmp_path):
+    """Keys added to or removed from the record show here: a resume compares every one."""
+    run = small_run(tmp_path)
+    train(run, progress_bar=False)
+    record = yaml.safe_load(run.config_path.read_text())
+    assert set(record) == {
+        "algo", "seed", "timesteps", "n_envs", "device", "checkpoint_freq", "eval_freq",
+        "eval_episodes", "tensorboard_log", "hyperparams", "scenario", "run_id",
+    }  # fmt: skip
+    assert set(small_run(tmp_path, eval_seed=1).to_dict()) - set(record) == {"eval_seed"}

@@ -266,7 +266,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             eval_freq=args.eval_freq * per_step,
             eval_episodes=args.eval_episodes,
             eval_seed=args.eval_seed,
-            hyperparams=load_hyperparams(args.hyperparams) if args.hyperparams else {},
+            hyperparams=load_hyperparams(args.hyperparams, args.algo) if args.hyperparams else {},
             space_file=None if args.space is None else str(args.space),
             aoi_weight_grid=args.aoi_weight_grid,
             max_loss=args.max_loss,
