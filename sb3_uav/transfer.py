@@ -503,7 +503,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if added:
         density = args.sensors_per_uav or base.num_sensors / base.num_uavs
         print(
-            f"note: {len(added)} points beyond the --num-uavs x --num-sensors grid lie on the "
+            f"note: {len(added)} point{'s' if len(added) > 1 else ''} beyond the --num-uavs x "
+            "--num-sensors grid lie on the "
             f"density line (K = round({density:g} N), --sensors-per-uav): "
             + ", ".join(f"N={n}, K={k}" for n, k in added)
         )
