@@ -390,3 +390,19 @@ def test_the_run_record_holds_exactly_its_settings(tmp_path):
         "eval_episodes", "tensorboard_log", "hyperparams", "scenario", "run_id",
     }  # fmt: skip
     assert set(small_run(tmp_path, eval_seed=1).to_dict()) - set(record) == {"eval_seed"}
+
+
+@pytest.mark.parametrize("algo", ["cadtc", "ddpg"])
+def test_the_shipped_tuned_hyperparameters_are_a_valid_run(tmp_path, algo):
+    from sb3_uav.registry import load_hyperparams
+
+    shipped = Path(__file__).resolve().parents[1] / "sb3_uav/hyperparams/tuned" / f"{algo}.yaml"
+    if not shipped.exists():
+        with pytest.raises(ValueError, match=f"no tuned hyperparameters for {algo}"):
+            load_hyperparams("tuned", algo)
+        return
+    hyperparams = load_hyperparams("tuned", algo)
+    # The authors' regime of the study: updates per joint episode, never gradient_steps.
+    assert "gradient_steps" not in hyperparams and hyperparams["updates_per_episode"] > 0
+    run = TrainingRun(algo=algo, hyperparams=hyperparams, out=tmp_path / "run")
+    assert run.resolved_hyperparams["batch_size"] == hyperparams["batch_size"]
