@@ -6,7 +6,7 @@
 # processes on one JournalStorage file, TPE, median pruning on 50 validation layouts, seed 1),
 # retrain-cadtc and retrain-ddpg (the top TOP_<algo> trials of a study at 12,000 episodes,
 # seed 0, and the best at seeds 1 and 2: JOBS at a time, default 2; docs/results.md ran
-# TOP_cadtc=1 JOBS=3 beside the ddpg study, then TOP_ddpg=5, for the CPU time of one
+# TOP_cadtc=1 JOBS=3 beside the ddpg study, then TOP_ddpg=3 JOBS=3, for the CPU time of one
 # session), retrain (both). Rerunning a stage resumes it:
 # the studies count finished trials, a trained run is skipped, an interrupted one resumes
 # from its checkpoint.
