@@ -136,6 +136,73 @@ def test_delayed_policy_update_leaves_actor_between_updates():
     assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))
 
 
+def test_first_updates_on_the_team_reward_leave_the_actor_unsaturated():
+    """The collapse of docs/results.md in miniature: the authors' regime (32 env copies,
+    batch 1024, 32 gradient steps per train call) on the paper's scenario and team reward,
+    two train calls. Without reward normalisation and the pre-tanh penalty
+    (``normalize_reward=False, pre_tanh_penalty=0``) they drive the actor's mean |pre-tanh|
+    to 7.9 with every action component saturated (|tanh| > 0.99, where the tanh passes under
+    2% of the gradient and the actor never comes back); with them, 1.07 and none."""
+    config = UAVAoIConfig(reward_mode="difference", aoi_weight=0.5)
+    env = make_centralized_vec_env(config, n_envs=32, seed=0)
+    shape = (config.num_uavs, 2)
+    model = MADDPG(
+        "MlpPolicy",
+        env,
+        batch_size=1024,
+        learning_starts=1000,
+        gamma=0.96,
+        tau=0.01,
+        train_freq=(25, "step"),
+        gradient_steps=32,
+        action_noise=NormalActionNoise(np.zeros(shape), 0.3 * np.ones(shape)),
+        seed=0,
+        device="cpu",
+    )
+    model.learn(1700)
+    assert model._n_updates == 64
+    rows = th.as_tensor(
+        model.replay_buffer.observations[:50].reshape(-1, env.observation_space.shape[1])
+    )
+    with th.no_grad():
+        pre_tanh = model.actor.pre_activation(rows)
+    assert pre_tanh.abs().mean() < 2.5
+    assert (pre_tanh.abs() > 2.647).float().mean() < 0.1
+    th.testing.assert_close(th.tanh(pre_tanh), model.actor(rows))
+
+
+def test_reward_statistics_come_from_the_warmup_data_and_are_saved(tmp_path):
+    model = small_model(MADDPG)
+    assert model.normalize_reward and model.reward_mean is None
+    model.learn(FAST["learning_starts"] + 1)
+    warmup = model.replay_buffer.rewards[: FAST["learning_starts"] + 1]
+    assert model.reward_mean == pytest.approx(float(warmup.mean()))
+    assert model.reward_std == pytest.approx(float(warmup.std()))
+    frozen = (model.reward_mean, model.reward_std)
+    model.learn(20, reset_num_timesteps=False)
+    assert (model.reward_mean, model.reward_std) == frozen
+    model.save(tmp_path / "model.zip")
+    loaded = MADDPG.load(tmp_path / "model.zip", device="cpu")
+    assert (loaded.reward_mean, loaded.reward_std) == frozen
+    assert (loaded.normalize_reward, loaded.pre_tanh_penalty, loaded.max_grad_norm) == (
+        True,
+        1e-3,
+        None,
+    )
+
+
+def test_stabilisers_can_be_turned_off_and_bad_values_are_rejected():
+    model = small_model(MADDPG, normalize_reward=False, pre_tanh_penalty=0.0, max_grad_norm=0.5)
+    model.learn(FAST["learning_starts"] + 4)
+    assert model.reward_mean is None
+    assert model.logger.name_to_value["train/actor_saturated_fraction"] >= 0
+    for kwargs in ({"pre_tanh_penalty": -1.0}, {"max_grad_norm": 0.0}):
+        with pytest.raises(ValueError):
+            small_model(MADDPG, **kwargs)
+    with pytest.raises(ValueError, match="gamma < 1"):
+        small_model(MADDPG, n_steps=3, gamma=1.0)
+
+
 @pytest.mark.parametrize("num_uavs", [1, 2, 5])
 def test_joint_shapes(num_uavs):
     config = UAVAoIConfig(num_uavs=num_uavs, num_sensors=3, episode_length=5)

@@ -27,6 +27,10 @@ from sb3_uav.maddpg.policies import MADDPGPolicy
 # The env factory lives with the other VecEnvs; re-exported here, where sb3_uav.maddpg takes it.
 from sb3_uav.vec_env import make_centralized_vec_env as make_centralized_vec_env
 
+# |u| above which tanh(u) is within 1% of +-1 (atanh(0.99) = 2.647): an action component there
+# passes less than 2% of the critic's gradient back to the actor.
+_SATURATED_PRE_TANH = 2.647
+
 
 def _check_action_noise(noise: ActionNoise | None, action_shape: tuple[int, ...]) -> None:
     """ValueError unless ``noise`` draws in the joint action's shape ``(N, a)``.
@@ -99,6 +103,21 @@ class MADDPG(TD3):
     :param policy_delay: critic updates per actor and target update (1: MADDPG).
     :param target_policy_noise: std of the Gaussian noise on the target actions (0: none).
     :param target_noise_clip: absolute clip of that noise.
+    :param normalize_reward: train the critic on ``(r - m) / s``, with m and s the mean and
+        std of the rewards in the replay buffer at the first gradient step (the
+        ``learning_starts`` warm-up data), then frozen (``reward_mean``, ``reward_std``; saved
+        with the model). Without it the team reward's mean (about -7 per slot here, Q near
+        -175) makes the first critic updates one large uniform shift whose action gradient
+        points the same way in every state, and the actor's first updates saturate its tanh
+        (docs/results.md). With no terminal states (the UAV envs only truncate) a constant
+        shift and a positive scale of the reward leave the greedy policy unchanged; an env
+        whose episodes terminate would see its terminal values moved by the shift.
+    :param pre_tanh_penalty: weight of the mean squared pre-tanh actor output in the actor
+        loss (the action regulariser of Lowe et al.'s reference code, 1e-3 there): a
+        saturated tanh passes almost no gradient, so without it nothing pulls a saturated
+        actor back; 0 turns it off.
+    :param max_grad_norm: clip the actor's and the critic's gradient norms to this value
+        before each step (Lowe et al.'s code: 0.5); None: no clipping.
     :param stats_window_size: episodes averaged in the rollout logs.
     :param tensorboard_log: TensorBoard folder or None.
     :param policy_kwargs: policy keyword arguments (``n_critics`` defaults to 1 here).
@@ -132,6 +151,9 @@ class MADDPG(TD3):
         policy_delay: int = 1,
         target_policy_noise: float = 0.0,
         target_noise_clip: float = 0.5,
+        normalize_reward: bool = True,
+        pre_tanh_penalty: float = 1e-3,
+        max_grad_norm: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -147,6 +169,18 @@ class MADDPG(TD3):
                 "target_policy_noise and target_noise_clip must be >= 0, got "
                 f"{target_policy_noise}, {target_noise_clip}"
             )
+        if normalize_reward and n_steps > 1 and not gamma < 1:
+            raise ValueError("normalize_reward with n_steps > 1 needs gamma < 1")
+        if pre_tanh_penalty < 0:
+            raise ValueError(f"pre_tanh_penalty must be >= 0, got {pre_tanh_penalty}")
+        if max_grad_norm is not None and not max_grad_norm > 0:
+            raise ValueError(f"max_grad_norm must be > 0 or None, got {max_grad_norm}")
+        self.normalize_reward = normalize_reward
+        self.pre_tanh_penalty = pre_tanh_penalty
+        self.max_grad_norm = max_grad_norm
+        # Set at the first gradient step from the warm-up data (saved with the model).
+        self.reward_mean: float | None = None
+        self.reward_std: float | None = None
         super().__init__(
             policy,
             env,
@@ -197,13 +231,23 @@ class MADDPG(TD3):
         self.policy.set_training_mode(True)
         self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
 
-        actor_losses, critic_losses = [], []
+        actor_losses, critic_losses, pre_tanh_abs, saturated = [], [], [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
             replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
             observations = replay_data.observations
             actions = replay_data.actions
+            rewards = replay_data.rewards
+            if self.normalize_reward:
+                if self.reward_mean is None:
+                    self._set_reward_statistics()
+                # An n-step reward sums gamma^k r_k up to its discount gamma^n, so its shift
+                # is the mean times 1 + gamma + ... + gamma^(n-1).
+                shift = self.reward_mean
+                if replay_data.discounts is not None:
+                    shift = self.reward_mean * (1 - replay_data.discounts) / (1 - self.gamma)
+                rewards = (rewards - shift) / self.reward_std
 
             with th.no_grad():
                 next_actions = self.actor_target(replay_data.next_observations)
@@ -215,9 +259,7 @@ class MADDPG(TD3):
                     self.critic_target.agent_q_values(replay_data.next_observations, next_actions)
                 ).amin(dim=0)
                 # The team reward (B, 1) is every agent's reward.
-                target_q_values = (
-                    replay_data.rewards + (1 - replay_data.dones) * discounts * next_q_values
-                )
+                target_q_values = rewards + (1 - replay_data.dones) * discounts * next_q_values
 
             current_q_values = self.critic.agent_q_values(observations, actions)
             critic_loss = sum(F.mse_loss(current, target_q_values) for current in current_q_values)
@@ -226,17 +268,28 @@ class MADDPG(TD3):
 
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
+            if self.max_grad_norm is not None:
+                th.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
             self.critic.optimizer.step()
 
             if self._n_updates % self.policy_delay == 0:
+                pre_tanh = self.actor.pre_activation(observations)
                 (own_q_values,) = self.critic.agent_q_values(
-                    observations, actions, own_actions=self.actor(observations), first_only=True
+                    observations, actions, own_actions=th.tanh(pre_tanh), first_only=True
                 )
                 actor_loss = -own_q_values.mean()
+                if self.pre_tanh_penalty > 0:
+                    actor_loss = actor_loss + self.pre_tanh_penalty * pre_tanh.pow(2).mean()
                 actor_losses.append(actor_loss.item())
+                pre_tanh_abs.append(pre_tanh.detach().abs().mean().item())
+                saturated.append(
+                    (pre_tanh.detach().abs() > _SATURATED_PRE_TANH).float().mean().item()
+                )
 
                 self.actor.optimizer.zero_grad()
                 actor_loss.backward()
+                if self.max_grad_norm is not None:
+                    th.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
                 self.actor.optimizer.step()
 
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
@@ -249,7 +302,27 @@ class MADDPG(TD3):
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if actor_losses:
             self.logger.record("train/actor_loss", np.mean(actor_losses))
+            self.logger.record("train/actor_pre_tanh_abs", np.mean(pre_tanh_abs))
+            self.logger.record("train/actor_saturated_fraction", np.mean(saturated))
         self.logger.record("train/critic_loss", np.mean(critic_losses))
+        if self.reward_mean is not None:
+            self.logger.record("train/reward_mean", self.reward_mean)
+            self.logger.record("train/reward_std", self.reward_std)
+
+    def _set_reward_statistics(self) -> None:
+        """Freeze ``reward_mean`` and ``reward_std``: the one-step rewards in the buffer now,
+        as ``sample`` gives them to the critic (through a ``VecNormalize``'s reward scaling
+        when there is one)."""
+        buffer = self.replay_buffer
+        assert buffer is not None
+        stored = buffer.rewards if buffer.full else buffer.rewards[: buffer.pos]
+        rewards = np.asarray(stored, dtype=np.float64)
+        if self._vec_normalize_env is not None:
+            rewards = self._vec_normalize_env.normalize_reward(rewards)
+        self.reward_mean = float(rewards.mean())
+        # A constant reward (std 0) needs no scaling, only the shift.
+        std = float(rewards.std())
+        self.reward_std = std if std > 1e-8 else 1.0
 
     def learn(
         self,

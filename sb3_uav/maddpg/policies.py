@@ -76,10 +76,17 @@ class DecentralizedActor(Actor):
     :param normalize_images: SB3's image flag (unused for Box vectors).
     """
 
-    def forward(self, obs: th.Tensor) -> th.Tensor:
+    def pre_activation(self, obs: th.Tensor) -> th.Tensor:
+        """The MLP's output before the final tanh, ``(..., a)`` for ``(..., d)``: what the
+        pre-tanh penalty of :class:`sb3_uav.maddpg.MADDPG` acts on and what tells a saturated
+        actor (``|u| >> 1``, where the tanh passes almost no gradient)."""
         rows = obs.reshape(-1, self.observation_space.shape[0])
-        actions = super().forward(rows)
-        return actions.reshape(*obs.shape[:-1], actions.shape[-1])
+        features = self.extract_features(rows, self.features_extractor)
+        pre = self.mu[:-1](features)
+        return pre.reshape(*obs.shape[:-1], pre.shape[-1])
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return self.mu[-1](self.pre_activation(obs))
 
 
 class CentralizedCritic(ContinuousCritic):
