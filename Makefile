@@ -18,4 +18,4 @@ test-slow:
 	python -m pytest -q -m slow
 
 bench:
-	python benchmarks/env_throughput.py
+	python perf/env_throughput.py

@@ -12,10 +12,10 @@ from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 
 
 def _load_naive_env():
-    # benchmarks/ is a folder of scripts, not an installed package: load the module by path.
-    name = "benchmarks_naive_env"
+    # perf/ is a folder of scripts, not an installed package: load the module by path.
+    name = "perf_naive_env"
     if name not in sys.modules:
-        path = Path(__file__).resolve().parents[1] / "benchmarks" / "naive_env.py"
+        path = Path(__file__).resolve().parents[1] / "perf" / "naive_env.py"
         spec = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module

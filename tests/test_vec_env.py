@@ -789,8 +789,8 @@ def test_td3_parameter_sharing_on_mpe2_simple_spread():
 
 
 def test_throughput_benchmark_smoke():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "vec_env_throughput.py"
-    spec = importlib.util.spec_from_file_location("benchmarks_vec_env_throughput", path)
+    path = Path(__file__).resolve().parents[1] / "perf" / "vec_env_throughput.py"
+    spec = importlib.util.spec_from_file_location("perf_vec_env_throughput", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     report = module.main(["--n-envs", "1", "2", "--min-time", "0.01", "--repeats", "1"])

@@ -13,8 +13,8 @@ Writes ``OUT/message_channel.csv`` (one row per method and channel: means and 95
 half-widths over the episodes, and the paired change against the perfect channel on the same
 episodes, ``*_change`` with its CI) and the figure ``--figure``.
 
-Run: ``python benchmarks/message_channel.py`` (the shipped models at lambda 0.5, 100
-episodes, seed 0, about 5 CPU-minutes) or, e.g., ``python benchmarks/message_channel.py
+Run: ``python perf/message_channel.py`` (the shipped models at lambda 0.5, 100
+episodes, seed 0, about 5 CPU-minutes) or, e.g., ``python perf/message_channel.py
 --models m1.zip m2.zip --heuristics auction --losses 0 0.5 --delays --noises --episodes 10``.
 """
 

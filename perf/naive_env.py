@@ -1,6 +1,6 @@
 """A naive, loop-per-agent, loop-per-sensor reference of the UAV AoI step (benchmark baseline).
 
-This is the denominator of the speed-ups in ``benchmarks/env_throughput.py``: one
+This is the denominator of the speed-ups in ``perf/env_throughput.py``: one
 environment written the way MPE-style research code is (plain Python lists, ``for`` loops
 over UAVs and sensors, the ``math`` module), doing the same work per step as
 ``sb3_uav.envs.UAVAoIBatch.step`` for B = 1: project the actions, move with wind, associate each SN

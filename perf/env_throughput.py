@@ -7,7 +7,7 @@ N in (5, 20, 50) UAVs with K = 2N sensors this times:
 - ``pettingzoo``: the ParallelEnv view (B = 1), dict actions in, dicts out;
 - ``sb3 vecenv``: ``sb3_uav.vec_env.make_uav_vec_env`` (one slot per UAV, parameter sharing;
   skipped with a note when that module is not importable);
-- ``naive loop``: ``benchmarks/naive_env.py``, the same step and observations written with
+- ``naive loop``: ``perf/naive_env.py``, the same step and observations written with
   per-UAV, per-sensor Python loops (the denominator of the speed-ups).
 
 Resets are amortised as in training: every implementation is reset each ``episode_length``
@@ -19,9 +19,9 @@ slows a run down, so the best run is the least disturbed one.
 
 Usage::
 
-    python benchmarks/env_throughput.py               # full run (~1 min on 2 cores)
-    python benchmarks/env_throughput.py --quick       # smoke test (~5 s)
-    python benchmarks/env_throughput.py --json out.json
+    python perf/env_throughput.py               # full run (~1 min on 2 cores)
+    python perf/env_throughput.py --quick       # smoke test (~5 s)
+    python perf/env_throughput.py --json out.json
 """
 
 from __future__ import annotations
@@ -40,14 +40,14 @@ from typing import Any
 
 import numpy as np
 
-# Run as a script from anywhere: the repository root holds `benchmarks` (`naive_env`).
+# Run as a script from anywhere: the repository root holds `perf` (`naive_env`).
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
 
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, uav_aoi_v0  # noqa: E402
 
-from benchmarks.naive_env import NaiveUAVAoIEnv  # noqa: E402
+from perf.naive_env import NaiveUAVAoIEnv  # noqa: E402
 
 FULL_UAVS = (5, 20, 50)
 QUICK_UAVS = (5, 20)

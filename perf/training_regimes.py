@@ -10,7 +10,7 @@ Regimes (``REGIMES``): the authors' (one batch-1024 update per joint episode), m
 updates per episode, smaller batches, and the paper's Algorithm 1 read literally (one update
 per agent transition, constant noise, ``sb3_uav/hyperparams/regimes/paper-literal.yaml``).
 
-Run: ``python benchmarks/training_regimes.py --algo ddpg --cpu-seconds 400 --out DIR``;
+Run: ``python perf/training_regimes.py --algo ddpg --cpu-seconds 400 --out DIR``;
 writes ``DIR/regimes.csv`` and ``DIR/regimes.png``; ``--replot`` redraws from the CSV.
 """
 

@@ -5,7 +5,7 @@ Reads the JSON that ``sb3-uav evaluate --model M.zip --json`` printed for each l
 (same scenario, episodes and seed, through the same evaluation path) and prints one row per
 method: mean AoI, mean normalised energy, collisions and return with 95% CI half-widths.
 
-Run: ``python benchmarks/comparison_table.py /tmp/cmp`` (see docs/results.md for the
+Run: ``python perf/comparison_table.py /tmp/cmp`` (see docs/results.md for the
 commands that produce the folder).
 """
 

@@ -16,7 +16,7 @@ The arithmetic-rate ratio ``(MACs/s of cadtc) / (MACs/s of mlp-same-macs)`` says
 CADTC costs more than its arithmetic (target: >= 0.7). Timings interleave the models over
 several rounds and report medians, since this 2-core machine is noisy.
 
-Run: ``python benchmarks/update_speed.py [--rounds 5] [--steps 20] [--json out.json]``
+Run: ``python perf/update_speed.py [--rounds 5] [--steps 20] [--json out.json]``
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ this times, side by side in one run:
   ``JointObservationWrapper`` for joint) through ``sb3_uav.pettingzoo_vec_env`` (SuperSuit,
   the AgentSlotVecEnv fixes and SB3's VecMonitor).
 
-The timing is ``benchmarks/env_throughput.py``'s (best of ``--repeats`` runs of at least
+The timing is ``perf/env_throughput.py``'s (best of ``--repeats`` runs of at least
 ``--min-time`` s after a warm-up, resets amortised inside the timed loop, actions drawn before
 timing), except that the rows take turns: run r of every row comes before run r + 1 of any,
 so a change of background load hits all rows alike. Targets: at n_envs >= 8 the native
@@ -21,9 +21,9 @@ VecEnv gives >= 20x the agent-steps/s of the SuperSuit path and is within 3x of 
 
 Usage::
 
-    python benchmarks/vec_env_throughput.py            # full run (~1-2 min on 2 cores)
-    python benchmarks/vec_env_throughput.py --quick    # smoke test (a few s)
-    python benchmarks/vec_env_throughput.py --json out.json
+    python perf/vec_env_throughput.py            # full run (~1-2 min on 2 cores)
+    python perf/vec_env_throughput.py --quick    # smoke test (a few s)
+    python perf/vec_env_throughput.py --json out.json
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-# Run as a script from anywhere: the repository root holds `sb3_uav` and `benchmarks`.
+# Run as a script from anywhere: the repository root holds `sb3_uav` and `perf`.
 REPO_ROOT = Path(__file__).resolve().parents[1]
 if str(REPO_ROOT) not in sys.path:
     sys.path.insert(0, str(REPO_ROOT))
@@ -47,7 +47,7 @@ if str(REPO_ROOT) not in sys.path:
 from sb3_uav.envs import UAVAoIConfig, uav_aoi_v0  # noqa: E402
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationWrapper  # noqa: E402
 
-from benchmarks.env_throughput import (  # noqa: E402
+from perf.env_throughput import (  # noqa: E402
     SEED,
     Case,
     Result,

@@ -3,7 +3,7 @@
 The frame is the env's ``rgb_array`` rendering (``envs/uav_aoi/rendering.py``): UAVs with
 their range and trail, sensors coloured by their AoI, and a legend naming the marks.
 
-Run: ``python benchmarks/render_readme_figure.py docs/images/auction_episode.png``
+Run: ``python perf/render_readme_figure.py docs/images/auction_episode.png``
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@ Checks on a real storage (a PostgreSQL server, or a SQLite file) that the surviv
 killed run and that every grid point ends complete once; prints the trials. Each worker writes
 into its own folder, as on two machines::
 
-    python benchmarks/grid_workers.py --storage postgresql://USER:PASSWORD@HOST/DB
-    python benchmarks/grid_workers.py --storage sqlite:///grid.db --out grid-demo
+    python perf/grid_workers.py --storage postgresql://USER:PASSWORD@HOST/DB
+    python perf/grid_workers.py --storage sqlite:///grid.db --out grid-demo
 
 The grid is the quick preset shrunk to lambda 0.5, seeds 0 and 1, CADTC and DDPG for
 ``--episodes`` episodes and the auction and greedy heuristics: 8 runs. Heartbeat every 5 s,

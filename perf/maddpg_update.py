@@ -18,7 +18,7 @@ the table also gives the update time per env step. Timings interleave the models
 rounds and report medians, minima and the median of the per-round ratios, since this 2-core
 machine is noisy.
 
-Run: ``python benchmarks/maddpg_update.py [--rounds 5] [--steps 20] [--threads T] [--json F]``
+Run: ``python perf/maddpg_update.py [--rounds 5] [--steps 20] [--threads T] [--json F]``
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ speed. Reported per learner: SB3 timesteps (agent transitions) per second and jo
 steps per second (one joint step = N transitions), measured one learner after the other in
 the same run.
 
-Run: ``python benchmarks/training_throughput.py [--timesteps 2000] [--learners cadtc ddpg]``
+Run: ``python perf/training_throughput.py [--timesteps 2000] [--learners cadtc ddpg]``
 """
 
 from __future__ import annotations
