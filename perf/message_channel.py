@@ -13,8 +13,10 @@ Writes ``OUT/message_channel.csv`` (one row per method and channel: means and 95
 half-widths over the episodes, and the paired change against the perfect channel on the same
 episodes, ``*_change`` with its CI) and the figure ``--figure``.
 
-Run: ``python perf/message_channel.py`` (the shipped models at lambda 0.5, 100
-episodes, seed 0, about 5 CPU-minutes) or, e.g., ``python perf/message_channel.py
+Run: ``python perf/message_channel.py`` (the models of docs/benchmark-data/models/ at
+lambda 0.5 and the two CADTC-noSC ones, which are not tracked: ``sb3-uav benchmark --preset
+docs/benchmark-data/nosc/preset.yaml --out nosc`` retrains them into ``nosc/runs/models/``;
+100 episodes, seed 0, about 5 CPU-minutes) or, e.g., ``python perf/message_channel.py
 --models m1.zip m2.zip --heuristics auction --losses 0 0.5 --delays --noises --episodes 10``.
 """
 
@@ -38,9 +40,10 @@ from sb3_uav.heuristics import make_heuristic
 from sb3_uav.training import load_model
 
 MODELS = Path("docs/benchmark-data/models")
+NOSC_MODELS = Path("nosc/runs/models")  # not tracked: retrained by the nosc preset (above)
 DEFAULT_MODELS = [
     *(MODELS / f"cadtc_lam0.5_seed{seed}.zip" for seed in (0, 1, 2)),
-    *(MODELS / f"cadtc-nosc_lam0.5_seed{seed}.zip" for seed in (0, 1)),
+    *(NOSC_MODELS / f"cadtc-nosc_lam0.5_seed{seed}.zip" for seed in (0, 1)),
     MODELS / "ddpg_lam0.5_seed0.zip",
 ]
 SWEEPS = {"loss": "loss", "delay": "delay_slots", "noise": "noise_std"}
@@ -242,6 +245,9 @@ def main() -> None:
     )
     args = parser.parse_args()
     table = args.out / "message_channel.csv"
+    missing = [str(path) for path in args.models if not Path(path).exists()]
+    if missing and not args.replot:
+        parser.error(f"no model {', '.join(missing)} (this script's docstring says how to retrain)")
     if not args.replot:
         write_csv(measure(args), table)
     plot(read_csv(table), args.figure)

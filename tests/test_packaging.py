@@ -1,6 +1,6 @@
 """Packaging: every third-party import is a declared requirement of sb3-uav, the optional parts
-(the ``tuning`` extra) stay optional, the CLI starts without its heavy modules, and CI installs
-through the README's commands."""
+(the ``tuning`` extra) stay optional, the CLI starts without its heavy modules, CI installs
+through the README's commands, and the tracked model zips stay within 25 MB."""
 
 from __future__ import annotations
 
@@ -645,3 +645,61 @@ def test_the_wheel_has_only_sb3_uav_and_works_beside_a_users_envs_and_tuning(tmp
     )
     assert done.returncode == 0, done.stderr
     assert Path(done.stdout.strip()).is_relative_to(site)
+
+
+TRACKED_ZIP_LIMIT_BYTES = 25_000_000
+"""At most 25 MB of model zips in the tracked tree (docs/benchmark-data/README.md, "What is
+tracked"): only the canonical 3-seed sets that the README's tables point to are committed."""
+
+
+def tracked_zip_bytes(root: Path) -> dict[str, int]:
+    """The size of every ``*.zip`` in git's index under ``root``, by path: the blob that the
+    next commit holds, whatever the working tree has."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--stage", "*.zip"], cwd=root, capture_output=True, check=True
+    ).stdout.decode()
+    entries = [entry.split("\t", 1) for entry in listed.split("\0") if entry]
+    blobs = {path: info.split()[1] for info, path in entries}
+    sizes = subprocess.run(
+        ["git", "cat-file", "--batch-check=%(objectsize)"],
+        cwd=root,
+        input="".join(f"{blob}\n" for blob in blobs.values()),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
+    return {path: int(size) for path, size in zip(blobs, sizes, strict=True)}
+
+
+def _git_checkout(root: Path) -> bool:
+    if shutil.which("git") is None:
+        return False
+    done = subprocess.run(
+        ["git", "rev-parse", "--show-toplevel"], cwd=root, capture_output=True, text=True
+    )
+    return done.returncode == 0 and Path(done.stdout.strip()).resolve() == root.resolve()
+
+
+def test_the_tracked_model_zips_stay_within_25_mb():
+    if not _git_checkout(ROOT):
+        pytest.skip("not a git checkout (an sdist or a copy): nothing is tracked")
+    sizes = tracked_zip_bytes(ROOT)
+    total = sum(sizes.values())
+    largest = sorted(sizes.items(), key=lambda item: -item[1])[:5]
+    assert total <= TRACKED_ZIP_LIMIT_BYTES, (
+        f"tracked model zips: {total / 1e6:.1f} MB in {len(sizes)} files, over "
+        f"{TRACKED_ZIP_LIMIT_BYTES / 1e6:.0f} MB (docs/benchmark-data/README.md, 'What is "
+        f"tracked'); the largest: {largest}"
+    )
+
+
+def test_the_tracked_zip_sizes_count_what_git_tracks(tmp_path):
+    if shutil.which("git") is None:
+        pytest.skip("no git")
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "kept.zip").write_bytes(b"x" * 300)
+    (tmp_path / "untracked.zip").write_bytes(b"x" * 5000)
+    (tmp_path / "notes.txt").write_bytes(b"x" * 7000)
+    subprocess.run(["git", "add", "a/kept.zip", "notes.txt"], cwd=tmp_path, check=True)
+    assert tracked_zip_bytes(tmp_path) == {"a/kept.zip": 300}
