@@ -1,17 +1,8 @@
 """UAV-aided sensor-network environments (numpy only: no torch, no SB3).
 
-``from sb3_uav.envs import uav_aoi_v0, UAVAoIConfig, UAVAoIBatch``. The source is the
-repository's top-level ``envs/`` folder, installed as ``sb3_uav.envs`` only (pyproject.toml's
-``package-dir``): a top-level ``envs`` is a name many projects give a folder of their own, and
-theirs shadowed ours. Importing this package registers the centralized Gymnasium view as
-``gymnasium.make("UAVAoICentralized-v0")`` (``register_envs``); in a process that has not
-imported it, ``gymnasium.make("sb3_uav.envs:UAVAoICentralized-v0")`` imports it first
-(Gymnasium 1.x has no plugin entry points: a ``module:`` prefix is its way).
-
-The old name still works where the folder is importable as ``envs`` (a source checkout's root
-on ``sys.path``, and no ``envs`` of the user's own before it): ``import envs`` and
-``import envs.config`` give the ``sb3_uav.envs`` modules themselves, not copies, so
-``envs.UAVAoIConfig is sb3_uav.envs.UAVAoIConfig``.
+``from sb3_uav.envs import uav_aoi_v0, UAVAoIConfig, UAVAoIBatch``. Importing the package
+registers the centralized Gymnasium view as ``UAVAoICentralized-v0``; a fresh process can call
+``gymnasium.make("sb3_uav.envs:UAVAoICentralized-v0")``. The model: docs/environment.md.
 """
 
 if __name__ == "envs":

@@ -1,15 +1,6 @@
-"""Optuna studies for the sb3-uav learners (``sb3-uav tune``; see docs/tuning.md), and the
+"""Optuna studies for the sb3-uav learners (``sb3-uav tune``, docs/tuning.md) and the
 benchmark grid as a study many workers share (``sb3-uav benchmark --storage``,
-:mod:`sb3_uav.tuning.grid`; docs/benchmark.md).
-
-``from sb3_uav.tuning.study import open_study, run_study``. The source is the repository's
-top-level ``tuning/`` folder, installed as ``sb3_uav.tuning`` only (pyproject.toml's
-``package-dir``): a top-level ``tuning`` is a name users' projects give a folder of their own
-and other distributions a package, and either shadowed (or overwrote) ours.
-
-The old name still works where the folder is importable as ``tuning`` (a source checkout's
-root on ``sys.path``, and no ``tuning`` of the user's own before it): ``import tuning`` and
-``import tuning.study`` give the ``sb3_uav.tuning`` modules themselves, not copies.
+:mod:`sb3_uav.tuning.grid`; docs/benchmark.md). ``from sb3_uav.tuning.study import open_study``.
 
 The names below need no Optuna, so the CLI can offer them without importing it.
 """
