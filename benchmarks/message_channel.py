@@ -28,6 +28,7 @@ from typing import Any
 
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
+from sb3_uav.cli_args import add_trust_model_argument
 from sb3_uav.evaluation import (
     EvaluationResult,
     check_model,
@@ -79,7 +80,7 @@ def methods(args: argparse.Namespace, config: Any) -> list[tuple[str, str, Any, 
     """``(name, algo, policy, trained scenario)`` of every model and heuristic."""
     found = []
     for path in args.models:
-        model, learner, trained = load_model(path)
+        model, learner, trained = load_model(path, trust_model=args.trust_model)
         found.append((Path(path).stem, learner.name, model, trained))
     for name in args.heuristics:
         found.append((name, "heuristic", make_heuristic(name, config, seed=args.seed), None))
@@ -229,6 +230,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", type=Path, nargs="*", default=DEFAULT_MODELS)
+    add_trust_model_argument(parser, "the --models files")
     parser.add_argument("--heuristics", nargs="*", default=["auction", "auction-joint"])
     parser.add_argument("--losses", type=float, nargs="*", default=[0.0, 0.1, 0.3, 0.5, 0.8, 1.0])
     parser.add_argument("--delays", type=int, nargs="*", default=[0, 1, 2])

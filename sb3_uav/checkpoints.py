@@ -24,6 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping
+from sb3_uav.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
 
 logger = logging.getLogger(__name__)
@@ -357,16 +358,19 @@ def load_newest_checkpoint(
     env: VecEnv,
     checkpoints: list[tuple[int, Path]],
     resume_without_buffer: bool,
+    trust_model: bool = False,
 ) -> BaseAlgorithm | None:
     """The model of the newest of ``checkpoints`` that loads, with its replay buffer and env
-    RNG state restored, or None if there are none; RunSetupError if none loads."""
+    RNG state restored, or None if there are none; RunSetupError if none loads, or if one
+    holds a pickled object the run's record does not rebuild (``trust_model`` unpickles it,
+    running code from the file: :func:`sb3_uav.model_files.load_sb3_model`)."""
     if not checkpoints:
         return None
     skipped = []
     for steps, _ in reversed(checkpoints):
         files = checkpoint_files(run.checkpoint_dir, run.name, steps)
         try:
-            model = _load_checkpoint(run, env, files, steps, resume_without_buffer)
+            model = _load_checkpoint(run, env, files, steps, resume_without_buffer, trust_model)
         except _Unloadable as error:
             skipped.append(f"  {files.model.name}: {error}")
             logger.warning(f"skipping checkpoint {files.model}: {error}; trying an older one")
@@ -391,13 +395,23 @@ def _load_checkpoint(
     files: CheckpointFiles,
     steps: int,
     resume_without_buffer: bool,
+    trust_model: bool,
 ) -> BaseAlgorithm:
     # Any failure to read a file (truncated, empty, not a zip, not a pickle) means this
-    # checkpoint does not load; the reason goes into the warning.
+    # checkpoint does not load; the reason goes into the warning. A zip that would run code
+    # is no damaged file: refused, older ones of the same run being written the same way.
     try:
-        model = run.learner.algorithm.load(
-            files.model, env=env, device=run.device, tensorboard_log=run.tensorboard_log
+        model = load_sb3_model(
+            files.model,
+            run.learner,
+            run.to_dict(),
+            trust_model,
+            env=env,
+            device=run.device,
+            tensorboard_log=run.tensorboard_log,
         )
+    except UntrustedModelError as error:
+        raise RunSetupError(str(error)) from None
     except Exception as error:
         raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
     if getattr(model, "replay_buffer", None) is not None:

@@ -32,6 +32,7 @@ from sb3_uav.cli_args import (
     add_budget_arguments,
     add_config_arguments,
     add_message_channel_arguments,
+    add_trust_model_argument,
     budget_timesteps,
     config_from_args,
     learner_names,
@@ -86,6 +87,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "beside it, changed by --config/--set) or saved from Python (learner read from the zip, "
         "scenario from the defaults or --config/--set)",
     )
+    add_trust_model_argument(parser, "--model")
     parser.add_argument(
         "--episodes", type=positive_int, default=100, help="held-out episodes (default 100)"
     )
@@ -120,7 +122,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         from sb3_uav.model_files import load_model, trained_message_channel
 
         try:
-            policy, learner, trained_config = load_model(args.model)
+            policy, learner, trained_config = load_model(args.model, trust_model=args.trust_model)
         except (ValueError, FileNotFoundError) as error:
             parser.error(f"--model: {error}")
         if trained_config is None:
@@ -275,6 +277,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --resume: resume a checkpoint whose replay buffer is missing with an empty "
         "buffer instead of refusing it",
     )
+    add_trust_model_argument(parser, "the checkpoints --resume reads")
     parser.add_argument(
         "--checkpoint-freq",
         type=positive_int,
@@ -344,6 +347,8 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         parser.error(str(error))
     if args.resume_without_buffer and not args.resume:
         parser.error("--resume-without-buffer goes with --resume")
+    if args.trust_model and not args.resume:
+        parser.error("--trust-model goes with --resume (the checkpoints it reads)")
     # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("sb3-uav train: %(message)s"))
@@ -357,6 +362,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             resume=args.resume,
             progress_bar=not args.no_progress,
             resume_without_buffer=args.resume_without_buffer,
+            trust_model=args.trust_model,
         )
     except RunSetupError as error:
         parser.error(str(error))
@@ -504,6 +510,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME.zip",
         help="a saved model (repeatable); the first one's NAME.yaml gives the scenario",
     )
+    add_trust_model_argument(parser, "the --model files")
     parser.add_argument(
         "--num-uavs", default="2,3,5,8,12", metavar="N,...", help="team sizes (default 2,3,5,8,12)"
     )

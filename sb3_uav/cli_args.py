@@ -55,6 +55,21 @@ def learner_names() -> list[str]:
     return sorted(BUILTIN_LEARNERS if learners is None else learners)
 
 
+def add_trust_model_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--trust-model``: load ``what`` (model zips) the SB3 way, unpickling their data.
+
+    :param parser: the subcommand's parser.
+    :param what: the files it applies to, e.g. ``"--model"``.
+    """
+    parser.add_argument(
+        "--trust-model",
+        action="store_true",
+        help=f"load {what} the Stable-Baselines3 way, unpickling its data: this runs code from "
+        "the file, so only for files you trust (default: read as data, what SB3 pickles is "
+        "rebuilt from NAME.yaml and the zip's text, and a zip holding anything else is refused)",
+    )
+
+
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the scenario arguments shared by every subcommand that builds an env.
 

@@ -1,22 +1,48 @@
-"""Reading trained models: the learner a zip holds, its run record (``NAME.yaml``) and the
-model with its learner and scenario.
+"""Reading trained models as data: the learner a zip holds, its run record (``NAME.yaml``)
+and the model with its learner and scenario, rebuilt without unpickling the zip.
 """
 
 from __future__ import annotations
 
 import inspect
 import json
+import logging
+import numbers
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.save_util import json_to_data
+from stable_baselines3.common.noise import VectorizedActionNoise
+from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.files import read_yaml_mapping
+from sb3_uav.learners import sb3_kwargs
+from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS, Learner, get_learner
+
+logger = logging.getLogger(__name__)
+
+SERIALIZED = ":serialized:"
+"""The key of a value SB3 pickled into a zip's ``data`` JSON."""
+
+TRUST_MODEL_NOTE = (
+    "--trust-model (trust_model=True) would load it the Stable-Baselines3 way, which runs "
+    "code from the file"
+)
+
+# The repr of a function SB3 writes for a method in a class's __dict__.
+_METHOD_REPR = re.compile(r"<function ([\w.]+)\.\w+ at 0x[0-9a-fA-F]+>")
+
+
+class UntrustedModelError(ValueError):
+    """A model zip holds a pickled object that sb3-uav does not rebuild from data: loading it
+    would run code from the file (``--trust-model`` does)."""
 
 
 def trained_message_channel(model_path: str | Path) -> MessageChannel | None:
@@ -68,31 +94,28 @@ def _read_run_config(config_path: Path) -> dict[str, Any]:
 
 
 def zip_learner(model_path: str | Path) -> Learner:
-    """The learner whose model a saved SB3 zip holds, read from the zip itself.
+    """The learner whose model a saved SB3 zip holds, read from the zip's JSON text.
 
-    SB3 stores the policy class (not the algorithm) in the zip's ``data`` JSON: it names the
-    learner, and for a policy two learners share (``TD3Policy``: ddpg / td3; ``MADDPGPolicy``:
-    maddpg / matd3) the TD3 settings stored beside it (``policy_delay``, target policy
-    smoothing) tell them apart. ValueError if the zip holds no sb3-uav learner's model.
+    SB3 stores the policy class (not the algorithm) in the zip's ``data`` JSON, pickled, with
+    the class's ``__dict__`` beside it as text (:func:`stored_class`): its module and
+    qualified name are read from that text (nothing is unpickled) and name the learner. For
+    a policy two learners share (``TD3Policy``: ddpg / td3; ``MADDPGPolicy``: maddpg /
+    matd3) the TD3 settings stored beside it (``policy_delay``, target policy smoothing)
+    tell them apart. ValueError if the zip holds no sb3-uav learner's model.
 
     :param model_path: the model file (``.zip`` may be left out).
     """
     path = _zip_path(model_path)
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-        stored = json.dumps({"policy_class": data["policy_class"]})
-        policy_class = json_to_data(stored).get("policy_class")
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as error:
-        raise ValueError(f"{path} is not a Stable-Baselines3 model file ({error})") from None
-    if not isinstance(policy_class, type):
-        raise ValueError(f"{path}: its policy class could not be read (is its package installed?)")
+    data = zip_data(path)
+    stored = stored_class(data, "policy_class")
+    if stored is None:
+        raise ValueError(f"{path}: its policy class could not be read from the zip's data")
     candidates = [
-        learner for learner in LEARNERS.values() if _policy_class(learner) is policy_class
+        learner for learner in LEARNERS.values() if _class_name(_policy_class(learner)) == stored
     ]
     if not candidates:
         raise ValueError(
-            f"{path} holds a {policy_class.__name__} model, which no sb3-uav learner trains "
+            f"{path} holds a {stored[1]} model ({stored[0]}), which no sb3-uav learner trains "
             f"({', '.join(sorted(LEARNERS))})"
         )
     smoothed = int(data.get("policy_delay", 1)) > 1 or (
@@ -101,6 +124,57 @@ def zip_learner(model_path: str | Path) -> Learner:
     )
     same = [learner for learner in candidates if _smooths(learner.algorithm) == smoothed]
     return (same or candidates)[0]
+
+
+def zip_data(path: Path) -> dict[str, Any]:
+    """The ``data`` JSON of a model zip as it is stored: pickled entries stay text.
+
+    :param path: the model file.
+    :raises ValueError: it is not an SB3 model file.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, zipfile.BadZipFile, KeyError, UnicodeDecodeError, ValueError) as error:
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file ({error})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is not a Stable-Baselines3 model file (its data is no mapping)")
+    return data
+
+
+def serialized_keys(data: dict[str, Any]) -> list[str]:
+    """The keys of a zip's ``data`` whose values SB3 stored as pickles (``:serialized:``)."""
+    return [key for key, value in data.items() if isinstance(value, dict) and SERIALIZED in value]
+
+
+def stored_class(data: dict[str, Any], key: str) -> tuple[str, str] | None:
+    """``(module, qualified name)`` of the class a zip's ``data`` pickles under ``key``, read
+    from the text SB3 writes beside the pickle, or None if that text does not tell.
+
+    SB3 writes a class's ``__dict__`` as text: ``__module__``, and for each method the class
+    defines its repr, ``<function QUALNAME.method at 0x...>`` (the ``__qualname__`` itself is
+    no ``__dict__`` entry; it is used when present). All must name the same class.
+
+    :param data: the zip's data (:func:`zip_data`).
+    :param key: its entry, e.g. ``"policy_class"``.
+    """
+    entry = data.get(key)
+    if not isinstance(entry, dict) or not isinstance(entry.get("__module__"), str):
+        return None
+    names = {
+        match.group(1)
+        for value in entry.values()
+        if isinstance(value, str) and (match := _METHOD_REPR.fullmatch(value))
+    }
+    if isinstance(entry.get("__qualname__"), str):
+        names.add(entry["__qualname__"])
+    if len(names) != 1:
+        return None
+    return entry["__module__"], names.pop()
+
+
+def _class_name(cls: type) -> tuple[str, str]:
+    return cls.__module__, cls.__qualname__
 
 
 def _zip_path(model_path: str | Path) -> Path:
@@ -121,19 +195,216 @@ def _policy_class(learner: Learner) -> type:
 
 def _smooths(algorithm: type[BaseAlgorithm]) -> bool:
     """Whether ``algorithm``'s defaults are TD3's (delayed updates or target smoothing)."""
-    parameters = inspect.signature(algorithm.__init__).parameters
-
-    def default(name: str, value: float) -> float:
-        parameter = parameters.get(name)
-        return value if parameter is None else parameter.default
-
-    return default("policy_delay", 1) > 1 or (
-        default("target_policy_noise", 0.0) > 0 and default("target_noise_clip", 0.0) > 0
+    return _default(algorithm, "policy_delay", 1) > 1 or (
+        _default(algorithm, "target_policy_noise", 0.0) > 0
+        and _default(algorithm, "target_noise_clip", 0.0) > 0
     )
 
 
+def model_objects(
+    path: Path, data: dict[str, Any], learner: Learner, record: dict[str, Any] | None
+) -> dict[str, Any]:
+    """SB3's ``custom_objects`` for every pickled entry of a model zip, rebuilt from data: the
+    run record and the registry, or the zip's JSON text where there is no record.
+
+    With the run record (``NAME.yaml``, or ``TrainingRun.to_dict()``): the spaces are the
+    learner's view of the recorded scenario (checked against the shapes and dtypes the zip
+    states), ``policy_class`` is the learner's, ``action_noise``, ``train_freq``,
+    ``policy_kwargs`` and ``learning_rate`` come from the recorded hyperparameters as
+    training built them (``sb3_kwargs``; a noise schedule continues at the zip's step
+    count, one copy per slot), ``imitation_result`` from the recorded imitation settings and
+    the zip's numbers.
+    Without one, the policy class and the spaces are read from the zip's JSON text, and the
+    exploration settings the text does not hold (``action_noise``, ``train_freq``) are the
+    algorithm's defaults (logged): the model predicts as trained. In both, SB3 sets
+    ``lr_schedule`` from the learning rate again, chooses the replay buffer class as its
+    constructor did (None) and resets the rollout state (last observations, episode info
+    buffers) at the next ``learn``.
+
+    :param path: the model file (for messages).
+    :param data: its data (:func:`zip_data`).
+    :param learner: the learner it holds.
+    :param record: the run record, or None for a model saved from plain Python.
+    :raises UntrustedModelError: an entry cannot be rebuilt (``--trust-model`` loads it).
+    :raises ValueError: the record does not describe the zip (its spaces differ).
+    """
+    keys = serialized_keys(data)
+    if record is None:
+        rebuilt = _objects_from_zip(data, learner, keys)
+    else:
+        rebuilt = _objects_from_record(path, data, learner, record, keys)
+    rollout_state = {
+        "_last_obs": None,
+        "_last_original_obs": None,
+        "_last_episode_starts": None,
+        "ep_info_buffer": None,
+        "ep_success_buffer": None,
+        "replay_buffer_class": None,
+    }
+    learning_rate = data.get("learning_rate")
+    if "learning_rate" in rebuilt:
+        learning_rate = rebuilt["learning_rate"]
+    if _is_number(learning_rate):
+        rebuilt["lr_schedule"] = FloatSchedule(float(learning_rate))
+    objects = {}
+    missing = []
+    for key in keys:
+        if key in rebuilt:
+            objects[key] = rebuilt[key]
+        elif key in rollout_state:
+            objects[key] = rollout_state[key]
+        else:
+            missing.append(key)
+    if missing:
+        raise UntrustedModelError(
+            f"{path} holds pickled {', '.join(missing)} that sb3-uav does not rebuild from "
+            f"{'its NAME.yaml' if record is not None else 'its data (it has no NAME.yaml)'}; "
+            f"{TRUST_MODEL_NOTE}"
+        )
+    return objects
+
+
+def _objects_from_record(
+    path: Path, data: dict[str, Any], learner: Learner, record: dict[str, Any], keys: list[str]
+) -> dict[str, Any]:
+    config = UAVAoIConfig.from_dict(record["scenario"])
+    view = learner.view(config)
+    spaces = {"observation_space": view.observation_space, "action_space": view.action_space}
+    for key, space in spaces.items():
+        entry = data.get(key)
+        stated = (entry.get("_shape"), entry.get("dtype")) if isinstance(entry, dict) else None
+        if stated is not None and stated != (list(space.shape), str(space.dtype)):
+            raise ValueError(
+                f"{path}: its {key} (shape {stated[0]}, {stated[1]}) is not the one its run "
+                f"record gives {learner.name} ({list(space.shape)}, {space.dtype}): the model "
+                "and its NAME.yaml do not belong together"
+            )
+    hyperparams = record.get("hyperparams") or {}
+    kwargs = sb3_kwargs(
+        hyperparams,
+        action_shape=view.action_space.shape,
+        env_copies=int(record.get("n_envs", 1)),
+        episode_length=config.episode_length,
+    )
+    noise = kwargs.get("action_noise")
+    slots = max(int(data.get("n_envs", 1)), 1)
+    if isinstance(noise, ScheduledActionNoise):
+        # The schedule counts one call per vector step (of n_envs slots) since training began.
+        noise.num_calls = int(data.get("num_timesteps", 0)) // slots
+    if noise is not None and slots > 1:
+        # As SB3's learn() left it: one copy per slot.
+        noise = VectorizedActionNoise(noise, slots)
+    rebuilt = {
+        **spaces,
+        "policy_class": _policy_class(learner),
+        "action_noise": noise,
+        "train_freq": kwargs.get("train_freq", _default(learner.algorithm, "train_freq")),
+        "policy_kwargs": kwargs.get("policy_kwargs", {}),
+    }
+    if _is_number(kwargs.get("learning_rate")):
+        rebuilt["learning_rate"] = kwargs["learning_rate"]
+    imitation = hyperparams.get("imitation")
+    if "imitation_result" in keys and imitation is not None:
+        from sb3_uav.imitation import ImitationResult, ImitationSpec
+
+        entry = data["imitation_result"]
+        numbers_ = [entry.get(name) for name in ("samples", "final_loss", "cpu_seconds")]
+        if all(_is_number(value) for value in numbers_):
+            samples, final_loss, cpu_seconds = numbers_
+            rebuilt["imitation_result"] = ImitationResult(
+                ImitationSpec.from_mapping(imitation), int(samples), final_loss, cpu_seconds
+            )
+    return rebuilt
+
+
+def _objects_from_zip(data: dict[str, Any], learner: Learner, keys: list[str]) -> dict[str, Any]:
+    rebuilt: dict[str, Any] = {}
+    policy_class = _policy_class(learner)
+    if stored_class(data, "policy_class") == _class_name(policy_class):
+        rebuilt["policy_class"] = policy_class
+    for key in ("observation_space", "action_space"):
+        space = _box_from_text(data.get(key))
+        if space is not None:
+            rebuilt[key] = space
+    defaults = {key: _default(learner.algorithm, key) for key in ("action_noise", "train_freq")}
+    kept = sorted(set(defaults) & set(keys))
+    if kept:
+        logger.warning(
+            f"a model without its NAME.yaml: its {' and '.join(kept)} are not in its data as "
+            f"text and are {learner.algorithm.__name__}'s defaults; it predicts as trained"
+        )
+    return {**rebuilt, **defaults}
+
+
+def _box_from_text(entry: Any) -> spaces.Box | None:
+    """The Box space SB3 wrote as text beside its pickle (shape, dtype, bounds), or None if
+    the text does not give it exactly (another space, summarised or rounded bounds)."""
+    if not isinstance(entry, dict) or entry.get(":type:") != str(spaces.Box):
+        return None
+    shape, dtype = entry.get("_shape"), entry.get("dtype")
+    if not isinstance(shape, list) or not all(isinstance(size, int) for size in shape):
+        return None
+    try:
+        dtype = np.dtype(dtype)
+        bounds = []
+        for name in ("low", "high"):
+            text = entry.get(name)
+            values = text.replace("[", " ").replace("]", " ").split()
+            bound = np.array(values, dtype=dtype).reshape(shape)
+            # The text is numpy's str of the bound: only an exact round trip is the bound.
+            if str(bound) != text:
+                return None
+            bounds.append(bound)
+        return spaces.Box(bounds[0], bounds[1], dtype=dtype)
+    except (AttributeError, TypeError, ValueError):
+        return None
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _default(algorithm: type[BaseAlgorithm], name: str, missing: Any = None) -> Any:
+    """The default of ``algorithm``'s constructor argument ``name`` (``missing`` if none)."""
+    parameter = inspect.signature(algorithm.__init__).parameters.get(name)
+    return missing if parameter is None else parameter.default
+
+
+def load_sb3_model(
+    path: str | Path,
+    learner: Learner,
+    record: dict[str, Any] | None,
+    trust_model: bool = False,
+    **load_kwargs: Any,
+) -> BaseAlgorithm:
+    """``learner.algorithm.load(path, **load_kwargs)`` without unpickling the zip's data.
+
+    Every pickled entry of the zip's ``data`` is rebuilt from data (:func:`model_objects`)
+    and passed as SB3's ``custom_objects``, which SB3 uses instead of unpickling; a zip with
+    an entry that cannot be rebuilt is refused (:class:`UntrustedModelError`). The weights
+    are read with ``torch.load(weights_only=True)`` by SB3 either way.
+
+    :param path: the model file.
+    :param learner: the learner it holds.
+    :param record: its run record (``NAME.yaml`` as a mapping, or ``TrainingRun.to_dict()``),
+        None for a model saved from plain Python.
+    :param trust_model: load it the SB3 way, unpickling its data: this runs code from the
+        file (logged), for models one trusts that hold objects sb3-uav does not rebuild.
+    :param load_kwargs: passed to SB3's ``load`` (``env``, ``device``, ...).
+    """
+    path = _zip_path(path)
+    if trust_model:
+        logger.warning(
+            f"--trust-model: loading {path} the Stable-Baselines3 way, which unpickles its "
+            "data and runs code from the file"
+        )
+        return learner.algorithm.load(path, **load_kwargs)
+    objects = model_objects(path, zip_data(path), learner, record)
+    return learner.algorithm.load(path, custom_objects=objects, **load_kwargs)
+
+
 def load_model(
-    model_path: str | Path, device: str = "cpu"
+    model_path: str | Path, device: str = "cpu", trust_model: bool = False
 ) -> tuple[BaseAlgorithm, Learner, UAVAoIConfig | None]:
     """Load a trained model with its learner and training scenario.
 
@@ -143,17 +414,24 @@ def load_model(
     labelled maddpg. For a model saved from plain Python (``model.save``, no YAML) the
     learner comes from the zip and the scenario is ``None`` (unknown).
 
+    The zip is read as data: what SB3 pickles in it is rebuilt from the YAML, the registry
+    and the zip's JSON text (:func:`load_sb3_model`), and a zip holding something else is
+    refused (:class:`UntrustedModelError`, a ValueError) unless ``trust_model``.
+
     :param model_path: the model file.
     :param device: torch device.
+    :param trust_model: load the zip the SB3 way, unpickling its data: this runs code from
+        the file (``--trust-model``).
     """
     path = _zip_path(model_path)
     held = zip_learner(path)
     config_path = path.parent / f"{path.name.removesuffix('.zip')}.yaml"
     config = None
     learner = held
+    record = None
     if config_path.exists():
-        values = load_run_config(path)
-        learner = get_learner(values["algo"])
+        record = load_run_config(path)
+        learner = get_learner(record["algo"])
         if _policy_class(learner) is not _policy_class(held):
             raise ValueError(
                 f"{config_path} labels the model {learner.name} ({learner.algorithm.__name__} "
@@ -161,6 +439,6 @@ def load_model(
                 f"{_policy_class(held).__name__} model ({held.name}): the two files do not "
                 "belong together"
             )
-        config = UAVAoIConfig.from_dict(values["scenario"])
-    model = learner.algorithm.load(path, device=device)
+        config = UAVAoIConfig.from_dict(record["scenario"])
+    model = load_sb3_model(path, learner, record, trust_model, device=device)
     return model, learner, config

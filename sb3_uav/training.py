@@ -38,6 +38,7 @@ from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.learners import make_model
+from sb3_uav.model_files import load_sb3_model
 from sb3_uav.registry import Learner
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
@@ -109,6 +110,7 @@ def train(
     extra_callbacks: list[BaseCallback] | None = None,
     on_eval: Callable[[int, EvaluationResult], bool] | None = None,
     resume_without_buffer: bool = False,
+    trust_model: bool = False,
 ) -> BaseAlgorithm:
     """Train ``run`` (resuming from its newest checkpoint if ``resume``); return the model.
 
@@ -137,6 +139,10 @@ def train(
         (how an Optuna trial reports and gets pruned).
     :param resume_without_buffer: resume a checkpoint whose replay buffer is missing with an
         empty buffer (``--resume-without-buffer``) instead of refusing it.
+    :param trust_model: load the checkpoint (or finished model) zips the SB3 way,
+        unpickling their data, which runs code from the files (``--trust-model``); by
+        default what SB3 pickles in them is rebuilt from the run's record
+        (:func:`sb3_uav.model_files.load_sb3_model`).
     """
     check_output_folders(run)
     checkpoints = list_checkpoints(run.checkpoint_dir, run.name) if resume else []
@@ -149,7 +155,12 @@ def train(
                 f"{run.model_path} is a finished run of {finished} timesteps (timesteps "
                 f"{run.timesteps} asked): nothing to resume, it is left as it is"
             )
-            return run.learner.algorithm.load(run.model_path, device=run.device)
+            try:
+                return load_sb3_model(
+                    run.model_path, run.learner, run.to_dict(), trust_model, device=run.device
+                )
+            except ValueError as error:
+                raise RunSetupError(str(error)) from None
         if finished is not None and not checkpoints:
             raise RunSetupError(
                 f"{run.model_path} is a finished run of {finished} timesteps and "
@@ -165,7 +176,7 @@ def train(
                 "training from scratch"
             )
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
-    resumed = load_newest_checkpoint(run, env, checkpoints, resume_without_buffer)
+    resumed = load_newest_checkpoint(run, env, checkpoints, resume_without_buffer, trust_model)
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
     imitation = run.resolved_hyperparams.get("imitation")
     if resumed is not None and imitation is not None:

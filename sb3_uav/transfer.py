@@ -206,13 +206,18 @@ def transfer_points(
 
 
 def load_methods(
-    model_paths: Sequence[Path], heuristics: Sequence[str], device: str = "cpu"
+    model_paths: Sequence[Path],
+    heuristics: Sequence[str],
+    device: str = "cpu",
+    trust_model: bool = False,
 ) -> list[TransferMethod]:
     """The models (loaded with their recorded scenarios) and baselines of a transfer run.
 
     :param model_paths: saved models; each is named by its file stem, which must be unique.
     :param heuristics: baselines by name (``sb3_uav.heuristics.HEURISTICS``).
     :param device: torch device of the models.
+    :param trust_model: load the models the SB3 way, which runs code from the files
+        (``--trust-model``; :func:`sb3_uav.model_files.load_model`).
     :raises ValueError: a model cannot be loaded, two share a name, a baseline is unknown, or
         there is nothing to evaluate.
     """
@@ -225,7 +230,7 @@ def load_methods(
 
         for path in model_paths:
             try:
-                model, learner, trained = load_model(path, device=device)
+                model, learner, trained = load_model(path, device=device, trust_model=trust_model)
             except (ValueError, OSError) as error:
                 raise ValueError(f"--model {path}: cannot load it: {error}") from None
             name = Path(path).name.removesuffix(".zip")
@@ -470,7 +475,9 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         heuristics = [name.strip() for name in names if name.strip()]
         if args.sensors_per_uav is not None and not args.sensors_per_uav > 0:
             raise ValueError(f"--sensors-per-uav must be > 0, got {args.sensors_per_uav}")
-        methods = load_methods(args.model, heuristics, device=args.device)
+        methods = load_methods(
+            args.model, heuristics, device=args.device, trust_model=args.trust_model
+        )
     except ValueError as error:
         parser.error(str(error))
     trained = next((m.trained_config for m in methods if m.trained_config is not None), None)

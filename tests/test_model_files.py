@@ -1,0 +1,219 @@
+"""Model zips are data, not code: what SB3 pickles in them is rebuilt from the run record,
+the registry and the zip's JSON text, never unpickled, unless ``trust_model``."""
+
+from __future__ import annotations
+
+import base64
+import json
+import pickle
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sb3_uav.envs import UAVAoIConfig
+from stable_baselines3 import DDPG
+
+from sb3_uav import cli
+from sb3_uav.checkpoints import list_checkpoints
+from sb3_uav.learners import make_model
+from sb3_uav.model_files import UntrustedModelError, load_model, zip_learner
+from sb3_uav.run import RunSetupError, TrainingRun
+from sb3_uav.training import train
+from sb3_uav.transfer import load_methods
+
+SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
+FAST = {"learning_starts": 10, "batch_size": 8, "buffer_size": 500}
+
+
+class Marker:
+    """Unpickling it creates ``path``: what a pickle in a downloaded zip could do."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return Path.touch, (self.path,)
+
+
+def make_run(folder: Path, **changes) -> TrainingRun:
+    values = {
+        "algo": "ddpg",
+        "config": SMALL,
+        "timesteps": 20,
+        "n_envs": 1,
+        "hyperparams": FAST,
+        "out": folder / "models" / "honest",
+        "tensorboard_log": None,
+        "checkpoint_freq": None,
+        "eval_freq": 0,
+    }
+    values.update(changes)
+    return TrainingRun(**values)
+
+
+@pytest.fixture(scope="module")
+def honest(tmp_path_factory) -> Path:
+    """A tiny DDPG model ``sb3-uav train`` wrote, with its NAME.yaml."""
+    run = make_run(tmp_path_factory.mktemp("honest"))
+    train(run, progress_bar=False)
+    return run.model_path
+
+
+def tamper(source: Path, target: Path, marker: Path, *keys: str, yaml: bool = True) -> Path:
+    """A copy of ``source`` whose ``keys`` of the zip's data pickle a :class:`Marker`; the text
+    SB3 writes beside each pickle is kept (it is what a careful reader reads)."""
+    with zipfile.ZipFile(source) as archive:
+        files = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(files["data"])
+    evil = base64.b64encode(pickle.dumps(Marker(marker))).decode()
+    for key in keys:
+        entry = data.get(key)
+        data[key] = {**(entry if isinstance(entry, dict) else {}), ":serialized:": evil}
+    files["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, content in files.items():
+            archive.writestr(name, content)
+    if yaml:
+        shutil.copy(source.with_suffix(".yaml"), target.with_suffix(".yaml"))
+    return target
+
+
+def observations(model) -> np.ndarray:
+    shape = (6, *model.observation_space.shape)
+    return np.random.default_rng(0).uniform(0, 1, shape).astype(np.float32)
+
+
+def same_actions(model, reference) -> bool:
+    obs = observations(reference)
+    return np.array_equal(
+        model.predict(obs, deterministic=True)[0], reference.predict(obs, deterministic=True)[0]
+    )
+
+
+@pytest.mark.parametrize("key", ["policy_class", "action_noise", "observation_space"])
+def test_a_pickle_in_a_zip_is_rebuilt_never_run(honest, tmp_path, key):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, key)
+    model, learner, config = load_model(evil)
+    assert not marker.exists()
+    assert learner.name == "ddpg" and config == SMALL
+    assert same_actions(model, DDPG.load(honest, device="cpu"))
+
+
+def test_the_rebuilt_model_keeps_its_training_state(honest):
+    model, _, _ = load_model(honest)
+    reference = DDPG.load(honest, device="cpu")
+    assert model.observation_space == reference.observation_space
+    assert model.action_space == reference.action_space
+    assert model.train_freq == reference.train_freq
+    assert model.policy_class is reference.policy_class
+    assert model.lr_schedule(1.0) == reference.lr_schedule(1.0)
+    assert model.replay_buffer_class is reference.replay_buffer_class
+    assert repr(model.action_noise) == repr(reference.action_noise)
+    calls = [noise.num_calls for noise in model.action_noise.noises]
+    assert calls == [noise.num_calls for noise in reference.action_noise.noises]
+
+
+def test_a_pickle_nothing_rebuilds_is_refused(honest, tmp_path):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, "policy_class", "payload")
+    with pytest.raises(UntrustedModelError, match=r"payload.*--trust-model") as error:
+        load_model(evil)
+    assert "runs code from the file" in str(error.value) and "\n" not in str(error.value)
+    assert not marker.exists()
+
+
+def test_trust_model_loads_the_sb3_way(honest, tmp_path, caplog):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, "action_noise", "payload")
+    load_model(evil, trust_model=True)
+    # The documented trade-off: the file's code ran.
+    assert marker.exists()
+    assert "runs code from the file" in caplog.text
+
+
+def test_a_model_without_yaml_is_rebuilt_from_its_json(tmp_path):
+    saved = tmp_path / "plain.zip"
+    make_model("ddpg", config=SMALL, **FAST).save(saved)
+    marker = tmp_path / "ran"
+    evil = tamper(
+        saved, tmp_path / "evil.zip", marker, "policy_class", "observation_space", yaml=False
+    )
+    evil_yaml = evil.with_suffix(".yaml")
+    assert not evil_yaml.exists()
+    model, learner, config = load_model(evil)
+    assert not marker.exists()
+    assert learner.name == "ddpg" and config is None
+    reference = DDPG.load(saved, device="cpu")
+    assert model.observation_space == reference.observation_space
+    assert same_actions(model, reference)
+
+
+def test_a_policy_class_named_in_no_registered_learner_is_refused(honest, tmp_path):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, "policy_class", yaml=False)
+    with zipfile.ZipFile(evil) as archive:
+        files = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(files["data"])
+    data["policy_class"]["__module__"] = "evil.policies"
+    files["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(evil, "w") as archive:
+        for name, content in files.items():
+            archive.writestr(name, content)
+    with pytest.raises(ValueError, match="which no sb3-uav learner trains"):
+        zip_learner(evil)
+    assert not marker.exists()
+
+
+def test_evaluate_cli_never_runs_the_zip(honest, tmp_path, capsys):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, "policy_class", "action_noise")
+    command = ["evaluate", "--model", str(evil), "--episodes", "2", "--no-progress"]
+    assert cli.main(command) == 0
+    assert not marker.exists()
+    refused = tamper(honest, tmp_path / "refused.zip", marker, "payload")
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["evaluate", "--model", str(refused), "--episodes", "2", "--no-progress"])
+    assert exit_.value.code == 2
+    assert "--trust-model" in capsys.readouterr().err
+    assert not marker.exists()
+    command = ["evaluate", "--model", str(refused), "--episodes", "2", "--no-progress"]
+    assert cli.main([*command, "--trust-model"]) == 0
+    assert marker.exists()
+
+
+def test_transfer_never_runs_the_zips(honest, tmp_path):
+    marker = tmp_path / "ran"
+    evil = tamper(honest, tmp_path / "evil.zip", marker, "observation_space")
+    (method,) = load_methods([evil], [])
+    assert not marker.exists()
+    assert same_actions(method.model, DDPG.load(honest, device="cpu"))
+    refused = tamper(honest, tmp_path / "refused.zip", marker, "payload")
+    with pytest.raises(ValueError, match="--trust-model"):
+        load_methods([refused], [])
+    assert not marker.exists()
+    load_methods([refused], [], trust_model=True)
+    assert marker.exists()
+
+
+def test_resume_rebuilds_checkpoints_from_the_run_record(tmp_path):
+    run = make_run(tmp_path, timesteps=40, checkpoint_freq=20)
+    train(run, progress_bar=False)
+    run.model_path.unlink()
+    (steps, checkpoint), *newer = list_checkpoints(run.checkpoint_dir, run.name)
+    for _, path in newer:
+        path.unlink()
+    marker = tmp_path / "ran"
+    tamper(checkpoint, checkpoint, marker, "policy_class", "action_noise", yaml=False)
+    resumed = train(run, resume=True, progress_bar=False)
+    assert not marker.exists()
+    assert resumed.num_timesteps >= run.timesteps > steps
+    # The newest checkpoint, the resumed run's, is the one a second resume reads.
+    newest = list_checkpoints(run.checkpoint_dir, run.name)[-1][1]
+    tamper(newest, newest, marker, "payload", yaml=False)
+    run.model_path.unlink()
+    with pytest.raises(RunSetupError, match="--trust-model"):
+        train(run, resume=True, progress_bar=False)
+    assert not marker.exists()
