@@ -24,6 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
+from sb3_uav.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
 
 logger = logging.getLogger(__name__)
@@ -390,12 +391,15 @@ def load_newest_checkpoint(
     checkpoints: list[tuple[int, Path]],
     resume_without_buffer: bool,
     run_id: str | None = None,
+    trust_model: bool = False,
 ) -> BaseAlgorithm | None:
     """The model of the newest of ``checkpoints`` that loads and belongs to run ``run_id``,
     with its replay buffer and env RNG state restored, or None if there are none;
-    RunSetupError if none loads. A checkpoint that records another run id is another run's
-    (left by an earlier run to the same ``--out``) and is skipped; with ``run_id`` None (a
-    record written before run ids) only checkpoints without one are taken."""
+    RunSetupError if none loads, or if one holds a pickled object the run's record does not
+    rebuild (``trust_model`` unpickles it, running code from the file:
+    :func:`sb3_uav.model_files.load_sb3_model`). A checkpoint that records another run id is
+    another run's (left by an earlier run to the same ``--out``) and is skipped; with
+    ``run_id`` None (a record written before run ids) only checkpoints without one are taken."""
     if not checkpoints:
         return None
     skipped = []
@@ -411,7 +415,7 @@ def load_newest_checkpoint(
             logger.warning(f"skipping checkpoint {files.model}: {reason}")
             continue
         try:
-            model = _load_checkpoint(run, env, files, steps, resume_without_buffer)
+            model = _load_checkpoint(run, env, files, steps, resume_without_buffer, trust_model)
         except _Unloadable as error:
             skipped.append(f"  {files.model.name}: {error}")
             logger.warning(f"skipping checkpoint {files.model}: {error}; trying an older one")
@@ -436,13 +440,23 @@ def _load_checkpoint(
     files: CheckpointFiles,
     steps: int,
     resume_without_buffer: bool,
+    trust_model: bool,
 ) -> BaseAlgorithm:
     # Any failure to read a file (truncated, empty, not a zip, not a pickle) means this
-    # checkpoint does not load; the reason goes into the warning.
+    # checkpoint does not load; the reason goes into the warning. A zip that would run code
+    # is no damaged file: refused, older ones of the same run being written the same way.
     try:
-        model = run.learner.algorithm.load(
-            files.model, env=env, device=run.device, tensorboard_log=run.tensorboard_log
+        model = load_sb3_model(
+            files.model,
+            run.learner,
+            run.to_dict(),
+            trust_model,
+            env=env,
+            device=run.device,
+            tensorboard_log=run.tensorboard_log,
         )
+    except UntrustedModelError as error:
+        raise RunSetupError(str(error)) from None
     except Exception as error:
         raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
     if getattr(model, "replay_buffer", None) is not None:

@@ -32,6 +32,7 @@ from sb3_uav.cli_args import (
     Subcommand,
     add_config_arguments,
     add_message_channel_arguments,
+    add_trust_model_argument,
     config_from_args,
     learner_names,
     message_channel_from_args,
@@ -87,6 +88,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "beside it, changed by --config/--set) or saved from Python (learner read from the zip, "
         "scenario from the defaults or --config/--set)",
     )
+    add_trust_model_argument(parser, "--model")
     parser.add_argument(
         "--episodes", type=positive_int, default=100, help="held-out episodes (default 100)"
     )
@@ -126,7 +128,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         from sb3_uav.model_files import load_model, trained_message_channel
 
         try:
-            policy, learner, trained_config = load_model(args.model)
+            policy, learner, trained_config = load_model(args.model, trust_model=args.trust_model)
         except (ValueError, FileNotFoundError) as error:
             parser.error(f"--model: {error}")
         if trained_config is None:
@@ -397,6 +399,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME.zip",
         help="a saved model (repeatable); the first one's NAME.yaml gives the scenario",
     )
+    add_trust_model_argument(parser, "the --model files")
     parser.add_argument(
         "--num-uavs", default="2,3,5,8,12", metavar="N,...", help="team sizes (default 2,3,5,8,12)"
     )

@@ -13,6 +13,7 @@ from sb3_uav.cli_args import (
     add_budget_arguments,
     add_config_arguments,
     add_message_channel_arguments,
+    add_trust_model_argument,
     config_from_args,
     learner_names,
     message_channel_from_args,
@@ -69,6 +70,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --resume: resume a checkpoint whose replay buffer is missing with an empty "
         "buffer instead of refusing it",
     )
+    add_trust_model_argument(parser, "the checkpoints --resume reads")
     parser.add_argument(
         "--checkpoint-freq",
         type=positive_int,
@@ -145,6 +147,8 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         parser.error(str(error))
     if args.resume_without_buffer and not args.resume:
         parser.error("--resume-without-buffer goes with --resume")
+    if args.trust_model and not args.resume:
+        parser.error("--trust-model goes with --resume (the checkpoints it reads)")
     if args.overwrite and args.resume:
         parser.error("--resume continues the run of --out, --overwrite replaces it: not both")
     # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
@@ -161,6 +165,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             progress_bar=not args.no_progress,
             resume_without_buffer=args.resume_without_buffer,
             overwrite=args.overwrite,
+            trust_model=args.trust_model,
             on_eval=None if args.quiet else EvaluationPrinter(per_step),
         )
     except RunSetupError as error:

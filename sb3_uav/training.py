@@ -51,6 +51,7 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners import make_model
+from sb3_uav.model_files import load_sb3_model
 from sb3_uav.registry import Learner
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
@@ -123,6 +124,7 @@ def train(
     on_eval: Callable[[int, EvaluationResult], bool] | None = None,
     resume_without_buffer: bool = False,
     overwrite: bool = False,
+    trust_model: bool = False,
 ) -> BaseAlgorithm:
     """Train ``run`` (resuming from its newest checkpoint if ``resume``); return the model.
 
@@ -162,6 +164,10 @@ def train(
         empty buffer (``--resume-without-buffer``) instead of refusing it.
     :param overwrite: a fresh run replaces the files of an earlier run to the same ``out``
         (``--overwrite``); without it, such files make it refuse to start.
+    :param trust_model: load the checkpoint (or finished model) zips the SB3 way,
+        unpickling their data, which runs code from the files (``--trust-model``); by
+        default what SB3 pickles in them is rebuilt from the run's record
+        (:func:`sb3_uav.model_files.load_sb3_model`).
     """
     if resume and overwrite:
         raise RunSetupError("resume continues the run of --out, overwrite replaces it: not both")
@@ -176,6 +182,7 @@ def train(
                 on_eval,
                 resume_without_buffer,
                 overwrite,
+                trust_model,
             )
     except OutputLocked as error:
         raise RunSetupError(str(error)) from None
@@ -215,6 +222,7 @@ def _train_locked(
     on_eval: Callable[[int, EvaluationResult], bool] | None,
     resume_without_buffer: bool,
     overwrite: bool,
+    trust_model: bool,
 ) -> BaseAlgorithm:
     if not resume:
         _clear_for_fresh_run(run, overwrite)
@@ -228,7 +236,12 @@ def _train_locked(
                 f"{run.model_path} is a finished run of {finished} timesteps (timesteps "
                 f"{run.timesteps} asked): nothing to resume, it is left as it is"
             )
-            return run.learner.algorithm.load(run.model_path, device=run.device)
+            try:
+                return load_sb3_model(
+                    run.model_path, run.learner, run.to_dict(), trust_model, device=run.device
+                )
+            except ValueError as error:
+                raise RunSetupError(str(error)) from None
         if finished is not None and not checkpoints:
             raise RunSetupError(
                 f"{run.model_path} is a finished run of {finished} timesteps and "
@@ -245,7 +258,9 @@ def _train_locked(
             )
     recorded_id = recorded_run_id(run.config_path) if resume else None
     env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
-    resumed = load_newest_checkpoint(run, env, checkpoints, resume_without_buffer, recorded_id)
+    resumed = load_newest_checkpoint(
+        run, env, checkpoints, resume_without_buffer, recorded_id, trust_model
+    )
     # A resumed run keeps its id (or, recorded before ids, goes on without one); a fresh one,
     # also one a resume starts from scratch, gets a new one.
     run_id = recorded_id if resumed is not None else new_run_id()
