@@ -5,6 +5,7 @@ resumed run against its record (``NAME.yaml``).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import re
@@ -130,6 +131,10 @@ class SafeCheckpointCallback(BaseCallback):
         progress: dict[str, Any] = {"cpu_seconds": cpu_seconds}
         if self.run_id is not None:
             progress["run_id"] = self.run_id
+        if files.replay_buffer.exists():
+            # The buffer is a pickle: the manifest's hash lets a resume refuse one that is not
+            # the buffer this run wrote, before unpickling it.
+            progress["replay_buffer_sha256"] = file_sha256(files.replay_buffer)
         write_text_atomic(files.progress, json.dumps(progress))
         write_with(files.model, self.model.save)
         self._prune()
@@ -171,6 +176,38 @@ def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> Che
         env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
         progress=folder / f"{name_prefix}_progress_{steps}_steps.json",
     )
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, in hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def check_buffer_hash(files: CheckpointFiles) -> None:
+    """Refuse (as not loading: an older checkpoint is tried) a checkpoint whose replay buffer
+    is not the one its manifest (progress file) records, before the pickle is loaded. A checkpoint
+    whose manifest records no hash (written by an older sb3-uav) is loaded with a warning."""
+    try:
+        recorded = json.loads(files.progress.read_text(encoding="utf-8")).get(
+            "replay_buffer_sha256"
+        )
+    except (OSError, ValueError, AttributeError):
+        recorded = None
+    if recorded is None:
+        logger.warning(
+            f"checkpoint {files.model} records no hash of its replay buffer (an older "
+            "sb3-uav): it is loaded unchecked"
+        )
+        return
+    if file_sha256(files.replay_buffer) != recorded:
+        raise _Unloadable(
+            f"its replay buffer {files.replay_buffer.name} is not the one it recorded (its "
+            "SHA-256 differs): refused unloaded"
+        )
 
 
 def checkpoint_run_id(save_path: str | Path, name_prefix: str, steps: int) -> str | None:
@@ -461,6 +498,7 @@ def _load_checkpoint(
         raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
     if getattr(model, "replay_buffer", None) is not None:
         if files.replay_buffer.exists():
+            check_buffer_hash(files)
             try:
                 model.load_replay_buffer(files.replay_buffer)
             except Exception as error:

@@ -359,3 +359,18 @@ def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
     files = checkpoint_files(out.parent / "run_checkpoints", "run", steps)
     assert files.replay_buffer.exists() and files.env_rng.exists()
     assert not (out.parent / "run.zip").exists()
+
+
+def test_a_replay_buffer_that_is_not_the_checkpoints_own_is_refused_before_loading(copy):
+    from sb3_uav.checkpoints import checkpoint_files as files_at
+
+    steps = steps_of(copy)[-1]
+    files = files_at(copy / "models" / "run_checkpoints", "run", steps)
+    assert "replay_buffer_sha256" in json.loads(files.progress.read_text())
+    files.replay_buffer.write_bytes(files.replay_buffer.read_bytes() + b"tampered")
+    for other in steps_of(copy)[:-1]:
+        # Every buffer but the tampered one removed: nothing else to fall back to.
+        for path in files_at(copy / "models" / "run_checkpoints", "run", other):
+            path.unlink()
+    with pytest.raises(RunSetupError, match="its SHA-256 differs"):
+        train(make_run(copy), resume=True, progress_bar=False)
