@@ -306,7 +306,7 @@ class UAVAoIBatch:
         separation_without = physics.without_each_uav(separation_m)
         absent = np.arange(cfg.num_uavs)
         separation_without[..., absent, :, absent] = np.inf
-        collided_without = (separation_without < cfg.collision_distance_m).any(axis=-1)
+        collided_without = np.any(separation_without < cfg.collision_distance_m, axis=-1)
         return physics.difference_reward(
             self.aoi_slots,
             self.shadow_aoi_slots,

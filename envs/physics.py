@@ -63,7 +63,7 @@ def _project_huge(actions: np.ndarray) -> np.ndarray:
 def move_uavs(
     positions_m: np.ndarray,
     velocities: np.ndarray,
-    wind_mps: np.ndarray,
+    wind_mps: np.ndarray | float,
     max_speed_mps: float,
     slot_s: float,
     area_size_m: float,
@@ -203,7 +203,7 @@ def collisions(
     """
     if separation_m is None:
         separation_m = uav_separation_m(uav_positions_m)
-    return (separation_m < collision_distance_m).any(axis=-1)
+    return np.any(separation_m < collision_distance_m, axis=-1)
 
 
 def team_reward(

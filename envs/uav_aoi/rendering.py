@@ -99,7 +99,8 @@ class UAVAoIRenderer:
         )
         colorbar_ax = fig.add_axes((0.85, 0.21, 0.03, 0.7))
         fig.colorbar(points, cax=colorbar_ax, label="sensor AoI (slots)")
-        middle = points.cmap(points.norm((1 + cfg.episode_length + 1) / 2))
+        # matplotlib's stub of Norm.__call__ takes only arrays; Normalize takes a number too.
+        middle = points.cmap(points.norm((1 + cfg.episode_length + 1) / 2))  # type: ignore[arg-type]
         handles = [
             Line2D(
                 [],
@@ -146,8 +147,12 @@ class UAVAoIRenderer:
             fig.canvas.draw_idle()
             fig.canvas.flush_events()
             return None
-        fig.canvas.draw()
-        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = fig.canvas
+        assert isinstance(canvas, FigureCanvasAgg)  # __init__ gives rgb_array figures one
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     def close(self) -> None:
         if self.render_mode == "human":

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium import spaces
@@ -12,6 +12,9 @@ from pettingzoo import ParallelEnv
 from ..batch import UAVAoIBatch
 from ..config import UAVAoIConfig
 from ..validation import FLOAT_MAX, REAL_KINDS, describe, real_array
+
+if TYPE_CHECKING:
+    from .rendering import UAVAoIRenderer
 
 
 def resolve_config(config: UAVAoIConfig | None, overrides: dict[str, Any]) -> UAVAoIConfig:
@@ -35,7 +38,11 @@ class UAVAoIParallelEnv(ParallelEnv):
     :param overrides: UAVAoIConfig fields to change, e.g. ``num_uavs=3``.
     """
 
-    metadata = {"name": "uav_aoi_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4}
+    metadata: dict[str, Any] = {
+        "name": "uav_aoi_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 4,
+    }
 
     def __init__(
         self,
@@ -57,7 +64,7 @@ class UAVAoIParallelEnv(ParallelEnv):
         )
         self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._trail_m: list[np.ndarray] = []
-        self._renderer = None
+        self._renderer: UAVAoIRenderer | None = None
 
     # -- spaces (cached: the same object for every agent and call) ----------------------------
     def observation_space(self, agent: str) -> spaces.Box:
