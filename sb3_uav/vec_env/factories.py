@@ -23,8 +23,11 @@ class ReadsView(Protocol):
     """What the factories need of a learner (``sb3_uav.registry.Learner``): its name and the
     view of the slots it trains on."""
 
-    name: str
-    view: type[SlotView]
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def view(self) -> type[SlotView]: ...
 
 
 __all__ = [
@@ -140,7 +143,7 @@ def make_vec_env(
     learner: ReadsView,
     config: UAVAoIConfig,
     n_envs: int,
-    seed: int,
+    seed: int | None,
     message_channel: MessageChannel | None = None,
 ) -> VecEnv:
     """The training VecEnv of ``learner``'s observation view (``learner.view``), with

@@ -215,7 +215,7 @@ class AgentSlotVecEnv(CopySlots, VecEnvWrapper):
         for slot in np.flatnonzero(dones):
             info = infos[slot]
             info["TimeLimit.truncated"] = bool(truncated[slot] and not terminated[slot])
-            copy, agent = self.slot_agent(slot)
+            copy, agent = self.slot_agent(int(slot))
             self.reset_infos[slot] = self._copies[copy].last_reset_infos.get(agent, {})
         return observations, rewards, dones, infos
 

@@ -183,7 +183,7 @@ class UAVVecEnv(CopySlots, VecEnv):
             self.view.observation_space,
             self.view.action_space,
         )
-        self._action_shape = (self.num_envs, *self.action_space.shape)
+        self._action_shape = (self.num_envs, *self.view.action_space.shape)
         self._actions: np.ndarray | None = None
         self._episode_returns = np.zeros(self.num_envs)
         self._episode_length = 0
@@ -427,7 +427,12 @@ class UAVVecEnv(CopySlots, VecEnv):
     def render(self, mode: str | None = None) -> np.ndarray | None:
         if self._render_mode == "rgb_array" and mode in (None, "rgb_array"):
             # One frame per copy: the slots of a copy show the same scene.
-            return tile_images([self._render_copy(copy) for copy in range(self.num_copies)])
+            frames = []
+            for copy in range(self.num_copies):
+                frame = self._render_copy(copy)
+                assert frame is not None  # an rgb_array renderer returns a frame
+                frames.append(frame)
+            return tile_images(frames)
         if self._render_mode == "human" and mode in (None, "human"):
             self._render_copy(0)
             return None

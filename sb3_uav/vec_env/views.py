@@ -178,7 +178,9 @@ class JointView(LocalView):
     """
 
     name = "joint"
-    core_observations = staticmethod(core_joint_observations)
+    core_observations: ClassVar[Callable[[UAVAoIBatch], np.ndarray] | None] = staticmethod(
+        core_joint_observations
+    )
 
     def __init__(self, config: UAVAoIConfig, message_channel: MessageChannel | None = None) -> None:
         super().__init__(config)
