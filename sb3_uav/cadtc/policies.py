@@ -99,7 +99,7 @@ class MaskedBiGRU(nn.Module):
         for from_input, keep in zip(step_inputs, step_keeps, strict=True):
             # The first step starts from h = 0: its recurrent product is the bias alone.
             if hidden is None:
-                from_hidden = self.bias_hh
+                from_hidden: th.Tensor = self.bias_hh
             else:
                 from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
             # r and z in one sigmoid; h' = (1 - z) n + z h written as one lerp, also applying
@@ -110,17 +110,24 @@ class MaskedBiGRU(nn.Module):
             candidate = th.tanh(from_input[..., two_gates:] + reset * from_hidden[..., two_gates:])
             weight = keep * (1.0 - update)
             hidden = candidate * weight if hidden is None else th.lerp(hidden, candidate, weight)
+        assert hidden is not None  # the sequence has at least one step (the own message)
         return th.cat((hidden[0], hidden[1]), dim=-1)
 
     def load_from_gru(self, gru: nn.GRU) -> None:
         """Copy the weights of a one-layer bidirectional ``nn.GRU`` (for checks and porting)."""
         if not (gru.bidirectional and gru.num_layers == 1 and gru.batch_first):
             raise ValueError("expected a one-layer, batch_first, bidirectional nn.GRU")
+
+        def both(name: str) -> tuple[th.Tensor, th.Tensor]:
+            """The forward and backward directions' parameter ``name``."""
+            return gru.get_parameter(f"{name}_l0"), gru.get_parameter(f"{name}_l0_reverse")
+
         with th.no_grad():
-            self.weight_ih.copy_(th.cat((gru.weight_ih_l0, gru.weight_ih_l0_reverse)))
-            self.bias_ih.copy_(th.cat((gru.bias_ih_l0, gru.bias_ih_l0_reverse)))
-            self.weight_hh.copy_(th.stack((gru.weight_hh_l0.T, gru.weight_hh_l0_reverse.T)))
-            self.bias_hh.copy_(th.stack((gru.bias_hh_l0, gru.bias_hh_l0_reverse)).unsqueeze(1))
+            self.weight_ih.copy_(th.cat(both("weight_ih")))
+            self.bias_ih.copy_(th.cat(both("bias_ih")))
+            forward_hh, backward_hh = both("weight_hh")
+            self.weight_hh.copy_(th.stack((forward_hh.T, backward_hh.T)))
+            self.bias_hh.copy_(th.stack(both("bias_hh")).unsqueeze(1))
 
 
 class CADTCExtractor(BaseFeaturesExtractor):
@@ -193,7 +200,7 @@ class LocalObservationExtractor(BaseFeaturesExtractor):
     """
 
     def __init__(
-        self, observation_space: spaces.Box, num_neighbours: int = DEFAULT_NUM_NEIGHBOURS
+        self, observation_space: spaces.Space, num_neighbours: int = DEFAULT_NUM_NEIGHBOURS
     ) -> None:
         layout = joint_layout_of(observation_space, num_neighbours)
         super().__init__(observation_space, layout.local_size)
@@ -294,15 +301,11 @@ class CADTCnoSCPolicy(CADTCPolicy):
         features_extractor_kwargs: dict[str, Any] | None = None,
         **kwargs: Any,
     ) -> None:
-        features_extractor_kwargs = {"skip_connection": False, **(features_extractor_kwargs or {})}
-        super().__init__(
-            observation_space,
-            action_space,
-            lr_schedule,
-            *args,
-            features_extractor_kwargs=features_extractor_kwargs,
-            **kwargs,
-        )
+        kwargs["features_extractor_kwargs"] = {
+            "skip_connection": False,
+            **(features_extractor_kwargs or {}),
+        }
+        super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
 
 
 def _check_int(name: str, value: Any, minimum: int) -> None:
