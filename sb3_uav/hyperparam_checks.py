@@ -238,7 +238,8 @@ def _real(
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             return what
         too_low = value <= low if low_open else value < low
-        return what if not math.isfinite(value) or too_low or value > high else None
+        # `not value <= high`: numbers.Real declares <= but not > (value is finite here).
+        return what if not math.isfinite(value) or too_low or not value <= high else None
 
     return check
 

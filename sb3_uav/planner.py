@@ -177,7 +177,7 @@ class PlannerPolicy:
             initial = np.full((batch, num_uavs), FREE)
         targets = self._auction(uav_positions_m, sensor_positions_m, aoi_slots, initial)
         # Every candidate of every layout in one batch: layout-major, candidate-minor.
-        state = tuple(
+        uavs, sensors, aoi, bits = (
             np.repeat(array, num_candidates, axis=0)
             for array in (uav_positions_m, sensor_positions_m, aoi_slots, remaining_bits)
         )
@@ -186,7 +186,9 @@ class PlannerPolicy:
             for uav in range(num_uavs):
                 trial = np.repeat(targets, num_candidates, axis=0)
                 trial[:, uav] = np.tile(candidates, batch)
-                returns = self.rollout(*state, trial, horizon).reshape(batch, num_candidates)
+                returns = self.rollout(uavs, sensors, aoi, bits, trial, horizon).reshape(
+                    batch, num_candidates
+                )
                 current = np.where(targets[:, uav] == HOVER, num_sensors, targets[:, uav])
                 best = np.argmax(returns, axis=-1)
                 # Switch only to a strictly better target.

@@ -55,7 +55,7 @@ def non_dominated(points: np.ndarray) -> np.ndarray:
     no_worse = (points[:, None, :] <= points[None, :, :]).all(axis=-1)
     better = (points[:, None, :] < points[None, :, :]).any(axis=-1)
     dominates = no_worse & better  # dominates[j, i]: j dominates i
-    return ~dominates.any(axis=0)
+    return ~np.any(dominates, axis=0)
 
 
 def hypervolume_2d(points: np.ndarray, reference: Sequence[float]) -> float:

@@ -87,6 +87,7 @@ def plot_learning_curves(
     :param methods: the learners drawn, where present.
     :param fig: a figure to draw into (default: a new one).
     """
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -139,7 +140,7 @@ def plot_learning_curves(
         fontsize="medium",
     )
     if drawn:
-        handles = [
+        handles: list[Artist] = [
             Line2D([], [], color=METHOD_COLORS.get(m, f"C{i}"), marker=".", label=m)
             for i, m in enumerate(drawn)
         ]

@@ -72,7 +72,7 @@ class RunConfigCallback(BaseCallback):
         }
         for writer in writers:
             # Written now rather than at the logger's next dump, which a short run may not reach.
-            writer.write(values, dict.fromkeys(values), step=self.model.num_timesteps)
+            writer.write(values, dict.fromkeys(values, ()), step=self.model.num_timesteps)
 
     def _on_step(self) -> bool:
         return True
