@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
@@ -120,8 +121,9 @@ class SafeCheckpointCallback(BaseCallback):
         path."""
         self.save_path.mkdir(parents=True, exist_ok=True)
         files = checkpoint_files(self.save_path, self.name_prefix, self.model.num_timesteps)
-        if getattr(self.model, "replay_buffer", None) is not None:
-            write_with(files.replay_buffer, self.model.save_replay_buffer)
+        model = self.model
+        if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
+            write_with(files.replay_buffer, model.save_replay_buffer)
         state = env_rng_state(self.training_env)
         if state is not None:
             write_text_atomic(files.env_rng, json.dumps(state))
@@ -326,7 +328,8 @@ def resume_differences(
         except (TypeError, ValueError):
             pass  # compared as it is: its differences are listed
     flat_recorded, flat_given = _flatten(recorded), _flatten(given)
-    refused, accepted = [], []
+    refused: list[str] = []
+    accepted: list[str] = []
     for name in sorted(flat_recorded.keys() | flat_given.keys()):
         old, new = flat_recorded.get(name, _ABSENT), flat_given.get(name, _ABSENT)
         if old == new:
@@ -445,7 +448,7 @@ def _load_checkpoint(
         )
     except Exception as error:
         raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
-    if getattr(model, "replay_buffer", None) is not None:
+    if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
         if files.replay_buffer.exists():
             try:
                 model.load_replay_buffer(files.replay_buffer)

@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium.utils import seeding
+from stable_baselines3 import TD3
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from tqdm.auto import tqdm
 
@@ -51,7 +52,7 @@ from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, sees_state
-from sb3_uav.heuristics import HEURISTICS, make_heuristic
+from sb3_uav.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
 
 # Layouts stepped together while collecting.
 _COLLECT_BATCH = 64
@@ -226,7 +227,8 @@ def pretrain_actor(
     spec = spec if spec is not None else ImitationSpec()
     actor = getattr(getattr(model, "policy", None), "actor", None)
     target = getattr(getattr(model, "policy", None), "actor_target", None)
-    if actor is None or target is None or len(model.observation_space.shape) != 1:
+    shape = model.observation_space.shape
+    if actor is None or target is None or shape is None or len(shape) != 1:
         raise ValueError(
             "pretrain_actor needs a TD3/DDPG model on a per-agent view (CADTC, CADTC-noSC, "
             f"DDPG, TD3), got {type(model).__name__} with observations "
@@ -262,9 +264,7 @@ def pretrain_actor(
     )
 
 
-def keep_teacher_in_objective(
-    model: OffPolicyAlgorithm, config: UAVAoIConfig, spec: ImitationSpec
-) -> None:
+def keep_teacher_in_objective(model: TD3, config: UAVAoIConfig, spec: ImitationSpec) -> None:
     """Make ``model``'s actor objective TD3+BC's and hold the actor during the critic warm-up.
 
     SB3's TD3/DDPG actor loss is ``-critic.q1_forward(obs, actor(obs)).mean()`` and nothing
@@ -289,6 +289,7 @@ def keep_teacher_in_objective(
             f"own observations, and {spec.teacher!r} does not: use 'auction-joint' for CADTC, "
             "'auction-local' for DDPG or TD3"
         )
+    assert isinstance(teacher, HeuristicPolicy)  # not the planner, which sees the state
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
     # SB3 counts one timestep per VecEnv slot, and the per-agent views (the only ones a
@@ -302,10 +303,12 @@ def keep_teacher_in_objective(
         if spec.bc_alpha is None:
             return q_value
         with th.no_grad():
-            wanted, _ = teacher.predict(observations.cpu().numpy())
-        wanted = th.as_tensor(wanted, device=actions.device)
+            teacher_actions, _ = teacher.predict(observations.cpu().numpy())
+        wanted = th.as_tensor(teacher_actions, device=actions.device)
         penalty = ((actions - wanted) ** 2).sum(dim=-1, keepdim=True)
         return q_value - q_value.abs().mean().detach() / spec.bc_alpha * penalty
 
-    critic.td_q1_forward = q1_forward
-    critic.q1_forward = regularised_q1_forward
+    # Set on the instance: the original method under a name SB3's critic does not declare,
+    # and the replacement over the method (which mypy does not let code assign).
+    setattr(critic, "td_q1_forward", q1_forward)  # noqa: B010
+    setattr(critic, "q1_forward", regularised_q1_forward)  # noqa: B010

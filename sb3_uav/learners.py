@@ -16,6 +16,7 @@ import numbers
 from typing import Any
 
 import numpy as np
+from stable_baselines3 import TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import (
     ActionNoise,
@@ -81,7 +82,7 @@ def sb3_kwargs(
         if isinstance(updates, bool) or not isinstance(updates, numbers.Real) or updates <= 0:
             raise ValueError(f"updates_per_episode must be a number > 0, got {updates!r}")
         kwargs["train_freq"] = (int(episode_length), "step")
-        kwargs["gradient_steps"] = max(1, round(updates * env_copies))
+        kwargs["gradient_steps"] = max(1, round(float(updates) * env_copies))
     policy_kwargs = kwargs.get("policy_kwargs") or {}
     activation = policy_kwargs.get("activation_fn")
     if isinstance(activation, str):
@@ -121,7 +122,7 @@ def _action_noise(
     ):
         raise ValueError(f"action_noise.decay_episodes must be > 0, got {decay_episodes!r}")
     # One noise call per vector step; each vector step advances every copy by one slot.
-    decay_steps = max(1, math.ceil(decay_episodes * episode_length / env_copies))
+    decay_steps = max(1, math.ceil(float(decay_episodes) * episode_length / env_copies))
     return ScheduledActionNoise(
         base,
         decay_steps,
@@ -198,9 +199,12 @@ def make_model(
     resolved = merge_hyperparams(default_hyperparams(name), hyperparams or {})
     resolved = merge_hyperparams(resolved, overrides)
     validate_hyperparams(name, resolved, reserved=("env", "policy", "seed"))
+    action_shape = env.action_space.shape
+    # Every learner's algorithm acts in a Box, which has a shape.
+    assert action_shape is not None
     kwargs = sb3_kwargs(
         resolved,
-        action_shape=env.action_space.shape,
+        action_shape=action_shape,
         env_copies=n_envs,
         episode_length=config.episode_length,
     )
@@ -211,10 +215,13 @@ def make_model(
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor
 
         spec = ImitationSpec.from_mapping(resolved["imitation"])
+        assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
         keep_teacher_in_objective(model, config, spec)
-        model.imitation_result = pretrain_actor(
+        result = pretrain_actor(
             model, config, spec, seed=0 if seed is None else seed, progress_bar=progress_bar
         )
+        # An attribute of ours that SB3's class does not declare (saved with the model).
+        setattr(model, "imitation_result", result)  # noqa: B010
     return model
 
 

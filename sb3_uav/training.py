@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from stable_baselines3 import TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
@@ -247,6 +248,7 @@ def _train_locked(
         # The TD3+BC objective is code, not saved state: it is set again on a resumed model.
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective
 
+        assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
         keep_teacher_in_objective(model, run.config, ImitationSpec.from_mapping(imitation))
     record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
