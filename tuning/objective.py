@@ -24,7 +24,7 @@ import os
 import socket
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import optuna
@@ -133,7 +133,7 @@ class TuningSetup:
         self.space = space
 
     @property
-    def directions(self) -> list[str]:
+    def directions(self) -> list[Literal["minimize", "maximize"]]:
         """Optuna's optimisation directions of the objective values."""
         return ["maximize"] if self.objective == "single" else ["minimize", "minimize"]
 
@@ -256,7 +256,8 @@ class Objective:
             trial.set_user_attr(metric, value)
         if setup.objective == "single":
             return means["episode_return"]
-        return tuple(means[target] for target in PARETO_TARGETS)
+        first, second = PARETO_TARGETS
+        return means[first], means[second]
 
     def _train_seed(
         self,
@@ -313,6 +314,7 @@ class Objective:
                 ),
             )
             reporter.raise_if_stopped()
+        assert reporter.last is not None  # the final evaluation was reported, if none before
         return reporter.last[1].summary()
 
 

@@ -12,6 +12,7 @@ or the Pareto front, CSV tables, the best hyperparameters as a ``sb3-uav train
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import math
 import re
@@ -520,9 +521,7 @@ def write_plots(study: optuna.Study, folder: str | Path) -> tuple[list[Path], li
                 continue
             figure = _figure_of(axes)
             png = folder / f"{name}.png"
-            write_with(
-                png, lambda path, figure=figure: figure.savefig(path, dpi=120, bbox_inches="tight")
-            )
+            write_with(png, functools.partial(figure.savefig, dpi=120, bbox_inches="tight"))
             plt.close(figure)
             written.append(png)
             if has_plotly:
