@@ -98,8 +98,8 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         f"{summary.trained} runs done, {summary.skipped} reused, {len(summary.failed)} failed, "
         f"in {summary.wall_seconds:.0f} s; outputs in {args.out}"
     )
-    for name, error in summary.failed.items():
-        print(f"FAILED {name}: {error}")
+    for name, message in summary.failed.items():
+        print(f"FAILED {name}: {message}")
     return 1 if summary.failed else 0
 
 
@@ -144,7 +144,7 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
         print(f"interrupted: the run in progress is re-queued; rerun to rejoin {study_name!r}")
         return 130
     _print_table(args.out)
-    failed = {name: error for summary in summaries for name, error in summary.failed.items()}
+    failed = {name: message for summary in summaries for name, message in summary.failed.items()}
     retried = sorted(number for summary in summaries for number in summary.retried)
     last = summaries[-1]
     print(
@@ -155,8 +155,8 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
     )
     if retried:
         print(f"re-queued the runs of dead workers (trials {', '.join(map(str, retried))})")
-    for name, error in failed.items():
-        print(f"FAILED {name}: {error} (--retry-failed re-queues it)")
+    for name, message in failed.items():
+        print(f"FAILED {name}: {message} (--retry-failed re-queues it)")
     if last.complete < last.runs and not failed:
         print("some runs failed in other workers: sb3-uav benchmark ... --retry-failed")
     return 1 if last.complete < last.runs else 0

@@ -49,7 +49,7 @@ from typing import Any
 import optuna
 import yaml
 from optuna.storages import BaseStorage
-from optuna.storages._heartbeat import get_heartbeat_thread, is_heartbeat_enabled
+from optuna.storages._heartbeat import BaseHeartbeat, get_heartbeat_thread, is_heartbeat_enabled
 from optuna.trial import FrozenTrial, Trial, TrialState
 from tqdm import tqdm
 
@@ -389,6 +389,7 @@ def _take_waiting_trial(study: optuna.Study) -> Trial | None:
             if storage.set_trial_state_values(frozen._trial_id, state=TrialState.RUNNING):
                 # A running trial without any heartbeat is never found stale: record one at
                 # once, so a worker dying before its heartbeat thread starts is still seen.
+                assert isinstance(storage, BaseHeartbeat)  # as create_or_join_grid checks
                 storage.record_heartbeat(frozen._trial_id)
                 return Trial(study, frozen._trial_id)
         except optuna.exceptions.UpdateFinishedTrialError:
@@ -409,7 +410,7 @@ def _earlier_trial_of(study: optuna.Study, number: int, name: str) -> int | None
     return None
 
 
-def _complete_points(study: optuna.Study) -> set[str]:
+def _complete_points(study: optuna.Study) -> set[str | None]:
     return {_point_of(t) for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))}
 
 

@@ -130,9 +130,9 @@ class BenchmarkPreset:
             raise BenchmarkError(f"{where}: learners and heuristics are both empty")
         if not self.aoi_weights or len(set(self.aoi_weights)) != len(self.aoi_weights):
             raise BenchmarkError(f"{where}: aoi_weights must be distinct values, at least one")
-        for value in (*self.aoi_weights, self.curve_aoi_weight):
-            if not isinstance(value, float) or not 0.0 <= value <= 1.0:
-                raise BenchmarkError(f"{where}: every aoi_weight must be in [0, 1], got {value}")
+        for weight in (*self.aoi_weights, self.curve_aoi_weight):
+            if not isinstance(weight, float) or not 0.0 <= weight <= 1.0:
+                raise BenchmarkError(f"{where}: every aoi_weight must be in [0, 1], got {weight}")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise BenchmarkError(f"{where}: seeds must be distinct integers, at least one")
         try:

@@ -12,6 +12,7 @@ is what ``sb3-uav benchmark --replot`` runs.
 from __future__ import annotations
 
 import csv
+import functools
 import json
 import math
 from collections.abc import Sequence
@@ -252,7 +253,7 @@ def draw(out: str | Path) -> BenchmarkResults:
         hypervolume: plots.plot_hypervolume(loaded.hypervolumes()),
     }
     for name, figure in figures.items():
-        write_with(out / name, lambda path, figure=figure: figure.savefig(path, dpi=120))
+        write_with(out / name, functools.partial(figure.savefig, dpi=120))
     write_text_atomic(out / "table.md", markdown_table(loaded))
     return loaded
 

@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
-from sb3_uav.evaluation import METRICS, evaluate_on_heldout
+from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
 from sb3_uav.registry import get_learner
@@ -46,7 +46,7 @@ _RELATIVE_COST = {
 }
 
 
-def run_path(out: Path, job: Job) -> Path:
+def run_path(out: str | Path, job: Job) -> Path:
     """The result file of a finished ``job``."""
     return Path(out) / "runs" / f"{job.name}.json"
 
@@ -102,6 +102,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     start = time.perf_counter()
     start_cpu = time.process_time()
     cpu_before = 0.0
+    policy: PredictsActions | SeesState
     if job.kind == "learner":
         learner = get_learner(job.method)
         timesteps = preset.env_steps * per_step
@@ -305,9 +306,9 @@ def run_benchmark(
                 try:
                     for future in as_completed(futures):
                         job = futures[future]
-                        error = future.exception()
-                        if error is not None:
-                            failed[job.name] = f"{type(error).__name__}: {error}"
+                        exception = future.exception()
+                        if exception is not None:
+                            failed[job.name] = f"{type(exception).__name__}: {exception}"
                         bar.set_postfix_str(job.name)
                         bar.update(1)
                 except KeyboardInterrupt:
