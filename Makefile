@@ -1,10 +1,14 @@
-.PHONY: install lint format test test-slow bench
+.PHONY: install lint typecheck format test test-slow bench
 
 install:
 	pip install torch==2.13.0 && pip install -e ".[dev]"
 
 lint:
 	ruff check . && ruff format --check .
+
+# mypy over sb3_uav, envs/ and tuning/ (pyproject.toml's [tool.mypy]).
+typecheck:
+	bash .ci/mypy.sh
 
 format:
 	ruff format . && ruff check --fix .
