@@ -590,3 +590,107 @@ def test_a_bad_recorded_message_channel_is_one_usage_line(tmp_path, capsys, reco
     error = capsys.readouterr().err
     assert "message_channel" in error or "MessageChannel" in error
     assert "Traceback" not in error
+
+
+# Bad files and runaway costs: one line each, before any work (issue 22) -----------------------
+
+SHIPPED_BENCHMARK = Path(__file__).resolve().parents[1] / "docs/benchmark-data"
+TABLES = ("results.csv", "episodes.csv", "curves.csv")
+
+
+def usage_error(capsys, argv: list[str]) -> str:
+    """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
+    return that line."""
+    from sb3_uav import cli
+
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "Traceback" not in error
+    (line,) = [line for line in error.splitlines() if "error:" in line]
+    return line
+
+
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        # Before: TypeError "'int' object is not iterable".
+        ("learners: 5", "learners must be a list of learner names, got 5 (int)"),
+        ("seeds: 7", "seeds must be a list of integers >= 0, got 7 (int)"),
+        ("heuristics: 3", "heuristics must be a list of heuristic names, got 3 (int)"),
+        # Before: taken apart into its characters: "every aoi_weight ..., got x".
+        ('aoi_weights: "x"', "aoi_weights must be a list of numbers in [0, 1], got 'x' (str)"),
+        # Before: taken as its keys.
+        ("seeds: {a: 1}", "seeds must be a list of integers >= 0, got {'a': 1} (dict)"),
+        # Before: TypeError "unhashable type: 'list'".
+        ("learners: [[ddpg]]", "learners must be a list of learner names, got ['ddpg'] (list) in"),
+        ("seeds: [[0]]", "seeds must be a list of integers >= 0, got [0] (list) in it"),
+        ("aoi_weights: [[1]]", "aoi_weights must be a list of numbers in [0, 1], got [1] (list)"),
+        ("aoi_weights: [true]", "aoi_weights must be a list of numbers in [0, 1], got True"),
+        ("env_steps: [1]", "env_steps must be an integer >= 1, got [1]"),
+        # Before: named "every aoi_weight".
+        ("curve_aoi_weight: x", "curve_aoi_weight must be a number in [0, 1], got 'x' (str)"),
+        # Before: accepted as no scenario / no hyperparameters.
+        ("scenario: 0", "scenario must be a mapping of UAVAoIConfig fields"),
+        ("hyperparams: ''", "hyperparams must map 'common' or learner names to SB3 kwargs, got"),
+        # Before: TypeError "keywords must be strings".
+        ("scenario: {1: 2}", "scenario must be a mapping of UAVAoIConfig fields"),
+        # Before: TypeError "'<' not supported between instances of 'str' and 'int'".
+        ("7: x\ncolour: red", "unknown keys [7, 'colour']"),
+        # Before: TypeError "unhashable type: 'list'" (the line replaces ``base: quick``).
+        ("base: [quick]", "base ['quick'] is not a built-in preset"),
+    ],
+)
+def test_preset_fields_of_the_wrong_type_are_one_usage_line(tmp_path, capsys, line, message):
+    preset = tmp_path / "my.yaml"
+    preset.write_text(line + "\n" if line.startswith("base:") else f"base: quick\n{line}\n")
+    out = tmp_path / "out"
+    error = usage_error(capsys, ["benchmark", "--preset", str(preset), "--out", str(out)])
+    assert error.startswith("sb3-uav benchmark: error: --preset: ") and message in error
+    assert not out.exists()
+
+
+# Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
+
+yaml_leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(alphabet="ab01 .-:[]{}", max_size=6),
+    st.sampled_from(["ddpg", "greedy", "quick", "reward_mode", "common"]),
+)
+yaml_values = st.recursive(
+    yaml_leaf,
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(
+            st.one_of(st.text(alphabet="abc_", max_size=4), st.integers()), inner, max_size=3
+        )
+    ),
+    max_leaves=6,
+)
+PRESET_FIELDS = (
+    "description", "small_budget", "learners", "heuristics", "aoi_weights", "seeds",
+    "env_steps", "n_envs", "learning_starts_env_steps", "eval_episodes", "eval_seed",
+    "curve_every_env_steps", "curve_episodes", "curve_aoi_weight",
+    "checkpoint_every_env_steps", "tensorboard", "scenario", "hyperparams", "overrides",
+    "base", "name",
+)  # fmt: skip
+
+
+@settings(max_examples=30, **FUZZ)
+@given(fields=st.dictionaries(st.sampled_from(PRESET_FIELDS), yaml_values, min_size=1, max_size=3))
+def test_fuzzed_preset_fields_load_or_raise_one_benchmark_error(tmp_path_factory, fields):
+    from sb3_uav.benchmark import BenchmarkError, BenchmarkPreset, load_preset
+
+    path = tmp_path_factory.mktemp("preset") / "my.yaml"
+    path.write_text(yaml.safe_dump({"base": "quick", **fields}), encoding="utf-8")
+    try:
+        preset = load_preset(path)
+    except BenchmarkError as error:
+        assert "\n" not in str(error).strip()
+        event(str(error)[:60])
+    else:
+        assert isinstance(preset, BenchmarkPreset)

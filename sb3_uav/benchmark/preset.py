@@ -14,6 +14,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from importlib import resources
@@ -23,6 +25,7 @@ from typing import Any
 import yaml
 
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import describe
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.heuristics import HEURISTICS
@@ -118,6 +121,18 @@ class BenchmarkPreset:
         for key in ("small_budget", "tensorboard"):
             if not isinstance(getattr(self, key), bool):
                 raise BenchmarkError(f"{where}: {key} must be true or false")
+        # The element types first: the checks below hash the elements (set, ``in``).
+        for key, expected in _LIST_FIELDS.items():
+            values = getattr(self, key)
+            if not isinstance(values, tuple):
+                raise BenchmarkError(
+                    f"{where}: {key} must be a list of {expected}, got {describe(values)}"
+                )
+            wrong = [value for value in values if not _ELEMENT_CHECKS[key](value)]
+            if wrong:
+                raise BenchmarkError(
+                    f"{where}: {key} must be a list of {expected}, got {describe(wrong[0])} in it"
+                )
         for key, known in (("learners", LEARNERS), ("heuristics", HEURISTICS)):
             values = getattr(self, key)
             unknown = [value for value in values if value not in known]
@@ -131,9 +146,14 @@ class BenchmarkPreset:
             raise BenchmarkError(f"{where}: learners and heuristics are both empty")
         if not self.aoi_weights or len(set(self.aoi_weights)) != len(self.aoi_weights):
             raise BenchmarkError(f"{where}: aoi_weights must be distinct values, at least one")
-        for weight in (*self.aoi_weights, self.curve_aoi_weight):
-            if not isinstance(weight, float) or not 0.0 <= weight <= 1.0:
-                raise BenchmarkError(f"{where}: every aoi_weight must be in [0, 1], got {weight}")
+        for value in self.aoi_weights:
+            if not 0.0 <= value <= 1.0:
+                raise BenchmarkError(f"{where}: every aoi_weight must be in [0, 1], got {value}")
+        curve = self.curve_aoi_weight
+        if not isinstance(curve, float) or not 0.0 <= curve <= 1.0:
+            raise BenchmarkError(
+                f"{where}: curve_aoi_weight must be a number in [0, 1], got {describe(curve)}"
+            )
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise BenchmarkError(f"{where}: seeds must be distinct integers, at least one")
         try:
@@ -154,20 +174,29 @@ class BenchmarkPreset:
             _check_int(where, key, getattr(self, key), low)
         if self.learning_starts_env_steps is not None:
             _check_int(where, "learning_starts_env_steps", self.learning_starts_env_steps, 0)
-        if not isinstance(self.scenario, dict) or "aoi_weight" in self.scenario:
+        if (
+            not isinstance(self.scenario, dict)
+            or "aoi_weight" in self.scenario
+            or not all(isinstance(key, str) for key in self.scenario)
+        ):
             raise BenchmarkError(
                 f"{where}: scenario must be a mapping of UAVAoIConfig fields without "
-                "aoi_weight (the lambdas come from aoi_weights)"
+                f"aoi_weight (the lambdas come from aoi_weights), got {describe(self.scenario)}"
             )
         try:
             UAVAoIConfig.from_dict(self.scenario)
-        except ValueError as error:
+        except (TypeError, ValueError) as error:
             raise BenchmarkError(f"{where}: scenario: {error}") from None
         allowed = {"common", *LEARNERS}
         if not isinstance(self.hyperparams, dict) or not set(self.hyperparams) <= allowed:
+            given = (
+                f"keys {sorted(self.hyperparams, key=str)}"
+                if isinstance(self.hyperparams, dict)
+                else describe(self.hyperparams)
+            )
             raise BenchmarkError(
-                f"{where}: hyperparams must map 'common' or learner names to SB3 kwargs, got "
-                f"keys {sorted(self.hyperparams) if isinstance(self.hyperparams, dict) else []}"
+                f"{where}: hyperparams must map 'common' or learner names to SB3 kwargs, "
+                f"got {given}"
             )
         for key, value in self.hyperparams.items():
             if not isinstance(value, dict):
@@ -191,7 +220,8 @@ class BenchmarkPreset:
         if not isinstance(values, dict):
             raise BenchmarkError(f"preset {name!r} must be a mapping, got {type(values).__name__}")
         keys = [f for f in cls.__dataclass_fields__ if f != "name"]
-        unknown = sorted(set(values) - set(keys))
+        # key=str: YAML keys may be numbers too (``1: x``), which do not sort with strings.
+        unknown = sorted(set(values) - set(keys), key=str)
         optional = ("scenario", "hyperparams", "overrides")
         missing = [key for key in keys if key not in values and key not in optional]
         if unknown or missing:
@@ -200,13 +230,21 @@ class BenchmarkPreset:
                 f"has the keys {keys}"
             )
         values = copy.deepcopy(values)
-        for key in ("learners", "heuristics", "seeds"):
+        for key, expected in _LIST_FIELDS.items():
+            # A YAML list, or null for none: a string or a mapping would be taken apart into
+            # its characters or keys, a number not at all.
+            if values[key] is not None and not isinstance(values[key], list):
+                raise BenchmarkError(
+                    f"preset {name!r}: {key} must be a list of {expected}, got "
+                    f"{describe(values[key])}"
+                )
             values[key] = tuple(values[key] or ())
-        values["aoi_weights"] = tuple(_as_float(v) for v in values["aoi_weights"] or ())
+        values["aoi_weights"] = tuple(_as_float(v) for v in values["aoi_weights"])
         values["curve_aoi_weight"] = _as_float(values["curve_aoi_weight"])
-        values["scenario"] = values.get("scenario") or {}
-        values["hyperparams"] = values.get("hyperparams") or {}
-        values["overrides"] = values.get("overrides") or {}
+        for key in ("scenario", "hyperparams", "overrides"):
+            # Left out or null: none. Any other value is checked as it is (``0`` or ``""`` is
+            # no mapping either).
+            values[key] = {} if values.get(key) is None else values[key]
         return cls(name=name, **values)
 
     def to_dict(self) -> dict[str, Any]:
@@ -376,7 +414,7 @@ def load_preset(name_or_path: str | Path) -> BenchmarkPreset:
         raise BenchmarkError(f"preset file {str(path)!r}: name must be a non-empty string")
     base = values.pop("base", None)
     if base is not None:
-        if base not in presets:
+        if not isinstance(base, str) or base not in presets:
             raise BenchmarkError(
                 f"preset file {str(path)!r}: base {base!r} is not a built-in preset "
                 f"({', '.join(sorted(presets))})"
@@ -473,6 +511,27 @@ def override_preset(
         first = overrides.get(key, {}).get("preset", original)
         overrides[key] = {"value": _plain(value), "preset": _plain(first)}
     return dataclasses.replace(result, overrides=overrides)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, float) and math.isfinite(value)
+
+
+_LIST_FIELDS = {
+    "learners": "learner names",
+    "heuristics": "heuristic names",
+    "aoi_weights": "numbers in [0, 1]",
+    "seeds": "integers >= 0",
+}
+"""The preset keys that hold a list, and what each element must be (for the messages)."""
+
+_ELEMENT_CHECKS = {
+    "learners": lambda value: isinstance(value, str),
+    "heuristics": lambda value: isinstance(value, str),
+    # Ints are floats by now (``_as_float``); a bool, a string or a list is not.
+    "aoi_weights": _is_real,
+    "seeds": lambda value: isinstance(value, numbers.Integral) and not isinstance(value, bool),
+}
 
 
 def _check_int(where: str, key: str, value: Any, low: int) -> None:
