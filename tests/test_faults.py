@@ -651,6 +651,77 @@ def test_preset_fields_of_the_wrong_type_are_one_usage_line(tmp_path, capsys, li
     assert not out.exists()
 
 
+def _replot_folder(folder: Path) -> Path:
+    """A benchmark folder to redraw: the shipped record and summary, the first rows of the
+    shipped tables, and an old ``table.md`` that a refused redraw must leave as it is."""
+    import shutil
+
+    folder.mkdir(exist_ok=True)
+    for name in ("preset.yaml", "summary.json"):
+        shutil.copy(SHIPPED_BENCHMARK / name, folder / name)
+    for name in TABLES:
+        lines = (SHIPPED_BENCHMARK / name).read_text(encoding="utf-8").splitlines(keepends=True)
+        (folder / name).write_text("".join(lines[:4]), encoding="utf-8")
+    (folder / "table.md").write_text("old table\n")
+    return folder
+
+
+def _without_late_layouts(text: str) -> str:
+    """episodes.csv with cadtc's seed 1 evaluated on 2 of the layouts, its seed 0 on 3."""
+    lines = text.splitlines(keepends=True)
+    return "".join(line for line in lines if not line.startswith("cadtc,0.5,1,2,"))
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "message"),
+    [
+        # Before: ValueError "'cadtc' is not in list" from the figures (twice).
+        ("results.csv", "a,b\n1,2\n", "results.csv is not a table of this benchmark: its header"),
+        ("results.csv", "", "results.csv is empty: it has no header line"),
+        # Before: UnicodeDecodeError.
+        ("episodes.csv", bytes(range(128, 256)), "episodes.csv is not a CSV table: it is not"),
+        # Before: accepted: figures and table.md redrawn from no layout at all.
+        (
+            "episodes.csv",
+            b"method\0,seed\n",
+            r"episodes.csv is not a (CSV table|table of this benchmark)",
+        ),
+        # Before: ValueError "invalid literal for int() with base 10: ''" (a row cut off).
+        ("curves.csv", "cut", r"curves.csv line 4: \d+ cells for the 19 columns of the header"),
+        # Before: ValueError "invalid literal for int() with base 10: 'many'".
+        ("results.csv", "cell", "results.csv line 2: aoi_weight must be a number, got 'many'"),
+        # Before: ValueError from plot_data (the seeds' layouts differ).
+        ("episodes.csv", "fewer", "the tables do not fit together: cadtc at aoi_weight=0.5"),
+        # Before: json.decoder.JSONDecodeError.
+        ("summary.json", "{", "summary.json is not a benchmark's summary"),
+    ],
+)
+def test_replot_over_a_bad_table_is_one_usage_line_and_keeps_the_old_outputs(
+    tmp_path, capsys, name, content, message
+):
+    folder = _replot_folder(tmp_path / "bench")
+    path = folder / name
+    if content == "cut":
+        text = path.read_text()
+        path.write_text(text[: text.rindex("\n", 0, -1) + 40])
+    elif content == "cell":
+        path.write_text(path.read_text().replace(",learner,0.5,", ",learner,many,", 1))
+    elif content == "fewer":
+        path.write_text(_without_late_layouts((SHIPPED_BENCHMARK / name).read_text()))
+        for other in ("results.csv", "curves.csv"):
+            (folder / other).write_text((SHIPPED_BENCHMARK / other).read_text())
+    elif isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    error = usage_error(capsys, ["benchmark", "--replot", "--out", str(folder)])
+    assert error.startswith("sb3-uav benchmark: error: --replot: ")
+    assert re.search(message, error), error
+    assert str(folder if content == "fewer" else path) in error
+    assert (folder / "table.md").read_text() == "old table\n"
+    assert not any((folder / figure).exists() for figure in ("fig4_pareto.png",))
+
+
 # Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
 
 yaml_leaf = st.one_of(
@@ -694,3 +765,45 @@ def test_fuzzed_preset_fields_load_or_raise_one_benchmark_error(tmp_path_factory
         event(str(error)[:60])
     else:
         assert isinstance(preset, BenchmarkPreset)
+
+
+@st.composite
+def damaged_tables(draw) -> tuple[str, bytes]:
+    """A table name and a damaged copy of its content: cut, overwritten, lines dropped or
+    duplicated, or bytes of its own."""
+    name = draw(st.sampled_from(TABLES))
+    lines = (SHIPPED_BENCHMARK / name).read_bytes().splitlines(keepends=True)[:5]
+    text = b"".join(lines)
+    damage = draw(st.sampled_from(["cut", "overwrite", "drop", "repeat", "random"]))
+    if damage == "cut":
+        text = text[: draw(st.integers(0, len(text)))]
+    elif damage == "overwrite":
+        start = draw(st.integers(0, len(text)))
+        text = text[:start] + draw(st.binary(max_size=8)) + text[start + 8 :]
+    elif damage == "drop":
+        index = draw(st.integers(0, len(lines) - 1))
+        text = b"".join(lines[:index] + lines[index + 1 :])
+    elif damage == "repeat":
+        index = draw(st.integers(0, len(lines) - 1))
+        text = b"".join(lines[: index + 1] + lines[index:])
+    else:
+        text = draw(st.binary(max_size=64))
+    return name, text
+
+
+@settings(max_examples=30, **FUZZ)
+@given(damaged=damaged_tables())
+def test_fuzzed_results_tables_load_or_raise_one_benchmark_error(tmp_path_factory, damaged):
+    from sb3_uav.benchmark import BenchmarkError, load_results
+
+    name, content = damaged
+    folder = _replot_folder(tmp_path_factory.mktemp("bench"))
+    (folder / name).write_bytes(content)
+    try:
+        loaded = load_results(folder)
+    except BenchmarkError as error:
+        assert "\n" not in str(error).strip()
+        assert name in str(error)
+        event(str(error).partition(": ")[2][:30])
+    else:
+        assert all(isinstance(row["method"], str) and row["method"] for row in loaded.results)

@@ -30,6 +30,7 @@ __all__ = [
     "CURVE_COLUMNS",
     "EPISODE_COLUMNS",
     "FIGURES",
+    "LATER_COLUMNS",
     "RESULT_COLUMNS",
     "BenchmarkResults",
     "draw",
@@ -137,24 +138,78 @@ def write_tables(records: list[dict[str, Any]], preset: BenchmarkPreset, out: Pa
     write_csv(out / "curves.csv", curves, CURVE_COLUMNS)
 
 
+LATER_COLUMNS = frozenset({"cpu_seconds", "train_cpu_seconds"})
+"""Columns added after the first tables were written: a table without one loads with NaN
+there. Every other column of ``columns`` is required (:func:`read_csv`)."""
+
+TEXT_COLUMNS = ("method", "kind")
+"""The columns that hold names; every other column of the tables holds numbers."""
+
+
 def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Rows of a benchmark CSV, numbers converted (``method``/``kind`` stay strings).
 
     :param path: the CSV file.
-    :param columns: columns every row must have: those the file lacks (a table written
-        before the column existed, e.g. ``cpu_seconds``) are NaN.
+    :param columns: columns every row must have: those the file lacks are NaN when they are
+        among ``LATER_COLUMNS`` (a table written before the column existed, e.g.
+        ``cpu_seconds``), else the file is refused. A column the file has beyond them is read
+        as a number where it holds one, as text otherwise.
+    :raises BenchmarkError: naming the file (and the line) and what is wrong: it cannot be
+        read, is not UTF-8 text (a binary file), is empty, its header lacks a column (another
+        table), a row has another number of cells than the header (a row cut off while
+        written), a name is empty or a cell of ``columns`` is not a number.
     """
-    with open(path, newline="", encoding="utf-8") as handle:
-        rows = [
-            {
-                key: value if key in ("method", "kind") else _number(value)
-                for key, value in row.items()
-            }
-            for row in csv.DictReader(handle)
-        ]
-    for row in rows:
-        for column in columns:
-            row.setdefault(column, math.nan)
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as handle:
+            reader = csv.reader(handle)
+            # (line number, cells) of each non-blank line; blank lines are skipped, as
+            # csv.DictReader does.
+            lines = [(reader.line_num, cells) for cells in reader if cells]
+    except UnicodeDecodeError:
+        raise BenchmarkError(f"{path} is not a CSV table: it is not UTF-8 text") from None
+    except csv.Error as error:  # e.g. a NUL byte
+        raise BenchmarkError(f"{path} is not a CSV table: {error}") from None
+    except OSError as error:
+        raise BenchmarkError(f"cannot read {path}: {error.strerror or error}") from None
+    if not lines:
+        raise BenchmarkError(f"{path} is empty: it has no header line")
+    (_, header), body = lines[0], lines[1:]
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    missing = [name for name in columns if name not in header and name not in LATER_COLUMNS]
+    if repeated or missing:
+        problem = f"repeats the columns {repeated}" if repeated else f"lacks the columns {missing}"
+        raise BenchmarkError(
+            f"{path} is not a table of this benchmark: its header {problem} (a {path.name} "
+            "holds the columns " + ", ".join(columns) + ")"
+        )
+    required = set(columns)
+    rows = []
+    for line, cells in body:
+        where = f"{path} line {line}"
+        if len(cells) != len(header):
+            raise BenchmarkError(
+                f"{where}: {len(cells)} cells for the {len(header)} columns of the header (a "
+                "row cut off while it was written?)"
+            )
+        row: dict[str, Any] = {}
+        for name, text in zip(header, cells, strict=True):
+            if name in TEXT_COLUMNS:
+                if not text:
+                    raise BenchmarkError(f"{where}: {name} is empty")
+                row[name] = text
+                continue
+            try:
+                row[name] = _number(text)
+            except ValueError:
+                if name in required:
+                    raise BenchmarkError(
+                        f"{where}: {name} must be a number, got {text!r}"
+                    ) from None
+                row[name] = text
+        for name in columns:
+            row.setdefault(name, math.nan)
+        rows.append(row)
     return rows
 
 
@@ -220,7 +275,13 @@ def load_results(out: str | Path) -> BenchmarkResults:
         values = read_yaml_mapping(out / "preset.yaml", "the benchmark's preset record")
     except ValueError as error:
         raise BenchmarkError(str(error)) from None
-    preset = BenchmarkPreset.from_dict(values.pop("name"), values)
+    name = values.pop("name", None)
+    if not isinstance(name, str) or not name:
+        raise BenchmarkError(
+            f"{out / 'preset.yaml'} is not a benchmark's preset record: it names no preset "
+            "(a non-empty name)"
+        )
+    preset = BenchmarkPreset.from_dict(name, values)
     return BenchmarkResults(
         results=read_csv(out / "results.csv", RESULT_COLUMNS),
         episodes=read_csv(out / "episodes.csv", EPISODE_COLUMNS),
@@ -235,26 +296,57 @@ def read_invocations(out: str | Path) -> list[dict[str, Any]]:
     path = Path(out) / "summary.json"
     if not path.exists():
         return []
-    return json.loads(path.read_text(encoding="utf-8"))["invocations"]
+    try:
+        invocations = json.loads(path.read_text(encoding="utf-8"))["invocations"]
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
+        raise BenchmarkError(
+            f"{path} is not a benchmark's summary (a JSON object with its invocations): "
+            f"{type(error).__name__}: {error}"
+        ) from None
+    keys = ("wall_seconds", "jobs", "trained", "skipped")
+    if not isinstance(invocations, list) or not all(
+        isinstance(call, dict) and all(key in call for key in keys) for call in invocations
+    ):
+        raise BenchmarkError(
+            f"{path} is not a benchmark's summary: its invocations must be a list of mappings "
+            f"with {', '.join(keys)}"
+        )
+    return invocations
 
 
 def draw(out: str | Path) -> BenchmarkResults:
-    """Write the three figures and ``table.md`` from the tables in ``out``."""
+    """Write the three figures and ``table.md`` from the tables in ``out``.
+
+    Everything is computed before the first file is written, so tables that cannot be drawn
+    leave the previous figures and ``table.md`` as they were.
+
+    :param out: a benchmark's output folder.
+    :raises BenchmarkError: the folder's tables cannot be read (:func:`load_results`), hold
+        no run, or do not fit together (e.g. seeds evaluated on different layouts).
+    """
     out = Path(out)
     loaded = load_results(out)
-    aggregated = loaded.aggregated()
-    order = loaded.methods
+    if not loaded.results or not loaded.episodes:
+        # A benchmark whose runs all failed has header-only tables and no figures.
+        raise BenchmarkError(f"{out}: results.csv and episodes.csv hold no run: nothing to draw")
     fig3, fig4, hypervolume = FIGURES
-    figures = {
-        fig3: plots.plot_learning_curves(
-            loaded.curves, loaded.preset.curve_aoi_weight, methods=plots.FIG3_METHODS
-        ),
-        fig4: plots.plot_pareto(aggregated, methods=order),
-        hypervolume: plots.plot_hypervolume(loaded.hypervolumes()),
-    }
+    try:
+        aggregated = loaded.aggregated()
+        figures = {
+            fig3: plots.plot_learning_curves(
+                loaded.curves, loaded.preset.curve_aoi_weight, methods=plots.FIG3_METHODS
+            ),
+            fig4: plots.plot_pareto(aggregated, methods=loaded.methods),
+            hypervolume: plots.plot_hypervolume(loaded.hypervolumes()),
+        }
+        table = markdown_table(loaded)
+    except BenchmarkError:
+        raise
+    except ValueError as error:  # the data checks of sb3_uav.plot_data
+        raise BenchmarkError(f"{out}: the tables do not fit together: {error}") from None
     for name, figure in figures.items():
         write_with(out / name, functools.partial(figure.savefig, dpi=120))
-    write_text_atomic(out / "table.md", markdown_table(loaded))
+    write_text_atomic(out / "table.md", table)
     return loaded
 
 
