@@ -36,6 +36,7 @@ from sb3_uav.cli_args import (
     config_from_args,
     learner_names,
     message_channel_from_args,
+    non_empty_text,
     non_negative_int,
     positive_float,
     positive_int,
@@ -358,11 +359,13 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     grid.add_argument(
         "--storage",
         metavar="URL",
+        type=non_empty_text,
         help="sqlite:///FILE.db or postgresql://USER:PASSWORD@HOST/DB holding the grid (default: "
         "none, the runs of this call only, with their JSON files in --out/runs)",
     )
     grid.add_argument(
         "--study-name",
+        type=non_empty_text,
         help="the grid's study, created or joined (default benchmark-<preset name>)",
     )
     grid.add_argument(

@@ -316,3 +316,12 @@ def int_argument(text: str) -> int:
         return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def non_empty_text(text: str) -> str:
+    """``type=`` of a name or URL argument (``--storage``, ``--study-name``): an empty or blank
+    one would read as "not given" and change what runs without a word, so argparse refuses
+    it."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must not be empty, got {text!r}: leave the flag out")
+    return text

@@ -722,6 +722,16 @@ def test_replot_over_a_bad_table_is_one_usage_line_and_keeps_the_old_outputs(
     assert not any((folder / figure).exists() for figure in ("fig4_pareto.png",))
 
 
+@pytest.mark.parametrize("flag", ["--storage", "--study-name"])
+@pytest.mark.parametrize("value", ["", "  "])
+def test_an_empty_storage_or_study_name_is_refused_not_run_locally(tmp_path, capsys, flag, value):
+    # Before: --storage "" ran the whole benchmark locally without a word.
+    out = tmp_path / "out"
+    error = usage_error(capsys, ["benchmark", flag, value, "--out", str(out)])
+    assert f"argument {flag}: must not be empty, got {value!r}: leave the flag out" in error
+    assert not out.exists()
+
+
 # Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
 
 yaml_leaf = st.one_of(
