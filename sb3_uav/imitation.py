@@ -73,7 +73,12 @@ class ImitationSpec:
     :param episodes: teacher episodes recorded (>= 1), ``episodes * N`` UAV-episodes of
         ``episode_length`` samples each.
     :param gradient_steps: actor updates (>= 1).
-    :param batch_size: samples per update (>= 1).
+    :param batch_size: samples per update (>= 1), drawn with replacement from the recorded
+        ``episodes * N * T`` samples. A batch larger than those is **refused**
+        (:meth:`check_batch`, before anything is recorded), not capped: it would only repeat
+        samples, at a cost in memory and time that grows with it (a batch of 1e11 asks torch
+        for 800 GB of indices), and a cap would train with another value than the one the run
+        records.
     :param learning_rate: Adam's step size (> 0).
     :param exploration_sigma: std of the Gaussian noise a random half of the UAVs add to the
         teacher's normalised action each slot while recording (>= 0; 0: the teacher's own
@@ -110,6 +115,25 @@ class ImitationSpec:
                     f"imitation.bc_alpha must be a finite number > 0 or null, got {self.bc_alpha!r}"
                 ) from None
         check_finite_float(self.exploration_sigma, "imitation.exploration_sigma", low=0.0)
+
+    def samples(self, config: UAVAoIConfig) -> int:
+        """The (observation, action) pairs recorded on ``config``: ``episodes * N * T``."""
+        return self.episodes * config.num_uavs * config.episode_length
+
+    def check_batch(self, config: UAVAoIConfig) -> None:
+        """Refuse a ``batch_size`` above the samples recorded on ``config`` (see the class).
+
+        :param config: the scenario the demonstrations are recorded on.
+        :raises ValueError: naming both numbers and what to change.
+        """
+        samples = self.samples(config)
+        if self.batch_size > samples:
+            raise ValueError(
+                f"imitation.batch_size {self.batch_size:,} exceeds the {samples:,} samples it "
+                f"draws from (imitation.episodes {self.episodes:,} x N {config.num_uavs} x T "
+                f"{config.episode_length}): lower it to at most {samples:,}, or record more "
+                "episodes"
+            )
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any]) -> ImitationSpec:
@@ -234,6 +258,8 @@ def pretrain_actor(
             f"DDPG, TD3), got {type(model).__name__} with observations "
             f"{model.observation_space.shape}"
         )
+    # Before recording: an impossible batch should cost nothing.
+    spec.check_batch(config)
     started = time.process_time()
     teacher = make_heuristic(spec.teacher, config, seed)
     observations, actions = collect_demonstrations(

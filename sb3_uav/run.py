@@ -104,6 +104,13 @@ class TrainingRun:
         )
         # A typo or a bad value in --hyperparams: one message now, nothing built or written.
         validate_hyperparams(self.algo, self.resolved_hyperparams, reserved=RESERVED_HYPERPARAMS)
+        imitation = self.resolved_hyperparams.get("imitation")
+        if imitation is not None:
+            # Imported here: the spec lives with the code that runs it, which needs torch.
+            from sb3_uav.imitation import ImitationSpec
+
+            # Checked against the scenario now, not after the model is built.
+            ImitationSpec.from_mapping(imitation).check_batch(self.config)
 
     @property
     def name(self) -> str:

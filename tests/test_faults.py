@@ -732,6 +732,49 @@ def test_an_empty_storage_or_study_name_is_refused_not_run_locally(tmp_path, cap
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("config", "episodes", "batch_size", "refused"),
+    [
+        # Before: RuntimeError from torch, asked for 800 GB of indices, after the recording.
+        (UAVAoIConfig(), 384, 100_000_000_000, True),
+        (UAVAoIConfig(num_uavs=2, episode_length=5), 2, 21, True),
+        (UAVAoIConfig(num_uavs=2, episode_length=5), 2, 20, False),
+        (UAVAoIConfig(), 384, 1024, False),
+    ],
+)
+def test_an_imitation_batch_larger_than_the_demonstrations_is_refused(
+    config, episodes, batch_size, refused
+):
+    from sb3_uav.imitation import ImitationSpec
+
+    spec = ImitationSpec(episodes=episodes, batch_size=batch_size)
+    if not refused:
+        spec.check_batch(config)
+        return
+    samples = episodes * config.num_uavs * config.episode_length
+    with pytest.raises(ValueError, match=rf"imitation.batch_size {batch_size:,} exceeds the "):
+        spec.check_batch(config)
+    # The training command refuses it before building anything.
+    with pytest.raises(ValueError, match=rf"at most {samples:,}, or record more episodes"):
+        from sb3_uav.run import TrainingRun
+
+        TrainingRun(
+            algo="ddpg",
+            config=config,
+            hyperparams={"imitation": {"episodes": episodes, "batch_size": batch_size}},
+        )
+
+
+def test_an_imitation_batch_of_1e11_is_one_usage_line_in_train(tmp_path, capsys):
+    hyperparams = tmp_path / "warm.yaml"
+    hyperparams.write_text("imitation: {episodes: 1, batch_size: 100000000000}\n")
+    out = tmp_path / "run"
+    argv = ["train", "--algo", "ddpg", "--hyperparams", str(hyperparams), "--out", str(out)]
+    error = usage_error(capsys, [*argv, "--set", "num_uavs=2", "--set", "episode_length=5"])
+    assert "imitation.batch_size 100,000,000,000 exceeds the 10 samples" in error
+    assert not list(tmp_path.glob("run*"))
+
+
 # Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
 
 yaml_leaf = st.one_of(
