@@ -36,6 +36,7 @@ from sb3_uav.cli_args import (
     config_from_args,
     learner_names,
     message_channel_from_args,
+    model_file_problem,
     non_empty_text,
     non_negative_int,
     positive_float,
@@ -126,6 +127,10 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     notes: list[str] = []
     trained_config = None
     if args.model is not None:
+        # Before the import: refusing a folder or a foreign zip needs no torch.
+        problem = model_file_problem(args.model)
+        if problem:
+            parser.error(f"--model {args.model}: {problem}")
         from sb3_uav.model_files import load_model, trained_message_channel
 
         try:

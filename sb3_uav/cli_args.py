@@ -15,8 +15,10 @@ import difflib
 import math
 import sys
 import typing
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from sb3_uav.envs.config import UAVAoIConfig, field_names
@@ -325,3 +327,36 @@ def non_empty_text(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError(f"must not be empty, got {text!r}: leave the flag out")
     return text
+
+
+def model_file_problem(path: str | Path) -> str | None:
+    """Why ``path`` is no saved SB3 model, or None (also when it does not exist: the loader
+    then says where it looked).
+
+    Read before loading, so that a folder or another zip is one line, not a traceback from
+    deep inside SB3: a folder, a file that is not a zip, or a zip without SB3's ``data`` and
+    ``policy.pth`` entries. ``NAME`` stands for ``NAME.zip`` when only the latter exists, as
+    the loader reads it. The reason does not repeat the path: the caller names it.
+
+    :param path: the ``--model`` argument.
+    """
+    path = Path(path)
+    zipped = path.with_name(f"{path.name}.zip")
+    if not path.exists() and path.suffix != ".zip" and zipped.exists():
+        path = zipped
+    if path.is_dir():
+        return "it is a folder, not a saved model: name the NAME.zip that `sb3-uav train` wrote"
+    if not path.exists():
+        return None
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+    except (zipfile.BadZipFile, OSError) as error:
+        return f"not a zip file ({error}), so not a saved model"
+    lacking = [name for name in ("data", "policy.pth") if name not in names]
+    if lacking:
+        return (
+            f"the zip has no {' and no '.join(lacking)}, so it is not a saved "
+            "Stable-Baselines3 model"
+        )
+    return None

@@ -471,12 +471,17 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     :param args: the parsed arguments (``sb3_uav.cli``).
     :param parser: the subcommand's parser (usage errors end through ``parser.error``).
     """
-    from sb3_uav.cli_args import config_from_args
+    from sb3_uav.cli_args import config_from_args, model_file_problem
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         # Checked first: the evaluations take minutes, the refusal none.
         parser.error(f"--out {out} is a file: name a folder for the tables and figures")
+    for path in args.model:
+        problem = model_file_problem(path)
+        if problem:
+            # The form of load_methods' refusals (below), before any model is loaded.
+            parser.error(f"--model {path}: cannot load it: {problem}")
     try:
         num_uavs = parse_counts(args.num_uavs, "--num-uavs")
         num_sensors = parse_counts(args.num_sensors, "--num-sensors")

@@ -775,6 +775,50 @@ def test_an_imitation_batch_of_1e11_is_one_usage_line_in_train(tmp_path, capsys)
     assert not list(tmp_path.glob("run*"))
 
 
+def _model_files(tmp_path: Path) -> dict[str, Path]:
+    import zipfile
+
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    # A real model's ``data`` (so the learner is found) without its ``policy.pth``.
+    shipped = SHIPPED_BENCHMARK / "imitation/models/cadtc_lam0.5_seed0.zip"
+    with zipfile.ZipFile(shipped) as archive:
+        data = archive.read("data")
+    no_policy = tmp_path / "no_policy.zip"
+    with zipfile.ZipFile(no_policy, "w") as archive:
+        archive.writestr("data", data)
+    text = tmp_path / "text.zip"
+    text.write_text("not a zip\n")
+    return {"folder": folder, "no-policy": no_policy, "not-a-zip": text}
+
+
+@pytest.mark.parametrize("command", ["evaluate", "transfer"])
+@pytest.mark.parametrize(
+    ("kind", "message"),
+    [
+        # Before: IsADirectoryError (evaluate) / "[Errno 21] Is a directory" (transfer).
+        ("folder", "it is a folder, not a saved model: name the NAME.zip"),
+        # Before: SB3's "Names of parameters do not match agents' parameters" (from a
+        # KeyError), after SB3 had read the zip.
+        ("no-policy", "the zip has no policy.pth, so it is not a saved Stable-Baselines3"),
+        # Before: one line already ("is not a Stable-Baselines3 model file"), now checked
+        # with the others before loading.
+        ("not-a-zip", "not a zip file (File is not a zip file), so not a saved model"),
+    ],
+)
+def test_a_model_that_is_a_folder_or_another_zip_is_one_usage_line(
+    tmp_path, capsys, command, kind, message
+):
+    path = _model_files(tmp_path)[kind]
+    argv = [command, "--model", str(path)]
+    if command == "transfer":
+        argv += ["--heuristics", "none", "--out", str(tmp_path / "out")]
+    error = usage_error(capsys, argv)
+    where = f"--model {path}: " if command == "evaluate" else f"--model {path}: cannot load it: "
+    assert where + message in error
+    assert not (tmp_path / "out").exists()
+
+
 # Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
 
 yaml_leaf = st.one_of(
