@@ -111,6 +111,12 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="skip the AoI lower bound (a MILP; skipped anyway beyond 200-slot episodes)",
     )
+    parser.add_argument(
+        "--allow-long",
+        action="store_true",
+        help="run the planner even when its estimated time is over 10 minutes (refused "
+        "without this flag; the estimate is printed before it starts)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
     add_message_channel_arguments(
@@ -188,6 +194,8 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             )
             description["message_channel"] = None
             channel = None
+    if sees_state(policy):
+        _check_planner_time(config, args, parser)
     result = evaluate_on_heldout(
         policy,
         config,
@@ -228,6 +236,38 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         if bound is not None:
             print(bound.describe())
     return 0
+
+
+def _check_planner_time(
+    config: UAVAoIConfig, args: argparse.Namespace, parser: argparse.ArgumentParser
+) -> None:
+    """Print the planner's estimated time (to stderr: ``--json`` keeps stdout for the JSON)
+    and refuse one over ``LONG_PLANNER_SECONDS`` without ``--allow-long``."""
+    from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
+    from sb3_uav.planner import LONG_PLANNER_SECONDS, planner_seconds
+
+    seconds = planner_seconds(config, args.episodes, MAX_ENVS_PER_BATCH)
+    scenario = f"N={config.num_uavs}, K={config.num_sensors}, T={config.episode_length}"
+    estimate = (
+        f"the planner needs about {_duration(seconds)} of CPU for {args.episodes} "
+        f"episode{'' if args.episodes == 1 else 's'} at {scenario} (fitted in "
+        "docs/performance.md)"
+    )
+    if seconds > LONG_PLANNER_SECONDS and not args.allow_long:
+        parser.error(
+            f"--policy planner: {estimate}, over {_duration(LONG_PLANNER_SECONDS)}: give "
+            "--allow-long to run it anyway, or fewer --episodes or a smaller scenario"
+        )
+    print(f"note: {estimate}", file=sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    """``seconds`` for a person: ``"40 s"``, ``"12 minutes"``, ``"3.5 hours"``."""
+    if seconds < 120:
+        return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} minutes"
+    return f"{seconds / 3600:,.1f} hours"
 
 
 NO_BOUND_LINE = (

@@ -321,6 +321,43 @@ class PlannerPolicy:
         return offset * scale[..., None]
 
 
+PLANNER_COST = (2.407e-4, 5.954e-6, 2.201e-8, 0.0)
+"""``(p, q, r, s)``: a batch of B planner episodes costs about
+``T^2 N (p + q m) + B T^2 N^2 K (K + 1) (r + s m)`` CPU seconds, ``m = min(N, K)``.
+
+Each of the T slots rolls out the rest of the episode (T/2 slots on average) once per UAV, so
+a batch makes about ``T^2 N / 2`` rollout steps, each over the ``B (K + 1)`` candidate copies
+of the state, with N x K distances and bids per copy and ``m`` auction rounds. The first term
+is NumPy's per-call overhead, shared by the batch, the second the arithmetic. Fitted by
+``perf/planner_cost.py`` (docs/performance.md, "Planner and bound cost")."""
+
+LONG_PLANNER_SECONDS = 600.0
+"""``sb3-uav evaluate --policy planner`` refuses a run estimated above this (10 minutes)
+unless ``--allow-long`` is given."""
+
+
+def planner_seconds(config: UAVAoIConfig, n_episodes: int, max_batch: int) -> float:
+    """The estimated CPU seconds of evaluating ``PlannerPolicy`` on ``n_episodes`` episodes
+    of ``config`` stepped at most ``max_batch`` at a time (:data:`PLANNER_COST`; the bound,
+    about a second, is not included).
+
+    :param config: the scenario.
+    :param n_episodes: the episodes evaluated (>= 1).
+    :param max_batch: the largest batch of episodes stepped together (>= 1;
+        ``sb3_uav.evaluation.MAX_ENVS_PER_BATCH`` in an evaluation).
+    """
+    n_episodes = check_positive_int(n_episodes, "n_episodes")
+    max_batch = check_positive_int(max_batch, "max_batch")
+    p, q, r, s = PLANNER_COST
+    length, team, sensors = config.episode_length, config.num_uavs, config.num_sensors
+    rounds = min(team, sensors)
+    steps = float(length) ** 2 * team
+    overhead = steps * (p + q * rounds)
+    per_episode = steps * team * sensors * (sensors + 1) * (r + s * rounds)
+    batches = -(-n_episodes // max_batch)
+    return batches * overhead + n_episodes * per_episode
+
+
 class AoILowerBound(NamedTuple):
     """Bounds that hold for every policy and every layout of a scenario.
 

@@ -10,6 +10,7 @@ expected, and then the whole state (generator included) is what it was before.
 
 from __future__ import annotations
 
+import json
 import re
 import warnings
 from dataclasses import dataclass, replace
@@ -817,6 +818,55 @@ def test_a_model_that_is_a_folder_or_another_zip_is_one_usage_line(
     where = f"--model {path}: " if command == "evaluate" else f"--model {path}: cannot load it: "
     assert where + message in error
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("changes", "episodes"),
+    [
+        # Before: no output for hours (about 8 s per episode at K = 200).
+        (["num_sensors=1000"], 100),
+        (["num_uavs=100", "num_sensors=200"], 100),
+        (["num_sensors=200"], 100),
+    ],
+)
+def test_a_planner_run_estimated_over_10_minutes_is_refused(capsys, changes, episodes):
+    from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
+    from sb3_uav.planner import LONG_PLANNER_SECONDS, planner_seconds
+
+    sets = [arg for change in changes for arg in ("--set", change)]
+    argv = ["evaluate", "--policy", "planner", "--episodes", str(episodes), *sets]
+    error = usage_error(capsys, argv)
+    assert "--policy planner: the planner needs about" in error
+    assert "give --allow-long to run it anyway" in error
+    values = {key: int(value) for key, value in (change.split("=") for change in changes)}
+    seconds = planner_seconds(UAVAoIConfig(**values), episodes, MAX_ENVS_PER_BATCH)
+    assert seconds > LONG_PLANNER_SECONDS
+
+
+@pytest.mark.parametrize(
+    ("length", "team", "sensors", "measured"),
+    # docs/performance.md, "Planner and bound cost": CPU s per episode, two per batch, the
+    # mean of the busy and the idle measurement.
+    [(25, 3, 10, 0.301), (25, 5, 20, 0.540), (50, 3, 10, 0.925), (25, 10, 10, 1.107),
+     (25, 5, 40, 0.987)],
+)  # fmt: skip
+def test_the_planner_estimate_follows_the_measured_cost(length, team, sensors, measured):
+    from sb3_uav.planner import planner_seconds
+
+    config = UAVAoIConfig(num_uavs=team, num_sensors=sensors, episode_length=length)
+    assert planner_seconds(config, 2, max_batch=2) / 2 == pytest.approx(measured, rel=0.2)
+
+
+def test_the_planner_estimate_is_printed_before_a_short_run(capsys):
+    from sb3_uav import cli
+
+    small = ["--set", "num_uavs=2", "--set", "num_sensors=4", "--set", "episode_length=10"]
+    argv = ["evaluate", "--policy", "planner", "--episodes", "1", "--no-progress", "--no-bound"]
+    assert cli.main([*argv, *small, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "note: the planner needs about" in captured.err
+    assert "for 1 episode at N=2, K=4, T=10" in captured.err
+    assert json.loads(captured.out)["policy"] == "planner"
 
 
 # Fuzzed files: they load, or fail with one BenchmarkError ---------------------------------
