@@ -18,7 +18,7 @@ from gymnasium.utils import seeding
 
 from . import physics
 from .config import UAVAoIConfig
-from .observation import ObservationLayout, local_observations
+from .observation import ObservationLayout, global_states, local_observations
 from .validation import FLOAT_MAX, check_options, check_positive_int, check_seed, real_array
 
 RESET_OPTIONS = ("uav_positions", "sensor_positions")
@@ -209,6 +209,16 @@ class UAVAoIBatch:
             self.config,
             uav_to_sensor_distance_m,
             uav_separation_m,
+        )
+
+    def states(self) -> np.ndarray:
+        """The global state of each copy ``(B, 2 N + 4 K)`` (``observation.global_states``)."""
+        return global_states(
+            self.uav_positions_m,
+            self.sensor_positions_m,
+            self.aoi_slots,
+            self.remaining_bits,
+            self.config,
         )
 
     def validate_actions(self, actions: np.ndarray) -> np.ndarray:

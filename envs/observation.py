@@ -215,3 +215,41 @@ def nearest_other_uavs(
         indices[..., : found_idx.shape[-1]] = found_idx
         valid[..., : found_idx.shape[-1]] = True
     return indices, valid
+
+
+def global_state_size(config: UAVAoIConfig) -> int:
+    """Length of :func:`global_states`' state: ``2 N + 4 K``."""
+    return 2 * config.num_uavs + 4 * config.num_sensors
+
+
+def global_states(
+    uav_positions_m: np.ndarray,
+    sensor_positions_m: np.ndarray,
+    aoi_slots: np.ndarray,
+    remaining_bits: np.ndarray,
+    config: UAVAoIConfig,
+) -> np.ndarray:
+    """The global state ``(B, 2 N + 4 K)`` float32, every entry in [0, 1]::
+
+        [ (x_n / A, y_n / A) * N,  (x_k / A, y_k / A) * K,  aoi_k / (T + 1) * K,
+          remaining_k / D * K ]
+
+    Training-time information only (a critic that sees the full state, MAPPO's value
+    function): no UAV observes it.
+
+    :param uav_positions_m: ``(B, N, 2)``.
+    :param sensor_positions_m: ``(B, K, 2)``.
+    :param aoi_slots: ``(B, K)`` AoI in slots.
+    :param remaining_bits: ``(B, K)`` bits of the current packet not yet delivered.
+    :param config: the scenario (area ``A``, episode length ``T``, packet size ``D``).
+    """
+    batch_size = uav_positions_m.shape[0]
+    return np.concatenate(
+        [
+            uav_positions_m.reshape(batch_size, -1) / config.area_size_m,
+            sensor_positions_m.reshape(batch_size, -1) / config.area_size_m,
+            aoi_slots / (config.episode_length + 1),
+            remaining_bits / config.data_size_bits,
+        ],
+        axis=-1,
+    ).astype(np.float32)

@@ -108,7 +108,8 @@ class UAVEvalCallback(BaseCallback):
     :param eval_freq: evaluate every this many callback calls (vector steps); <= 0 disables.
     :param n_eval_episodes: held-out layouts per evaluation.
     :param eval_seed: evaluation seed (layouts from ``EVAL_SEED_OFFSET + eval_seed``).
-    :param observation_fn: builds the model's input from the core (``None``: local obs).
+    :param observation_fn: builds the model's input from the core (``None``: the one of the
+        view the model reads, ``sb3_uav.evaluation.check_model``).
     :param best_model_path: if given, the model with the best mean return is saved there.
     :param on_result: called with ``(num_timesteps, result)`` after each evaluation; returning
         False stops training (used by the Optuna pruner).

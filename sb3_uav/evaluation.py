@@ -280,6 +280,11 @@ def check_model(
     if shape is None:
         return ModelCheck("local")
     shape = tuple(int(size) for size in shape)
+    state_size = _state_size(policy)
+    if state_size:
+        # The actor slices the trailing global state off (sb3_uav.global_state), so it reads
+        # the view before it; zeros stand in for the state: nothing at execution reads it.
+        shape = (shape[0] - state_size,)
     shapes = observation_shapes(config)
     if len(shape) == 2:
         view = "centralized" if shape[1] == shapes["local"][0] else None
@@ -301,7 +306,28 @@ def check_model(
             "train on)",
         )
     observation_fn = core_joint_observations if view == "joint" else None
+    if state_size:
+        observation_fn = _without_state(observation_fn, state_size)
     return ModelCheck(view, observation_fn, notes)
+
+
+def _state_size(policy: Any) -> int:
+    """The length of the global state that ends each of ``policy``'s observations (a critic
+    that sees the state, ``critic_observation="state"``), 0 for every other policy."""
+    return int(getattr(getattr(policy, "policy", policy), "state_size", 0))
+
+
+def _without_state(
+    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None, state_size: int
+) -> Callable[[UAVAoIBatch], np.ndarray]:
+    """``observation_fn`` (None: the local observations) followed by ``state_size`` zeros."""
+
+    def observe(core: UAVAoIBatch) -> np.ndarray:
+        observations = core.observe() if observation_fn is None else observation_fn(core)
+        padding = np.zeros((*observations.shape[:-1], state_size), dtype=observations.dtype)
+        return np.concatenate([observations, padding], axis=-1)
+
+    return observe
 
 
 def _is_cadtc(policy: Any) -> bool:
@@ -477,6 +503,9 @@ def _channel_observations(
     local_low, local_high = ObservationLayout.from_config(config).bounds()
     layout = JointObservationLayout(local_low.size, config.observed_uavs)
     link = MessageLink(channel, layout, local_low, local_high, seed=evaluation_seed(seed))
+    state_size = _state_size(policy)
+    if state_size:
+        return _without_state(link.core_observations, state_size)
     return link.core_observations
 
 

@@ -24,10 +24,12 @@ from stable_baselines3.common.noise import (
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.hyperparam_checks import ACTIVATIONS, NOISE_KEYS, NOISES, validate_hyperparams
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import (
+    Learner,
     default_hyperparams,
     get_learner,
     merge_hyperparams,
@@ -192,13 +194,22 @@ def make_model(
     config = config if config is not None else UAVAoIConfig()
     n_envs = 1 if n_envs is None else n_envs
     n_envs = check_positive_int(n_envs, "n_envs")
-    if env is None:
-        # Imported here: sb3_uav.training builds on this module.
-
-        env = make_vec_env(learner, config, n_envs=n_envs, seed=seed)
     resolved = merge_hyperparams(default_hyperparams(name), hyperparams or {})
     resolved = merge_hyperparams(resolved, overrides)
     validate_hyperparams(name, resolved, reserved=("env", "policy", "seed"))
+    with_state = reads_state(resolved)
+    if env is None:
+        env = make_vec_env(learner, config, n_envs=n_envs, seed=seed, with_state=with_state)
+    elif with_state != getattr(getattr(env, "view", None), "with_state", False):
+        raise ValueError(
+            "policy_kwargs.critic_observation is "
+            + (
+                "'state', but env's observations do not end with the global state: "
+                if with_state
+                else "not 'state', but env's observations end with the global state: "
+            )
+            + "leave env out, or build it with make_vec_env(..., with_state=...)"
+        )
     action_shape = env.action_space.shape
     # Every learner's algorithm acts in a Box, which has a shape.
     assert action_shape is not None
@@ -208,8 +219,7 @@ def make_model(
         env_copies=n_envs,
         episode_length=config.episode_length,
     )
-    if learner.view is JointView:
-        kwargs["policy_kwargs"] = joint_policy_kwargs(kwargs.get("policy_kwargs"), config)
+    kwargs["policy_kwargs"] = scenario_policy_kwargs(learner, kwargs.get("policy_kwargs"), config)
     model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor
@@ -223,6 +233,34 @@ def make_model(
         # An attribute of ours that SB3's class does not declare (saved with the model).
         setattr(model, "imitation_result", result)  # noqa: B010
     return model
+
+
+def scenario_policy_kwargs(
+    learner: Learner, policy_kwargs: dict[str, Any] | None, config: UAVAoIConfig
+) -> dict[str, Any]:
+    """``policy_kwargs`` with what follows from the scenario, as :func:`make_model` builds
+    the policy (and a model file's loader rebuilds it): a joint-view learner's neighbour count
+    (:func:`joint_policy_kwargs`) and, for a critic that sees the state, its length
+    ``state_size``.
+
+    :param learner: the learner.
+    :param policy_kwargs: the policy kwargs from the hyperparameters (not changed).
+    :param config: the scenario the model trains on.
+    """
+    resolved = copy.deepcopy(policy_kwargs) if policy_kwargs else {}
+    if learner.view is JointView:
+        resolved = joint_policy_kwargs(resolved, config)
+    if reads_state({"policy_kwargs": resolved}):
+        resolved["state_size"] = global_state_size(config)
+    return resolved
+
+
+def reads_state(hyperparams: dict[str, Any]) -> bool:
+    """Whether resolved ``hyperparams`` give the critic the global state
+    (``policy_kwargs.critic_observation: state``): the training VecEnv's observations then
+    end with it (``make_vec_env(..., with_state=True)``)."""
+    policy_kwargs = hyperparams.get("policy_kwargs") or {}
+    return isinstance(policy_kwargs, dict) and policy_kwargs.get("critic_observation") == "state"
 
 
 def joint_policy_kwargs(

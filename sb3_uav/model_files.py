@@ -22,9 +22,10 @@ from stable_baselines3.common.utils import FloatSchedule
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.files import read_yaml_mapping
-from sb3_uav.learners import sb3_kwargs
+from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS, Learner, get_learner
+from sb3_uav.vec_env import make_view
 
 logger = logging.getLogger(__name__)
 
@@ -268,7 +269,8 @@ def _objects_from_record(
     path: Path, data: dict[str, Any], learner: Learner, record: dict[str, Any], keys: list[str]
 ) -> dict[str, Any]:
     config = UAVAoIConfig.from_dict(record["scenario"])
-    view = learner.view(config)
+    hyperparams = record.get("hyperparams") or {}
+    view = make_view(learner, config, with_state=reads_state(hyperparams))
     spaces = {"observation_space": view.observation_space, "action_space": view.action_space}
     for key, space in spaces.items():
         entry = data.get(key)
@@ -279,7 +281,6 @@ def _objects_from_record(
                 f"record gives {learner.name} ({list(space.shape)}, {space.dtype}): the model "
                 "and its NAME.yaml do not belong together"
             )
-    hyperparams = record.get("hyperparams") or {}
     kwargs = sb3_kwargs(
         hyperparams,
         action_shape=view.action_space.shape,
@@ -299,7 +300,7 @@ def _objects_from_record(
         "policy_class": _policy_class(learner),
         "action_noise": noise,
         "train_freq": kwargs.get("train_freq", _default(learner.algorithm, "train_freq")),
-        "policy_kwargs": kwargs.get("policy_kwargs", {}),
+        "policy_kwargs": scenario_policy_kwargs(learner, kwargs.get("policy_kwargs"), config),
     }
     if _is_number(kwargs.get("learning_rate")):
         rebuilt["learning_rate"] = kwargs["learning_rate"]

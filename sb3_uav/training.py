@@ -20,7 +20,6 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-import numpy as np
 import torch as th
 import yaml
 from stable_baselines3 import TD3
@@ -47,11 +46,10 @@ from sb3_uav.checkpoints import (
     new_run_id,
     recorded_run_id,
 )
-from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
-from sb3_uav.learners import make_model
+from sb3_uav.learners import make_model, reads_state
 from sb3_uav.model_files import load_sb3_model
 from sb3_uav.registry import Learner
 from sb3_uav.run import RunSetupError, TrainingRun
@@ -74,12 +72,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.checkpoint = checkpoint
         where = f"checkpoint {checkpoint}" if checkpoint else "no checkpoint (checkpoints are off)"
         super().__init__(f"{signal.Signals(self.signum).name}: {where}")
-
-
-def observation_fn_of(learner: Learner) -> Callable[[UAVAoIBatch], np.ndarray] | None:
-    """The evaluation input builder of ``learner``'s observation view (``None``: the core's
-    local observations)."""
-    return learner.view.core_observations
 
 
 def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
@@ -258,7 +250,14 @@ def _train_locked(
                 "training from scratch"
             )
     recorded_id = recorded_run_id(run.config_path) if resume else None
-    env = make_vec_env(run.learner, run.config, run.n_envs, run.seed, run.message_channel)
+    env = make_vec_env(
+        run.learner,
+        run.config,
+        run.n_envs,
+        run.seed,
+        run.message_channel,
+        with_state=reads_state(run.resolved_hyperparams),
+    )
     resumed = load_newest_checkpoint(
         run, env, checkpoints, resume_without_buffer, recorded_id, trust_model
     )
@@ -305,7 +304,6 @@ def _train_locked(
                 eval_freq=max(run.eval_freq // num_slots, 1),
                 n_eval_episodes=run.eval_episodes,
                 eval_seed=run.eval_seed,
-                observation_fn=observation_fn_of(run.learner),
                 best_model_path=run.out.parent / f"{run.name}_best.zip",
                 on_result=on_eval,
             )

@@ -37,7 +37,7 @@ from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_o
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
 from sb3_uav.run import RESERVED_HYPERPARAMS, TrainingRun
-from sb3_uav.training import observation_fn_of, slots_per_env, train
+from sb3_uav.training import slots_per_env, train
 
 from . import OBJECTIVES
 from .samplers import SearchSpace, load_space, to_hyperparams
@@ -267,7 +267,6 @@ class Objective:
                     config,
                     n_episodes=setup.eval_episodes,
                     seed=setup.eval_seed,
-                    observation_fn=observation_fn_of(setup.learner),
                 ),
             )
             reporter.raise_if_stopped()

@@ -257,15 +257,10 @@ class UAVAoIParallelEnv(ParallelEnv):
         return action
 
     def state(self) -> np.ndarray:
-        """Global state: all UAV and SN positions over the area size, and the scaled AoIs."""
-        cfg = self.config
-        return np.concatenate(
-            [
-                self._core.uav_positions_m[0].ravel() / cfg.area_size_m,
-                self._core.sensor_positions_m[0].ravel() / cfg.area_size_m,
-                self._core.aoi_slots[0] / (cfg.episode_length + 1),
-            ]
-        ).astype(np.float32)
+        """Global state (``sb3_uav.envs.observation.global_states``): every UAV's and SN's
+        position over the area size, the scaled AoIs and the undelivered share of each SN's
+        packet."""
+        return self._core.states()[0]
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

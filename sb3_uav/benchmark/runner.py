@@ -30,7 +30,6 @@ from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
-from sb3_uav.registry import get_learner
 
 __all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
 
@@ -91,7 +90,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     """
     from sb3_uav.checkpoints import checkpoint_cpu_seconds
     from sb3_uav.run import TrainingRun
-    from sb3_uav.training import observation_fn_of, train
+    from sb3_uav.training import train
 
     out = Path(out)
     runs = out / "runs"
@@ -104,7 +103,6 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     cpu_before = 0.0
     policy: PredictsActions | SeesState
     if job.kind == "learner":
-        learner = get_learner(job.method)
         timesteps = preset.env_steps * per_step
         checkpoint_every = preset.checkpoint_every_env_steps * per_step
         run = TrainingRun(
@@ -146,11 +144,11 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
 
         model = train(run, resume=True, progress_bar=False, on_eval=record_point)
         curve = _read_curve(curve_file)
-        policy, observation_fn = model, observation_fn_of(learner)
+        policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
     else:
         timesteps = 0
-        policy, observation_fn = make_heuristic(job.method, config, seed=job.seed), None
+        policy = make_heuristic(job.method, config, seed=job.seed)
         model_file = None
     train_seconds = time.perf_counter() - start
     train_cpu_seconds = cpu_before + time.process_time() - start_cpu
@@ -159,7 +157,6 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         config,
         n_episodes=preset.eval_episodes,
         seed=preset.eval_seed,
-        observation_fn=observation_fn,
     )
     eval_seconds = time.perf_counter() - start - train_seconds
     record = {

@@ -16,7 +16,9 @@ validity mask. Its features extractor has the paper's three modules:
 The critic is the paper's decentralized ``Q(o_n, a_n)``: its own extractor keeps only the local
 part of the joint observation. With ``critic_observation="joint"`` it reads the whole joint
 observation instead (``Q(o_n, o_neighbours, a_n)``): training-time information only, the actor
-stays decentralized.
+stays decentralized. With ``critic_observation="state"`` the observations end with the global
+state (``sb3_uav.vec_env.JointView(with_state=True)``): the actor's extractor reads the joint
+observation before it, the critic ``Q(o_n, s, a_n)`` the local observation and the state.
 """
 
 from __future__ import annotations
@@ -37,10 +39,11 @@ from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
+from sb3_uav.global_state import LocalAndStateExtractor, ObservationPrefixExtractor, prefix_space
 
 DEFAULT_NUM_NEIGHBOURS = 2
 DEFAULT_NET_ARCH = {"pi": [128, 128, 64], "qf": [128, 128, 64]}
-CRITIC_OBSERVATIONS = ("local", "joint")
+CRITIC_OBSERVATIONS = ("local", "joint", "state")
 
 
 def joint_layout_of(observation_space: spaces.Space, num_neighbours: int) -> JointObservationLayout:
@@ -222,7 +225,13 @@ class CADTCPolicy(TD3Policy):
     :param critic_observation: ``"local"`` (the paper): the critics read the local observation
         only, through a :class:`LocalObservationExtractor`; ``"joint"``: they read the whole
         joint observation (own and neighbours' observations and the mask), which gives each
-        critic the information to tell its own action's effect from its neighbours'.
+        critic the information to tell its own action's effect from its neighbours';
+        ``"state"``: they read the local observation and the global state that ends each
+        observation (every UAV's position, every sensor's position, AoI and undelivered
+        data), while the actor reads only the joint observation before it.
+    :param state_size: the global state's length S at the end of each observation
+        (``sb3_uav.envs.observation.global_state_size``): at least 1 with
+        ``critic_observation="state"``, 0 otherwise.
     """
 
     def __init__(
@@ -240,13 +249,21 @@ class CADTCPolicy(TD3Policy):
         n_critics: int = 2,
         share_features_extractor: bool = False,
         critic_observation: str = "local",
+        state_size: int = 0,
     ) -> None:
         if critic_observation not in CRITIC_OBSERVATIONS:
             raise ValueError(
                 f"CADTCPolicy: critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, "
                 f"got {critic_observation!r}"
             )
+        _check_int("state_size", state_size, 0)
+        if (critic_observation == "state") != (state_size > 0):
+            raise ValueError(
+                "CADTCPolicy: state_size must be >= 1 with critic_observation='state' and 0 "
+                f"otherwise, got state_size={state_size} with {critic_observation!r}"
+            )
         self.critic_observation = critic_observation
+        self.state_size = state_size
         if share_features_extractor:
             raise ValueError(
                 "CADTCPolicy: share_features_extractor must be False (the critic reads only "
@@ -271,11 +288,27 @@ class CADTCPolicy(TD3Policy):
             share_features_extractor=False,
         )
 
+    def make_features_extractor(self) -> BaseFeaturesExtractor:
+        if self.state_size == 0:
+            return super().make_features_extractor()
+        return ObservationPrefixExtractor(
+            self.observation_space,
+            self.features_extractor_class,
+            self.state_size,
+            **self.features_extractor_kwargs,
+        )
+
     def make_critic(
         self, features_extractor: BaseFeaturesExtractor | None = None
     ) -> ContinuousCritic:
-        if self.critic_observation == "joint":
-            extractor: BaseFeaturesExtractor = FlattenExtractor(self.observation_space)
+        if self.critic_observation == "state":
+            joint = prefix_space(self.observation_space, self.state_size)
+            local_size = joint_layout_of(joint, self.num_neighbours).local_size
+            extractor: BaseFeaturesExtractor = LocalAndStateExtractor(
+                self.observation_space, local_size, self.state_size
+            )
+        elif self.critic_observation == "joint":
+            extractor = FlattenExtractor(self.observation_space)
         else:
             extractor = LocalObservationExtractor(self.observation_space, self.num_neighbours)
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, extractor)
@@ -285,6 +318,7 @@ class CADTCPolicy(TD3Policy):
         return {
             **super()._get_constructor_parameters(),
             "critic_observation": self.critic_observation,
+            "state_size": self.state_size,
         }
 
 

@@ -29,6 +29,7 @@ from .factories import (
     make_centralized_vec_env,
     make_uav_vec_env,
     make_vec_env,
+    make_view,
 )
 from .uav_vec_env import EnvCopy, UAVVecEnv
 from .views import VIEWS, CentralizedView, JointView, LocalView, SlotView
@@ -46,4 +47,5 @@ __all__ = [
     "make_centralized_vec_env",
     "make_uav_vec_env",
     "make_vec_env",
+    "make_view",
 ]

@@ -13,7 +13,7 @@ from sb3_uav.envs.uav_aoi.uav_aoi import resolve_config
 from sb3_uav.envs.validation import check_positive_int
 
 from .uav_vec_env import UAVVecEnv
-from .views import JointView, SlotView
+from .views import JointView, LocalView, SlotView
 
 if TYPE_CHECKING:
     from pettingzoo import ParallelEnv
@@ -36,6 +36,7 @@ __all__ = [
     "make_centralized_vec_env",
     "make_uav_vec_env",
     "make_vec_env",
+    "make_view",
 ]
 
 
@@ -145,13 +146,36 @@ def make_vec_env(
     n_envs: int,
     seed: int | None,
     message_channel: MessageChannel | None = None,
+    with_state: bool = False,
 ) -> VecEnv:
-    """The training VecEnv of ``learner``'s observation view (``learner.view``), with
-    ``message_channel`` on the joint view's messages when given."""
+    """The training VecEnv of ``learner``'s observation view (:func:`make_view`)."""
+    view = make_view(learner, config, message_channel, with_state)
+    return UAVVecEnv(config, n_envs, view, seed=seed)
+
+
+def make_view(
+    learner: ReadsView,
+    config: UAVAoIConfig,
+    message_channel: MessageChannel | None = None,
+    with_state: bool = False,
+) -> SlotView:
+    """``learner``'s observation view (``learner.view``) of ``config``, with
+    ``message_channel`` on the joint view's messages when given and each observation followed
+    by the global state when ``with_state`` (a critic that sees the state).
+
+    :raises ValueError: a message channel or the state for a learner whose view has none.
+    """
     check_message_channel(learner, message_channel)
-    if message_channel is None:
-        return UAVVecEnv(config, n_envs, learner.view(config), seed=seed)
-    return UAVVecEnv(config, n_envs, JointView(config, message_channel), seed=seed)
+    if with_state and not issubclass(learner.view, LocalView):
+        raise ValueError(
+            f"a critic that sees the global state needs a per-agent learner; {learner.name} "
+            f"reads the {learner.view.name} view"
+        )
+    if message_channel is not None:
+        return JointView(config, message_channel, with_state=with_state)
+    if with_state:
+        return learner.view(config, with_state=True)  # type: ignore[call-arg]
+    return learner.view(config)
 
 
 def check_message_channel(learner: ReadsView, message_channel: MessageChannel | None) -> None:

@@ -86,16 +86,8 @@ class EnvCopy:
         return _read_only(self.core.remaining_bits[self.index])
 
     def state(self) -> np.ndarray:
-        """Global state, as ``UAVAoIParallelEnv.state``: UAV and SN positions over the area
-        size, then the AoIs over ``episode_length + 1``."""
-        cfg, core, i = self.config, self.core, self.index
-        return np.concatenate(
-            [
-                core.uav_positions_m[i].ravel() / cfg.area_size_m,
-                core.sensor_positions_m[i].ravel() / cfg.area_size_m,
-                core.aoi_slots[i] / (cfg.episode_length + 1),
-            ]
-        ).astype(np.float32)
+        """Global state, as ``UAVAoIParallelEnv.state`` (``UAVAoIBatch.states``)."""
+        return self.core.states()[self.index]
 
     def render(self) -> np.ndarray | None:
         """Draw this copy (``envs/uav_aoi/rendering.py``): an RGB frame in ``rgb_array`` mode,

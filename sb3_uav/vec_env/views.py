@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.uav_aoi.joint_observation import (
     JointObservationLayout,
     core_joint_observations,
@@ -110,9 +111,35 @@ class LocalView(SlotView):
 
     Infos hold, per slot, what the PettingZoo env gives each agent: ``mean_aoi``, ``energy``
     (its ``C_n / C_max``), ``collided``, ``served``, ``active_sensors`` and ``team_reward``.
+
+    :param config: the scenario.
+    :param with_state: follow each observation with its copy's global state
+        (``UAVAoIBatch.states``), for a critic or value function that sees the full state
+        (``critic_observation="state"``); the policy's actor slices it off.
     """
 
     name = "local"
+
+    def __init__(self, config: UAVAoIConfig, with_state: bool = False) -> None:
+        super().__init__(config)
+        self.with_state = bool(with_state)
+        self._observation_space = self._with_state_space(self.local_space)
+
+    def _with_state_space(self, space: spaces.Box) -> spaces.Box:
+        """``space``, followed by the global state's entries when the view has them."""
+        if not self.with_state:
+            return space
+        size = global_state_size(self.config)
+        low = np.concatenate([space.low, np.zeros(size, dtype=np.float32)])
+        high = np.concatenate([space.high, np.ones(size, dtype=np.float32)])
+        return spaces.Box(low, high, dtype=np.float32)
+
+    def _with_states(self, core: UAVAoIBatch, observations: np.ndarray) -> np.ndarray:
+        """Slot ``observations`` ``(B * N, s)``, each followed by its copy's global state."""
+        if not self.with_state:
+            return observations
+        states = np.repeat(core.states(), self.config.num_uavs, axis=0)
+        return np.concatenate([observations, states], axis=-1)
 
     @property
     def slots_per_copy(self) -> int:
@@ -120,14 +147,14 @@ class LocalView(SlotView):
 
     @property
     def observation_space(self) -> spaces.Box:
-        return self.local_space
+        return self._observation_space
 
     @property
     def action_space(self) -> spaces.Box:
         return _UNIT_ACTION
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        return local.reshape(-1, local.shape[-1])
+        return self._with_states(core, local.reshape(-1, local.shape[-1]))
 
     def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
         return agent.reshape(-1).astype(np.float32)
@@ -175,6 +202,7 @@ class JointView(LocalView):
     :param message_channel: lost, late or noisy neighbour messages
         (``sb3_uav.envs.uav_aoi.message_channel``), drawn by the view's own generator, seeded
         with the env's seed at each seeded reset; ``None``: every message arrives.
+    :param with_state: as :class:`LocalView`'s, after the joint observation.
     """
 
     name = "joint"
@@ -182,11 +210,16 @@ class JointView(LocalView):
         core_joint_observations
     )
 
-    def __init__(self, config: UAVAoIConfig, message_channel: MessageChannel | None = None) -> None:
-        super().__init__(config)
+    def __init__(
+        self,
+        config: UAVAoIConfig,
+        message_channel: MessageChannel | None = None,
+        with_state: bool = False,
+    ) -> None:
+        super().__init__(config, with_state)
         self.layout = JointObservationLayout(self.local_space.shape[0], config.observed_uavs)
         low, high = self.layout.bounds(self.local_space.low, self.local_space.high)
-        self._joint_space = spaces.Box(low, high, dtype=np.float32)
+        self._observation_space = self._with_state_space(spaces.Box(low, high, dtype=np.float32))
         self.message_channel = message_channel
         self.link = None
         if message_channel is not None and not message_channel.is_perfect:
@@ -198,16 +231,12 @@ class JointView(LocalView):
         if self.link is not None:
             self.link.seed(seed)
 
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self._joint_space
-
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
         if self.link is not None:
             joint = self.link.observe(local, core.uav_positions_m, core.time_step)
         else:
             joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
-        return joint.reshape(-1, self.layout.size)
+        return self._with_states(core, joint.reshape(-1, self.layout.size))
 
 
 class CentralizedView(SlotView):
