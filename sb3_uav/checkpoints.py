@@ -25,8 +25,10 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
 from sb3_uav.model_files import UntrustedModelError, load_sb3_model
+from sb3_uav.registry import slots_per_env
 from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
 
 logger = logging.getLogger(__name__)
@@ -74,6 +76,8 @@ class SafeCheckpointCallback(BaseCallback):
         checkpoint it resumed from): each checkpoint records them plus this process's.
     :param run_id: the run the checkpoints belong to (``run_id`` of ``NAME.yaml``), recorded
         in each checkpoint's progress file: a resume uses only its own run's checkpoints.
+    :param timesteps_per_env_step: SB3 timesteps per env step (the learner's VecEnv slots per
+        env copy, ``sb3_uav.registry.slots_per_env``): the file names count env steps.
     """
 
     def __init__(
@@ -84,9 +88,13 @@ class SafeCheckpointCallback(BaseCallback):
         keep: int = 2,
         cpu_seconds_before: float = 0.0,
         run_id: str | None = None,
+        timesteps_per_env_step: int = 1,
     ) -> None:
         super().__init__()
         self.run_id = run_id
+        self.timesteps_per_env_step = check_positive_int(
+            timesteps_per_env_step, "timesteps_per_env_step"
+        )
         if save_freq < 1 or keep < 1:
             raise ValueError(f"save_freq and keep must be >= 1, got {save_freq}, {keep}")
         self.save_freq = save_freq
@@ -122,7 +130,9 @@ class SafeCheckpointCallback(BaseCallback):
         """Write a checkpoint of the current model, buffer and env RNG now; return the model
         path."""
         self.save_path.mkdir(parents=True, exist_ok=True)
-        files = checkpoint_files(self.save_path, self.name_prefix, self.model.num_timesteps)
+        files = checkpoint_files(
+            self.save_path, self.name_prefix, self.model.num_timesteps, self.timesteps_per_env_step
+        )
         model = self.model
         if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
             write_with(files.replay_buffer, model.save_replay_buffer)
@@ -143,15 +153,17 @@ class SafeCheckpointCallback(BaseCallback):
         return files.model
 
     def _prune(self) -> None:
-        checkpoints = list_checkpoints(self.save_path, self.name_prefix)
+        per_step = self.timesteps_per_env_step
+        checkpoints = list_checkpoints(self.save_path, self.name_prefix, per_step)
         for steps, _ in checkpoints[: -self.keep]:
-            for path in checkpoint_files(self.save_path, self.name_prefix, steps):
+            for path in checkpoint_files(self.save_path, self.name_prefix, steps, per_step):
                 path.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True)
 class CheckpointFiles:
-    """The files of the checkpoint at one step count (``<prefix>_<steps>_steps.zip`` ...).
+    """The files of the checkpoint at one step count (``<prefix>_<E>_env_steps.zip`` ...,
+    ``E`` in env steps).
 
     :param model: the model zip, written last: the checkpoint exists once it does.
     :param replay_buffer: the replay buffer pickle.
@@ -169,14 +181,19 @@ class CheckpointFiles:
         return iter((self.model, self.replay_buffer, self.env_rng, self.progress))
 
 
-def checkpoint_files(save_path: str | Path, name_prefix: str, steps: int) -> CheckpointFiles:
-    """The paths of the checkpoint of ``name_prefix`` at ``steps`` timesteps in ``save_path``."""
+def checkpoint_files(
+    save_path: str | Path, name_prefix: str, steps: int, timesteps_per_env_step: int
+) -> CheckpointFiles:
+    """The paths of the checkpoint of ``name_prefix`` at ``steps`` SB3 timesteps in
+    ``save_path``, named by its env steps (``steps // timesteps_per_env_step``), the unit of
+    the console: ``run_8000_env_steps.zip``, ``run_replay_buffer_8000_env_steps.pkl``, ..."""
     folder = Path(save_path)
+    env_steps = steps // timesteps_per_env_step
     return CheckpointFiles(
-        model=folder / f"{name_prefix}_{steps}_steps.zip",
-        replay_buffer=folder / f"{name_prefix}_replay_buffer_{steps}_steps.pkl",
-        env_rng=folder / f"{name_prefix}_env_rng_{steps}_steps.json",
-        progress=folder / f"{name_prefix}_progress_{steps}_steps.json",
+        model=folder / f"{name_prefix}_{env_steps}_env_steps.zip",
+        replay_buffer=folder / f"{name_prefix}_replay_buffer_{env_steps}_env_steps.pkl",
+        env_rng=folder / f"{name_prefix}_env_rng_{env_steps}_env_steps.json",
+        progress=folder / f"{name_prefix}_progress_{env_steps}_env_steps.json",
     )
 
 
@@ -212,10 +229,12 @@ def check_buffer_hash(files: CheckpointFiles) -> None:
         )
 
 
-def checkpoint_run_id(save_path: str | Path, name_prefix: str, steps: int) -> str | None:
-    """The run id recorded in the checkpoint at ``steps`` (None: none recorded, written by an
-    older sb3-uav, or its progress file does not read)."""
-    path = checkpoint_files(save_path, name_prefix, steps).progress
+def checkpoint_run_id(
+    save_path: str | Path, name_prefix: str, steps: int, timesteps_per_env_step: int
+) -> str | None:
+    """The run id recorded in the checkpoint at ``steps`` timesteps (None: none recorded,
+    written by an older sb3-uav, or its progress file does not read)."""
+    path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
     try:
         value = json.loads(path.read_text(encoding="utf-8")).get("run_id")
     except (OSError, ValueError, AttributeError):
@@ -223,11 +242,13 @@ def checkpoint_run_id(save_path: str | Path, name_prefix: str, steps: int) -> st
     return value if isinstance(value, str) else None
 
 
-def checkpoint_cpu_seconds(save_path: str | Path, name_prefix: str, steps: int) -> float | None:
-    """The CPU seconds the run had spent when it wrote its checkpoint at ``steps``, summed
-    over the processes that trained it (a resumed run adds its own); None for a checkpoint
-    without that record (written by an older sb3-uav) or one that does not read."""
-    path = checkpoint_files(save_path, name_prefix, steps).progress
+def checkpoint_cpu_seconds(
+    save_path: str | Path, name_prefix: str, steps: int, timesteps_per_env_step: int
+) -> float | None:
+    """The CPU seconds the run had spent when it wrote its checkpoint at ``steps`` timesteps,
+    summed over the processes that trained it (a resumed run adds its own); None for a
+    checkpoint without that record (written by an older sb3-uav) or one that does not read."""
+    path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
     try:
         value = json.loads(path.read_text(encoding="utf-8"))["cpu_seconds"]
     except (OSError, ValueError, KeyError, TypeError):
@@ -235,24 +256,29 @@ def checkpoint_cpu_seconds(save_path: str | Path, name_prefix: str, steps: int) 
     return float(value) if isinstance(value, int | float) and value >= 0 else None
 
 
-def list_checkpoints(save_path: str | Path, name_prefix: str) -> list[tuple[int, Path]]:
-    """``(steps, model zip)`` of the complete checkpoints in ``save_path``, oldest first."""
-    pattern = re.compile(rf"^{re.escape(name_prefix)}_(\d+)_steps\.zip$")
+def list_checkpoints(
+    save_path: str | Path, name_prefix: str, timesteps_per_env_step: int
+) -> list[tuple[int, Path]]:
+    """``(SB3 timesteps, model zip)`` of the complete checkpoints in ``save_path``, oldest
+    first (their names count env steps: :func:`checkpoint_files`)."""
+    pattern = re.compile(rf"^{re.escape(name_prefix)}_(\d+)_env_steps\.zip$")
     found = []
-    for path in Path(save_path).glob(f"{name_prefix}_*_steps.zip"):
+    for path in Path(save_path).glob(f"{name_prefix}_*_env_steps.zip"):
         match = pattern.match(path.name)
         if match:
-            found.append((int(match.group(1)), path))
+            found.append((int(match.group(1)) * timesteps_per_env_step, path))
     return sorted(found)
 
 
-def latest_checkpoint(save_path: str | Path, name_prefix: str) -> tuple[Path, Path | None] | None:
+def latest_checkpoint(
+    save_path: str | Path, name_prefix: str, timesteps_per_env_step: int
+) -> tuple[Path, Path | None] | None:
     """The newest complete checkpoint: ``(model zip, replay buffer or None)``, or None."""
-    checkpoints = list_checkpoints(save_path, name_prefix)
+    checkpoints = list_checkpoints(save_path, name_prefix, timesteps_per_env_step)
     if not checkpoints:
         return None
     steps, model_path = checkpoints[-1]
-    buffer = checkpoint_files(save_path, name_prefix, steps).replay_buffer
+    buffer = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).replay_buffer
     return model_path, buffer if buffer.exists() else None
 
 
@@ -443,9 +469,10 @@ def load_newest_checkpoint(
     if not checkpoints:
         return None
     skipped = []
+    per_step = slots_per_env(run.learner, run.config)
     for steps, _ in reversed(checkpoints):
-        files = checkpoint_files(run.checkpoint_dir, run.name, steps)
-        owner = checkpoint_run_id(run.checkpoint_dir, run.name, steps)
+        files = checkpoint_files(run.checkpoint_dir, run.name, steps, per_step)
+        owner = checkpoint_run_id(run.checkpoint_dir, run.name, steps, per_step)
         if owner != run_id:
             reason = (
                 f"it belongs to run {owner or '(none recorded)'}, not to this run "
@@ -462,11 +489,11 @@ def load_newest_checkpoint(
             continue
         if skipped:
             logger.warning(
-                f"resuming from {files.model} ({steps} timesteps), the newest checkpoint "
-                f"that loads ({len(skipped)} newer skipped)"
+                f"resuming from {files.model} ({steps // per_step} env steps), the newest "
+                f"checkpoint that loads ({len(skipped)} newer skipped)"
             )
         else:
-            logger.info(f"resuming from {files.model} ({steps} timesteps)")
+            logger.info(f"resuming from {files.model} ({steps // per_step} env steps)")
         return model
     raise RunSetupError(
         f"no checkpoint in {run.checkpoint_dir} loads:\n" + "\n".join(skipped) + "\nDelete "
@@ -515,11 +542,14 @@ def _load_checkpoint(
                 "as asked"
             )
         else:
+            per_step = slots_per_env(run.learner, run.config)
             older = [
                 path.name
-                for old_steps, path in list_checkpoints(run.checkpoint_dir, run.name)
+                for old_steps, path in list_checkpoints(run.checkpoint_dir, run.name, per_step)
                 if old_steps < steps
-                and checkpoint_files(run.checkpoint_dir, run.name, old_steps).replay_buffer.exists()
+                and checkpoint_files(
+                    run.checkpoint_dir, run.name, old_steps, per_step
+                ).replay_buffer.exists()
             ]
             hint = f", or delete it to resume from {older[-1]}" if older else ""
             raise RunSetupError(

@@ -259,8 +259,7 @@ def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
     :param algo: the learner's name.
     :param config: the scenario (its ``num_uavs``).
     """
-    from sb3_uav.registry import get_learner
-    from sb3_uav.training import slots_per_env
+    from sb3_uav.registry import get_learner, slots_per_env
 
     return slots_per_env(get_learner(algo), config)
 

@@ -20,6 +20,7 @@ from stable_baselines3 import DDPG, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.maddpg import MADDPG, MATD3
 from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
@@ -59,6 +60,15 @@ LEARNERS: dict[str, Learner] = {
     ),
     "matd3": Learner("matd3", MATD3, "MlpPolicy", CentralizedView, "MATD3 (MADDPG + TD3 tricks)"),
 }
+
+
+def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
+    """VecEnv slots per env copy: N for the per-agent views, 1 for the centralized one.
+
+    It is also the learner's SB3 timesteps per env step (one per slot), the one conversion of
+    the env-step budgets of ``sb3-uav train``, ``tune`` and ``benchmark``.
+    """
+    return learner.view(config).slots_per_copy
 
 
 def get_learner(name: str) -> Learner:

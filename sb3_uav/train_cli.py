@@ -119,9 +119,9 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     from sb3_uav.callbacks import EvaluationPrinter, TrainingDiverged
     from sb3_uav.files import ResultWriteError
     from sb3_uav.imitation import ImitationDiverged
-    from sb3_uav.registry import load_hyperparams
+    from sb3_uav.registry import load_hyperparams, slots_per_env
     from sb3_uav.run import RunSetupError, TrainingRun
-    from sb3_uav.training import TrainingInterrupted, slots_per_env, train
+    from sb3_uav.training import TrainingInterrupted, train
 
     config = config_from_args(args, parser)
     try:

@@ -46,12 +46,11 @@ from sb3_uav.checkpoints import (
     new_run_id,
     recorded_run_id,
 )
-from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners import make_model, reads_state
 from sb3_uav.model_files import load_sb3_model
-from sb3_uav.registry import Learner
+from sb3_uav.registry import slots_per_env
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
@@ -72,15 +71,6 @@ class TrainingInterrupted(KeyboardInterrupt):
         self.checkpoint = checkpoint
         where = f"checkpoint {checkpoint}" if checkpoint else "no checkpoint (checkpoints are off)"
         super().__init__(f"{signal.Signals(self.signum).name}: {where}")
-
-
-def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
-    """VecEnv slots per env copy: N for the per-agent views, 1 for the centralized one.
-
-    It is also the learner's SB3 timesteps per env step (one per slot), the one conversion of
-    the env-step budgets of ``sb3-uav train``, ``tune`` and ``benchmark``.
-    """
-    return learner.view(config).slots_per_copy
 
 
 def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> BaseAlgorithm:
@@ -219,7 +209,8 @@ def _train_locked(
 ) -> BaseAlgorithm:
     if not resume:
         _clear_for_fresh_run(run, overwrite)
-    checkpoints = list_checkpoints(run.checkpoint_dir, run.name) if resume else []
+    per_step = slots_per_env(run.learner, run.config)
+    checkpoints = list_checkpoints(run.checkpoint_dir, run.name, per_step) if resume else []
     if resume:
         finished = finished_timesteps(run.model_path)
         if checkpoints or finished is not None:
@@ -279,7 +270,7 @@ def _train_locked(
     stop = StopOnSignal()
     callbacks: list[BaseCallback] = [
         stop,
-        UAVMetricsCallback(slots_per_env(run.learner, run.config)),
+        UAVMetricsCallback(per_step),
         RunConfigCallback(run.to_dict()),
     ]
     checkpointer = None
@@ -287,7 +278,9 @@ def _train_locked(
         cpu_before = 0.0
         if resumed is not None:
             # The CPU seconds up to the checkpoint resumed from carry on into the next ones.
-            found = checkpoint_cpu_seconds(run.checkpoint_dir, run.name, resumed.num_timesteps)
+            found = checkpoint_cpu_seconds(
+                run.checkpoint_dir, run.name, resumed.num_timesteps, per_step
+            )
             cpu_before = found if found is not None else 0.0
         checkpointer = SafeCheckpointCallback(
             max(run.checkpoint_freq // num_slots, 1),
@@ -295,6 +288,7 @@ def _train_locked(
             name_prefix=run.name,
             cpu_seconds_before=cpu_before,
             run_id=run_id,
+            timesteps_per_env_step=per_step,
         )
         callbacks.append(checkpointer)
     if run.eval_freq > 0:
@@ -312,7 +306,6 @@ def _train_locked(
         # Every run stops at the first non-finite loss or parameter: no diverged model is saved.
         callbacks.append(DivergenceGuard())
     if progress_bar:
-        per_step = slots_per_env(run.learner, run.config)
         callbacks.append(EnvStepProgressBar(run.timesteps // per_step, per_step))
     callbacks.extend(extra_callbacks or [])
     remaining = run.timesteps - model.num_timesteps

@@ -555,7 +555,8 @@ def test_a_restarted_run_keeps_only_the_curve_points_of_its_checkpoint(tmp_path)
 
     # A checkpoint at 40 timesteps: the points up to it stay, later ones are redone.
     run.checkpoint_dir.mkdir(parents=True)
-    (run.checkpoint_dir / f"{run.name}_40_steps.zip").write_bytes(b"")
+    per_step = run.config.num_uavs  # checkpoint names count env steps
+    (run.checkpoint_dir / f"{run.name}_{40 // per_step}_env_steps.zip").write_bytes(b"")
     curve_file.write_text(points)
     runner._keep_curve_up_to_checkpoint(curve_file, run)
     assert [p["timesteps"] for p in runner._read_curve(curve_file)] == [20, 40]

@@ -202,7 +202,7 @@ def test_resume_rebuilds_checkpoints_from_the_run_record(tmp_path):
     run = make_run(tmp_path, timesteps=40, checkpoint_freq=20)
     train(run, progress_bar=False)
     run.model_path.unlink()
-    (steps, checkpoint), *newer = list_checkpoints(run.checkpoint_dir, run.name)
+    (steps, checkpoint), *newer = list_checkpoints(run.checkpoint_dir, run.name, SMALL.num_uavs)
     for _, path in newer:
         path.unlink()
     marker = tmp_path / "ran"
@@ -211,7 +211,7 @@ def test_resume_rebuilds_checkpoints_from_the_run_record(tmp_path):
     assert not marker.exists()
     assert resumed.num_timesteps >= run.timesteps > steps
     # The newest checkpoint, the resumed run's, is the one a second resume reads.
-    newest = list_checkpoints(run.checkpoint_dir, run.name)[-1][1]
+    newest = list_checkpoints(run.checkpoint_dir, run.name, SMALL.num_uavs)[-1][1]
     tamper(newest, newest, marker, "payload", yaml=False)
     run.model_path.unlink()
     with pytest.raises(RunSetupError, match="--trust-model"):

@@ -28,6 +28,8 @@ SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5, wind_std_mps=0
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
 TIMESTEPS = 240
 """4 slots (2 copies x 2 UAVs) per step, 20 timesteps per episode: 12 episodes."""
+PER_STEP = 2
+"""SB3 timesteps per env step (one slot per UAV): checkpoint names count env steps."""
 
 
 def make_run(folder, **changes) -> TrainingRun:
@@ -113,11 +115,14 @@ def copy(interrupted, tmp_path):
 
 
 def steps_of(folder) -> list[int]:
-    return [steps for steps, _ in list_checkpoints(folder / "models" / "run_checkpoints", "run")]
+    return [
+        steps
+        for steps, _ in list_checkpoints(folder / "models" / "run_checkpoints", "run", PER_STEP)
+    ]
 
 
 def files_of(folder, steps):
-    return checkpoint_files(folder / "models" / "run_checkpoints", "run", steps)
+    return checkpoint_files(folder / "models" / "run_checkpoints", "run", steps, PER_STEP)
 
 
 def resume(folder, caplog=None, **changes) -> Resumed:
@@ -144,13 +149,13 @@ def test_checkpoints_hold_the_env_rng_state_and_are_pruned_whole(interrupted):
         assert state["bit_generator"] == "PCG64"
     assert not any(path.exists() for path in files_of(interrupted, 80))
     folder = interrupted / "models" / "run_checkpoints"
-    cpu = [checkpoint_cpu_seconds(folder, "run", steps) for steps in (160, 196)]
+    cpu = [checkpoint_cpu_seconds(folder, "run", steps, PER_STEP) for steps in (160, 196)]
     assert 0 < cpu[0] <= cpu[1]
 
 
 def test_a_resumed_run_counts_the_cpu_seconds_of_its_earlier_part(copy):
     folder = copy / "models" / "run_checkpoints"
-    before = checkpoint_cpu_seconds(folder, "run", 196)
+    before = checkpoint_cpu_seconds(folder, "run", 196, PER_STEP)
     # Pretend the first part was slower: the resumed checkpoints add to what was recorded.
     progress = files_of(copy, 196).progress
     progress.write_text(json.dumps({**json.loads(progress.read_text()), "cpu_seconds": 1000.0}))
@@ -158,12 +163,12 @@ def test_a_resumed_run_counts_the_cpu_seconds_of_its_earlier_part(copy):
         train(make_run(copy), resume=True, progress_bar=False, extra_callbacks=[InterruptAt(240)])
     newest = steps_of(copy)[-1]
     assert newest > 196
-    after = checkpoint_cpu_seconds(folder, "run", newest)
+    after = checkpoint_cpu_seconds(folder, "run", newest, PER_STEP)
     assert 1000.0 < after < 1000.0 + 60 and before < 60
     # A checkpoint of an older sb3-uav (no record) or a damaged record reads as unknown.
     for text in ("", "[]", '{"cpu_seconds": -1}', '{"cpu_seconds": "x"}'):
         files_of(copy, newest).progress.write_text(text)
-        assert checkpoint_cpu_seconds(folder, "run", newest) is None
+        assert checkpoint_cpu_seconds(folder, "run", newest, PER_STEP) is None
 
 
 def truncate(path):
@@ -185,8 +190,8 @@ def test_a_corrupt_newest_checkpoint_falls_back_to_the_older_one(copy, caplog, c
     resumed = resume(copy, caplog)
     assert (resumed.steps, resumed.buffer) == (160, 160)
     warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
-    assert any("skipping checkpoint" in w and "run_196_steps.zip" in w for w in warnings)
-    assert any("resuming from" in w and "run_160_steps.zip" in w for w in warnings)
+    assert any("skipping checkpoint" in w and "run_98_env_steps.zip" in w for w in warnings)
+    assert any("resuming from" in w and "run_80_env_steps.zip" in w for w in warnings)
 
 
 def test_no_checkpoint_that_loads_is_refused_listing_each(copy):
@@ -194,8 +199,8 @@ def test_no_checkpoint_that_loads_is_refused_listing_each(copy):
         files_of(copy, steps).model.write_bytes(b"")
     with pytest.raises(RunSetupError, match=r"no checkpoint in .* loads") as error:
         train(make_run(copy), resume=True, progress_bar=False)
-    assert "run_196_steps.zip: the model does not load" in str(error.value)
-    assert "run_160_steps.zip: the model does not load" in str(error.value)
+    assert "run_98_env_steps.zip: the model does not load" in str(error.value)
+    assert "run_80_env_steps.zip: the model does not load" in str(error.value)
 
 
 def test_a_missing_replay_buffer_is_refused_unless_asked_for(copy, caplog):
@@ -204,7 +209,7 @@ def test_a_missing_replay_buffer_is_refused_unless_asked_for(copy, caplog):
         resume(copy)
     message = str(error.value)
     assert "--resume-without-buffer" in message
-    assert "run_196_steps.zip" in message and "resume from run_160_steps.zip" in message
+    assert "run_98_env_steps.zip" in message and "resume from run_80_env_steps.zip" in message
     resumed = resume(copy, caplog, resume_without_buffer=True)
     assert (resumed.steps, resumed.buffer) == (196, 0)
     assert "resuming with an empty one, as asked" in caplog.text
@@ -354,9 +359,9 @@ def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
             process.wait()
     assert process.returncode == 128 + signal.SIGTERM, output
     assert "interrupted (SIGTERM): checkpoint" in output
-    (steps, _), *_ = list_checkpoints(out.parent / "run_checkpoints", "run")
+    (steps, _), *_ = list_checkpoints(out.parent / "run_checkpoints", "run", PER_STEP)
     assert steps > 0
-    files = checkpoint_files(out.parent / "run_checkpoints", "run", steps)
+    files = checkpoint_files(out.parent / "run_checkpoints", "run", steps, PER_STEP)
     assert files.replay_buffer.exists() and files.env_rng.exists()
     assert not (out.parent / "run.zip").exists()
 
@@ -365,12 +370,12 @@ def test_a_replay_buffer_that_is_not_the_checkpoints_own_is_refused_before_loadi
     from sb3_uav.checkpoints import checkpoint_files as files_at
 
     steps = steps_of(copy)[-1]
-    files = files_at(copy / "models" / "run_checkpoints", "run", steps)
+    files = files_at(copy / "models" / "run_checkpoints", "run", steps, PER_STEP)
     assert "replay_buffer_sha256" in json.loads(files.progress.read_text())
     files.replay_buffer.write_bytes(files.replay_buffer.read_bytes() + b"tampered")
     for other in steps_of(copy)[:-1]:
         # Every buffer but the tampered one removed: nothing else to fall back to.
-        for path in files_at(copy / "models" / "run_checkpoints", "run", other):
+        for path in files_at(copy / "models" / "run_checkpoints", "run", other, PER_STEP):
             path.unlink()
     with pytest.raises(RunSetupError, match="its SHA-256 differs"):
         train(make_run(copy), resume=True, progress_bar=False)

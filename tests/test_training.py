@@ -73,7 +73,7 @@ def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, b
     assert written["algo"] == algo
     assert UAVAoIConfig.from_dict(written["scenario"]) == SMALL
     assert written["hyperparams"]["batch_size"] == 32
-    assert latest_checkpoint(run.checkpoint_dir, run.name) is not None
+    assert latest_checkpoint(run.checkpoint_dir, run.name, SMALL.num_uavs) is not None
     tags = scalar_tags(tmp_path / "runs")
     for key in ("mean_aoi", "mean_energy", "collisions", "served"):
         assert f"uav/{key}" in tags
@@ -95,11 +95,12 @@ def test_interrupted_run_resumes_without_losing_anything(
     run = small_run(tmp_path, timesteps=timesteps, checkpoint_freq=checkpoint_freq)
     with pytest.raises(KeyboardInterrupt):
         train(run, progress_bar=False, extra_callbacks=[interrupt_at(interrupt)])
-    model_path, buffer_path = latest_checkpoint(run.checkpoint_dir, run.name)
+    model_path, buffer_path = latest_checkpoint(run.checkpoint_dir, run.name, SMALL.num_uavs)
     # SB3 calls callbacks before storing a step, so the interrupted step (one step of the
     # 2 x 2 slots) is not in the checkpoint, neither in its buffer nor in its step count.
     stored = interrupt - 4
-    assert model_path.name == f"run_{stored}_steps.zip"
+    # Named in env steps: one per UAV slot of a copy.
+    assert model_path.name == f"run_{stored // SMALL.num_uavs}_env_steps.zip"
     assert buffer_path is not None
 
     resumed_from = {}
@@ -284,10 +285,10 @@ def test_a_resume_uses_only_its_own_runs_checkpoints(tmp_path, caplog):
     # Put the first run's checkpoints back beside the second's record: a resume skips them.
     for name, data in saved.items():
         (second.checkpoint_dir / name).write_bytes(data)
-    first_id = json.loads(saved["run_progress_200_steps.json"])["run_id"]
+    first_id = json.loads(saved["run_progress_100_env_steps.json"])["run_id"]
     train(second, resume=True, progress_bar=False)
-    assert f"run_200_steps.zip: it belongs to run {first_id}, not to this run" in caplog.text
-    assert "resuming from" in caplog.text and "run_16_steps.zip" in caplog.text
+    assert f"run_100_env_steps.zip: it belongs to run {first_id}, not to this run" in caplog.text
+    assert "resuming from" in caplog.text and "run_8_env_steps.zip" in caplog.text
 
 
 def test_a_second_writer_to_one_output_is_refused_with_the_first_ones_pid(tmp_path):

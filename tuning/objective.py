@@ -35,9 +35,9 @@ from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams
+from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
 from sb3_uav.run import RESERVED_HYPERPARAMS, TrainingRun
-from sb3_uav.training import slots_per_env, train
+from sb3_uav.training import train
 
 from . import OBJECTIVES
 from .samplers import SearchSpace, load_space, to_hyperparams

@@ -268,7 +268,7 @@ class BenchmarkPreset:
         """SB3 timesteps per env step: N for a per-agent learner, 1 centralized, 0 heuristic."""
         if method in self.heuristics:
             return 0
-        from sb3_uav.training import slots_per_env
+        from sb3_uav.registry import slots_per_env
 
         return slots_per_env(get_learner(method), self.base_config)
 

@@ -126,7 +126,9 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         # there; a checkpoint of an older sb3-uav has no record: up to its last curve point).
         cpu_before = 0.0
         if checkpoint_steps is not None:
-            recorded = checkpoint_cpu_seconds(run.checkpoint_dir, run.name, checkpoint_steps)
+            recorded = checkpoint_cpu_seconds(
+                run.checkpoint_dir, run.name, checkpoint_steps, per_step
+            )
             if recorded is None:
                 kept = _read_curve(curve_file)
                 recorded = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
@@ -191,8 +193,11 @@ def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
     checkpoint to resume from, else those after the checkpoint's step); return the steps of
     the checkpoint the run resumes from, None if it starts afresh."""
     from sb3_uav.checkpoints import list_checkpoints
+    from sb3_uav.registry import slots_per_env
 
-    checkpoints = list_checkpoints(run.checkpoint_dir, run.name)
+    checkpoints = list_checkpoints(
+        run.checkpoint_dir, run.name, slots_per_env(run.learner, run.config)
+    )
     steps = checkpoints[-1][0] if checkpoints else None
     if not curve_file.exists():
         return steps

@@ -10,11 +10,11 @@ and prints a Markdown table.
 
     M=docs/benchmark-data/models R=runs/tuning/retrain
     python docs/benchmark-data/tuning/compare.py --out docs/benchmark-data/tuning \\
-      --set cadtc-defaults=$M/cadtc_lam0.5_seed0.zip,$M/cadtc_lam0.5_seed1.zip,$M/cadtc_lam0.5_seed2.zip \\
-      --set cadtc-tuned=$R/cadtc_trial33_seed0.zip,$R/cadtc_trial33_seed1.zip,$R/cadtc_trial33_seed2.zip \\
+      --set cadtc-defaults=$M/cadtc_lam0.5_seed0.zip,...seed1.zip,...seed2.zip \\
+      --set cadtc-tuned=$R/cadtc_trial33_seed0.zip,...seed1.zip,...seed2.zip \\
       --set cadtc-tuned-best=$R/cadtc_trial33_seed0_best.zip,...seed1_best.zip,...seed2_best.zip \\
-      --set ddpg-defaults=$M/ddpg_lam0.5_seed0.zip,$M/ddpg_lam0.5_seed1.zip,$M/ddpg_lam0.5_seed2.zip \\
-      --set ddpg-tuned=$R/ddpg_trial35_seed0.zip,$R/ddpg_trial35_seed1.zip,$R/ddpg_trial35_seed2.zip \\
+      --set ddpg-defaults=$M/ddpg_lam0.5_seed0.zip,...seed1.zip,...seed2.zip \\
+      --set ddpg-tuned=$R/ddpg_trial35_seed0.zip,...seed1.zip,...seed2.zip \\
       --set ddpg-tuned-best=$R/ddpg_trial35_seed0_best.zip,...seed1_best.zip,...seed2_best.zip \\
       --pair cadtc-tuned:cadtc-defaults --pair cadtc-tuned-best:cadtc-tuned \\
       --pair cadtc-tuned:auction --pair cadtc-tuned-best:cadtc-defaults \\
@@ -23,8 +23,8 @@ and prints a Markdown table.
       --pair cadtc-tuned:ddpg-tuned --pair cadtc-tuned-best:ddpg-tuned-best \\
       --pair cadtc-tuned-best:auction
 
-(``...seedN_best.zip`` spelled out in full; ``--rank NAME=S1,S2,...`` adds the rank
-correlation of a set of one-seed models against their short-budget scores.)
+(each ``...seedN`` spelled out in full, the same folder and name; ``--rank NAME=S1,S2,...``
+adds the rank correlation of a set of one-seed models against their short-budget scores.)
 """
 
 from __future__ import annotations
