@@ -100,7 +100,11 @@ class ImitationSpec:
     critic_warmup_episodes: int = 0
 
     def __post_init__(self) -> None:
-        if self.teacher not in HEURISTICS or self.teacher == "random":
+        if (
+            not isinstance(self.teacher, str)
+            or self.teacher not in HEURISTICS
+            or self.teacher == "random"
+        ):
             choices = sorted(name for name in HEURISTICS if name != "random")
             raise ValueError(f"imitation.teacher must be one of {choices}, got {self.teacher!r}")
         for name in ("episodes", "gradient_steps", "batch_size"):

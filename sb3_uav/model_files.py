@@ -21,6 +21,7 @@ from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
 from sb3_uav.noise import ScheduledActionNoise
@@ -83,10 +84,14 @@ def _read_run_config(config_path: Path) -> dict[str, Any]:
     where = f"{config_path} (the run configuration beside the model)"
     if "algo" not in values or "scenario" not in values:
         raise ValueError(f"{where} is not an sb3-uav run configuration (no algo and scenario)")
-    if values["algo"] not in LEARNERS:
+    if not isinstance(values["algo"], str) or values["algo"] not in LEARNERS:
         raise ValueError(f"{where} names the learner {values['algo']!r}; known: {sorted(LEARNERS)}")
     if not isinstance(values["scenario"], dict):
         raise ValueError(f"{where}: scenario must be a mapping of UAVAoIConfig fields")
+    if not isinstance(values.get("hyperparams", {}), dict | None):
+        raise ValueError(f"{where}: hyperparams must be a mapping, got {values['hyperparams']!r}")
+    if "n_envs" in values:
+        check_positive_int(values["n_envs"], f"{where}: n_envs")
     try:
         UAVAoIConfig.from_dict(values["scenario"])
     except (TypeError, ValueError) as error:

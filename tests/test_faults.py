@@ -954,3 +954,107 @@ def test_fuzzed_results_tables_load_or_raise_one_benchmark_error(tmp_path_factor
         event(str(error).partition(": ")[2][:30])
     else:
         assert all(isinstance(row["method"], str) and row["method"] for row in loaded.results)
+
+
+IMITATION_FIELDS = (
+    "teacher", "episodes", "gradient_steps", "batch_size", "learning_rate",
+    "exploration_sigma", "bc_alpha", "critic_warmup_episodes", "imitation_rate",
+)  # fmt: skip
+"""The spec's fields and one that is not (refused as unknown)."""
+
+
+@settings(max_examples=40, **FUZZ)
+@given(
+    fields=st.one_of(
+        st.dictionaries(st.sampled_from(IMITATION_FIELDS), yaml_values, max_size=3), yaml_values
+    )
+)
+def test_fuzzed_imitation_fields_build_a_spec_or_raise_one_value_error(fields):
+    from sb3_uav.imitation import ImitationSpec
+
+    try:
+        spec = ImitationSpec.from_mapping(fields)
+    except ValueError as error:
+        assert "\n" not in str(error).strip()
+        event(str(error)[:40])
+    else:
+        assert ImitationSpec.from_mapping(spec.to_dict()) == spec
+
+
+message_flag = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**20), 10**20),
+    st.booleans(),
+    st.sampled_from([0, 0.0, 1, 0.5, 3]),
+)
+
+
+@settings(max_examples=60, **FUZZ)
+@given(
+    loss=message_flag,
+    delay=message_flag,
+    noise=message_flag,
+    num_uavs=st.integers(1, 4),
+    observed_uavs=st.integers(0, 3),
+)
+def test_fuzzed_message_flags_give_a_channel_or_one_value_error(
+    loss, delay, noise, num_uavs, observed_uavs
+):
+    import argparse
+
+    from sb3_uav.cli_args import message_channel_from_args
+
+    config = UAVAoIConfig(num_uavs=num_uavs, observed_uavs=observed_uavs, episode_length=10)
+    args = argparse.Namespace(message_loss=loss, message_delay=delay, message_noise=noise)
+    try:
+        channel = message_channel_from_args(args, config)
+    except ValueError as error:
+        assert "\n" not in str(error).strip()
+        event(str(error)[:40])
+    else:
+        if channel is not None:
+            assert 0 <= channel.loss <= 1 and np.isfinite(channel.noise_std)
+            assert 0 <= channel.delay_slots < config.episode_length
+            assert num_uavs > 1 and observed_uavs > 0
+
+
+@pytest.fixture(scope="module")
+def recorded_model(tmp_path_factory) -> tuple[Path, dict[str, Any]]:
+    """A small trained DDPG zip and its run record, as ``sb3-uav train`` writes them."""
+    from sb3_uav.run import TrainingRun
+    from sb3_uav.training import train
+
+    folder = tmp_path_factory.mktemp("recorded")
+    run = TrainingRun(
+        algo="ddpg", config=UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5),
+        timesteps=20, n_envs=1, hyperparams={"learning_starts": 10, "batch_size": 8},
+        out=folder / "m", tensorboard_log=None, checkpoint_freq=None, eval_freq=0,
+    )  # fmt: skip
+    train(run, progress_bar=False)
+    return run.model_path, yaml.safe_load(run.config_path.read_text())
+
+
+RECORD_FIELDS = ("algo", "scenario", "hyperparams", "n_envs", "seed", "message_channel", "run_id")
+
+
+@settings(max_examples=30, **FUZZ)
+@given(field=st.sampled_from(RECORD_FIELDS), value=yaml_values)
+def test_fuzzed_model_record_fields_load_or_raise_one_value_error(
+    recorded_model, tmp_path_factory, field, value
+):
+    import shutil
+
+    from sb3_uav.model_files import load_model, trained_message_channel
+
+    model_path, record = recorded_model
+    folder = tmp_path_factory.mktemp("fuzzed")
+    shutil.copy(model_path, folder / "m.zip")
+    (folder / "m.yaml").write_text(yaml.safe_dump({**record, field: value}), encoding="utf-8")
+    try:
+        model, learner, _ = load_model(folder / "m.zip")
+        trained_message_channel(folder / "m.zip")
+    except ValueError as error:
+        assert "\n" not in str(error).strip()
+        event(f"{field}: {str(error)[:40]}")
+    else:
+        assert learner.name == "ddpg" and model.observation_space.shape is not None
