@@ -78,13 +78,7 @@ def validate_hyperparams(
             )
         elif key not in known:
             problems.append(_unknown(key, key, known, learner.algorithm.__name__))
-    for key, check in _VALUE_CHECKS.items():
-        if key in hyperparams and hyperparams[key] is not None:
-            problem = check(hyperparams[key])
-            if problem:
-                problems.append(
-                    f"hyperparameter {key!r} must be {problem}, got {hyperparams[key]!r}"
-                )
+    problems += _value_problems(hyperparams, _VALUE_CHECKS)
     if hyperparams.get("updates_per_episode") is not None:
         clash = sorted({"train_freq", "gradient_steps"} & set(hyperparams))
         if clash:
@@ -166,14 +160,7 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
         for key in policy_kwargs
         if key not in known
     ]
-    for key, check in _POLICY_VALUE_CHECKS.items():
-        value = policy_kwargs.get(key)
-        if value is not None:
-            problem = check(value)
-            if problem:
-                problems.append(
-                    f"hyperparameter 'policy_kwargs.{key}' must be {problem}, got {value!r}"
-                )
+    problems += _value_problems(policy_kwargs, _POLICY_VALUE_CHECKS, "policy_kwargs.")
     extractor = policy_kwargs.get("features_extractor_class")
     if extractor is None and "features_extractor_class" in parameters:
         extractor = parameters["features_extractor_class"].default
@@ -216,14 +203,26 @@ def _noise_problems(noise: Any) -> list[str]:
         "initial_scale": _real(0.0),
         "final_scale": _real(0.0),
     }
+    return problems + _value_problems(noise, checks, "action_noise.")
+
+
+def _value_problems(
+    values: Mapping[str, Any],
+    checks: Mapping[str, Callable[[Any], str | None]],
+    prefix: str = "",
+) -> list[str]:
+    """What ``checks`` find wrong with the values of ``values`` (``None`` values pass).
+
+    :param values: a hyperparameter mapping (the top level, ``policy_kwargs``, ...).
+    :param checks: key -> a check returning what the value must be, or None when it is fine.
+    :param prefix: the dotted path of ``values`` in the hyperparameters (``"policy_kwargs."``).
+    """
+    problems = []
     for key, check in checks.items():
-        value = noise.get(key)
-        if value is not None:
-            problem = check(value)
-            if problem:
-                problems.append(
-                    f"hyperparameter 'action_noise.{key}' must be {problem}, got {value!r}"
-                )
+        value = values.get(key)
+        problem = None if value is None else check(value)
+        if problem:
+            problems.append(f"hyperparameter {prefix + key!r} must be {problem}, got {value!r}")
     return problems
 
 
