@@ -193,16 +193,20 @@ def _run(case: Case, min_time_s: float, min_calls: int) -> tuple[int, float]:
 
 def measure(case: Case, min_time_s: float, repeats: int, warmup_s: float) -> Result:
     _run(case, warmup_s, min_calls=2)
-    rates = []
-    seconds_per_call = []
-    total_calls = 0
-    for _ in range(repeats):
-        calls, elapsed = _run(case, min_time_s, min_calls=3)
-        rates.append(calls * case.agents_per_call / elapsed)
-        seconds_per_call.append(elapsed / calls)
-        total_calls += calls
+    runs = [_run(case, min_time_s, min_calls=3) for _ in range(repeats)]
     if case.close is not None:
         case.close()
+    return summarise(case, runs)
+
+
+def summarise(case: Case, runs: list[tuple[int, float]]) -> Result:
+    """The row of ``case`` from its timed runs ``(calls, elapsed seconds)``: the best run's
+    rate (and the median), the fastest call.
+
+    :param case: what was timed.
+    :param runs: what :func:`_run` returned for each repeat.
+    """
+    rates = [calls * case.agents_per_call / elapsed for calls, elapsed in runs]
     best = max(rates)
     num_sensors = case.config.num_sensors
     return Result(
@@ -212,10 +216,48 @@ def measure(case: Case, min_time_s: float, repeats: int, warmup_s: float) -> Res
         num_envs=case.num_envs,
         agent_steps_per_s=best,
         median_agent_steps_per_s=float(np.median(rates)),
-        us_per_call=min(seconds_per_call) * 1e6,
+        us_per_call=min(elapsed / calls for calls, elapsed in runs) * 1e6,
         ns_per_agent_step_sensor=1e9 / (best * num_sensors),
-        calls=total_calls,
+        calls=sum(calls for calls, _ in runs),
     )
+
+
+def timing(args: argparse.Namespace) -> tuple[float, int, float]:
+    """``(min_time_s, repeats, warmup_s)``: ``--min-time`` and ``--repeats``, by default
+    0.1 s and 1 with ``--quick``, else 1 s and 3, and a warm-up of at most 0.25 s.
+
+    :param args: parsed arguments with ``quick``, ``min_time`` and ``repeats``.
+    """
+    min_time_s = args.min_time if args.min_time is not None else (0.1 if args.quick else 1.0)
+    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
+    return min_time_s, repeats, min(0.25, min_time_s)
+
+
+def write_report(
+    info: dict[str, Any],
+    settings: dict[str, Any],
+    results: list[Result],
+    summary: dict[str, Any],
+    path: Path | None,
+) -> dict[str, Any]:
+    """The JSON report of a run (machine, settings, rows, summary), written to ``path``.
+
+    :param info: :func:`machine_info`.
+    :param settings: how the run was timed.
+    :param results: the measured rows.
+    :param summary: the ratios.
+    :param path: the ``--json`` file; None writes nothing.
+    """
+    report = {
+        "machine": info,
+        "settings": settings,
+        "results": [asdict(result) for result in results],
+        "summary": summary,
+    }
+    if path is not None:
+        path.write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {path}")
+    return report
 
 
 def machine_info() -> dict[str, Any]:
@@ -340,9 +382,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     uav_counts = QUICK_UAVS if args.quick else FULL_UAVS
     batches = QUICK_BATCHES if args.quick else FULL_BATCHES
-    min_time_s = args.min_time if args.min_time is not None else (0.1 if args.quick else 1.0)
-    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
-    warmup_s = min(0.25, min_time_s)
+    min_time_s, repeats, warmup_s = timing(args)
 
     info = machine_info()
     print(
@@ -375,25 +415,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print_ratios(summary)
     wall_s = time.perf_counter() - wall_start
     print(f"\ntotal wall time {wall_s:.0f} s")
-
-    report = {
-        "machine": info,
-        "settings": {
-            "quick": args.quick,
-            "min_time_s": min_time_s,
-            "repeats": repeats,
-            "warmup_s": warmup_s,
-            "resets": "amortised: every episode_length steps, inside the timed region",
-            "sb3_n_envs": args.sb3_n_envs,
-            "wall_s": wall_s,
-        },
-        "results": [asdict(result) for result in results],
-        "summary": summary,
+    settings = {
+        "quick": args.quick,
+        "min_time_s": min_time_s,
+        "repeats": repeats,
+        "warmup_s": warmup_s,
+        "resets": "amortised: every episode_length steps, inside the timed region",
+        "sb3_n_envs": args.sb3_n_envs,
+        "wall_s": wall_s,
     }
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return report
+    return write_report(info, settings, results, summary, args.json)
 
 
 if __name__ == "__main__":

@@ -29,11 +29,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +52,9 @@ from perf.env_throughput import (  # noqa: E402
     _run,
     core_case,
     machine_info,
+    summarise,
+    timing,
+    write_report,
 )
 from sb3_uav.vec_env import (  # noqa: E402
     make_cadtc_vec_env,
@@ -116,26 +117,10 @@ def measure_round_robin(
     for _ in range(repeats):
         for case, case_runs in zip(cases, runs, strict=True):
             case_runs.append(_run(case, min_time_s, min_calls=3))
-    results = []
-    for case, case_runs in zip(cases, runs, strict=True):
+    for case in cases:
         if case.close is not None:
             case.close()
-        rates = [calls * case.agents_per_call / elapsed for calls, elapsed in case_runs]
-        best = max(rates)
-        results.append(
-            Result(
-                impl=case.impl,
-                num_uavs=case.config.num_uavs,
-                num_sensors=case.config.num_sensors,
-                num_envs=case.num_envs,
-                agent_steps_per_s=best,
-                median_agent_steps_per_s=float(np.median(rates)),
-                us_per_call=min(elapsed / calls for calls, elapsed in case_runs) * 1e6,
-                ns_per_agent_step_sensor=1e9 / (best * case.config.num_sensors),
-                calls=sum(calls for calls, _ in case_runs),
-            )
-        )
-    return results
+    return [summarise(case, case_runs) for case, case_runs in zip(cases, runs, strict=True)]
 
 
 def ratios(results: list[Result]) -> dict[str, dict[str, float]]:
@@ -214,9 +199,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--repeats", type=int, default=None, help="measurements per row")
     parser.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = parser.parse_args(argv)
-    min_time_s = args.min_time if args.min_time is not None else (0.1 if args.quick else 1.0)
-    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
-    warmup_s = min(0.25, min_time_s)
+    min_time_s, repeats, warmup_s = timing(args)
     n_envs_values = tuple(args.n_envs)
 
     info = machine_info()
@@ -242,16 +225,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print_ratios(summary)
     wall_s = time.perf_counter() - wall_start
     print(f"\ntotal wall time {wall_s:.0f} s")
-    report = {
-        "machine": info,
-        "settings": {"min_time_s": min_time_s, "repeats": repeats, "n_envs": n_envs_values},
-        "results": [asdict(result) for result in results],
-        "summary": summary,
-    }
-    if args.json is not None:
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return report
+    settings = {"min_time_s": min_time_s, "repeats": repeats, "n_envs": n_envs_values}
+    return write_report(info, settings, results, summary, args.json)
 
 
 if __name__ == "__main__":
