@@ -25,7 +25,7 @@ import numpy as np
 from sb3_uav.envs import UAVAoIConfig
 from scipy import stats
 
-from sb3_uav.evaluation import confidence_half_width, evaluate_on_heldout
+from sb3_uav.evaluation import METRIC_DECIMALS, confidence_half_width, evaluate_on_heldout
 from sb3_uav.files import write_csv
 from sb3_uav.heuristics import make_heuristic
 from sb3_uav.model_files import load_model
@@ -88,8 +88,9 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for (name, layouts), values in per_layout.items():
         cells = []
-        for metric, digits in zip(METRICS, (1, 3, 3), strict=True):
+        for metric in METRICS:
             mean, ci = mean_ci(values[metric])
+            digits = METRIC_DECIMALS[metric]
             cells.append(f"{mean:.{digits}f} ± {ci:.{digits}f}")
         print(f"| {name} | {layouts} | {len(sets[name])} | " + " | ".join(cells) + " |")
     paired = []
