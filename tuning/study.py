@@ -434,19 +434,12 @@ def _export_header(
         score = f"mean held-out return {trial.value:.6g}"
     scenario = dict(setup["scenario"])
     scenario["aoi_weight"] = trial.user_attrs.get("aoi_weight", scenario["aoi_weight"])
-    defaults = UAVAoIConfig().to_dict()
-    changes = [
-        f"--set {key}={value}"
-        for key, value in scenario.items()
-        if key != "aoi_weight" and value != defaults.get(key)
-    ]
     per_step = slots_per_env(get_learner(setup["algo"]), UAVAoIConfig.from_dict(scenario))
     env_steps = setup["timesteps"] // per_step
     command = " ".join(
         [
             f"sb3-uav train --algo {setup['algo']}",
-            f"--aoi-weight {scenario['aoi_weight']}",
-            *changes,
+            *scenario_arguments(scenario),
             f"--env-steps {env_steps}",
             *([f"--n-envs {setup['n_envs']}"] if setup.get("n_envs", 1) != 1 else []),
             f"--hyperparams {path.name} --out models/{study.study_name}-trial{trial.number}",
@@ -457,6 +450,21 @@ def _export_header(
         f"# over seeds {setup['seeds']}, {env_steps} env steps each. Train with:\n"
         f"#   {command}\n"
     )
+
+
+def scenario_arguments(scenario: dict[str, Any]) -> list[str]:
+    """The ``sb3-uav train`` arguments of a study's scenario: ``--aoi-weight`` and a
+    ``--set key=value`` for each other field that differs from the defaults.
+
+    :param scenario: the scenario's fields (``UAVAoIConfig.to_dict``, the setup's
+        ``scenario``).
+    """
+    defaults = UAVAoIConfig().to_dict()
+    arguments = ["--aoi-weight", str(scenario["aoi_weight"])]
+    for key, value in scenario.items():
+        if key != "aoi_weight" and value != defaults.get(key):
+            arguments += ["--set", f"{key}={value}"]
+    return arguments
 
 
 def _best_trial(study: optuna.Study) -> FrozenTrial:

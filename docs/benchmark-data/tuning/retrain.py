@@ -1,6 +1,7 @@
 """Export a study's top trials for the full budget and print the commands that retrain them.
 
-The trials of ``run_studies.sh`` train 2,000 episodes; their exploration noise decays over
+The trials of ``run_studies.sh`` train 2,000 episodes (the budget, scenario, env copies and
+evaluation layouts are read from the study's setup); their exploration noise decays over
 ``noise_decay_episodes`` of them. At 12,000 episodes the same fraction of training is
 exploration, so each export scales ``action_noise.decay_episodes`` by the budgets' ratio
 (as the defaults' 8,000 of 12,000 are 1,333 of 2,000). Writes ``OUT/<study>_trialN.yaml``
@@ -20,11 +21,13 @@ from pathlib import Path
 
 import optuna
 import yaml
+from sb3_uav.envs import UAVAoIConfig
 from sb3_uav.tuning.storage import make_storage
+from sb3_uav.tuning.study import SETUP_ATTR, scenario_arguments
 
-TRIAL_EPISODES = 2_000
+from sb3_uav.cli_args import timesteps_per_env_step
+
 FULL_EPISODES = 12_000
-EPISODE_LENGTH = 25
 
 
 def main() -> None:
@@ -38,27 +41,32 @@ def main() -> None:
     study = optuna.load_study(study_name=args.study, storage=make_storage(args.storage))
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     ranked = sorted(complete, key=lambda trial: trial.value, reverse=True)[: args.top]
-    algo = study.user_attrs["sb3_uav_setup"]["algo"]
+    setup = study.user_attrs[SETUP_ATTR]
+    algo = setup["algo"]
+    config = UAVAoIConfig.from_dict(setup["scenario"])
+    env_steps = setup["timesteps"] // timesteps_per_env_step(algo, config)
+    trial_episodes = env_steps // config.episode_length
     args.out.mkdir(parents=True, exist_ok=True)
     for rank, trial in enumerate(ranked):
         hyperparams = trial.user_attrs["hyperparams"]
         noise = hyperparams["action_noise"]
-        noise["decay_episodes"] = round(noise["decay_episodes"] * FULL_EPISODES / TRIAL_EPISODES)
+        noise["decay_episodes"] = round(noise["decay_episodes"] * FULL_EPISODES / trial_episodes)
         path = args.out / f"{args.study}_trial{trial.number}.yaml"
         header = (
             f"# {args.study} trial {trial.number} (rank {rank + 1} of {len(complete)} complete): "
-            f"validation return {trial.value:.2f} at {TRIAL_EPISODES} episodes; noise decay "
-            f"scaled x{FULL_EPISODES // TRIAL_EPISODES} for {FULL_EPISODES} episodes\n"
+            f"validation return {trial.value:.2f} at {trial_episodes} episodes; noise decay "
+            f"scaled x{FULL_EPISODES // trial_episodes} for {FULL_EPISODES} episodes\n"
         )
         path.write_text(header + yaml.safe_dump(hyperparams, sort_keys=False))
         seeds = [0] + (args.extra_seeds if rank == 0 else [])
         for seed in seeds:
             out = args.out / f"{algo}_trial{trial.number}_seed{seed}"
             command = [
-                "sb3-uav", "train", "--algo", algo, "--aoi-weight", "0.5",
-                "--set", "reward_mode=difference", "--n-envs", "32", "--seed", str(seed),
-                "--env-steps", str(FULL_EPISODES * EPISODE_LENGTH), "--hyperparams", str(path),
-                "--eval-seed", "1", "--eval-episodes", "50", "--eval-freq", "25000",
+                "sb3-uav", "train", "--algo", algo, *scenario_arguments(setup["scenario"]),
+                "--n-envs", str(setup["n_envs"]), "--seed", str(seed),
+                "--env-steps", str(FULL_EPISODES * config.episode_length),
+                "--hyperparams", str(path), "--eval-seed", str(setup.get("eval_seed", 0)),
+                "--eval-episodes", str(setup["eval_episodes"]), "--eval-freq", "25000",
                 "--checkpoint-freq", "50000", "--no-progress", "--out", str(out),
             ]  # fmt: skip
             print(shlex.join(command))
