@@ -611,3 +611,35 @@ def test_sigterm_in_a_trials_final_evaluation_fails_the_trial_and_exits_143(
     (trial,) = study.trials
     assert trial.state == TrialState.FAIL
     assert trial.user_attrs["fail_reason"] == "interrupted by SIGTERM"
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"learning_rate": "abc"}, r"learning_rate = 'abc' is not a number in"),
+        ({"learning_rate": True}, r"learning_rate = True is not a number in"),
+        ({"learning_rate": 1.0}, r"learning_rate = 1.0 is not a number in"),
+        ({"log2_batch_size": None}, r"log2_batch_size = None is not a number in"),
+    ],
+)
+def test_enqueue_refuses_a_value_that_is_no_number_in_range_with_one_line(
+    tmp_path, change, message
+):
+    import types
+    from pathlib import Path
+
+    import yaml
+    from sb3_uav.tuning.cli import _enqueue
+    from sb3_uav.tuning.samplers import load_space
+
+    space = load_space("ddpg")
+    shipped = Path(__file__).parents[1] / "docs/benchmark-data/tuning/ddpg/defaults-2k.yaml"
+    defaults = yaml.safe_load(shipped.read_text())
+    path = tmp_path / "enqueue.yaml"
+    study = optuna.create_study()
+    setup = types.SimpleNamespace(space=space)
+    path.write_text(yaml.safe_dump(defaults))
+    assert "learning_rate=" in _enqueue(study, setup, path)
+    path.write_text(yaml.safe_dump({**defaults, **change}))
+    with pytest.raises(ValueError, match=message):
+        _enqueue(study, setup, path)

@@ -377,9 +377,13 @@ def _enqueue(study: Any, setup: Any, path: Path) -> str:
                     f"--enqueue {str(path)!r}: {parameter.name} = {value!r} is not one of "
                     f"{list(parameter.arguments['choices'])}"
                 )
-        elif not parameter.arguments["low"] <= value <= parameter.arguments["high"]:
+        elif (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not parameter.arguments["low"] <= value <= parameter.arguments["high"]
+        ):
             raise ValueError(
-                f"--enqueue {str(path)!r}: {parameter.name} = {value!r} lies outside "
+                f"--enqueue {str(path)!r}: {parameter.name} = {value!r} is not a number in "
                 f"[{parameter.arguments['low']}, {parameter.arguments['high']}]"
             )
     to_hyperparams(setup.space, params)
