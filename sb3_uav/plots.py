@@ -49,9 +49,20 @@ METHOD_COLORS = {
     "random": "tab:gray",
     "greedy": "tab:purple",
     "auction": "tab:brown",
-    "auction-joint": "tab:olive",
+    "auction-joint": "goldenrod",
     "auction-local": "tab:pink",
+    "planner": "black",
 }
+"""One colour per method, never shared (:func:`method_color`)."""
+
+_SPARE_COLORS = ("magenta", "teal", "navy", "lime", "maroon", "darkviolet", "coral", "indigo")
+"""Colours no listed method uses, for the others in the order a figure meets them."""
+
+
+def method_color(method: str, index: int) -> str:
+    """The colour of ``method``: its own in :data:`METHOD_COLORS`, else the ``index``-th spare
+    one (``index``: the method's position in the figure)."""
+    return METHOD_COLORS.get(method, _SPARE_COLORS[index % len(_SPARE_COLORS)])
 
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 
@@ -109,7 +120,7 @@ def plot_learning_curves(
         top, bottom = axes[0, column], axes[1, column]
         for index, method in enumerate(drawn):
             curve = series[(method, metric)]
-            color = METHOD_COLORS.get(method, f"C{index}")
+            color = method_color(method, index)
             low, high = curve["mean"] - curve["band"], curve["mean"] + curve["band"]
             top.plot(curve["episodes"], curve["mean"], color=color, marker=".")
             top.fill_between(curve["episodes"], low, high, color=color, alpha=0.2, linewidth=0)
@@ -141,7 +152,7 @@ def plot_learning_curves(
     )
     if drawn:
         handles: list[Artist] = [
-            Line2D([], [], color=METHOD_COLORS.get(m, f"C{i}"), marker=".", label=m)
+            Line2D([], [], color=method_color(m, i), marker=".", label=m)
             for i, m in enumerate(drawn)
         ]
         band = "95% CI over the seeds" if min(seeds) > 1 else "95% CI (see the title)"
@@ -209,7 +220,7 @@ def plot_pareto(
         )
         if not rows:
             continue
-        color = METHOD_COLORS.get(method, f"C{index}")
+        color = method_color(method, index)
         marker = _MARKERS[index % len(_MARKERS)]
         energy = np.array([r["mean_energy"] for r in rows])
         aoi = np.array([r["mean_aoi"] for r in rows])
@@ -321,7 +332,7 @@ def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figur
     ax = fig.subplots()
     x = np.arange(len(volumes))
     heights = [v["hypervolume"] for v in volumes]
-    colors = [METHOD_COLORS.get(v["method"], f"C{i}") for i, v in enumerate(volumes)]
+    colors = [method_color(v["method"], i) for i, v in enumerate(volumes)]
     ax.bar(x, heights, color=colors, alpha=0.8)
     for i, volume in enumerate(volumes):
         seeds = volume["seed_hypervolumes"]
@@ -452,7 +463,7 @@ def plot_transfer_lines(
     for i, method in enumerate(method_order(line)):
         mine = sorted((r for r in line if r["method"] == method), key=lambda r: r["num_uavs"])
         first = mine[0]
-        color = METHOD_COLORS.get(method, METHOD_COLORS.get(first["algo"], f"C{i}"))
+        color = METHOD_COLORS.get(method, method_color(first["algo"], i))
         # A second method of the same learner (another model of it) gets its own line style.
         style = ("-", "--", ":", "-.")[drawn.get(color, 0) % 4]
         drawn[color] = drawn.get(color, 0) + 1

@@ -14,7 +14,7 @@ from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from stable_baselines3.common.noise import NormalActionNoise
 
 from sb3_uav import cli
-from sb3_uav.evaluation import evaluate_on_heldout
+from sb3_uav.evaluation import check_model, evaluate_on_heldout
 from sb3_uav.learners import sb3_kwargs
 from sb3_uav.maddpg import (
     MADDPG,
@@ -25,7 +25,7 @@ from sb3_uav.maddpg import (
 )
 from sb3_uav.model_files import load_model
 from sb3_uav.run import TrainingRun
-from sb3_uav.training import observation_fn_of, train
+from sb3_uav.training import train
 from sb3_uav.vec_env import make_uav_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)
@@ -337,7 +337,8 @@ def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path, scalar_tags
     model = train(run, progress_bar=False)
     assert isinstance(model, MADDPG) and isinstance(model.policy, MADDPGPolicy)
     assert model.num_timesteps == 80
-    assert observation_fn_of(run.learner) is None
+    # The centralized view is evaluated on the core's local observations (N, d) per copy.
+    assert check_model(model, SMALL).observation_fn is None
     tags = scalar_tags(tmp_path / "runs")
     for key in ("mean_aoi", "mean_energy", "collisions", "served"):
         assert f"uav/{key}" in tags

@@ -198,3 +198,14 @@ def test_hypervolume_bars_and_labels():
     assert [patch.get_height() for patch in ax.patches] == [0.5, 0.25]
     assert [(t.get_text(), t.xy) for t in ax.texts] == [("0.500", (0, 0.5)), ("0.250", (1, 0.25))]
     assert "95% CI over the seeds" in ax.get_title()
+
+
+def test_every_method_has_a_colour_of_its_own():
+    from sb3_uav.heuristics import HEURISTICS
+    from sb3_uav.plots import METHOD_COLORS, method_color
+    from sb3_uav.registry import LEARNERS
+
+    methods = list(dict.fromkeys([*LEARNERS, *HEURISTICS, "planner", "a-method-of-a-user"]))
+    colors = [method_color(method, index) for index, method in enumerate(methods)]
+    assert len(set(colors)) == len(colors)
+    assert len(set(METHOD_COLORS.values())) == len(METHOD_COLORS)
