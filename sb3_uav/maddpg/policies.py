@@ -38,27 +38,37 @@ def agent_spaces(
     :param observation_space: Box ``(N, d)``, the same bounds in every row.
     :param action_space: Box ``(N, a)``, the same bounds in every row.
     """
-    for name, space in (("observation", observation_space), ("action", action_space)):
-        if not isinstance(space, spaces.Box) or len(space.shape) != 2:
-            raise ValueError(
-                f"MADDPG needs the centralized env (sb3_uav.maddpg.make_centralized_vec_env): "
-                f"a Box {name} space of shape (N, {'d' if name == 'observation' else 'a'}), "
-                f"got {space}"
-            )
-        # One actor serves every agent, so every row must mean the same thing.
-        if not (np.all(space.low == space.low[:1]) and np.all(space.high == space.high[:1])):
-            raise ValueError(f"every agent's row of the {name} space must have the same bounds")
-    num_agents = observation_space.shape[0]
-    if action_space.shape[0] != num_agents:
+    observation_box = _joint_box("observation", observation_space)
+    action_box = _joint_box("action", action_space)
+    num_agents = observation_box.shape[0]
+    if action_box.shape[0] != num_agents:
         raise ValueError(
             f"the observation space has {num_agents} agent rows but the action space has "
-            f"{action_space.shape[0]}"
+            f"{action_box.shape[0]}"
         )
     local_observation = spaces.Box(
-        observation_space.low[0], observation_space.high[0], dtype=observation_space.dtype
+        observation_box.low[0], observation_box.high[0], dtype=observation_box.dtype
     )
-    local_action = spaces.Box(action_space.low[0], action_space.high[0], dtype=action_space.dtype)
+    local_action = spaces.Box(action_box.low[0], action_box.high[0], dtype=action_box.dtype)
     return num_agents, local_observation, local_action
+
+
+def _joint_box(name: str, space: spaces.Space) -> spaces.Box:
+    """``space`` as a 2-D Box whose N rows all have the same bounds, else ValueError.
+
+    :param name: ``"observation"`` or ``"action"`` (for the messages).
+    :param space: the joint space.
+    """
+    if not isinstance(space, spaces.Box) or len(space.shape) != 2:
+        raise ValueError(
+            f"MADDPG needs the centralized env (sb3_uav.maddpg.make_centralized_vec_env): "
+            f"a Box {name} space of shape (N, {'d' if name == 'observation' else 'a'}), "
+            f"got {space}"
+        )
+    # One actor serves every agent, so every row must mean the same thing.
+    if not (np.all(space.low == space.low[:1]) and np.all(space.high == space.high[:1])):
+        raise ValueError(f"every agent's row of the {name} space must have the same bounds")
+    return space
 
 
 class DecentralizedActor(Actor):
@@ -75,6 +85,9 @@ class DecentralizedActor(Actor):
     :param activation_fn: activation between layers.
     :param normalize_images: SB3's image flag (unused for Box vectors).
     """
+
+    # SB3 types it as any Space; this actor is only built on a local Box (make_actor).
+    observation_space: spaces.Box
 
     def pre_activation(self, obs: th.Tensor) -> th.Tensor:
         """The MLP's output before the final tanh, ``(..., a)`` for ``(..., d)``: what the
@@ -115,6 +128,9 @@ class CentralizedCritic(ContinuousCritic):
     :param n_critics: number of Q networks (1: MADDPG, 2: MATD3's twin critics).
     :param share_features_extractor: must be False (the actor's extractor reads one row).
     """
+
+    # The buffer registered in __init__ (nn.Module's attribute lookup types it Tensor | Module).
+    own_first: th.Tensor
 
     def __init__(
         self,
@@ -204,6 +220,8 @@ class MADDPGPolicy(TD3Policy):
         critic the joint observation.
     """
 
+    # SB3 types it as any Space; agent_spaces has checked it is the joint Box (N, d).
+    observation_space: spaces.Box
     actor: DecentralizedActor
     actor_target: DecentralizedActor
     critic: CentralizedCritic
@@ -258,7 +276,7 @@ class MADDPGPolicy(TD3Policy):
             features_extractor = self.features_extractor_class(
                 local_observation, **self.features_extractor_kwargs
             )
-        actor_kwargs = {
+        actor_kwargs: dict[str, Any] = {
             **self.actor_kwargs,
             "observation_space": local_observation,
             "action_space": local_action,
@@ -272,7 +290,7 @@ class MADDPGPolicy(TD3Policy):
     ) -> ContinuousCritic:
         if features_extractor is None:
             features_extractor = FlattenExtractor(self.observation_space)
-        critic_kwargs = {
+        critic_kwargs: dict[str, Any] = {
             **self.critic_kwargs,
             "features_extractor": features_extractor,
             "features_dim": features_extractor.features_dim,
@@ -281,7 +299,8 @@ class MADDPGPolicy(TD3Policy):
 
     def predict(
         self,
-        observation: np.ndarray,
+        # BasePolicy's type; a dict (no Dict observation spaces here) fails in np.asarray.
+        observation: np.ndarray | dict[str, np.ndarray],
         state: tuple[np.ndarray, ...] | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
