@@ -9,10 +9,11 @@ the shared centralized critic (see :mod:`sb3_uav.maddpg.policies`).
 from __future__ import annotations
 
 import copy
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Self
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import ActionNoise, VectorizedActionNoise
@@ -22,7 +23,7 @@ from stable_baselines3.common.utils import polyak_update
 from stable_baselines3.td3 import TD3
 from torch.nn import functional as F
 
-from sb3_uav.maddpg.policies import MADDPGPolicy
+from sb3_uav.maddpg.policies import CentralizedCritic, DecentralizedActor, MADDPGPolicy
 
 # The env factory lives with the other VecEnvs; re-exported here, where sb3_uav.maddpg takes it.
 from sb3_uav.vec_env import make_centralized_vec_env as make_centralized_vec_env
@@ -129,6 +130,10 @@ class MADDPG(TD3):
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MADDPGPolicy}
     policy: MADDPGPolicy
+    actor: DecentralizedActor
+    actor_target: DecentralizedActor
+    critic: CentralizedCritic
+    critic_target: CentralizedCritic
     default_n_critics: ClassVar[int] = 1
 
     def __init__(
@@ -222,6 +227,8 @@ class MADDPG(TD3):
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
         # Checked here, not in the constructor: load() and users set action_noise afterwards.
+        # The policy accepted only a Box action space (N, a) (sb3_uav.maddpg.policies).
+        assert isinstance(self.action_space, spaces.Box)
         _check_action_noise(self.action_noise, self.action_space.shape)
         return super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
@@ -240,14 +247,13 @@ class MADDPG(TD3):
             actions = replay_data.actions
             rewards = replay_data.rewards
             if self.normalize_reward:
-                if self.reward_mean is None:
-                    self._set_reward_statistics()
+                reward_mean, reward_std = self._reward_statistics()
                 # An n-step reward sums gamma^k r_k up to its discount gamma^n, so its shift
                 # is the mean times 1 + gamma + ... + gamma^(n-1).
-                shift = self.reward_mean
+                shift: float | th.Tensor = reward_mean
                 if replay_data.discounts is not None:
-                    shift = self.reward_mean * (1 - replay_data.discounts) / (1 - self.gamma)
-                rewards = (rewards - shift) / self.reward_std
+                    shift = reward_mean * (1 - replay_data.discounts) / (1 - self.gamma)
+                rewards = (rewards - shift) / reward_std
 
             with th.no_grad():
                 next_actions = self.actor_target(replay_data.next_observations)
@@ -309,6 +315,15 @@ class MADDPG(TD3):
             self.logger.record("train/reward_mean", self.reward_mean)
             self.logger.record("train/reward_std", self.reward_std)
 
+    def _reward_statistics(self) -> tuple[float, float]:
+        """``(reward_mean, reward_std)``, frozen by :meth:`_set_reward_statistics` the first
+        time."""
+        if self.reward_mean is None:
+            self._set_reward_statistics()
+        # Both set together, by _set_reward_statistics or with a saved model.
+        assert self.reward_mean is not None and self.reward_std is not None
+        return self.reward_mean, self.reward_std
+
     def _set_reward_statistics(self) -> None:
         """Freeze ``reward_mean`` and ``reward_std``: the one-step rewards in the buffer now,
         as ``sample`` gives them to the critic (through a ``VecNormalize``'s reward scaling
@@ -332,7 +347,7 @@ class MADDPG(TD3):
         tb_log_name: str = "MADDPG",
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> MADDPG:
+    ) -> Self:
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
@@ -364,15 +379,14 @@ class MATD3(MADDPG):
         target_noise_clip: float = 0.5,
         **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy,
-            env,
-            *args,
+        # Passed by keyword inside kwargs: mypy refuses keywords after *args, which could
+        # fill the same parameters by position (such a clash stays Python's TypeError).
+        kwargs.update(
             policy_delay=policy_delay,
             target_policy_noise=target_policy_noise,
             target_noise_clip=target_noise_clip,
-            **kwargs,
         )
+        super().__init__(policy, env, *args, **kwargs)
 
     def learn(
         self,
@@ -382,7 +396,7 @@ class MATD3(MADDPG):
         tb_log_name: str = "MATD3",
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> MATD3:
+    ) -> Self:
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,
