@@ -234,6 +234,10 @@ class CADTCPolicy(TD3Policy):
         ``critic_observation="state"``, 0 otherwise.
     """
 
+    # SB3 types it as any Space; this policy's is the flat joint-observation Box (its
+    # constructor's type, which the extractors check: joint_layout_of, prefix_space).
+    observation_space: spaces.Box
+
     def __init__(
         self,
         observation_space: spaces.Box,
