@@ -22,7 +22,7 @@ import numbers
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -296,7 +296,7 @@ def check_model(
     if view is None or (cadtc and view != "joint"):
         raise ValueError(_shape_mismatch(shape, config, trained_config, cadtc))
     trained = _trained_counts(shape, view, trained_config)
-    notes = ()
+    notes: tuple[str, ...] = ()
     if trained is not None and trained != (config.num_uavs, config.num_sensors):
         notes = (
             f"transfer evaluation: the model was trained with N={trained[0]} UAVs"
@@ -305,7 +305,9 @@ def check_model(
             f"observation size, so its policy can act, on a team or sensor count it did not "
             "train on)",
         )
-    observation_fn = core_joint_observations if view == "joint" else None
+    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = (
+        core_joint_observations if view == "joint" else None
+    )
     if state_size:
         observation_fn = _without_state(observation_fn, state_size)
     return ModelCheck(view, observation_fn, notes)
@@ -530,7 +532,8 @@ def _run_batch(
     oracle = sees_state(policy)
     for _ in range(horizon):
         if oracle:
-            actions = np.asarray(policy.act_on_state(core))
+            # sees_state(policy) marks an oracle (SeesState), by a flag mypy cannot narrow on.
+            actions = np.asarray(cast(SeesState, policy).act_on_state(core))
             if actions.shape != (batch_size, num_uavs, 2):
                 raise ValueError(
                     f"policy.act_on_state returned actions of shape {actions.shape}; "
@@ -539,7 +542,8 @@ def _run_batch(
         else:
             if observation_fn is not None:
                 obs = _checked_observation(observation_fn(core), batch_size, num_uavs)
-            actions, state = policy.predict(
+            # Not an oracle (see above): a PredictsActions.
+            actions, state = cast(PredictsActions, policy).predict(
                 obs.reshape(batch_size * num_uavs, -1),
                 state=state,
                 episode_start=episode_start,
