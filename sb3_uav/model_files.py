@@ -11,7 +11,7 @@ import numbers
 import re
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 from gymnasium import spaces
@@ -350,6 +350,8 @@ def _box_from_text(entry: Any) -> spaces.Box | None:
         bounds = []
         for name in ("low", "high"):
             text = entry.get(name)
+            if not isinstance(text, str):
+                return None
             values = text.replace("[", " ").replace("]", " ").split()
             bound = np.array(values, dtype=dtype).reshape(shape)
             # The text is numpy's str of the bound: only an exact round trip is the bound.
@@ -361,7 +363,7 @@ def _box_from_text(entry: Any) -> spaces.Box | None:
         return None
 
 
-def _is_number(value: Any) -> bool:
+def _is_number(value: object) -> TypeGuard[numbers.Real]:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
