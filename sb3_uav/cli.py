@@ -24,7 +24,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from sb3_uav import __version__
 from sb3_uav.cli_args import (
@@ -48,7 +48,7 @@ from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
 
 if TYPE_CHECKING:
     from sb3_uav.envs.config import UAVAoIConfig
-    from sb3_uav.evaluation import EvaluationResult
+    from sb3_uav.evaluation import EvaluationResult, PredictsActions, SeesState
 
 __all__ = [
     "SUBCOMMANDS",
@@ -132,6 +132,10 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
     notes: list[str] = []
     trained_config = None
+    # A trained model, a heuristic or an oracle (the planner).
+    policy: PredictsActions | SeesState
+    # The JSON output's description of the policy.
+    description: dict[str, Any]
     if args.model is not None:
         # Before the import: refusing a folder or a foreign zip needs no torch.
         problem = model_file_problem(args.model)
