@@ -26,6 +26,7 @@ density line, 95% CI bands).
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import re
 import time
@@ -358,7 +359,7 @@ def _check(method: TransferMethod, base: UAVAoIConfig, points: list[tuple]) -> l
     """Check a model at every point (ValueError naming the point); its notices."""
     if method.model is None:
         return []
-    transfers = []
+    transfers: list[str] = []
     for n, k, _, _, config in points:
         try:
             check = check_model(method.model, config, method.trained_config)
@@ -453,7 +454,7 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     }
     figures[out / LINE_FIGURE] = plots.plot_transfer_lines(rows)
     for path, figure in figures.items():
-        write_with(path, lambda target, figure=figure: figure.savefig(target, dpi=120))
+        write_with(path, functools.partial(figure.savefig, dpi=120))
         written.append(path)
     return written
 
