@@ -198,8 +198,8 @@ class BenchmarkPreset:
                 f"{where}: hyperparams must map 'common' or learner names to SB3 kwargs, "
                 f"got {given}"
             )
-        for key, value in self.hyperparams.items():
-            if not isinstance(value, dict):
+        for key, learner_kwargs in self.hyperparams.items():
+            if not isinstance(learner_kwargs, dict):
                 raise BenchmarkError(f"{where}: hyperparams.{key} must be a mapping")
         if not isinstance(self.overrides, dict) or not all(
             key in OVERRIDE_FLAGS and isinstance(value, dict) and set(value) == {"value", "preset"}
