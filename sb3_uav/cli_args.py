@@ -24,7 +24,7 @@ from typing import Any
 from sb3_uav.envs.config import UAVAoIConfig, field_names
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
-BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3")
+BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3", "ippo", "mappo")
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
 importing it (it imports torch); tests/test_packaging.py checks the two agree."""
 

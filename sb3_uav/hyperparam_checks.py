@@ -17,12 +17,25 @@ from stable_baselines3.common.noise import (
     NormalActionNoise,
     OrnsteinUhlenbeckActionNoise,
 )
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from torch import nn
 
 from sb3_uav.registry import Learner, get_learner
 from sb3_uav.vec_env import CentralizedView
 
 PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation")
+"""The off-policy learners' own keys (sb3_uav.learners.sb3_kwargs turns them into SB3's)."""
+
+ON_POLICY_PROJECT_KEYS = ("minibatches",)
+"""The on-policy (PPO) learners' own keys: ``minibatches``, the mini-batches per rollout
+(``batch_size`` = the rollout's transitions / minibatches, ``sb3_uav.learners.make_model``)."""
+
+
+def project_keys(learner: Learner) -> tuple[str, ...]:
+    """The keys of :data:`PROJECT_KEYS` or :data:`ON_POLICY_PROJECT_KEYS` ``learner`` takes."""
+    if issubclass(learner.algorithm, OnPolicyAlgorithm):
+        return ON_POLICY_PROJECT_KEYS
+    return PROJECT_KEYS
 
 
 _POSITIONAL = {
@@ -39,8 +52,8 @@ def validate_hyperparams(
     one clear message instead of an SB3 or torch traceback (or a silently ignored key).
 
     - every top-level key is an argument of the learner's algorithm constructor
-      (``inspect.signature``, following ``**kwargs`` to the base classes) or one of
-      :data:`PROJECT_KEYS`;
+      (``inspect.signature``, following ``**kwargs`` to the base classes) or one of the
+      learner's own keys (:func:`project_keys`);
     - ``policy_kwargs`` keys are arguments of the policy class (an SB3 alias such as
       ``"MlpPolicy"`` resolved through ``policy_aliases``), ``features_extractor_kwargs`` keys
       arguments of the features extractor (``policy_kwargs.features_extractor_class`` or the
@@ -64,7 +77,7 @@ def validate_hyperparams(
             f"hyperparameters of {algo_name} must be a mapping, got {type(hyperparams).__name__}"
         )
     problems: list[str] = []
-    known = _constructor_keys(learner.algorithm, "algorithm") | set(PROJECT_KEYS)
+    known = _constructor_keys(learner.algorithm, "algorithm") | set(project_keys(learner))
     for key in hyperparams:
         if key in reserved:
             problems.append(
@@ -315,6 +328,12 @@ _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "updates_per_episode": _real(0.0, low_open=True),
     "replay_buffer_class": _is_class,
     "replay_buffer_kwargs": _one_of((Mapping,), "a mapping"),
+    "n_epochs": _integer(1),
+    "gae_lambda": _real(0.0, 1.0),
+    "ent_coef": _real(0.0),
+    "vf_coef": _real(0.0),
+    "max_grad_norm": _real(0.0, low_open=True),
+    "minibatches": _integer(1),
 }
 
 

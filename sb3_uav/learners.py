@@ -71,8 +71,9 @@ def sb3_kwargs(
     :param episode_length: slots per episode (``config.episode_length``).
     """
     kwargs = copy.deepcopy(hyperparams)
-    # Applied to the built model by make_model, not a constructor argument.
+    # Applied by make_model, not constructor arguments.
     kwargs.pop("imitation", None)
+    kwargs.pop("minibatches", None)
     noise = kwargs.pop("action_noise", None)
     if noise is not None:
         kwargs["action_noise"] = _action_noise(noise, action_shape, env_copies, episode_length)
@@ -220,6 +221,10 @@ def make_model(
         episode_length=config.episode_length,
     )
     kwargs["policy_kwargs"] = scenario_policy_kwargs(learner, kwargs.get("policy_kwargs"), config)
+    if resolved.get("minibatches") is not None:
+        # PPO's batch: the rollout (n_steps per slot, every slot) split into minibatches.
+        rollout = int(kwargs.get("n_steps", 2048)) * env.num_envs
+        kwargs["batch_size"] = max(2, rollout // int(resolved["minibatches"]))
     model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor

@@ -246,6 +246,7 @@ def model_objects(
         "ep_info_buffer": None,
         "ep_success_buffer": None,
         "replay_buffer_class": None,
+        "rollout_buffer_class": None,
     }
     learning_rate = data.get("learning_rate")
     if "learning_rate" in rebuilt:
@@ -306,6 +307,8 @@ def _objects_from_record(
         "action_noise": noise,
         "train_freq": kwargs.get("train_freq", _default(learner.algorithm, "train_freq")),
         "policy_kwargs": scenario_policy_kwargs(learner, kwargs.get("policy_kwargs"), config),
+        # PPO's clipping range (a schedule SB3 pickles; it rebuilds one from the number).
+        "clip_range": kwargs.get("clip_range", _default(learner.algorithm, "clip_range")),
     }
     if _is_number(kwargs.get("learning_rate")):
         rebuilt["learning_rate"] = kwargs["learning_rate"]
@@ -332,7 +335,10 @@ def _objects_from_zip(data: dict[str, Any], learner: Learner, keys: list[str]) -
         space = _box_from_text(data.get(key))
         if space is not None:
             rebuilt[key] = space
-    defaults = {key: _default(learner.algorithm, key) for key in ("action_noise", "train_freq")}
+    defaults = {
+        key: _default(learner.algorithm, key)
+        for key in ("action_noise", "train_freq", "clip_range")
+    }
     kept = sorted(set(defaults) & set(keys))
     if kept:
         logger.warning(

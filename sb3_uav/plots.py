@@ -64,6 +64,7 @@ def method_color(method: str, index: int) -> str:
     one (``index``: the method's position in the figure)."""
     return METHOD_COLORS.get(method, _SPARE_COLORS[index % len(_SPARE_COLORS)])
 
+
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 
 

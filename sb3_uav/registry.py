@@ -16,13 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from stable_baselines3 import DDPG, TD3
+from stable_baselines3 import DDPG, PPO, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.maddpg import MADDPG, MATD3
+from sb3_uav.mappo import MAPPOPolicy
 from sb3_uav.vec_env import CentralizedView, JointView, LocalView, SlotView
 
 
@@ -59,6 +60,11 @@ LEARNERS: dict[str, Learner] = {
         "maddpg", MADDPG, "MlpPolicy", CentralizedView, "MADDPG, centralized critic, shared"
     ),
     "matd3": Learner("matd3", MATD3, "MlpPolicy", CentralizedView, "MATD3 (MADDPG + TD3 tricks)"),
+    # On-policy baselines (Yu et al.): SB3's PPO with parameter sharing over the same slots.
+    "ippo": Learner("ippo", PPO, "MlpPolicy", LocalView, "IPPO: PPO, shared independent learners"),
+    "mappo": Learner(
+        "mappo", PPO, MAPPOPolicy, LocalView, "MAPPO: PPO, value function on the global state"
+    ),
 }
 
 

@@ -513,6 +513,11 @@ def test_the_shipped_hyperparameters_are_valid():
     for algo in LEARNERS:
         defaults = default_hyperparams(algo)
         validate_hyperparams(algo, defaults)
+        if algo in ("ippo", "mappo"):
+            # On-policy: the regime files and presets' noise are the off-policy learners'.
+            with pytest.raises(ValueError, match="unknown hyperparameter 'train_freq'"):
+                validate_hyperparams(algo, merge_hyperparams(defaults, literal))
+            continue
         validate_hyperparams(algo, merge_hyperparams(defaults, literal))
         for preset in presets.values():
             changes = (preset.get("hyperparams") or {}).get("common") or {}

@@ -176,3 +176,33 @@ def test_train_and_load_a_state_critic_from_its_record(tmp_path):
     assert loaded.policy.state_size == global_state_size(SMALL)
     result = evaluate_on_heldout(loaded, SMALL, n_episodes=2, seed=0)
     assert np.isfinite(result.episode_return).all()
+
+
+def test_mappos_actor_never_reads_the_state_and_its_value_function_does(tmp_path):
+    from sb3_uav.mappo import MAPPOPolicy, WithoutStateExtractor
+
+    model = make_model("mappo", config=SMALL, n_envs=2, seed=0, n_steps=6)
+    policy = model.policy
+    size = global_state_size(SMALL)
+    assert isinstance(policy, MAPPOPolicy) and policy.state_size == size
+    assert isinstance(policy.pi_features_extractor, WithoutStateExtractor)
+    observations = th.tensor(model.env.reset(), requires_grad=True)
+    actions = policy.get_distribution(observations).distribution.mean
+    (gradient,) = th.autograd.grad(actions.sum(), observations)
+    assert gradient[:, -size:].abs().max() == 0 and gradient[:, :-size].abs().max() > 0
+    (value_gradient,) = th.autograd.grad(policy.predict_values(observations).sum(), observations)
+    assert value_gradient[:, -size:].abs().max() > 0
+    model.learn(60)
+    before = evaluate_on_heldout(model, SMALL, n_episodes=3, seed=0)
+    model.save(tmp_path / "m.zip")
+    from sb3_uav.model_files import load_sb3_model
+    from sb3_uav.registry import default_hyperparams, merge_hyperparams
+
+    hyperparams = merge_hyperparams(default_hyperparams("mappo"), {"n_steps": 6})
+    record = {"algo": "mappo", "scenario": SMALL.to_dict(), "n_envs": 2, "hyperparams": hyperparams}
+
+    loaded = load_sb3_model(tmp_path / "m.zip", get_learner("mappo"), record, device="cpu")
+    after = evaluate_on_heldout(loaded, SMALL, n_episodes=3, seed=0)
+    np.testing.assert_array_equal(before.episode_return, after.episode_return)
+    with pytest.raises(ValueError, match="state_size must be >= 1"):
+        MAPPOPolicy(model.observation_space, model.action_space, lambda _: 1e-3)

@@ -32,10 +32,11 @@ from sb3_uav.tuning.study import (
     run_study,
     write_plots,
 )
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_uav import cli
 from sb3_uav.callbacks import DivergenceGuard, TrainingDiverged
-from sb3_uav.learners import sb3_kwargs
+from sb3_uav.learners import make_model, sb3_kwargs
 from sb3_uav.registry import LEARNERS, default_hyperparams, load_hyperparams, merge_hyperparams
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import train
@@ -97,7 +98,15 @@ def run_tune(argv, capsys):
 # Search spaces ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("algo", sorted(LEARNERS))
+OFF_POLICY = sorted(a for a in LEARNERS if issubclass(LEARNERS[a].algorithm, OffPolicyAlgorithm))
+ON_POLICY = sorted(set(LEARNERS) - set(OFF_POLICY))
+
+
+def test_the_learners_split_into_off_and_on_policy():
+    assert ON_POLICY == ["ippo", "mappo"] and "cadtc" in OFF_POLICY
+
+
+@pytest.mark.parametrize("algo", OFF_POLICY)
 def test_every_registered_learner_has_a_space_whose_samples_build_sb3_kwargs(algo):
     space = load_space(algo)
     assert {"learning_rate", "one_minus_gamma", "tau", "noise_sigma", "net_arch"} <= {
@@ -116,6 +125,23 @@ def test_every_registered_learner_has_a_space_whose_samples_build_sb3_kwargs(alg
         assert hyperparams["updates_per_episode"] in (0.5, 1, 2)
         kwargs = sb3_kwargs(merge_hyperparams(default_hyperparams(algo), hyperparams))
         assert kwargs["action_noise"] is not None
+        study.tell(trial, 0.0)
+
+
+@pytest.mark.parametrize("algo", ON_POLICY)
+def test_every_ppo_learner_has_a_space_whose_samples_build_a_model(algo):
+    space = load_space(algo)
+    assert {"learning_rate", "one_minus_gamma", "n_epochs", "clip_range", "ent_coef"} <= {
+        p.name for p in space.parameters
+    }
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=1))
+    for _ in range(5):
+        trial = study.ask()
+        hyperparams, scenario = to_hyperparams(space, space.sample(trial))
+        assert scenario == {} and 0.8 <= hyperparams["gamma"] <= 0.995
+        assert hyperparams["n_steps"] in (25, 50, 100)
+        model = make_model(algo, config=SMALL, n_envs=1, seed=0, hyperparams=hyperparams)
+        assert model.n_epochs == hyperparams["n_epochs"]
         study.tell(trial, 0.0)
 
 
@@ -643,3 +669,20 @@ def test_enqueue_refuses_a_value_that_is_no_number_in_range_with_one_line(
     path.write_text(yaml.safe_dump({**defaults, **change}))
     with pytest.raises(ValueError, match=message):
         _enqueue(study, setup, path)
+
+
+@pytest.mark.parametrize("algo", ON_POLICY)
+def test_a_two_trial_ppo_study_completes_and_its_export_trains(tmp_path, algo):
+    setup = small_setup(algo, hyperparams={"n_steps": 5}, timesteps=120, eval_freq=60)
+    study = new_study(tmp_path, setup)
+    assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2
+    assert all(math.isfinite(t.value) for t in trials)
+    (path,) = export_hyperparams(study, tmp_path / "best.yaml")
+    exported = load_hyperparams(str(path))
+    assert exported["n_steps"] == 5 and exported["minibatches"] == 1
+    model = make_model(algo, config=SMALL, n_envs=2, seed=0, hyperparams=exported)
+    # One mini-batch: the whole rollout of 5 steps x 2 copies x N UAVs.
+    assert model.batch_size == 5 * 2 * SMALL.num_uavs
+    model.learn(40)

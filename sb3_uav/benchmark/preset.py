@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import describe
@@ -273,7 +274,11 @@ class BenchmarkPreset:
         return slots_per_env(get_learner(method), self.base_config)
 
     def learner_hyperparams(self, method: str) -> dict[str, Any]:
-        """The changes to ``method``'s defaults: ``common``, the learner's own, the warm-up."""
+        """The changes to ``method``'s defaults: ``common``, the learner's own, the warm-up.
+        ``common`` and the warm-up are the off-policy learners' (replay, action noise): an
+        on-policy learner (ippo, mappo) takes only its own section."""
+        if issubclass(get_learner(method).algorithm, OnPolicyAlgorithm):
+            return merge_hyperparams({}, self.hyperparams.get(method, {}))
         changes = merge_hyperparams(
             self.hyperparams.get("common", {}), self.hyperparams.get(method, {})
         )

@@ -62,3 +62,33 @@ matd3:
   <<: *common
   policy_kwargs:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
+# IPPO / MAPPO: SB3's PPO with parameter sharing, the settings of the MAPPO paper (Yu et al.,
+# "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games", its MPE tables):
+# learning rate 7e-4, 10 PPO epochs over one mini-batch (the whole rollout), clip 0.2,
+# GAE lambda 0.95, gamma 0.99, entropy 0.01, value-loss weight 1, gradient norm 10, a
+# 64-64 ReLU MLP. A rollout is 2 episodes of every slot (n_steps 50: 50 x 32 copies x 5 UAVs
+# = 8,000 transitions); `minibatches` (ours) splits it, 1: one batch of the whole rollout,
+# whatever the number of copies (SB3's batch_size follows). MAPPO's value function also reads
+# the global state (policy_kwargs.critic_observation: state; sb3_uav.mappo), its actor not.
+ippo: &ppo
+  learning_rate: 7.0e-4
+  n_steps: 50
+  minibatches: 1
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 10.0
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: relu
+
+mappo:
+  <<: *ppo
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: relu
+    critic_observation: state
