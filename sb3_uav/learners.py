@@ -156,7 +156,7 @@ def make_model(
         model.learn(200_000)
 
     :param name: learner name (``sb3_uav.registry.LEARNERS``: cadtc, cadtc-nosc, ddpg, td3,
-        maddpg, matd3).
+        maddpg, matd3, ippo, mappo).
     :param env: the training VecEnv; ``None`` builds the learner's view (``learner.view``:
         local, joint or centralized :class:`sb3_uav.vec_env.UAVVecEnv`) of ``config`` with
         ``n_envs`` copies, seeded with ``seed``.
