@@ -1,10 +1,11 @@
 """Tuned against default hyperparameters on the same held-out layouts, paired; the ranking of
 the short budget against the full one.
 
-Every model (and auction, the reference) is evaluated with ``evaluate_on_heldout`` on the
-test layouts (evaluation seed 0, 100 layouts: those of docs/results.md) and on the
-validation layouts the studies tuned on (seed 1). A set's per-layout value is the mean over
-its seeds; a paired difference is taken layout by layout, with the half-width of its 95%
+Every model and every reference heuristic (``--heuristics``, default auction, run in the
+``--config`` scenario, default paper) is evaluated with ``evaluate_on_heldout`` on the test
+layouts (evaluation seed 0, 100 layouts: those of docs/results.md) and on the validation layouts
+the studies tuned on (seed 1). A set's per-layout value is the mean over its seeds; a paired
+difference is taken layout by layout, with the half-width of its 95%
 Student-t CI. Writes ``OUT/models.csv`` (one row per model and layout set), ``OUT/paired.csv``
 and prints a Markdown table.
 
@@ -33,15 +34,16 @@ import argparse
 import functools
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from sb3_uav.envs import UAVAoIConfig
 from scipy import stats
 
 from sb3_uav.evaluation import METRIC_DECIMALS, confidence_half_width, evaluate_on_heldout
 from sb3_uav.files import write_csv
-from sb3_uav.heuristics import make_heuristic
+from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.model_files import load_model
+from sb3_uav.scenarios import load_scenario
 
 LAYOUT_SETS = {"test": 0, "validation": 1}
 """Evaluation seed of each layout set."""
@@ -50,10 +52,12 @@ METRICS = ("episode_return", "mean_aoi", "mean_energy")
 
 
 @functools.cache
-def evaluate(path: str, seed: int, episodes: int) -> dict[str, np.ndarray]:
-    """Per-layout metrics of a model file (or ``auction``) on evaluation seed ``seed``."""
-    if path == "auction":
-        policy, config = make_heuristic("auction", UAVAoIConfig()), UAVAoIConfig()
+def evaluate(path: str, seed: int, episodes: int, scenario: str) -> dict[str, np.ndarray]:
+    """Per-layout metrics of a model file, or of a heuristic by name in ``scenario``, on
+    evaluation seed ``seed``."""
+    if path in HEURISTICS:
+        config = load_scenario(scenario)
+        policy: Any = make_heuristic(path, config)
     else:
         policy, _, config = load_model(path)
     result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
@@ -76,9 +80,15 @@ def main() -> None:
         help="a set of one-seed models and their short-budget validation scores, in order",
     )
     parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--config", default="paper", help="scenario of the heuristics (default: paper)"
+    )
+    parser.add_argument(
+        "--heuristics", nargs="*", default=["auction"], help="references (default: auction)"
+    )
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
-    sets = {"auction": ["auction"]}
+    sets = {name: [name] for name in args.heuristics}
     for item in args.set:
         name, _, paths = item.partition("=")
         sets[name] = [p for p in paths.split(",") if p]
@@ -86,7 +96,7 @@ def main() -> None:
     rows = []
     for name, paths in sets.items():
         for layouts, seed in LAYOUT_SETS.items():
-            results = [evaluate(path, seed, args.episodes) for path in paths]
+            results = [evaluate(path, seed, args.episodes, args.config) for path in paths]
             per_layout[name, layouts] = {
                 metric: np.mean([r[metric] for r in results], axis=0) for metric in METRICS
             }
@@ -129,7 +139,11 @@ def main() -> None:
         short = [float(s) for s in scores.split(",")]
         full = [
             float(
-                np.mean(evaluate(path, LAYOUT_SETS["validation"], args.episodes)["episode_return"])
+                np.mean(
+                    evaluate(path, LAYOUT_SETS["validation"], args.episodes, args.config)[
+                        "episode_return"
+                    ]
+                )
             )
             for path in sets[name]
         ]
