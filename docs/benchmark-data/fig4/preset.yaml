@@ -1,0 +1,43 @@
+# Fig. 4 for the heuristics and the planner (docs/results.md, "Fig. 4"), the resolved preset
+# the benchmark wrote. Rerun: sb3-uav benchmark --preset docs/benchmark-data/fig4/preset.yaml
+#   --out fig4   (about 4 CPU-minutes, the planner most of them); redraw: --replot --out
+#   docs/benchmark-data/fig4
+name: fig4
+description: 'Fig. 4 for the heuristics and the planner: lambda 0, 0.25, 0.5, 0.75,
+  1 on the paper setting, 100 held-out layouts; no learner.'
+small_budget: false
+learners: []
+heuristics:
+- random
+- greedy
+- auction
+- auction-joint
+- planner
+aoi_weights:
+- 0.0
+- 0.25
+- 0.5
+- 0.75
+- 1.0
+seeds:
+- 0
+env_steps: 50000
+n_envs: 32
+learning_starts_env_steps: 500
+eval_episodes: 100
+eval_seed: 0
+curve_every_env_steps: 5000
+curve_episodes: 10
+curve_aoi_weight: 0.5
+checkpoint_every_env_steps: 0
+tensorboard: true
+scenario:
+  reward_mode: difference
+hyperparams:
+  common:
+    action_noise:
+      type: normal
+      sigma: 0.3
+      decay_episodes: 800
+      final_scale: 0.0
+overrides: {}
