@@ -52,10 +52,12 @@ METHOD_COLORS = {
     "auction-joint": "goldenrod",
     "auction-local": "tab:pink",
     "planner": "black",
+    "ippo": "magenta",
+    "mappo": "teal",
 }
 """One colour per method, never shared (:func:`method_color`)."""
 
-_SPARE_COLORS = ("magenta", "teal", "navy", "lime", "maroon", "darkviolet", "coral", "indigo")
+_SPARE_COLORS = ("navy", "lime", "maroon", "darkviolet", "coral", "indigo", "sienna", "crimson")
 """Colours no listed method uses, for the others in the order a figure meets them."""
 
 

@@ -69,7 +69,10 @@ def test_every_public_name_resolves_and_is_listed():
         sb3_uav.nope  # noqa: B018
 
 
-@pytest.mark.parametrize("name", sorted(LEARNERS))
+OFF_POLICY = sorted(name for name in LEARNERS if name not in ("ippo", "mappo"))
+
+
+@pytest.mark.parametrize("name", OFF_POLICY)
 def test_make_model_builds_each_learner_with_the_project_defaults(name):
     learner = LEARNERS[name]
     model = make_model(name, config=SMALL, n_envs=3, seed=0, **TINY)
@@ -85,6 +88,18 @@ def test_make_model_builds_each_learner_with_the_project_defaults(name):
     assert model.batch_size == 1024 and model.learning_starts == 2500
     assert (model.train_freq.frequency, model.gradient_steps) == (SMALL.episode_length, 3)
     assert isinstance(model.action_noise, ScheduledActionNoise)
+
+
+@pytest.mark.parametrize("name", ["ippo", "mappo"])
+def test_make_model_builds_each_ppo_learner_with_the_mappo_papers_defaults(name):
+    model = make_model(name, config=SMALL, n_envs=3, seed=0)
+    learner = LEARNERS[name]
+    assert type(model) is learner.algorithm and type(model.env.view) is learner.view
+    assert (model.n_steps, model.n_epochs, model.learning_rate) == (50, 10, 7e-4)
+    assert (model.gamma, model.gae_lambda, model.ent_coef, model.vf_coef) == (0.99, 0.95, 0.01, 1.0)
+    # One mini-batch: the whole rollout of 50 steps of every slot (3 copies x N UAVs).
+    assert model.batch_size == 50 * 3 * SMALL.num_uavs
+    assert model.env.view.with_state is (name == "mappo")
 
 
 def test_make_model_is_what_sb3_uav_train_builds():
