@@ -114,6 +114,8 @@ def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
     # Imported here: the spec lives with the code that runs it, which needs torch.
     from sb3_uav.imitation import ImitationSpec
 
+    if isinstance(imitation, ImitationSpec):
+        return []  # parsed and checked when it was built
     try:
         ImitationSpec.from_mapping(imitation)
     except (TypeError, ValueError) as error:

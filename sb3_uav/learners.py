@@ -166,8 +166,9 @@ def make_model(
     :param seed: seed of the model (and of the env built here).
     :param hyperparams: changes to the defaults as YAML data (what ``--hyperparams FILE``
         holds), e.g. ``{"batch_size": 256}``. An ``imitation`` section
-        (``sb3_uav.imitation.ImitationSpec``, e.g. ``{"imitation": {"teacher":
-        "auction-joint"}}``) warm-starts the actor by behaviour cloning before it is returned.
+        (a mapping of ``sb3_uav.imitation.ImitationSpec`` fields, or the spec itself, e.g.
+        ``{"imitation": {"teacher": "auction-joint"}}``) warm-starts the actor by behaviour
+        cloning before it is returned.
     :param progress_bar: show progress bars of the imitation warm start, if any.
     :param overrides: more changes, applied last: hyperparameters (``learning_starts=100``,
         ``updates_per_episode=2``) and SB3 constructor arguments (``tensorboard_log=``,
@@ -229,7 +230,9 @@ def make_model(
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective, pretrain_actor
 
-        spec = ImitationSpec.from_mapping(resolved["imitation"])
+        given = resolved["imitation"]
+        # A TrainingRun hands over the spec it parsed; Python keywords and YAML give a mapping.
+        spec = given if isinstance(given, ImitationSpec) else ImitationSpec.from_mapping(given)
         assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
         keep_teacher_in_objective(model, config, spec)
         result = pretrain_actor(

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
@@ -17,6 +17,9 @@ from sb3_uav.evaluation import check_training_seed
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import Learner, default_hyperparams, get_learner, merge_hyperparams
 from sb3_uav.vec_env import check_message_channel
+
+if TYPE_CHECKING:
+    from sb3_uav.imitation import ImitationSpec
 
 RESUMABLE_SETTINGS = (
     "timesteps",
@@ -105,12 +108,16 @@ class TrainingRun:
         # A typo or a bad value in --hyperparams: one message now, nothing built or written.
         validate_hyperparams(self.algo, self.resolved_hyperparams, reserved=RESERVED_HYPERPARAMS)
         imitation = self.resolved_hyperparams.get("imitation")
+        self.imitation: ImitationSpec | None = None
+        """The warm start's settings, parsed once here: the model build and a resume use
+        this object, never the mapping again."""
         if imitation is not None:
             # Imported here: the spec lives with the code that runs it, which needs torch.
             from sb3_uav.imitation import ImitationSpec
 
+            self.imitation = ImitationSpec.from_mapping(imitation)
             # Checked against the scenario now, not after the model is built.
-            ImitationSpec.from_mapping(imitation).check_batch(self.config)
+            self.imitation.check_batch(self.config)
 
     @property
     def name(self) -> str:

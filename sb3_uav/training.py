@@ -83,7 +83,10 @@ def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> Ba
         config=run.config,
         n_envs=run.n_envs,
         seed=run.seed,
-        hyperparams=run.resolved_hyperparams,
+        # The spec the run parsed, not its mapping: make_model does not parse it again.
+        hyperparams={**run.resolved_hyperparams, "imitation": run.imitation}
+        if run.imitation is not None
+        else run.resolved_hyperparams,
         tensorboard_log=run.tensorboard_log,
         device=run.device,
         verbose=0,
@@ -256,13 +259,12 @@ def _train_locked(
     # also one a resume starts from scratch, gets a new one.
     run_id = recorded_id if resumed is not None else new_run_id()
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
-    imitation = run.resolved_hyperparams.get("imitation")
-    if resumed is not None and imitation is not None:
+    if resumed is not None and run.imitation is not None:
         # The TD3+BC objective is code, not saved state: it is set again on a resumed model.
-        from sb3_uav.imitation import ImitationSpec, keep_teacher_in_objective
+        from sb3_uav.imitation import keep_teacher_in_objective
 
         assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
-        keep_teacher_in_objective(model, run.config, ImitationSpec.from_mapping(imitation))
+        keep_teacher_in_objective(model, run.config, run.imitation)
     record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 

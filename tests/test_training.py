@@ -407,3 +407,28 @@ def test_the_shipped_tuned_hyperparameters_are_a_valid_run(tmp_path, algo):
     assert "gradient_steps" not in hyperparams and hyperparams["updates_per_episode"] > 0
     run = TrainingRun(algo=algo, hyperparams=hyperparams, out=tmp_path / "run")
     assert run.resolved_hyperparams["batch_size"] == hyperparams["batch_size"]
+
+
+def test_a_warm_started_run_parses_its_imitation_section_once(tmp_path, monkeypatch):
+    """The run parses the mapping into one ImitationSpec when it is built (its validation
+    reads it too); building the model and resuming it use that object and parse nothing."""
+    from sb3_uav.imitation import ImitationSpec
+
+    imitation = {"teacher": "auction-local", "episodes": 2, "gradient_steps": 5, "batch_size": 16}
+    parses = []
+    original = ImitationSpec.from_mapping.__func__
+    monkeypatch.setattr(
+        ImitationSpec,
+        "from_mapping",
+        classmethod(lambda cls, values: parses.append(values) or original(cls, values)),
+    )
+    run = small_run(tmp_path, hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=40)
+    assert run.imitation == ImitationSpec(**imitation)
+    at_construction = len(parses)
+    with pytest.raises(KeyboardInterrupt):
+        train(run, progress_bar=False, extra_callbacks=[interrupt_at(60)])
+    assert len(parses) == at_construction <= 2
+    train(run, resume=True, progress_bar=False)
+    # Only the checkpoint's loader reads a spec again: from the record a model zip carries,
+    # as for any model file (sb3_uav.model_files), not from the run's mapping.
+    assert len(parses) == at_construction + 1
