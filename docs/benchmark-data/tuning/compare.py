@@ -57,7 +57,7 @@ def evaluate(path: str, seed: int, episodes: int, scenario: str) -> dict[str, np
     evaluation seed ``seed``."""
     if path in HEURISTICS:
         config = load_scenario(scenario)
-        policy: Any = make_heuristic(path, config)
+        policy: Any = make_heuristic(path, config, seed=0)
     else:
         policy, _, config = load_model(path)
     result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
