@@ -16,7 +16,40 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-__all__ = ["LocalAndStateExtractor", "ObservationPrefixExtractor", "prefix_space"]
+__all__ = [
+    "LocalAndStateExtractor",
+    "ObservationPrefixExtractor",
+    "check_critic_observation",
+    "prefix_space",
+]
+
+
+def check_critic_observation(
+    owner: str, critic_observation: str, choices: tuple[str, ...], state_size: Any
+) -> int:
+    """Check a policy's ``critic_observation`` and ``state_size`` together; return the size.
+
+    :param owner: the policy class's name, to start each message.
+    :param critic_observation: what its critic or value function reads, one of ``choices``;
+        ``"state"`` means the observations end with the global state.
+    :param choices: the values the policy takes.
+    :param state_size: the global state's length: at least 1 with ``"state"``, 0 otherwise.
+    :raises ValueError: naming the setting and what is allowed.
+    """
+    if critic_observation not in choices:
+        raise ValueError(
+            f"{owner}: critic_observation must be one of {list(choices)}, "
+            f"got {critic_observation!r}"
+        )
+    if isinstance(state_size, bool) or not isinstance(state_size, int) or state_size < 0:
+        raise ValueError(f"{owner}: state_size must be an integer >= 0, got {state_size!r}")
+    if (critic_observation == "state") != (state_size > 0):
+        raise ValueError(
+            f"{owner}: state_size must be >= 1 with critic_observation='state' and 0 "
+            f"otherwise, got state_size={state_size} with {critic_observation!r} (build "
+            "the model with make_model, which sets it from the scenario)"
+        )
+    return state_size
 
 
 def prefix_space(observation_space: spaces.Space, state_size: int) -> spaces.Box:

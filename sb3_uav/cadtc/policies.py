@@ -39,7 +39,12 @@ from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
-from sb3_uav.global_state import LocalAndStateExtractor, ObservationPrefixExtractor, prefix_space
+from sb3_uav.global_state import (
+    LocalAndStateExtractor,
+    ObservationPrefixExtractor,
+    check_critic_observation,
+    prefix_space,
+)
 
 DEFAULT_NUM_NEIGHBOURS = 2
 DEFAULT_NET_ARCH = {"pi": [128, 128, 64], "qf": [128, 128, 64]}
@@ -255,17 +260,7 @@ class CADTCPolicy(TD3Policy):
         critic_observation: str = "local",
         state_size: int = 0,
     ) -> None:
-        if critic_observation not in CRITIC_OBSERVATIONS:
-            raise ValueError(
-                f"CADTCPolicy: critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, "
-                f"got {critic_observation!r}"
-            )
-        _check_int("state_size", state_size, 0)
-        if (critic_observation == "state") != (state_size > 0):
-            raise ValueError(
-                "CADTCPolicy: state_size must be >= 1 with critic_observation='state' and 0 "
-                f"otherwise, got state_size={state_size} with {critic_observation!r}"
-            )
+        check_critic_observation("CADTCPolicy", critic_observation, CRITIC_OBSERVATIONS, state_size)
         self.critic_observation = critic_observation
         self.state_size = state_size
         if share_features_extractor:

@@ -19,7 +19,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import Schedule
 
-from sb3_uav.global_state import prefix_space
+from sb3_uav.global_state import check_critic_observation, prefix_space
 
 CRITIC_OBSERVATIONS = ("local", "state")
 
@@ -69,19 +69,7 @@ class MAPPOPolicy(ActorCriticPolicy):
         state_size: int = 0,
         **kwargs: Any,
     ) -> None:
-        if critic_observation not in CRITIC_OBSERVATIONS:
-            raise ValueError(
-                f"MAPPOPolicy: critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, "
-                f"got {critic_observation!r}"
-            )
-        if isinstance(state_size, bool) or not isinstance(state_size, int) or state_size < 0:
-            raise ValueError(f"MAPPOPolicy: state_size must be an integer >= 0, got {state_size!r}")
-        if (critic_observation == "state") != (state_size > 0):
-            raise ValueError(
-                "MAPPOPolicy: state_size must be >= 1 with critic_observation='state' and 0 "
-                f"otherwise, got state_size={state_size} with {critic_observation!r} (build "
-                "the model with make_model, which sets it from the scenario)"
-            )
+        check_critic_observation("MAPPOPolicy", critic_observation, CRITIC_OBSERVATIONS, state_size)
         if state_size and kwargs.get("share_features_extractor", False):
             raise ValueError(
                 "MAPPOPolicy: share_features_extractor must be False: the actor reads the "
