@@ -206,16 +206,22 @@ def file_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+def read_progress(path: Path) -> dict[str, Any]:
+    """A checkpoint's progress file (its manifest: CPU seconds, run id, buffer hash) as a
+    mapping; empty when it is missing, does not read or holds no mapping (written by an older
+    sb3-uav, or damaged)."""
+    try:
+        values = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return values if isinstance(values, dict) else {}
+
+
 def check_buffer_hash(files: CheckpointFiles) -> None:
     """Refuse (as not loading: an older checkpoint is tried) a checkpoint whose replay buffer
     is not the one its manifest (progress file) records, before the pickle is loaded. A checkpoint
     whose manifest records no hash (written by an older sb3-uav) is loaded with a warning."""
-    try:
-        recorded = json.loads(files.progress.read_text(encoding="utf-8")).get(
-            "replay_buffer_sha256"
-        )
-    except (OSError, ValueError, AttributeError):
-        recorded = None
+    recorded = read_progress(files.progress).get("replay_buffer_sha256")
     if recorded is None:
         logger.warning(
             f"checkpoint {files.model} records no hash of its replay buffer (an older "
@@ -235,10 +241,7 @@ def checkpoint_run_id(
     """The run id recorded in the checkpoint at ``steps`` timesteps (None: none recorded,
     written by an older sb3-uav, or its progress file does not read)."""
     path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
-    try:
-        value = json.loads(path.read_text(encoding="utf-8")).get("run_id")
-    except (OSError, ValueError, AttributeError):
-        return None
+    value = read_progress(path).get("run_id")
     return value if isinstance(value, str) else None
 
 
@@ -249,10 +252,7 @@ def checkpoint_cpu_seconds(
     summed over the processes that trained it (a resumed run adds its own); None for a
     checkpoint without that record (written by an older sb3-uav) or one that does not read."""
     path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
-    try:
-        value = json.loads(path.read_text(encoding="utf-8"))["cpu_seconds"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+    value = read_progress(path).get("cpu_seconds")
     return float(value) if isinstance(value, int | float) and value >= 0 else None
 
 
