@@ -5,9 +5,10 @@
 #           layouts (evaluation seed 1), the defaults enqueued as trial 0; one worker each,
 #           both learners at once;
 #   train   the defaults and the study's best trial at 12,000 episodes (300,000 env steps),
-#           seeds 0-2, the model chosen on validation layouts every 25,000 env steps.
+#           seeds 0-2, the model chosen on validation layouts every 25,000 env steps; one run
+#           at a time (NAMES and SEEDS pick which).
 #   bash docs/benchmark-data/ppo/run.sh                 # both stages, resumable
-#   STAGES=train ALGOS=ippo bash docs/benchmark-data/ppo/run.sh
+#   STAGES=train ALGOS=ippo NAMES=tuned SEEDS=0 bash docs/benchmark-data/ppo/run.sh
 set -euo pipefail
 out=${OUT:-runs/ppo}
 here=docs/benchmark-data/ppo
@@ -44,11 +45,15 @@ train_one() {
 train() {
     for algo in $algos; do
         for seed in ${SEEDS:-0 1 2}; do
-            train_one "$algo" defaults "" "$seed" &
-            train_one "$algo" tuned "$out/$algo-best.yaml" "$seed" &
+            for name in ${NAMES:-defaults tuned}; do
+                case "$name" in
+                    defaults) train_one "$algo" defaults "" "$seed" ;;
+                    tuned) train_one "$algo" tuned "$out/$algo-best.yaml" "$seed" ;;
+                    *) echo "unknown run name $name" >&2; exit 2 ;;
+                esac
+            done
         done
     done
-    wait
 }
 
 for stage in ${STAGES:-study train}; do
