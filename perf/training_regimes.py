@@ -27,7 +27,7 @@ import torch as th
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.registry import load_hyperparams, slots_per_env
+from sb3_uav.registry import load_hyperparams
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import train
 
@@ -61,17 +61,16 @@ def run_regime(
         run = TrainingRun(
             algo=args.algo,
             config=config,
-            timesteps=10**9,
+            env_steps=10**9,
             seed=seed,
             n_envs=args.n_envs,
             hyperparams=regime_hyperparams(name, args.decay_episodes),
             out=Path(folder) / "run",
             checkpoint_freq=None,
-            eval_freq=0,
+            eval_freq=args.eval_every_episodes * config.episode_length,
+            eval_episodes=args.eval_episodes,
         )
-        slots = slots_per_env(run.learner, config)
-        run.eval_freq = args.eval_every_episodes * config.episode_length * slots
-        run.eval_episodes = args.eval_episodes
+        slots = run.timesteps_per_env_step
 
         def record(num_timesteps: int, result: Any) -> bool:
             summary = result.summary()

@@ -27,7 +27,7 @@ from sb3_uav.vec_env import make_vec_env
 
 def measure(algo: str, timesteps: int, n_envs: int) -> dict[str, float]:
     config = UAVAoIConfig()
-    run = TrainingRun(algo=algo, config=config, n_envs=n_envs, timesteps=timesteps)
+    run = TrainingRun(algo=algo, config=config, n_envs=n_envs)
     model = build_model(run, make_vec_env(run.learner, config, n_envs, seed=0))
     warm_up = int(run.resolved_hyperparams["learning_starts"]) + 50 * model.n_envs
     model.learn(warm_up)

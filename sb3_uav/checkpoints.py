@@ -29,7 +29,7 @@ from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
 from sb3_uav.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.registry import slots_per_env
-from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun
+from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun, upgrade_record
 
 logger = logging.getLogger(__name__)
 
@@ -351,6 +351,11 @@ def check_resume_settings(run: TrainingRun) -> None:
         raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
     # The run id names the run; it is no setting to compare.
     recorded.pop(RUN_ID_KEY, None)
+    try:
+        # A record of the budget in SB3 timesteps, as runs before env steps wrote it.
+        recorded = upgrade_record(recorded)
+    except (TypeError, ValueError):
+        pass  # compared as it is: its differences are listed
     refused, accepted = resume_differences(recorded, run.to_dict())
     if refused:
         allowed = ", ".join(_flag(name) for name in RESUMABLE_SETTINGS)

@@ -12,14 +12,11 @@ import numbers
 from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
-from stable_baselines3.common.noise import (
-    ActionNoise,
-    NormalActionNoise,
-    OrnsteinUhlenbeckActionNoise,
-)
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from torch import nn
 
+from sb3_uav.noise import NOISE_KEYS, NOISES, ActionNoiseSpec
 from sb3_uav.registry import Learner, get_learner
 from sb3_uav.vec_env import CentralizedView
 
@@ -198,27 +195,27 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
 
 
 def _noise_problems(noise: Any) -> list[str]:
-    """What is wrong with an ``action_noise`` mapping (see ``sb3_kwargs``); an SB3
-    ``ActionNoise`` object is taken as it is."""
-    if noise is None or isinstance(noise, ActionNoise):
+    """What is wrong with an ``action_noise`` mapping (:class:`sb3_uav.noise.ActionNoiseSpec`
+    checks its values); an SB3 ``ActionNoise`` object or a spec is taken as it is."""
+    if noise is None or isinstance(noise, ActionNoise | ActionNoiseSpec):
         return []
     if not isinstance(noise, Mapping) or noise.get("type") not in NOISES:
         return [
             f"hyperparameter 'action_noise' must be a mapping with type in {sorted(NOISES)}, "
             f"got {noise!r}"
         ]
-    problems = [
+    unknown = [
         _unknown(f"action_noise.{key}", key, NOISE_KEYS, "action_noise")
         for key in noise
         if key not in NOISE_KEYS
     ]
-    checks = {
-        "sigma": _real(0.0),
-        "decay_episodes": _real(0.0, low_open=True),
-        "initial_scale": _real(0.0),
-        "final_scale": _real(0.0),
-    }
-    return problems + _value_problems(noise, checks, "action_noise.")
+    if unknown:
+        return unknown
+    try:
+        ActionNoiseSpec.from_mapping(dict(noise))
+    except ValueError as error:
+        return [str(error)]
+    return []
 
 
 def _value_problems(
@@ -352,9 +349,3 @@ _POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
 
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-
-
-NOISES = {"normal": NormalActionNoise, "ornstein_uhlenbeck": OrnsteinUhlenbeckActionNoise}
-
-
-NOISE_KEYS = {"type", "sigma", "decay_episodes", "initial_scale", "final_scale"}

@@ -11,23 +11,19 @@ same one ``sb3-uav train`` trains.
 from __future__ import annotations
 
 import copy
-import math
 import numbers
 from typing import Any
 
-import numpy as np
 from stable_baselines3 import TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.noise import (
-    ActionNoise,
-)
+from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
-from sb3_uav.hyperparam_checks import ACTIVATIONS, NOISE_KEYS, NOISES, validate_hyperparams
-from sb3_uav.noise import ScheduledActionNoise
+from sb3_uav.hyperparam_checks import ACTIVATIONS, validate_hyperparams
+from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.registry import (
     Learner,
     default_hyperparams,
@@ -75,8 +71,11 @@ def sb3_kwargs(
     kwargs.pop("imitation", None)
     kwargs.pop("minibatches", None)
     noise = kwargs.pop("action_noise", None)
-    if noise is not None:
-        kwargs["action_noise"] = _action_noise(noise, action_shape, env_copies, episode_length)
+    if isinstance(noise, ActionNoise):
+        kwargs["action_noise"] = noise  # an SB3 noise given from Python, taken as it is
+    elif noise is not None:
+        spec = noise if isinstance(noise, ActionNoiseSpec) else ActionNoiseSpec.from_mapping(noise)
+        kwargs["action_noise"] = spec.build(action_shape, env_copies, episode_length)
     updates = kwargs.pop("updates_per_episode", None)
     if updates is not None:
         clash = sorted({"train_freq", "gradient_steps"} & set(kwargs))
@@ -98,40 +97,6 @@ def sb3_kwargs(
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     return kwargs
-
-
-def _action_noise(
-    noise: Any, action_shape: tuple[int, ...], env_copies: int, episode_length: int
-) -> ActionNoise:
-    """The ActionNoise described by an ``action_noise`` mapping (see ``sb3_kwargs``)."""
-    if not isinstance(noise, dict) or noise.get("type") not in NOISES:
-        raise ValueError(
-            f"action_noise must be a mapping with type in {sorted(NOISES)}, got {noise!r}"
-        )
-    unknown = sorted(set(noise) - NOISE_KEYS)
-    if unknown:
-        raise ValueError(f"action_noise: unknown key(s) {unknown}; known: {sorted(NOISE_KEYS)}")
-    sigma = float(noise.get("sigma", 0.1))
-    if not np.isfinite(sigma) or sigma < 0:
-        raise ValueError(f"action_noise.sigma must be a finite number >= 0, got {sigma}")
-    base = NOISES[noise["type"]](mean=np.zeros(action_shape), sigma=np.full(action_shape, sigma))
-    decay_episodes = noise.get("decay_episodes")
-    if decay_episodes is None:
-        return base
-    if (
-        isinstance(decay_episodes, bool)
-        or not isinstance(decay_episodes, numbers.Real)
-        or decay_episodes <= 0
-    ):
-        raise ValueError(f"action_noise.decay_episodes must be > 0, got {decay_episodes!r}")
-    # One noise call per vector step; each vector step advances every copy by one slot.
-    decay_steps = max(1, math.ceil(float(decay_episodes) * episode_length / env_copies))
-    return ScheduledActionNoise(
-        base,
-        decay_steps,
-        initial_scale=float(noise.get("initial_scale", 1.0)),
-        final_scale=float(noise.get("final_scale", 0.0)),
-    )
 
 
 def make_model(

@@ -5,17 +5,122 @@ over the first 20,000 of 50,000 episodes, then explores no more. SB3's action no
 fixed scale; :class:`ScheduledActionNoise` wraps any of them with such a schedule and is an
 ordinary SB3 ``ActionNoise``: pass it as ``action_noise=`` to TD3/DDPG/MADDPG. It is saved and
 loaded with the model (SB3 pickles ``action_noise``), so a resumed run continues the schedule
-where it stopped.
+where it stopped. :class:`ActionNoiseSpec` is the typed form of the hyperparameters'
+``action_noise`` section, parsed once, that builds the noise for a learner's action shape.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
-from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+)
 
 from sb3_uav.envs.validation import check_positive_int
 
-__all__ = ["ScheduledActionNoise"]
+__all__ = ["NOISES", "NOISE_KEYS", "ActionNoiseSpec", "ScheduledActionNoise"]
+
+NOISES = {"normal": NormalActionNoise, "ornstein_uhlenbeck": OrnsteinUhlenbeckActionNoise}
+"""The ``action_noise.type`` values and the SB3 noise each names."""
+
+NOISE_KEYS = {"type", "sigma", "decay_episodes", "initial_scale", "final_scale"}
+"""The keys of an ``action_noise`` section (the fields of :class:`ActionNoiseSpec`)."""
+
+
+def _check_scale(value: Any, name: str, low_open: bool = False) -> float:
+    """``value`` as a float: a finite real ``>= 0`` (``> 0`` with ``low_open``), not a bool."""
+    what = f"a finite number in {'(' if low_open else '['}0.0, inf)"
+    problem = ValueError(f"hyperparameter 'action_noise.{name}' must be {what}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise problem
+    number = float(value)
+    if not math.isfinite(number) or number < 0 or (low_open and number == 0):
+        raise problem
+    return number
+
+
+@dataclass(frozen=True)
+class ActionNoiseSpec:
+    """The exploration noise of the hyperparameters' ``action_noise`` section, checked on
+    construction (each message names the field and its range).
+
+    :param type: ``normal`` (Gaussian) or ``ornstein_uhlenbeck``.
+    :param sigma: its standard deviation per action entry (>= 0).
+    :param decay_episodes: joint episodes over which its scale moves linearly from
+        ``initial_scale`` to ``final_scale`` (:class:`ScheduledActionNoise`, the authors'
+        schedule); ``None``: a constant scale of 1.
+    :param initial_scale: scale at the start of training (>= 0).
+    :param final_scale: scale after ``decay_episodes`` (>= 0).
+    """
+
+    type: str
+    sigma: float = 0.1
+    decay_episodes: float | None = None
+    initial_scale: float = 1.0
+    final_scale: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.type not in NOISES:
+            raise ValueError(
+                f"action_noise.type must be one of {sorted(NOISES)}, got {self.type!r}"
+            )
+        object.__setattr__(self, "sigma", _check_scale(self.sigma, "sigma"))
+        if self.decay_episodes is not None:
+            decay = _check_scale(self.decay_episodes, "decay_episodes", low_open=True)
+            object.__setattr__(self, "decay_episodes", decay)
+        for name in ("initial_scale", "final_scale"):
+            object.__setattr__(self, name, _check_scale(getattr(self, name), name))
+
+    @classmethod
+    def from_mapping(cls, values: Any) -> ActionNoiseSpec:
+        """The spec of a YAML mapping; ValueError naming an unknown key or a bad value."""
+        if not isinstance(values, dict) or values.get("type") not in NOISES:
+            raise ValueError(
+                f"action_noise must be a mapping with type in {sorted(NOISES)}, got {values!r}"
+            )
+        unknown = sorted(set(values) - NOISE_KEYS)
+        if unknown:
+            raise ValueError(f"action_noise: unknown key(s) {unknown}; known: {sorted(NOISE_KEYS)}")
+        return cls(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The YAML mapping of this spec (``from_mapping`` reads it back to an equal spec)."""
+        values: dict[str, Any] = {"type": self.type, "sigma": self.sigma}
+        if self.decay_episodes is not None:
+            values["decay_episodes"] = self.decay_episodes
+            values["initial_scale"] = self.initial_scale
+            values["final_scale"] = self.final_scale
+        return values
+
+    def build(
+        self, action_shape: tuple[int, ...], env_copies: int = 1, episode_length: int = 25
+    ) -> ActionNoise:
+        """The SB3 noise of one VecEnv slot's action.
+
+        :param action_shape: ``(2,)`` per UAV, ``(N, 2)`` for the centralized view.
+        :param env_copies: env copies stepped in parallel; one noise call per vector step.
+        :param episode_length: slots per episode, to turn ``decay_episodes`` into calls.
+        """
+        base = NOISES[self.type](
+            mean=np.zeros(action_shape), sigma=np.full(action_shape, self.sigma)
+        )
+        if self.decay_episodes is None:
+            return base
+        # One noise call per vector step; each vector step advances every copy by one slot.
+        decay_steps = max(1, math.ceil(self.decay_episodes * episode_length / env_copies))
+        return ScheduledActionNoise(
+            base,
+            decay_steps,
+            initial_scale=self.initial_scale,
+            final_scale=self.final_scale,
+        )
 
 
 class ScheduledActionNoise(ActionNoise):

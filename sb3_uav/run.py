@@ -1,27 +1,38 @@
 """The training run as one object: learner, scenario, hyperparameters, budget, outputs.
 
 :class:`TrainingRun` is built and validated once (from the CLI, a YAML record or Python
-keywords); ``to_dict`` is what ``NAME.yaml`` holds beside the model.
+keywords) and frozen; ``to_dict`` is what ``NAME.yaml`` holds beside the model, and
+``from_dict`` reads it back to an equal run.
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
-from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
+from sb3_uav.envs.validation import check_int, check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.registry import Learner, default_hyperparams, get_learner, merge_hyperparams
+from sb3_uav.noise import ActionNoiseSpec
+from sb3_uav.registry import (
+    Learner,
+    default_hyperparams,
+    get_learner,
+    merge_hyperparams,
+    slots_per_env,
+)
 from sb3_uav.vec_env import check_message_channel
 
 if TYPE_CHECKING:
     from sb3_uav.imitation import ImitationSpec
 
 RESUMABLE_SETTINGS = (
+    "env_steps",
     "timesteps",
     "checkpoint_freq",
     "eval_freq",
@@ -43,22 +54,28 @@ class RunSetupError(ValueError):
     train another run than the recorded one (the message says why and what to do)."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class TrainingRun:
-    """Everything that defines a training run; ``to_dict`` is the YAML written beside it.
+    """Everything that defines a training run, checked once on construction and frozen;
+    ``to_dict`` is the YAML written beside the model and ``from_dict`` reads it back.
+
+    Budgets and frequencies count **env steps**: one step of one env copy, whatever the
+    number of UAVs (12,000 episodes of T = 25 are 300,000 env steps). SB3 counts
+    :attr:`timesteps`, one per VecEnv slot per step (:attr:`timesteps_per_env_step` slots per
+    env step: N for the per-agent views, 1 for the centralized one).
 
     :param algo: learner name (see ``sb3_uav.registry.LEARNERS``).
     :param config: the scenario.
-    :param timesteps: total SB3 timesteps: one per VecEnv slot per step, i.e. agent
-        transitions for the per-agent views and joint transitions for the centralized one.
+    :param env_steps: the training budget in env steps.
     :param seed: training seed, in ``[0, EVAL_SEED_OFFSET)``.
     :param n_envs: env copies (N VecEnv slots each for the per-agent views, 1 centralized).
-    :param hyperparams: changes to the learner's defaults (``--hyperparams file.yaml``).
+    :param hyperparams: changes to the learner's defaults (``--hyperparams file.yaml``); an
+        ``imitation`` or ``action_noise`` section may be given as its typed spec.
     :param out: output path without suffix (``models/NAME``).
     :param tensorboard_log: TensorBoard folder or None.
-    :param checkpoint_freq: timesteps between checkpoints; ``None``: no checkpoints (an
+    :param checkpoint_freq: env steps between checkpoints; ``None``: no checkpoints (an
         interrupted run then cannot resume).
-    :param eval_freq: timesteps between held-out evaluations (<= 0: none).
+    :param eval_freq: env steps between held-out evaluations (0: none).
     :param eval_episodes: held-out layouts per evaluation.
     :param eval_seed: evaluation seed of those evaluations (layouts from
         ``EVAL_SEED_OFFSET + eval_seed``); a study tunes on validation layouts (seed 1) that
@@ -73,51 +90,101 @@ class TrainingRun:
 
     algo: str
     config: UAVAoIConfig = field(default_factory=UAVAoIConfig)
-    timesteps: int = 200_000
+    env_steps: int = 40_000
     seed: int = 0
     n_envs: int = 1
-    hyperparams: dict[str, Any] = field(default_factory=dict)
+    # Runs compare by their resolved hyperparameters, whichever changes gave them.
+    hyperparams: dict[str, Any] = field(default_factory=dict, compare=False)
     out: Path = Path("models/run")
     tensorboard_log: str | None = None
-    checkpoint_freq: int | None = 50_000
-    eval_freq: int = 25_000
+    checkpoint_freq: int | None = 10_000
+    eval_freq: int = 5_000
     eval_episodes: int = 20
     eval_seed: int = 0
     device: str = "cpu"
     message_channel: MessageChannel | None = None
+    learner: Learner = field(init=False, repr=False, compare=False)
+    """The learner ``algo`` names."""
+    resolved_hyperparams: dict[str, Any] = field(init=False, repr=False)
+    """The learner's defaults changed by ``hyperparams``, as YAML data (what is recorded)."""
+    imitation: ImitationSpec | None = field(init=False, repr=False, compare=False)
+    """The warm start's settings, parsed once here: the model build and a resume use this
+    object, never the mapping again."""
+    action_noise: ActionNoiseSpec | None = field(init=False, repr=False, compare=False)
+    """The exploration noise, parsed once here (None for the on-policy learners)."""
 
     def __post_init__(self) -> None:
-        self.learner: Learner = get_learner(self.algo)
+        # Frozen: the checked values are set once here, through object.__setattr__.
+        def settle(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        settle("learner", get_learner(self.algo))
         if self.message_channel is not None and self.message_channel.is_perfect:
-            self.message_channel = None
+            settle("message_channel", None)
         check_message_channel(self.learner, self.message_channel)
         check_training_seed(self.seed)
-        self.eval_seed = check_non_negative_int(self.eval_seed, "eval_seed")
-        self.timesteps = check_positive_int(self.timesteps, "timesteps")
-        self.n_envs = check_positive_int(self.n_envs, "n_envs")
-        self.eval_episodes = check_positive_int(self.eval_episodes, "eval_episodes")
+        settle("seed", int(self.seed))
+        settle("eval_seed", check_non_negative_int(self.eval_seed, "eval_seed"))
+        settle("env_steps", check_positive_int(self.env_steps, "env_steps"))
+        settle("n_envs", check_positive_int(self.n_envs, "n_envs"))
+        settle("eval_episodes", check_positive_int(self.eval_episodes, "eval_episodes"))
+        settle("eval_freq", check_non_negative_int(self.eval_freq, "eval_freq"))
         if self.checkpoint_freq is not None:
-            self.checkpoint_freq = check_positive_int(self.checkpoint_freq, "checkpoint_freq")
+            settle("checkpoint_freq", check_positive_int(self.checkpoint_freq, "checkpoint_freq"))
         # ``out`` is a stem: ``models/ddpg_lam0.5`` keeps its ".5"; only a ".zip" is dropped.
-        self.out = Path(self.out)
-        if self.out.suffix == ".zip":
-            self.out = self.out.with_suffix("")
-        self.resolved_hyperparams = merge_hyperparams(
-            default_hyperparams(self.algo), self.hyperparams
-        )
-        # A typo or a bad value in --hyperparams: one message now, nothing built or written.
-        validate_hyperparams(self.algo, self.resolved_hyperparams, reserved=RESERVED_HYPERPARAMS)
-        imitation = self.resolved_hyperparams.get("imitation")
-        self.imitation: ImitationSpec | None = None
-        """The warm start's settings, parsed once here: the model build and a resume use
-        this object, never the mapping again."""
-        if imitation is not None:
+        out = Path(self.out)
+        settle("out", out.with_suffix("") if out.suffix == ".zip" else out)
+        # A typed section given from Python (an ActionNoiseSpec, an ImitationSpec) is the whole
+        # section, as in make_model: it replaces the default one and is recorded as its data.
+        typed = {
+            key: value.to_dict()
+            for key, value in self.hyperparams.items()
+            if key in ("action_noise", "imitation") and hasattr(value, "to_dict")
+        }
+        changes = {key: value for key, value in self.hyperparams.items() if key not in typed}
+        resolved = {**merge_hyperparams(default_hyperparams(self.algo), changes), **typed}
+        settle("resolved_hyperparams", resolved)
+        # Each section is parsed once, here; one that does not parse is left to the check
+        # below, which names every problem of the hyperparameters at once.
+        specs: dict[str, Any] = {}
+        if resolved.get("action_noise") is not None:
+            with contextlib.suppress(ValueError, TypeError):
+                specs["action_noise"] = ActionNoiseSpec.from_mapping(resolved["action_noise"])
+        if resolved.get("imitation") is not None:
             # Imported here: the spec lives with the code that runs it, which needs torch.
             from sb3_uav.imitation import ImitationSpec
 
-            self.imitation = ImitationSpec.from_mapping(imitation)
+            with contextlib.suppress(ValueError, TypeError):
+                specs["imitation"] = ImitationSpec.from_mapping(resolved["imitation"])
+        # A typo or a bad value in --hyperparams: one message now, nothing built or written.
+        validate_hyperparams(self.algo, {**resolved, **specs}, reserved=RESERVED_HYPERPARAMS)
+        settle("action_noise", specs.get("action_noise"))
+        spec = specs.get("imitation")
+        if spec is not None:
             # Checked against the scenario now, not after the model is built.
-            self.imitation.check_batch(self.config)
+            spec.check_batch(self.config)
+        settle("imitation", spec)
+
+    @property
+    def timesteps_per_env_step(self) -> int:
+        """SB3 timesteps per env step: the learner's VecEnv slots per env copy."""
+        return slots_per_env(self.learner, self.config)
+
+    @property
+    def timesteps(self) -> int:
+        """The budget in SB3 timesteps (what ``model.learn`` is given)."""
+        return self.env_steps * self.timesteps_per_env_step
+
+    @property
+    def model_hyperparams(self) -> dict[str, Any]:
+        """The resolved hyperparameters with the parsed sections as their specs, as the model
+        build takes them (``make_model`` parses none of them again)."""
+        typed: dict[str, Any] = dict(self.resolved_hyperparams)
+        if self.action_noise is not None:
+            typed["action_noise"] = self.action_noise
+        if self.imitation is not None:
+            typed["imitation"] = self.imitation
+        return typed
 
     @property
     def name(self) -> str:
@@ -135,10 +202,17 @@ class TrainingRun:
     def checkpoint_dir(self) -> Path:
         return self.out.parent / f"{self.out.name}_checkpoints"
 
+    def replace(self, **changes: Any) -> TrainingRun:
+        """This run with ``changes`` to its fields, checked again."""
+        return dataclasses.replace(self, **changes)
+
     def to_dict(self) -> dict[str, Any]:
+        """The YAML data of the run (``NAME.yaml``); ``timesteps`` is SB3's count of the budget,
+        written for reference (``from_dict`` reads ``env_steps``)."""
         return {
             "algo": self.algo,
             "seed": self.seed,
+            "env_steps": self.env_steps,
             "timesteps": self.timesteps,
             "n_envs": self.n_envs,
             "device": self.device,
@@ -157,3 +231,84 @@ class TrainingRun:
                 else {}
             ),
         }
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], out: str | Path | None = None) -> TrainingRun:
+        """The run a ``to_dict`` mapping (a ``NAME.yaml``) records, checked like a new one.
+
+        A record written before the budget counted env steps is converted
+        (:func:`upgrade_record`).
+
+        :param values: the recorded mapping.
+        :param out: the run's output stem (a record does not hold it; ``NAME.yaml``'s
+            ``models/NAME`` when read from a file).
+        :raises ValueError: naming the key that is missing, unknown or wrong.
+        """
+        if not isinstance(values, dict) or not isinstance(values.get("algo"), str):
+            raise ValueError("a run record is a mapping with the learner name under 'algo'")
+        # ``timesteps`` is derived; ``run_id`` names the run (sb3_uav.checkpoints).
+        known = set(_RECORD_KEYS) | {"timesteps", "run_id"}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"run record: unknown key(s) {unknown}; known: {sorted(known)}")
+        values = upgrade_record(values)
+        if "env_steps" not in values:
+            raise ValueError("run record: no budget (env_steps)")
+        channel = values.get("message_channel")
+        return cls(
+            algo=values["algo"],
+            config=UAVAoIConfig.from_dict(values.get("scenario") or {}),
+            env_steps=values["env_steps"],
+            seed=values.get("seed", 0),
+            n_envs=values.get("n_envs", 1),
+            hyperparams=values.get("hyperparams") or {},
+            out=Path(out) if out is not None else Path("models/run"),
+            tensorboard_log=values.get("tensorboard_log"),
+            checkpoint_freq=values.get("checkpoint_freq"),
+            eval_freq=values.get("eval_freq", 5_000),
+            eval_episodes=values.get("eval_episodes", 20),
+            eval_seed=values.get("eval_seed", 0),
+            device=values.get("device", "cpu"),
+            message_channel=None if channel is None else MessageChannel.from_dict(channel),
+        )
+
+
+def upgrade_record(values: dict[str, Any]) -> dict[str, Any]:
+    """A run record in today's units: one written before the budget counted env steps
+    (``timesteps`` and the frequencies in SB3 timesteps, no ``env_steps``) gets its budget and
+    frequencies in env steps; any other record is returned as it is.
+
+    :param values: a recorded ``NAME.yaml`` mapping (not changed).
+    :raises ValueError: an old record whose learner, scenario or counts do not parse.
+    """
+    if "env_steps" in values or "timesteps" not in values:
+        return values
+    config = UAVAoIConfig.from_dict(values.get("scenario") or {})
+    per_step = slots_per_env(get_learner(str(values.get("algo"))), config)
+    upgraded = dict(values)
+    upgraded["env_steps"] = check_positive_int(values["timesteps"], "timesteps") // per_step
+    if values.get("checkpoint_freq") is not None:
+        frequency = check_positive_int(values["checkpoint_freq"], "checkpoint_freq")
+        upgraded["checkpoint_freq"] = frequency // per_step
+    if "eval_freq" in values:
+        frequency = check_int(values["eval_freq"], "eval_freq", minimum=-(2**62))
+        upgraded["eval_freq"] = max(frequency, 0) // per_step
+    return upgraded
+
+
+_RECORD_KEYS = (
+    "algo",
+    "seed",
+    "env_steps",
+    "n_envs",
+    "device",
+    "checkpoint_freq",
+    "eval_freq",
+    "eval_episodes",
+    "tensorboard_log",
+    "hyperparams",
+    "scenario",
+    "eval_seed",
+    "message_channel",
+)
+"""The keys of a run record that ``from_dict`` reads."""

@@ -19,7 +19,6 @@ from sb3_uav.cli_args import (
     message_channel_from_args,
     non_negative_int,
     positive_int,
-    timesteps_per_env_step,
 )
 
 
@@ -119,25 +118,24 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     from sb3_uav.callbacks import EvaluationPrinter, TrainingDiverged
     from sb3_uav.files import ResultWriteError
     from sb3_uav.imitation import ImitationDiverged
-    from sb3_uav.registry import load_hyperparams, slots_per_env
+    from sb3_uav.registry import load_hyperparams
     from sb3_uav.run import RunSetupError, TrainingRun
     from sb3_uav.training import TrainingInterrupted, train
 
     config = config_from_args(args, parser)
     try:
-        per_step = timesteps_per_env_step(args.algo, config)
         hyperparams = load_hyperparams(args.hyperparams, args.algo) if args.hyperparams else {}
         run = TrainingRun(
             algo=args.algo,
             config=config,
-            timesteps=args.env_steps * per_step,
+            env_steps=args.env_steps,
             seed=args.seed,
             n_envs=args.n_envs,
             hyperparams=hyperparams,
             out=args.out,
             tensorboard_log=args.tensorboard_log,
-            checkpoint_freq=args.checkpoint_freq * per_step,
-            eval_freq=args.eval_freq * per_step,
+            checkpoint_freq=args.checkpoint_freq,
+            eval_freq=args.eval_freq,
             eval_episodes=args.eval_episodes,
             eval_seed=args.eval_seed,
             device=args.device,
@@ -166,7 +164,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
             resume_without_buffer=args.resume_without_buffer,
             overwrite=args.overwrite,
             trust_model=args.trust_model,
-            on_eval=None if args.quiet else EvaluationPrinter(per_step),
+            on_eval=None if args.quiet else EvaluationPrinter(run.timesteps_per_env_step),
         )
     except RunSetupError as error:
         parser.error(str(error))
@@ -186,7 +184,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     finally:
         training_logger.removeHandler(handler)
         training_logger.setLevel(level)
-    env_steps = model.num_timesteps // slots_per_env(run.learner, run.config)
+    env_steps = model.num_timesteps // run.timesteps_per_env_step
     print(
         f"trained {run.algo} for {env_steps} env steps ({model.num_timesteps} SB3 timesteps): "
         f"{run.model_path}"

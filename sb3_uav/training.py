@@ -50,7 +50,6 @@ from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners import make_model, reads_state
 from sb3_uav.model_files import load_sb3_model
-from sb3_uav.registry import slots_per_env
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
@@ -83,10 +82,8 @@ def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> Ba
         config=run.config,
         n_envs=run.n_envs,
         seed=run.seed,
-        # The spec the run parsed, not its mapping: make_model does not parse it again.
-        hyperparams={**run.resolved_hyperparams, "imitation": run.imitation}
-        if run.imitation is not None
-        else run.resolved_hyperparams,
+        # The specs the run parsed, not their mappings: make_model does not parse them again.
+        hyperparams=run.model_hyperparams,
         tensorboard_log=run.tensorboard_log,
         device=run.device,
         verbose=0,
@@ -212,7 +209,7 @@ def _train_locked(
 ) -> BaseAlgorithm:
     if not resume:
         _clear_for_fresh_run(run, overwrite)
-    per_step = slots_per_env(run.learner, run.config)
+    per_step = run.timesteps_per_env_step
     checkpoints = list_checkpoints(run.checkpoint_dir, run.name, per_step) if resume else []
     if resume:
         finished = finished_timesteps(run.model_path)
@@ -220,8 +217,8 @@ def _train_locked(
             check_resume_settings(run)
         if finished is not None and finished >= run.timesteps:
             logger.warning(
-                f"{run.model_path} is a finished run of {finished} timesteps (timesteps "
-                f"{run.timesteps} asked): nothing to resume, it is left as it is"
+                f"{run.model_path} is a finished run of {finished // per_step} env steps "
+                f"({run.env_steps} asked): nothing to resume, it is left as it is"
             )
             try:
                 return load_sb3_model(
@@ -231,10 +228,10 @@ def _train_locked(
                 raise RunSetupError(str(error)) from None
         if finished is not None and not checkpoints:
             raise RunSetupError(
-                f"{run.model_path} is a finished run of {finished} timesteps and "
-                f"{run.checkpoint_dir} holds no checkpoint to continue it to {run.timesteps} "
-                f"from: resuming would train from scratch and overwrite it. Train to another "
-                f"--out, or delete {run.model_path.name} to train this one again"
+                f"{run.model_path} is a finished run of {finished // per_step} env steps and "
+                f"{run.checkpoint_dir} holds no checkpoint to continue it to {run.env_steps} "
+                "env steps from: resuming would train from scratch and overwrite it. Train to "
+                f"another --out, or delete {run.model_path.name} to train this one again"
             )
         if not checkpoints:
             # An earlier start that left no checkpoint deserves a warning; a fresh run not.
@@ -268,7 +265,6 @@ def _train_locked(
     record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 
-    num_slots = env.num_envs
     stop = StopOnSignal()
     callbacks: list[BaseCallback] = [
         stop,
@@ -285,7 +281,8 @@ def _train_locked(
             )
             cpu_before = found if found is not None else 0.0
         checkpointer = SafeCheckpointCallback(
-            max(run.checkpoint_freq // num_slots, 1),
+            # Env steps to vector steps: each vector step advances every copy by one.
+            max(run.checkpoint_freq // run.n_envs, 1),
             run.checkpoint_dir,
             name_prefix=run.name,
             cpu_seconds_before=cpu_before,
@@ -297,7 +294,7 @@ def _train_locked(
         callbacks.append(
             UAVEvalCallback(
                 run.config,
-                eval_freq=max(run.eval_freq // num_slots, 1),
+                eval_freq=max(run.eval_freq // run.n_envs, 1),
                 n_eval_episodes=run.eval_episodes,
                 eval_seed=run.eval_seed,
                 best_model_path=run.out.parent / f"{run.name}_best.zip",
@@ -308,7 +305,7 @@ def _train_locked(
         # Every run stops at the first non-finite loss or parameter: no diverged model is saved.
         callbacks.append(DivergenceGuard())
     if progress_bar:
-        callbacks.append(EnvStepProgressBar(run.timesteps // per_step, per_step))
+        callbacks.append(EnvStepProgressBar(run.env_steps, per_step))
     callbacks.extend(extra_callbacks or [])
     remaining = run.timesteps - model.num_timesteps
     if remaining > 0:

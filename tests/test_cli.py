@@ -133,12 +133,14 @@ def test_the_console_counts_env_steps_and_sb3_timesteps_stay_inside(tmp_path, ca
     ]  # fmt: skip
     assert cli.main(argv) == 0
     recorded = yaml.safe_load((tmp_path / "run.yaml").read_text())
-    # Every flag counts env steps; the record holds SB3's timesteps (x N per-agent slots).
-    assert (recorded["timesteps"], recorded["eval_freq"], recorded["checkpoint_freq"]) == (
-        60,
-        30,
-        30,
+    # Every flag and the record count env steps; SB3's timesteps (x N per-agent slots) are
+    # recorded beside the budget for reference.
+    assert (recorded["env_steps"], recorded["eval_freq"], recorded["checkpoint_freq"]) == (
+        20,
+        10,
+        10,
     )
+    assert recorded["timesteps"] == 60
     assert "trained ddpg for 20 env steps" in capsys.readouterr().out
     for command in (["train", "--algo", "ddpg", "--out", "m"], ["tune", "--algo", "ddpg"]):
         assert "--timesteps" in usage_error(capsys, [*command, "--timesteps", "100"])

@@ -1032,7 +1032,7 @@ def recorded_model(tmp_path_factory) -> tuple[Path, dict[str, Any]]:
     folder = tmp_path_factory.mktemp("recorded")
     run = TrainingRun(
         algo="ddpg", config=UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5),
-        timesteps=20, n_envs=1, hyperparams={"learning_starts": 10, "batch_size": 8},
+        env_steps=10, n_envs=1, hyperparams={"learning_starts": 10, "batch_size": 8},
         out=folder / "m", tensorboard_log=None, checkpoint_freq=None, eval_freq=0,
     )  # fmt: skip
     train(run, progress_bar=False)

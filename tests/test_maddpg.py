@@ -325,7 +325,7 @@ def test_training_run_writes_uav_and_eval_tensorboard_tags(tmp_path, scalar_tags
     run = TrainingRun(
         algo="maddpg",
         config=SMALL,
-        timesteps=80,
+        env_steps=80,
         n_envs=2,
         hyperparams=FAST,
         out=tmp_path / "models" / "maddpg",

@@ -41,7 +41,7 @@ def make_run(folder: Path, **changes) -> TrainingRun:
     values = {
         "algo": "ddpg",
         "config": SMALL,
-        "timesteps": 20,
+        "env_steps": 10,
         "n_envs": 1,
         "hyperparams": FAST,
         "out": folder / "models" / "honest",
@@ -199,7 +199,7 @@ def test_transfer_never_runs_the_zips(honest, tmp_path):
 
 
 def test_resume_rebuilds_checkpoints_from_the_run_record(tmp_path):
-    run = make_run(tmp_path, timesteps=40, checkpoint_freq=20)
+    run = make_run(tmp_path, env_steps=20, checkpoint_freq=10)
     train(run, progress_bar=False)
     run.model_path.unlink()
     (steps, checkpoint), *newer = list_checkpoints(run.checkpoint_dir, run.name, SMALL.num_uavs)

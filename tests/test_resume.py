@@ -26,8 +26,8 @@ from sb3_uav.training import train
 # No wind: the env's generator then draws layouts only, one per copy and episode.
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5, wind_std_mps=0.0)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
-TIMESTEPS = 240
-"""4 slots (2 copies x 2 UAVs) per step, 20 timesteps per episode: 12 episodes."""
+ENV_STEPS = 120
+"""2 copies of 5 env steps per episode: 12 episodes (240 SB3 timesteps, 4 slots per step)."""
 PER_STEP = 2
 """SB3 timesteps per env step (one slot per UAV): checkpoint names count env steps."""
 
@@ -36,12 +36,12 @@ def make_run(folder, **changes) -> TrainingRun:
     values = {
         "algo": "ddpg",
         "config": SMALL,
-        "timesteps": TIMESTEPS,
+        "env_steps": ENV_STEPS,
         "n_envs": 2,
         "hyperparams": FAST,
         "out": folder / "models" / "run",
         "tensorboard_log": None,
-        "checkpoint_freq": 80,
+        "checkpoint_freq": 40,
         "eval_freq": 0,
         "eval_episodes": 3,
     }
@@ -255,20 +255,33 @@ def test_every_difference_is_listed(copy):
 
 
 def test_settings_safe_on_resume_are_accepted_and_said(copy, caplog):
-    resumed = resume(
-        copy, caplog, timesteps=400, eval_freq=40, eval_episodes=2, checkpoint_freq=120
-    )
+    resumed = resume(copy, caplog, env_steps=200, eval_freq=20, eval_episodes=2, checkpoint_freq=60)
     assert resumed.steps == 196
-    assert "timesteps: recorded 240, given 400" in caplog.text
+    assert "env_steps: recorded 120, given 200" in caplog.text
     assert "eval_episodes: recorded 3, given 2" in caplog.text
-    assert yaml.safe_load((copy / "models" / "run.yaml").read_text())["timesteps"] == 400
+    record = yaml.safe_load((copy / "models" / "run.yaml").read_text())
+    assert (record["env_steps"], record["timesteps"]) == (200, 400)
+
+
+def test_a_record_of_sb3_timesteps_resumes_as_the_same_run(copy, caplog):
+    """A run recorded before budgets counted env steps (timesteps and frequencies in SB3
+    timesteps) resumes with the same settings in env steps: nothing is refused."""
+    path = copy / "models" / "run.yaml"
+    record = yaml.safe_load(path.read_text())
+    old = {key: value for key, value in record.items() if key != "env_steps"}
+    old.update(timesteps=ENV_STEPS * PER_STEP, checkpoint_freq=40 * PER_STEP, eval_freq=0)
+    path.write_text(yaml.safe_dump(old, sort_keys=False))
+    resumed = resume(copy, caplog)
+    assert resumed.steps == 196
+    assert "differ" not in caplog.text and "changed settings" not in caplog.text
+    assert TrainingRun.from_dict(old, out=copy / "models" / "run") == make_run(copy)
 
 
 def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
     hyperparams = copy / "fast.yaml"
     hyperparams.write_text(yaml.safe_dump(FAST))
     args = [
-        "train", "--algo", "ddpg", "--env-steps", str(TIMESTEPS // 3), "--n-envs", "2",
+        "train", "--algo", "ddpg", "--env-steps", str(ENV_STEPS), "--n-envs", "2",
         "--hyperparams", str(hyperparams), "--out", str(copy / "models" / "run"),
         "--eval-freq", "0", "--checkpoint-freq", "40", "--eval-episodes", "3", "--resume",
         "--set", "num_uavs=3", "--set", "num_sensors=3", "--set", "episode_length=5",
@@ -285,14 +298,14 @@ def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
 def test_resume_without_checkpoint_says_so_and_never_overwrites_a_finished_model(tmp_path, caplog):
     caplog.set_level(logging.INFO, logger="sb3_uav.training")
     handler = signal.getsignal(signal.SIGTERM)
-    run = make_run(tmp_path, timesteps=40, checkpoint_freq=None)
+    run = make_run(tmp_path, env_steps=20, checkpoint_freq=None)
     train(run, resume=True, progress_bar=False)
     assert "no checkpoint of run" in caplog.text and "training from scratch" in caplog.text
     # train's SIGTERM handler is gone again.
     assert signal.getsignal(signal.SIGTERM) is handler
     finished = run.model_path.read_bytes()
-    with pytest.raises(RunSetupError, match="is a finished run of 40 timesteps") as error:
-        train(make_run(tmp_path, timesteps=80, checkpoint_freq=None), resume=True)
+    with pytest.raises(RunSetupError, match="is a finished run of 20 env steps") as error:
+        train(make_run(tmp_path, env_steps=40, checkpoint_freq=None), resume=True)
     assert "overwrite" in str(error.value)
     caplog.clear()
     model = train(run, resume=True, progress_bar=False)

@@ -45,7 +45,7 @@ def test_training_logs_its_resolved_configuration(tmp_path):
     run = TrainingRun(
         algo="ddpg",
         config=SMALL,
-        timesteps=20,
+        env_steps=10,
         n_envs=1,
         hyperparams=FAST,
         out=tmp_path / "models" / "run",

@@ -28,13 +28,13 @@ def small_run(tmp_path, algo="ddpg", **changes) -> TrainingRun:
     values = {
         "algo": algo,
         "config": SMALL,
-        "timesteps": 200,
+        "env_steps": 100,
         "n_envs": 2,
         "hyperparams": FAST,
         "out": tmp_path / "models" / "run",
         "tensorboard_log": str(tmp_path / "runs"),
-        "checkpoint_freq": 80,
-        "eval_freq": 80,
+        "checkpoint_freq": 40,
+        "eval_freq": 40,
         "eval_episodes": 3,
     }
     values.update(changes)
@@ -56,8 +56,8 @@ def interrupt_at(steps: int):
 
 
 # Each training test runs on the budget it was written for (slow) and, in the default suite,
-# on a smoke budget: the same code path and assertions, a few dozen timesteps.
-SMOKE = {"timesteps": 64, "checkpoint_freq": 32, "eval_freq": 32, "eval_episodes": 1}
+# on a smoke budget: the same code path and assertions, a few dozen env steps.
+SMOKE = {"env_steps": 32, "checkpoint_freq": 16, "eval_freq": 16, "eval_episodes": 1}
 
 
 @pytest.mark.parametrize(
@@ -81,18 +81,20 @@ def test_train_writes_model_config_checkpoints_and_tensorboard(tmp_path, algo, b
 
 
 @pytest.mark.parametrize(
-    ("timesteps", "interrupt", "checkpoint_freq"),
+    ("env_steps", "interrupt", "checkpoint_freq"),
     [
-        pytest.param(240, 120, 80, marks=pytest.mark.slow, id="full"),
-        pytest.param(64, 40, 16, id="smoke"),
+        pytest.param(120, 120, 40, marks=pytest.mark.slow, id="full"),
+        pytest.param(32, 40, 8, id="smoke"),
     ],
 )
 def test_interrupted_run_resumes_without_losing_anything(
-    tmp_path, timesteps, interrupt, checkpoint_freq
+    tmp_path, env_steps, interrupt, checkpoint_freq
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    run = small_run(tmp_path, timesteps=timesteps, checkpoint_freq=checkpoint_freq)
+    run = small_run(tmp_path, env_steps=env_steps, checkpoint_freq=checkpoint_freq)
+    timesteps = env_steps * SMALL.num_uavs
+    assert run.timesteps == timesteps
     with pytest.raises(KeyboardInterrupt):
         train(run, progress_bar=False, extra_callbacks=[interrupt_at(interrupt)])
     model_path, buffer_path = latest_checkpoint(run.checkpoint_dir, run.name, SMALL.num_uavs)
@@ -120,12 +122,12 @@ def test_interrupted_run_resumes_without_losing_anything(
 
 
 @pytest.mark.parametrize(
-    "timesteps",
-    [pytest.param(200, marks=pytest.mark.slow, id="full"), pytest.param(64, id="smoke")],
+    "env_steps",
+    [pytest.param(100, marks=pytest.mark.slow, id="full"), pytest.param(32, id="smoke")],
 )
-def test_same_seed_same_parameters(tmp_path, timesteps):
-    first = train(small_run(tmp_path / "a", timesteps=timesteps, eval_freq=0), progress_bar=False)
-    second = train(small_run(tmp_path / "b", timesteps=timesteps, eval_freq=0), progress_bar=False)
+def test_same_seed_same_parameters(tmp_path, env_steps):
+    first = train(small_run(tmp_path / "a", env_steps=env_steps, eval_freq=0), progress_bar=False)
+    second = train(small_run(tmp_path / "b", env_steps=env_steps, eval_freq=0), progress_bar=False)
     for a, b in zip(first.policy.parameters(), second.policy.parameters(), strict=True):
         np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
 
@@ -275,11 +277,11 @@ def test_a_fresh_run_never_replaces_another_run_unless_told(tmp_path):
 
 
 def test_a_resume_uses_only_its_own_runs_checkpoints(tmp_path, caplog):
-    first = small_run(tmp_path, seed=1, checkpoint_freq=40)
+    first = small_run(tmp_path, seed=1, checkpoint_freq=20)
     train(first, progress_bar=False)
     leftovers = sorted(first.checkpoint_dir.iterdir())
     saved = {path.name: path.read_bytes() for path in leftovers}
-    second = small_run(tmp_path, seed=1, checkpoint_freq=40, timesteps=first.timesteps * 2)
+    second = small_run(tmp_path, seed=1, checkpoint_freq=20, env_steps=first.env_steps * 2)
     with pytest.raises(KeyboardInterrupt):
         train(second, progress_bar=False, overwrite=True, extra_callbacks=[interrupt_at(20)])
     # Put the first run's checkpoints back beside the second's record: a resume skips them.
@@ -364,7 +366,7 @@ def test_a_resumed_warm_started_run_keeps_the_cloning_term():
     }  # fmt: skip
     with tempfile.TemporaryDirectory() as folder:
         run = small_run(
-            Path(folder), hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=40
+            Path(folder), hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=20
         )
         with pytest.raises(KeyboardInterrupt):
             train(run, progress_bar=False, extra_callbacks=[interrupt_at(60)])
@@ -381,14 +383,109 @@ def test_a_resumed_warm_started_run_keeps_the_cloning_term():
         )
 
 
+def test_a_run_is_frozen_and_its_record_reads_back_to_the_same_run(tmp_path):
+    import dataclasses
+
+    from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+
+    run = small_run(
+        tmp_path,
+        algo="cadtc",
+        seed=3,
+        eval_seed=1,
+        message_channel=MessageChannel(loss=0.25),
+        hyperparams={**FAST, "action_noise": {"type": "normal", "sigma": 0.2}},
+    )
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        run.env_steps = 5  # type: ignore[misc]
+    record = yaml.safe_load(yaml.safe_dump(run.to_dict(), sort_keys=False))
+    again = TrainingRun.from_dict(record, out=run.out)
+    assert again == run and again.to_dict() == run.to_dict()
+    # Another value of any recorded setting is another run.
+    assert TrainingRun.from_dict({**record, "seed": 4}, out=run.out) != run
+    assert run.replace(env_steps=7).timesteps == 7 * SMALL.num_uavs
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainingRun.from_dict({**record, "timestep": 5})
+    with pytest.raises(ValueError, match="env_steps must be an integer >= 1"):
+        run.replace(env_steps=np.float64(3.0))
+
+
+def test_the_noise_and_imitation_sections_are_parsed_once_per_run(tmp_path, monkeypatch):
+    from sb3_uav.imitation import ImitationSpec
+    from sb3_uav.noise import ActionNoiseSpec, ScheduledActionNoise
+
+    calls = {"noise": 0, "imitation": 0}
+    noise_parse = ActionNoiseSpec.from_mapping.__func__
+    imitation_parse = ImitationSpec.from_mapping.__func__
+
+    def count_noise(cls, values):
+        calls["noise"] += 1
+        return noise_parse(cls, values)
+
+    def count_imitation(cls, values):
+        calls["imitation"] += 1
+        return imitation_parse(cls, values)
+
+    monkeypatch.setattr(ActionNoiseSpec, "from_mapping", classmethod(count_noise))
+    monkeypatch.setattr(ImitationSpec, "from_mapping", classmethod(count_imitation))
+    imitation = {"teacher": "greedy", "episodes": 2, "gradient_steps": 2, "batch_size": 8}
+    noise = {"type": "normal", "sigma": 0.2, "decay_episodes": 4, "final_scale": 0.5}
+    run = small_run(
+        tmp_path,
+        hyperparams={**FAST, "imitation": imitation, "action_noise": noise},
+        env_steps=20,
+        eval_freq=0,
+        checkpoint_freq=None,
+    )
+    assert run.action_noise == ActionNoiseSpec(**noise)
+    parsed = dict(calls)
+    model = train(run, progress_bar=False)
+    # The model build took the run's specs: no section was parsed again below the run.
+    assert calls == parsed == {"noise": 1, "imitation": 1}
+    schedule = model.action_noise.noises[0]
+    assert isinstance(schedule, ScheduledActionNoise)
+    # 4 joint episodes of 5 steps over 2 copies: 10 vector steps, down to a scale of 0.5.
+    assert (schedule.decay_steps, schedule.final_scale) == (10, 0.5)
+
+
+def test_specs_given_from_python_are_recorded_as_their_data(tmp_path):
+    from sb3_uav.imitation import ImitationSpec
+    from sb3_uav.noise import ActionNoiseSpec
+
+    spec = ActionNoiseSpec("ornstein_uhlenbeck", sigma=0.05)
+    imitation = ImitationSpec(teacher="greedy", episodes=2, batch_size=8)
+    run = small_run(tmp_path, hyperparams={**FAST, "action_noise": spec, "imitation": imitation})
+    record = run.to_dict()["hyperparams"]
+    assert record["action_noise"] == {"type": "ornstein_uhlenbeck", "sigma": 0.05}
+    assert record["imitation"] == imitation.to_dict()
+    assert (run.action_noise, run.imitation) == (spec, imitation)
+    assert yaml.safe_load(yaml.safe_dump(run.to_dict())) == run.to_dict()
+
+
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        ({"type": "uniform"}, "type in"),
+        ({"type": "normal", "sigma": -0.1}, r"'action_noise.sigma' must be a finite number"),
+        ({"type": "normal", "decay_episodes": 0}, r"decay_episodes' must be a finite number in \("),
+        ({"type": "normal", "final_scale": float("nan")}, "final_scale"),
+        ({"type": "normal", "sigma": True}, "sigma"),
+        ({"type": "normal", "sigmas": 0.1}, "did you mean 'sigma'"),
+    ],
+)
+def test_a_bad_noise_section_is_refused_by_the_run_naming_the_field(tmp_path, section, message):
+    with pytest.raises(ValueError, match=message):
+        small_run(tmp_path, hyperparams={**FAST, "action_noise": section})
+
+
 def test_the_run_record_holds_exactly_its_settings(tmp_path):
     """Keys added to or removed from the record show here: a resume compares every one."""
     run = small_run(tmp_path)
     train(run, progress_bar=False)
     record = yaml.safe_load(run.config_path.read_text())
     assert set(record) == {
-        "algo", "seed", "timesteps", "n_envs", "device", "checkpoint_freq", "eval_freq",
-        "eval_episodes", "tensorboard_log", "hyperparams", "scenario", "run_id",
+        "algo", "seed", "env_steps", "timesteps", "n_envs", "device", "checkpoint_freq",
+        "eval_freq", "eval_episodes", "tensorboard_log", "hyperparams", "scenario", "run_id",
     }  # fmt: skip
     assert set(small_run(tmp_path, eval_seed=1).to_dict()) - set(record) == {"eval_seed"}
 
@@ -422,7 +519,7 @@ def test_a_warm_started_run_parses_its_imitation_section_once(tmp_path, monkeypa
         "from_mapping",
         classmethod(lambda cls, values: parses.append(values) or original(cls, values)),
     )
-    run = small_run(tmp_path, hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=40)
+    run = small_run(tmp_path, hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=20)
     assert run.imitation == ImitationSpec(**imitation)
     at_construction = len(parses)
     with pytest.raises(KeyboardInterrupt):

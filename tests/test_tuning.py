@@ -37,7 +37,14 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from sb3_uav import cli
 from sb3_uav.callbacks import DivergenceGuard, TrainingDiverged
 from sb3_uav.learners import make_model, sb3_kwargs
-from sb3_uav.registry import LEARNERS, default_hyperparams, load_hyperparams, merge_hyperparams
+from sb3_uav.registry import (
+    LEARNERS,
+    default_hyperparams,
+    get_learner,
+    load_hyperparams,
+    merge_hyperparams,
+    slots_per_env,
+)
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import train
 
@@ -254,7 +261,7 @@ def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo, budge
     run = TrainingRun(
         algo=algo,
         config=SMALL,
-        timesteps=train_timesteps,
+        env_steps=train_timesteps // slots_per_env(get_learner(algo), SMALL),
         n_envs=2,
         hyperparams=exported,
         out=tmp_path / "models" / "best",

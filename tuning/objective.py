@@ -226,11 +226,13 @@ class Objective:
         folder: Path,
     ) -> dict[str, dict[str, float]]:
         setup = self.setup
-        slots = setup.n_envs * slots_per_env(setup.learner, config)
+        # The study records SB3 timesteps (as studies always have); the run counts env steps.
+        per_step = slots_per_env(setup.learner, config)
+        env_steps = setup.timesteps // per_step
         run = TrainingRun(
             algo=setup.algo,
             config=config,
-            timesteps=setup.timesteps,
+            env_steps=env_steps,
             seed=seed,
             n_envs=setup.n_envs,
             hyperparams=hyperparams,
@@ -238,8 +240,8 @@ class Objective:
             tensorboard_log=str(folder),
             # Trials are not resumed: keep checkpoints (and their replay buffers) off disk by
             # putting the first one past the budget (SB3 may overshoot it by one vector step).
-            checkpoint_freq=setup.timesteps + 2 * slots,
-            eval_freq=setup.eval_freq,
+            checkpoint_freq=env_steps + 2 * setup.n_envs,
+            eval_freq=setup.eval_freq // per_step,
             eval_episodes=setup.eval_episodes,
             eval_seed=setup.eval_seed,
             device=setup.device,

@@ -103,19 +103,18 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     cpu_before = 0.0
     policy: PredictsActions | SeesState
     if job.kind == "learner":
-        timesteps = preset.env_steps * per_step
-        checkpoint_every = preset.checkpoint_every_env_steps * per_step
+        checkpoint_every = preset.checkpoint_every_env_steps
         run = TrainingRun(
             algo=job.method,
             config=config,
-            timesteps=timesteps,
+            env_steps=preset.env_steps,
             seed=job.seed,
             n_envs=preset.n_envs,
             hyperparams=preset.learner_hyperparams(job.method),
             out=runs / "models" / job.name,
             tensorboard_log=str(out / "tensorboard") if preset.tensorboard else None,
-            checkpoint_freq=checkpoint_every if checkpoint_every > 0 else timesteps + 1,
-            eval_freq=preset.curve_every_env_steps * per_step,
+            checkpoint_freq=checkpoint_every if checkpoint_every > 0 else preset.env_steps + 1,
+            eval_freq=preset.curve_every_env_steps,
             eval_episodes=preset.curve_episodes,
             device=device,
         )
@@ -149,7 +148,6 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
     else:
-        timesteps = 0
         policy = make_heuristic(job.method, config, seed=job.seed)
         model_file = None
     train_seconds = time.perf_counter() - start
@@ -166,7 +164,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         "name": job.name,
         "settings": preset.settings(job),
         "env_steps": preset.env_steps if job.kind == "learner" else 0,
-        "timesteps": timesteps,
+        "timesteps": preset.env_steps * per_step if job.kind == "learner" else 0,
         "timesteps_per_env_step": per_step,
         "train_seconds": train_seconds,
         "train_cpu_seconds": train_cpu_seconds,
