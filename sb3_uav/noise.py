@@ -35,7 +35,8 @@ NOISE_KEYS = {"type", "sigma", "decay_episodes", "initial_scale", "final_scale"}
 
 
 def _check_scale(value: Any, name: str, low_open: bool = False) -> float:
-    """``value`` as a float: a finite real ``>= 0`` (``> 0`` with ``low_open``), not a bool."""
+    """``value`` checked to be a finite real ``>= 0`` (``> 0`` with ``low_open``), not a bool;
+    returned as given (an ``8000`` stays an int in the record)."""
     what = f"a finite number in {'(' if low_open else '['}0.0, inf)"
     problem = ValueError(f"hyperparameter 'action_noise.{name}' must be {what}, got {value!r}")
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -43,7 +44,8 @@ def _check_scale(value: Any, name: str, low_open: bool = False) -> float:
     number = float(value)
     if not math.isfinite(number) or number < 0 or (low_open and number == 0):
         raise problem
-    return number
+    # Keep an integer an integer: the record shows what was given.
+    return int(value) if isinstance(value, numbers.Integral) else number
 
 
 @dataclass(frozen=True)
@@ -109,17 +111,17 @@ class ActionNoiseSpec:
         :param episode_length: slots per episode, to turn ``decay_episodes`` into calls.
         """
         base = NOISES[self.type](
-            mean=np.zeros(action_shape), sigma=np.full(action_shape, self.sigma)
+            mean=np.zeros(action_shape), sigma=np.full(action_shape, float(self.sigma))
         )
         if self.decay_episodes is None:
             return base
         # One noise call per vector step; each vector step advances every copy by one slot.
-        decay_steps = max(1, math.ceil(self.decay_episodes * episode_length / env_copies))
+        decay_steps = max(1, math.ceil(float(self.decay_episodes) * episode_length / env_copies))
         return ScheduledActionNoise(
             base,
             decay_steps,
-            initial_scale=self.initial_scale,
-            final_scale=self.final_scale,
+            initial_scale=float(self.initial_scale),
+            final_scale=float(self.final_scale),
         )
 
 

@@ -46,7 +46,8 @@ from sb3_uav.model_files import load_model
 from sb3_uav.scenarios import load_scenario
 
 LAYOUT_SETS = {"test": 0, "validation": 1}
-"""Evaluation seed of each layout set."""
+"""Evaluation seed of each layout set (``--layouts`` adds others, e.g. ``fresh=2``: layouts
+that no result and no model choice has used)."""
 
 METRICS = ("episode_return", "mean_aoi", "mean_energy")
 
@@ -86,8 +87,20 @@ def main() -> None:
     parser.add_argument(
         "--heuristics", nargs="*", default=["auction"], help="references (default: auction)"
     )
+    parser.add_argument(
+        "--layouts",
+        nargs="*",
+        default=[],
+        metavar="NAME=SEED",
+        help="more layout sets by evaluation seed, e.g. fresh=2 (test=0 and validation=1 always)",
+    )
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
+    for item in args.layouts:
+        name, _, seed = item.partition("=")
+        if not name or not seed.isdigit():
+            parser.error(f"--layouts takes NAME=SEED (a whole number), got {item!r}")
+        LAYOUT_SETS[name] = int(seed)
     sets = {name: [name] for name in args.heuristics}
     for item in args.set:
         name, _, paths = item.partition("=")
