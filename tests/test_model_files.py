@@ -217,3 +217,24 @@ def test_resume_rebuilds_checkpoints_from_the_run_record(tmp_path):
     with pytest.raises(RunSetupError, match="--trust-model"):
         train(run, resume=True, progress_bar=False)
     assert not marker.exists()
+
+
+def test_every_shipped_run_record_reads_back_as_a_run():
+    """The records beside the shipped models (in SB3 timesteps, written before budgets counted
+    env steps) read as TrainingRuns with their budget in env steps and the same hyperparameters:
+    they can be resumed or retrained as they are."""
+    import yaml as yaml_module
+
+    from sb3_uav.registry import slots_per_env
+
+    root = Path(__file__).resolve().parents[1] / "docs" / "benchmark-data"
+    records = [path.with_suffix(".yaml") for path in sorted(root.rglob("*.zip"))]
+    assert len(records) >= 12
+    for path in records:
+        values = yaml_module.safe_load(path.read_text())
+        run = TrainingRun.from_dict(values, out=path.with_suffix(""))
+        if "env_steps" not in values:
+            assert run.env_steps * slots_per_env(run.learner, run.config) == values["timesteps"]
+        assert run.to_dict()["hyperparams"] == values["hyperparams"], path
+        # Scenario fields added since take their defaults, as when the model is loaded.
+        assert run.config == UAVAoIConfig.from_dict(values["scenario"]), path
