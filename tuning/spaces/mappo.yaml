@@ -31,3 +31,13 @@ net_arch:
     small: {pi: [64, 64], vf: [64, 64]}
     medium: {pi: [128, 128], vf: [128, 128]}
     large: {pi: [256, 256], vf: [256, 256]}
+# Mini-batches per rollout (ours: batch_size = the rollout / minibatches): with one, a 2,000-
+# episode trial makes only about 300 gradient steps.
+minibatches:
+  categorical: [1, 2, 4, 8]
+  to: minibatches
+# The Gaussian policy's initial log standard deviation (SB3's default 0: std 1, which the
+# action bounds clip for most exploratory actions).
+log_std_init:
+  float: {low: -2.0, high: 0.0}
+  to: policy_kwargs.log_std_init

@@ -8,3 +8,5 @@ n_epochs: 10
 clip_range: 0.2
 ent_coef: 0.01
 net_arch: small
+minibatches: 1
+log_std_init: 0.0

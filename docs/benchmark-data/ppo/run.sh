@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # IPPO and MAPPO (docs/results.md, "IPPO and MAPPO"), from the repository root. Stages:
-#   study   a short Optuna study per learner: 12 trials of 2,000 episodes (50,000 env steps of
-#           32 copies), lambda 0.5, difference reward, TPE with median pruning on 50 validation
+#   study   a short Optuna study per learner: TRIALS (default 12) trials of 2,000 episodes
+#           (50,000 env steps of 32 copies), lambda 0.5, difference reward, TPE with median pruning on 50 validation
 #           layouts (evaluation seed 1), the defaults enqueued as trial 0; one worker each,
 #           both learners at once;
 #   train   the defaults and the study's best trial at 12,000 episodes (300,000 env steps),
@@ -16,11 +16,14 @@ mkdir -p "$out"
 storage="journal:///$(cd "$out" && pwd)/studies.log"
 export OMP_NUM_THREADS=1
 algos=${ALGOS:-ippo mappo}
+# The studies' name: "tuned" searched the space without minibatches and log_std_init (its 30
+# trials are in docs/benchmark-data/ppo/), "tuned2" the shipped space with them.
+study_name=${STUDY:-tuned2}
 common=(--aoi-weight 0.5 --set reward_mode=difference --n-envs 32)
 
 study() {
     for algo in $algos; do
-        sb3-uav tune --algo "$algo" --study-name "$algo-tuned" --storage "$storage" \
+        sb3-uav tune --algo "$algo" --study-name "$algo-$study_name" --storage "$storage" \
             --log-dir "$out" --n-trials "${TRIALS:-12}" --env-steps 50000 "${common[@]}" \
             --eval-freq 6250 --eval-episodes 50 --eval-seed 1 --sampler tpe --pruner median \
             --pruner-startup-trials 4 --pruner-warmup-steps 12500 --torch-threads 1 \
