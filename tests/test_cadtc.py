@@ -336,3 +336,18 @@ def test_train_builds_cadtc_for_another_neighbour_count(tmp_path):
         "--out", str(tmp_path / "m"),
     ]  # fmt: skip
     assert cli.main(argv) == 0
+
+
+def test_the_skip_connection_passes_the_own_messages_gradient_to_the_encoder():
+    """The skip part of the features is the own message with its gradient: the encoder
+    learns through it as through the GRU (values alone cannot show a detach)."""
+    space, batch, layout = joint_space_and_batch()
+    extractor = CADTCExtractor(space)
+    extractor(batch)[:, 128:].sum().backward()
+    through_skip = [p.grad.clone() for p in extractor.encoder.parameters()]
+    extractor.zero_grad()
+    own = batch[:, layout.own_slice]
+    extractor.encoder(own).sum().backward()
+    for skip, direct in zip(through_skip, extractor.encoder.parameters(), strict=True):
+        th.testing.assert_close(skip, direct.grad)
+    assert any(grad.abs().sum() > 0 for grad in through_skip)

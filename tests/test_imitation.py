@@ -204,3 +204,50 @@ def test_the_kept_cloning_term_is_td3_bc_s():
 def test_a_teacher_that_reads_another_view_cannot_stay_in_the_objective():
     with pytest.raises(ValueError, match="reads the student's own observations"):
         make_model("cadtc", n_envs=1, imitation={**SMALL, "teacher": "auction", "bc_alpha": 2.5})
+
+
+def test_the_cloning_terms_scale_is_a_constant_of_the_actor_gradient():
+    """TD3+BC's lambda = alpha / mean|Q| is a constant of each update: the gradient w.r.t.
+    the actions is that of Q - mean|Q| / alpha * ||a - teacher||^2 with mean|Q| held fixed
+    (values under no_grad cannot show whether it is detached)."""
+    config = UAVAoIConfig()
+    alpha = 2.0
+    model = make_model(
+        "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "bc_alpha": alpha}
+    )
+    observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
+    obs = th.as_tensor(observations[:32])
+    teacher = th.as_tensor(JointAuctionPolicy(config).predict(observations[:32])[0])
+    actions = th.zeros_like(teacher).uniform_(-1.0, 1.0, generator=th.Generator().manual_seed(0))
+    moved = actions.clone().requires_grad_(True)
+    model.critic.q1_forward(obs, moved).mean().backward()
+    fixed = actions.clone().requires_grad_(True)
+    q_value = model.critic.td_q1_forward(obs, fixed)
+    scale = float(q_value.detach().abs().mean()) / alpha
+    (q_value - scale * ((fixed - teacher) ** 2).sum(dim=-1, keepdim=True)).mean().backward()
+    np.testing.assert_allclose(moved.grad, fixed.grad, rtol=1e-5, atol=1e-8)
+
+
+def test_the_critic_warmup_counts_every_uavs_slots():
+    """SB3 counts one timestep per UAV-slot, so a warm-up of one episode is T * N timesteps:
+    the actor objective is 0 up to the last of them and the TD one from then on."""
+    config = UAVAoIConfig()
+    model = make_model(
+        "cadtc",
+        config=config,
+        n_envs=1,
+        seed=0,
+        imitation={**SMALL, "critic_warmup_episodes": 1},
+    )
+    observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
+    obs = th.as_tensor(observations[:8])
+    actions = th.zeros(8, 2)
+    warmup = config.episode_length * config.num_uavs
+    with th.no_grad():
+        assert model.critic.td_q1_forward(obs, actions).abs().min() > 0
+        model.num_timesteps = warmup - 1
+        assert th.equal(model.critic.q1_forward(obs, actions), th.zeros(8, 1))
+        model.num_timesteps = warmup
+        np.testing.assert_array_equal(
+            model.critic.q1_forward(obs, actions), model.critic.td_q1_forward(obs, actions)
+        )

@@ -366,3 +366,29 @@ def test_cli_trains_and_evaluates_matd3(tmp_path, capsys):
     assert cli.main(evaluate) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["algo"] == "matd3" and result["n_episodes"] == 3
+
+
+def test_the_actor_update_is_the_gradient_of_its_own_q_value():
+    """MADDPG's actor loss -mean Q_n(x, a_1..mu_n(o_n)..a_N) reaches the actor through its own
+    action in the critic: the gradient train() applies is the one of that loss taken by
+    hand on the same batch, before the update (a detached action would leave it none)."""
+    import copy
+
+    model = small_model(MADDPG, pre_tanh_penalty=0.0)
+    model.learn(FAST["learning_starts"] + 1)
+    batch = model.replay_buffer.sample(16)
+    model.replay_buffer.sample = lambda *args, **kwargs: batch
+    actor = copy.deepcopy(model.actor)
+    model.train(gradient_steps=1, batch_size=16)
+    # The critic's step came first: the actor loss used the critic as it is now.
+    (own_q_values,) = model.critic.agent_q_values(
+        batch.observations,
+        batch.actions,
+        own_actions=th.tanh(actor.pre_activation(batch.observations)),
+        first_only=True,
+    )
+    expected = th.autograd.grad(-own_q_values.mean(), list(actor.parameters()))
+    for parameter, gradient in zip(model.actor.parameters(), expected, strict=True):
+        assert parameter.grad is not None
+        th.testing.assert_close(parameter.grad, gradient)
+    assert any(gradient.abs().sum() > 0 for gradient in expected)
