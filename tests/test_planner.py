@@ -307,3 +307,57 @@ def test_cli_labels_the_oracle_and_shows_the_bound(capsys):
     assert data["lower_bound"]["mean_aoi"] == bound.mean_aoi
     assert data["lower_bound"]["episode_return"] == bound.episode_return
     assert data["summary"]["mean_aoi"]["mean"] >= bound.mean_aoi
+
+
+def test_the_last_slots_targets_start_the_next_plan():
+    """The warm start is used, not only harmless: the plan of slot t + 1 starts from slot t's
+    targets (a UAV whose SN just completed, or that hovered, starts free), and the first slot
+    after a reset starts from the auction again."""
+    planner = PlannerPolicy(SMALL)
+    starts = []
+    plan = planner.plan
+
+    def spy(*args):
+        starts.append(None if args[5] is None else args[5].copy())
+        return plan(*args)
+
+    planner.plan = spy
+    core = UAVAoIBatch(SMALL, num_envs=3)
+    core.reset(seed=0)
+    chosen, aoi = [], []
+    for _ in range(4):
+        actions = planner.act_on_state(core)
+        chosen.append(planner._last[1].copy())
+        core.step(actions)
+        aoi.append(core.aoi_slots.copy())
+    assert starts[0] is None
+    rows = np.arange(3)[:, None]
+    for targets, after, start in zip(chosen[:-1], aoi[:-1], starts[1:], strict=True):
+        assert start is not None
+        # An SN target is kept unless its upload completed (AoI 1); hovering starts free.
+        completed = (targets >= 0) & (after[rows, np.maximum(targets, 0)] == 1)
+        expected = np.where(completed | (targets == HOVER), -1, targets)
+        np.testing.assert_array_equal(start, expected)
+    assert any((start >= 0).any() for start in starts[1:])
+    core.reset(seed=1)
+    planner.act_on_state(core)
+    assert starts[-1] is None
+
+
+@pytest.mark.parametrize("sweeps", [1, 3])
+def test_each_sweep_tries_every_uavs_candidates_once(sweeps):
+    """``sweeps`` rounds of one batched rollout per UAV: N * sweeps rollouts a slot."""
+    planner = PlannerPolicy(SMALL, sweeps=sweeps)
+    rollout = planner.rollout
+    calls = []
+
+    def spy(*args):
+        calls.append(args[4].shape)
+        return rollout(*args)
+
+    planner.rollout = spy
+    core = UAVAoIBatch(SMALL, num_envs=2)
+    core.reset(seed=0)
+    planner.act_on_state(core)
+    # Each rollout holds every candidate (K SNs and hover) of both layouts.
+    assert calls == [(2 * (SMALL.num_sensors + 1), SMALL.num_uavs)] * (SMALL.num_uavs * sweeps)
