@@ -270,3 +270,19 @@ def test_cli_train_with_loss_then_evaluate(capsys, tmp_path):
     data = run_json(capsys, "--model", f"{out}.zip", "--message-delay", "1")
     assert "trained with message loss 0.3, delay 0 slots, noise std 0" in data["notes"]
     assert data["message_channel"]["delay_slots"] == 1
+
+
+def test_the_channels_stream_is_not_the_layouts_stream():
+    """The link and the env's layouts both start from the env's seed; the link's spawn key
+    keeps its drops and noise independent of the layouts (the same stream would make a
+    layout's draws decide which messages are lost)."""
+    from gymnasium.utils import seeding
+
+    for seed in (0, 7):
+        drops = link(MessageChannel(loss=0.5), seed=seed).np_random.random(8)
+        layouts, _ = seeding.np_random(seed)
+        assert not np.allclose(drops, layouts.random(8))
+        # The same seed still gives the same stream.
+        np.testing.assert_array_equal(
+            link(MessageChannel(loss=0.5), seed=seed).np_random.random(8), drops
+        )

@@ -7,7 +7,7 @@ import pytest
 from stable_baselines3.common.noise import NormalActionNoise, VectorizedActionNoise
 
 from sb3_uav.learners import sb3_kwargs
-from sb3_uav.noise import ScheduledActionNoise
+from sb3_uav.noise import NOISE_KEYS, ActionNoiseSpec, ScheduledActionNoise
 from sb3_uav.registry import default_hyperparams, merge_hyperparams
 
 
@@ -84,3 +84,39 @@ def test_an_explicit_ratio_replaces_the_default_regime():
     assert sb3_kwargs(literal)["gradient_steps"] == -1
     back = merge_hyperparams(literal, {"updates_per_episode": 2})
     assert "train_freq" not in back and "gradient_steps" not in back
+
+
+def test_the_spec_builds_its_schedule_with_every_field():
+    """Each field reaches the noise: a non-default initial scale (not SB3's 1.0) included."""
+    spec = ActionNoiseSpec(
+        "normal", sigma=0.3, decay_episodes=4, initial_scale=0.5, final_scale=0.1
+    )
+    # 4 joint episodes of 5 slots over 2 copies stepped together: 10 vector steps.
+    noise = spec.build((3, 2), env_copies=2, episode_length=5)
+    assert isinstance(noise, ScheduledActionNoise) and noise.decay_steps == 10
+    scales = []
+    for _ in range(12):
+        scales.append(noise.scale)
+        assert noise().shape == (3, 2)
+    # 0.5 at the start, halfway (5 calls) 0.3, after the 10 calls 0.1, and then it stays.
+    np.testing.assert_allclose([scales[0], scales[5], scales[10]], [0.5, 0.3, 0.1])
+    assert scales[-1] == pytest.approx(0.1)
+    np.testing.assert_allclose(noise.base_noise._sigma, np.full((3, 2), 0.3))
+    # Without a decay the noise is the plain SB3 one, at sigma.
+    assert isinstance(ActionNoiseSpec("normal", sigma=0.3).build((2,)), NormalActionNoise)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        ActionNoiseSpec("normal", sigma=0.2),
+        ActionNoiseSpec("ornstein_uhlenbeck", sigma=0.05, decay_episodes=7.5),
+        ActionNoiseSpec("normal", decay_episodes=3, initial_scale=0.8, final_scale=0.2),
+    ],
+)
+def test_a_spec_reads_back_from_its_record(spec):
+    """What a run records (to_dict) is the whole spec: a dropped key would resume another
+    schedule (from_mapping fills the default in silently)."""
+    record = spec.to_dict()
+    assert ActionNoiseSpec.from_mapping(record) == spec
+    assert set(record) <= NOISE_KEYS

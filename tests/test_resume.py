@@ -392,3 +392,26 @@ def test_a_replay_buffer_that_is_not_the_checkpoints_own_is_refused_before_loadi
             path.unlink()
     with pytest.raises(RunSetupError, match="its SHA-256 differs"):
         train(make_run(copy), resume=True, progress_bar=False)
+
+
+@pytest.mark.parametrize("keep", [1, 3])
+def test_pruning_keeps_the_newest_keep_checkpoints(tmp_path, keep):
+    """``keep`` is used, not only its default of 2: after four checkpoints the newest
+    ``keep`` are on disk and the older ones are gone with every file."""
+    from sb3_uav.checkpoints import SafeCheckpointCallback
+    from sb3_uav.learners import make_model
+
+    model = make_model("ddpg", config=SMALL, n_envs=1, seed=0, **FAST)
+    callback = SafeCheckpointCallback(
+        1, tmp_path, name_prefix="run", keep=keep, timesteps_per_env_step=PER_STEP
+    )
+    callback.init_callback(model)
+    saved = [2, 4, 6, 8]
+    for steps in saved:
+        model.num_timesteps = steps
+        callback.save()
+    kept = [steps for steps, _ in list_checkpoints(tmp_path, "run", PER_STEP)]
+    assert kept == saved[-keep:]
+    for steps in saved[:-keep]:
+        files = checkpoint_files(tmp_path, "run", steps, PER_STEP)
+        assert not any(path.exists() for path in files)

@@ -529,3 +529,31 @@ def test_a_warm_started_run_parses_its_imitation_section_once(tmp_path, monkeypa
     # Only the checkpoint's loader reads a spec again: from the record a model zip carries,
     # as for any model file (sb3_uav.model_files), not from the run's mapping.
     assert len(parses) == at_construction + 1
+
+
+def test_a_record_in_sb3_timesteps_is_upgraded_to_env_steps_by_hand():
+    """A record from before env steps: its budget and both frequencies were SB3 timesteps
+    (2 per env step here, one slot per UAV), and each is divided by them; a record of
+    today's units is returned as it is."""
+    from sb3_uav.run import upgrade_record
+
+    old = {"algo": "ddpg", "scenario": SMALL.to_dict(), "timesteps": 240}
+    upgraded = upgrade_record({**old, "checkpoint_freq": 80, "eval_freq": 40})
+    counts = [upgraded[key] for key in ("env_steps", "checkpoint_freq", "eval_freq")]
+    assert counts == [120, 40, 20]
+    # The centralized learner has one slot per env step: nothing to divide.
+    central = upgrade_record({**old, "algo": "maddpg", "eval_freq": 40})
+    assert (central["env_steps"], central["eval_freq"]) == (240, 40)
+    # SB3's "no evaluation" (-1) stays none.
+    assert upgrade_record({**old, "eval_freq": -1})["eval_freq"] == 0
+    today = {**old, "env_steps": 120, "eval_freq": 40}
+    assert upgrade_record(today) is today
+
+
+def test_evaluations_come_every_eval_freq_env_steps(tmp_path):
+    """eval_freq counts env steps: with 2 copies of 2 UAVs, 20 env steps are 10 vector steps
+    and 40 SB3 timesteps, so a 100-step budget is evaluated 5 times."""
+    seen = []
+    run = small_run(tmp_path, env_steps=100, eval_freq=20, eval_episodes=1, checkpoint_freq=None)
+    train(run, progress_bar=False, on_eval=lambda steps, result: seen.append(steps) or True)
+    assert seen == [40, 80, 120, 160, 200]
