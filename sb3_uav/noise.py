@@ -97,8 +97,11 @@ class ActionNoiseSpec:
         values: dict[str, Any] = {"type": self.type, "sigma": self.sigma}
         if self.decay_episodes is not None:
             values["decay_episodes"] = self.decay_episodes
-            values["initial_scale"] = self.initial_scale
-            values["final_scale"] = self.final_scale
+        # The scales whenever a schedule uses them or they were set: the record is the spec.
+        for name, default in (("initial_scale", 1.0), ("final_scale", 0.0)):
+            value = getattr(self, name)
+            if self.decay_episodes is not None or value != default:
+                values[name] = value
         return values
 
     def build(

@@ -112,6 +112,8 @@ def test_the_spec_builds_its_schedule_with_every_field():
         ActionNoiseSpec("normal", sigma=0.2),
         ActionNoiseSpec("ornstein_uhlenbeck", sigma=0.05, decay_episodes=7.5),
         ActionNoiseSpec("normal", decay_episodes=3, initial_scale=0.8, final_scale=0.2),
+        # No schedule, but a scale set: unused by the noise, still part of the spec.
+        ActionNoiseSpec("normal", sigma=0.2, initial_scale=0.5),
     ],
 )
 def test_a_spec_reads_back_from_its_record(spec):
