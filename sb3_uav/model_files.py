@@ -61,11 +61,25 @@ def trained_message_channel(model_path: str | Path) -> MessageChannel | None:
     return None if recorded is None else MessageChannel.from_dict(recorded)
 
 
-def load_run_config(model_path: str | Path) -> dict[str, Any]:
-    """The resolved run configuration written beside a trained model (``NAME.yaml``)."""
+def run_config_path(model_path: str | Path) -> Path:
+    """Where the run configuration of a model file is: ``NAME.yaml`` beside ``NAME.zip``; for
+    the model a run chose on its evaluations (``NAME_best.zip``) without a ``NAME_best.yaml``
+    of its own, the run's ``NAME.yaml`` (the same run wrote both)."""
     model_path = Path(model_path)
     stem = model_path.name.removesuffix(".zip")
     config_path = model_path.parent / f"{stem}.yaml"
+    run_path = model_path.parent / f"{stem.removesuffix('_best')}.yaml"
+    if not config_path.exists() and stem.endswith("_best") and run_path.exists():
+        return run_path
+    return config_path
+
+
+def load_run_config(model_path: str | Path) -> dict[str, Any]:
+    """The resolved run configuration written beside a trained model (``NAME.yaml``, see
+    :func:`run_config_path`)."""
+    model_path = Path(model_path)
+    stem = model_path.name.removesuffix(".zip")
+    config_path = run_config_path(model_path)
     if not config_path.exists():
         zip_path = model_path.parent / f"{stem}.zip"
         if not model_path.exists() and not zip_path.exists():
@@ -439,7 +453,7 @@ def load_model(
     """
     path = _zip_path(model_path)
     held = zip_learner(path)
-    config_path = path.parent / f"{path.name.removesuffix('.zip')}.yaml"
+    config_path = run_config_path(path)
     config = None
     learner = held
     record = None

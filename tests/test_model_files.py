@@ -238,3 +238,19 @@ def test_every_shipped_run_record_reads_back_as_a_run():
         assert run.to_dict()["hyperparams"] == values["hyperparams"], path
         # Scenario fields added since take their defaults, as when the model is loaded.
         assert run.config == UAVAoIConfig.from_dict(values["scenario"]), path
+
+
+def test_the_model_chosen_on_evaluations_loads_with_its_runs_record(tmp_path):
+    """NAME_best.zip has no YAML of its own: it is read with its run's NAME.yaml, so the
+    chosen model evaluates in its training scenario like the final one (and a NAME_best.yaml,
+    when there is one, is its own)."""
+    run = make_run(tmp_path, env_steps=30, eval_freq=10, eval_episodes=1)
+    train(run, progress_bar=False)
+    best = run.out.parent / f"{run.name}_best.zip"
+    assert best.exists() and not best.with_suffix(".yaml").exists()
+    _model, learner, config = load_model(best)
+    assert (learner.name, config) == ("ddpg", SMALL)
+    wrong = SMALL.replace(num_sensors=4)
+    record = run.config_path.read_text().replace("num_sensors: 3", "num_sensors: 4")
+    best.with_suffix(".yaml").write_text(record)
+    assert load_model(best)[2] == wrong
