@@ -490,7 +490,7 @@ def test_the_run_record_holds_exactly_its_settings(tmp_path):
     assert set(small_run(tmp_path, eval_seed=1).to_dict()) - set(record) == {"eval_seed"}
 
 
-@pytest.mark.parametrize("algo", ["cadtc", "ddpg"])
+@pytest.mark.parametrize("algo", ["cadtc", "ddpg", "ippo", "mappo"])
 def test_the_shipped_tuned_hyperparameters_are_a_valid_run(tmp_path, algo):
     from sb3_uav.registry import load_hyperparams
 
@@ -500,9 +500,13 @@ def test_the_shipped_tuned_hyperparameters_are_a_valid_run(tmp_path, algo):
             load_hyperparams("tuned", algo)
         return
     hyperparams = load_hyperparams("tuned", algo)
+    run = TrainingRun(algo=algo, hyperparams=hyperparams, out=tmp_path / "run")
+    if algo in ("ippo", "mappo"):
+        # PPO's batch follows the rollout: the study tunes its mini-batches per rollout.
+        assert run.resolved_hyperparams["minibatches"] == hyperparams["minibatches"] >= 1
+        return
     # The authors' regime of the study: updates per joint episode, never gradient_steps.
     assert "gradient_steps" not in hyperparams and hyperparams["updates_per_episode"] > 0
-    run = TrainingRun(algo=algo, hyperparams=hyperparams, out=tmp_path / "run")
     assert run.resolved_hyperparams["batch_size"] == hyperparams["batch_size"]
 
 
