@@ -175,6 +175,20 @@ def test_same_seed_identical_parameters():
         th.testing.assert_close(first, second, rtol=0, atol=0)
 
 
+def test_the_extractor_takes_numpy_integers_and_refuses_other_numbers():
+    """The one integer check of envs.validation: a numpy integer is a count like an int (as
+    a YAML or an Optuna trial may give it), a bool or a float is not."""
+    space, batch, _ = joint_space_and_batch()
+    extractor = CADTCExtractor(
+        space, num_neighbours=np.int64(2), encoder_arch=(np.int32(16),), gru_hidden_size=np.int64(8)
+    )
+    assert extractor(batch).shape == (3, 2 * 8 + 16)
+    assert type(extractor.features_dim) is int
+    for bad in ({"gru_hidden_size": True}, {"gru_hidden_size": 8.0}, {"encoder_arch": (16.0,)}):
+        with pytest.raises(ValueError, match=r"CADTC .* must be an integer"):
+            CADTCExtractor(space, **bad)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

@@ -39,6 +39,7 @@ from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
+from sb3_uav.envs.validation import check_int
 from sb3_uav.global_state import (
     LocalAndStateExtractor,
     ObservationPrefixExtractor,
@@ -159,15 +160,15 @@ class CADTCExtractor(BaseFeaturesExtractor):
         skip_connection: bool = True,
         activation_fn: type[nn.Module] = nn.ReLU,
     ) -> None:
-        _check_int("num_neighbours", num_neighbours, 0)
+        # The project's one integer check: numpy integers pass as Python ints, as everywhere.
+        num_neighbours = check_int(num_neighbours, "CADTC num_neighbours", 0)
         encoder_arch = list(encoder_arch) if isinstance(encoder_arch, Sequence) else encoder_arch
         if not isinstance(encoder_arch, list) or not encoder_arch:
             raise ValueError(
                 f"encoder_arch must be a non-empty list of sizes, got {encoder_arch!r}"
             )
-        for size in encoder_arch:
-            _check_int("encoder_arch entries", size, 1)
-        _check_int("gru_hidden_size", gru_hidden_size, 1)
+        encoder_arch = [check_int(size, "CADTC encoder_arch entries", 1) for size in encoder_arch]
+        gru_hidden_size = check_int(gru_hidden_size, "CADTC gru_hidden_size", 1)
         if not isinstance(skip_connection, bool):
             raise ValueError(f"skip_connection must be a bool, got {skip_connection!r}")
         layout = joint_layout_of(observation_space, num_neighbours)
@@ -339,8 +340,3 @@ class CADTCnoSCPolicy(CADTCPolicy):
             **(features_extractor_kwargs or {}),
         }
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
-
-
-def _check_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"CADTC {name} must be an integer >= {minimum}, got {value!r}")
