@@ -180,15 +180,22 @@ def test_the_critic_warmup_leaves_the_cloned_actor_as_it_is_and_trains_the_criti
     assert not all(th.equal(a, b) for a, b in zip(critic, model.critic.parameters(), strict=True))
 
 
-def test_the_kept_cloning_term_is_td3_bc_s():
+def td3_bc_batch(alpha: float, rows: int):
+    """A CADTC model keeping the joint auction in its objective (TD3+BC, ``bc_alpha``), and
+    ``rows`` of its recorded observations with the teacher's actions on them."""
     config = UAVAoIConfig()
-    alpha = 2.0
     model = make_model(
         "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "bc_alpha": alpha}
     )
     observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
-    obs = th.as_tensor(observations[:64])
-    teacher = th.as_tensor(JointAuctionPolicy(config).predict(observations[:64])[0])
+    obs = th.as_tensor(observations[:rows])
+    teacher = th.as_tensor(JointAuctionPolicy(config).predict(observations[:rows])[0])
+    return model, obs, teacher
+
+
+def test_the_kept_cloning_term_is_td3_bc_s():
+    alpha = 2.0
+    model, obs, teacher = td3_bc_batch(alpha, 64)
     other = th.zeros_like(teacher)
     with th.no_grad():
         plain = model.critic.td_q1_forward(obs, other)
@@ -210,14 +217,8 @@ def test_the_cloning_terms_scale_is_a_constant_of_the_actor_gradient():
     """TD3+BC's lambda = alpha / mean|Q| is a constant of each update: the gradient w.r.t.
     the actions is that of Q - mean|Q| / alpha * ||a - teacher||^2 with mean|Q| held fixed
     (values under no_grad cannot show whether it is detached)."""
-    config = UAVAoIConfig()
     alpha = 2.0
-    model = make_model(
-        "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "bc_alpha": alpha}
-    )
-    observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
-    obs = th.as_tensor(observations[:32])
-    teacher = th.as_tensor(JointAuctionPolicy(config).predict(observations[:32])[0])
+    model, obs, teacher = td3_bc_batch(alpha, 32)
     actions = th.zeros_like(teacher).uniform_(-1.0, 1.0, generator=th.Generator().manual_seed(0))
     moved = actions.clone().requires_grad_(True)
     model.critic.q1_forward(obs, moved).mean().backward()
