@@ -37,6 +37,7 @@ a benchmark preset's ``hyperparams``, or ``make_model(..., imitation={...})``), 
 from __future__ import annotations
 
 import collections
+import copy
 import math
 import time
 from dataclasses import asdict, dataclass, fields
@@ -61,6 +62,9 @@ from sb3_uav.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
 
 # Layouts stepped together while collecting.
 _COLLECT_BATCH = 64
+
+BC_REFERENCES = ("teacher", "clone")
+"""What the TD3+BC cloning term compares the actor with (:class:`ImitationSpec`)."""
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,18 @@ class ImitationSpec:
         start.
     :param critic_warmup_episodes: joint episodes at the start of training during which only
         the critic learns (>= 0), counted over all env copies.
+    :param dagger_rounds: DAgger rounds after the first fit (>= 0; 0: plain cloning). Each
+        round records ``episodes`` more layouts on which the *student's* fitted actor flies
+        (a random half of the UAVs adding the ``exploration_sigma`` noise) while the teacher
+        labels every visited state, adds them to the data, and fits ``gradient_steps`` more
+        updates on all of it (Ross et al., 2011, with the teacher acting only in the first
+        round). It corrects the drift of a cloned policy into states the teacher never led
+        to; most useful with a teacher of another view than the student's (the planner).
+    :param bc_reference: what the cloning term of the TD objective (``bc_alpha``) keeps the
+        actor near: ``"teacher"``, the teacher's action on the minibatch (a teacher of the
+        student's own view), or ``"clone"``, the action of a frozen copy of the actor as the
+        warm start left it (any teacher, the planner included; the copy is saved with the
+        run as ``NAME_clone.pth`` so a resumed run keeps it).
     """
 
     teacher: str = "auction-joint"
@@ -98,6 +114,8 @@ class ImitationSpec:
     exploration_sigma: float = 0.3
     bc_alpha: float | None = None
     critic_warmup_episodes: int = 0
+    dagger_rounds: int = 0
+    bc_reference: str = "teacher"
 
     def __post_init__(self) -> None:
         if (
@@ -111,6 +129,12 @@ class ImitationSpec:
             check_positive_int(getattr(self, name), f"imitation.{name}")
         check_finite_float(self.learning_rate, "imitation.learning_rate", low=0.0, low_open=True)
         check_non_negative_int(self.critic_warmup_episodes, "imitation.critic_warmup_episodes")
+        check_non_negative_int(self.dagger_rounds, "imitation.dagger_rounds")
+        if self.bc_reference not in BC_REFERENCES:
+            raise ValueError(
+                f"imitation.bc_reference must be one of {list(BC_REFERENCES)}, "
+                f"got {self.bc_reference!r}"
+            )
         if self.bc_alpha is not None:
             try:
                 check_finite_float(self.bc_alpha, "imitation.bc_alpha", low=0.0, low_open=True)
@@ -178,9 +202,14 @@ def collect_demonstrations(
     seed: int,
     exploration_sigma: float,
     progress_bar: bool = False,
+    dagger_round: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(observations, actions)``: the student's inputs and the teacher's actions, one row
     per UAV-slot, on ``episodes`` training layouts.
+
+    In round 0 the teacher flies. In a DAgger round (``dagger_round >= 1``) the student's
+    deterministic actor flies and the teacher only labels the states it visits; each round
+    draws its own layouts (from ``(seed, dagger_round)``).
 
     :param teacher: a heuristic (``predict``) or an oracle (``sees_state``).
     :param student: the model whose inputs are recorded (its view from ``check_model``).
@@ -190,13 +219,18 @@ def collect_demonstrations(
         no held-out layout is recorded.
     :param exploration_sigma: see :class:`ImitationSpec`.
     :param progress_bar: show a tqdm bar over the slots stepped.
+    :param dagger_round: 0 (the teacher flies) or a DAgger round >= 1 (the student flies).
     """
     if not 0 <= seed < EVAL_SEED_OFFSET:
         raise ValueError(f"seed must be in [0, {EVAL_SEED_OFFSET}), got {seed}")
+    dagger_round = check_non_negative_int(dagger_round, "dagger_round")
     student_fn = check_model(student, config).observation_fn
     oracle = sees_state(teacher)
     teacher_fn = None if oracle else check_model(teacher, config).observation_fn
-    rng, _ = seeding.np_random(seed)
+    if dagger_round == 0:
+        rng, _ = seeding.np_random(seed)
+    else:
+        rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, dagger_round])))
     num_uavs = config.num_uavs
     observations, actions = [], []
     remaining = int(episodes)
@@ -220,8 +254,12 @@ def collect_demonstrations(
                     teacher_obs = local if teacher_fn is None else teacher_fn(core)
                     action, _ = teacher.predict(teacher_obs.reshape(batch_size * num_uavs, -1))
                 action = np.asarray(action, dtype=np.float32).reshape(batch_size, num_uavs, 2)
-                observations.append(student_obs.reshape(batch_size * num_uavs, -1))
+                flat_obs = student_obs.reshape(batch_size * num_uavs, -1)
+                observations.append(flat_obs)
                 actions.append(action.reshape(batch_size * num_uavs, 2))
+                if dagger_round > 0:
+                    flown, _ = student.predict(flat_obs, deterministic=True)
+                    action = np.asarray(flown, dtype=np.float32).reshape(action.shape)
                 explores = rng.random((batch_size, num_uavs, 1)) < 0.5
                 noise = rng.normal(0.0, exploration_sigma, action.shape) * explores
                 local, _, _, _ = core.step(np.clip(action + noise, -1.0, 1.0))
@@ -234,6 +272,35 @@ def collect_demonstrations(
 
 class ImitationDiverged(ValueError):
     """The behaviour-cloning fit diverged (its loss is not finite): nothing is trained on."""
+
+
+def _fit_actor(
+    actor: th.nn.Module,
+    optimizer: th.optim.Optimizer,
+    inputs: th.Tensor,
+    labels: th.Tensor,
+    spec: ImitationSpec,
+    generator: th.Generator,
+    recent: collections.deque[float],
+    progress_bar: bool,
+) -> None:
+    """``spec.gradient_steps`` mean-squared-error updates of ``actor`` on minibatches drawn
+    with replacement from ``(inputs, labels)``; the losses go to ``recent``."""
+    for _ in tqdm(
+        range(spec.gradient_steps), disable=not progress_bar, desc="imitation: fit", unit="step"
+    ):
+        batch = th.randint(0, len(inputs), (spec.batch_size,), generator=generator)
+        loss = th.nn.functional.mse_loss(actor(inputs[batch]), labels[batch])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        recent.append(loss.item())
+        if not math.isfinite(recent[-1]):
+            # Stop at once: a diverged actor must never reach TD training or a saved model.
+            raise ImitationDiverged(
+                f"the imitation fit diverged (MSE {recent[-1]} after {len(recent)} updates) "
+                f"with imitation.learning_rate = {spec.learning_rate:g}: lower it"
+            )
 
 
 def pretrain_actor(
@@ -266,30 +333,27 @@ def pretrain_actor(
     spec.check_batch(config)
     started = time.process_time()
     teacher = make_heuristic(spec.teacher, config, seed)
-    observations, actions = collect_demonstrations(
-        teacher, model, config, spec.episodes, seed, spec.exploration_sigma, progress_bar
-    )
-    inputs = th.as_tensor(observations, device=model.device)
-    labels = th.as_tensor(actions, device=model.device).clamp(-1.0, 1.0)
     generator = th.Generator().manual_seed(seed)
     optimizer = th.optim.Adam(actor.parameters(), lr=spec.learning_rate)
     recent: collections.deque[float] = collections.deque(maxlen=100)
-    model.policy.set_training_mode(True)
-    for _ in tqdm(
-        range(spec.gradient_steps), disable=not progress_bar, desc="imitation: fit", unit="step"
-    ):
-        batch = th.randint(0, len(inputs), (spec.batch_size,), generator=generator)
-        loss = th.nn.functional.mse_loss(actor(inputs[batch]), labels[batch])
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        recent.append(loss.item())
-        if not math.isfinite(recent[-1]):
-            # Stop at once: a diverged actor must never reach TD training or a saved model.
-            raise ImitationDiverged(
-                f"the imitation fit diverged (MSE {recent[-1]} after {len(recent)} updates) "
-                f"with imitation.learning_rate = {spec.learning_rate:g}: lower it"
-            )
+    inputs = th.empty((0, shape[0]), device=model.device)
+    labels = th.empty((0, 2), device=model.device)
+    for dagger_round in range(spec.dagger_rounds + 1):
+        model.policy.set_training_mode(False)
+        observations, actions = collect_demonstrations(
+            teacher,
+            model,
+            config,
+            spec.episodes,
+            seed,
+            spec.exploration_sigma,
+            progress_bar,
+            dagger_round=dagger_round,
+        )
+        inputs = th.cat([inputs, th.as_tensor(observations, device=model.device)])
+        labels = th.cat([labels, th.as_tensor(actions, device=model.device).clamp(-1.0, 1.0)])
+        model.policy.set_training_mode(True)
+        _fit_actor(actor, optimizer, inputs, labels, spec, generator, recent, progress_bar)
     model.policy.set_training_mode(False)
     target.load_state_dict(actor.state_dict())
     return ImitationResult(
@@ -300,36 +364,68 @@ def pretrain_actor(
     )
 
 
-def keep_teacher_in_objective(model: TD3, config: UAVAoIConfig, spec: ImitationSpec) -> None:
+def frozen_copy(actor: th.nn.Module) -> th.nn.Module:
+    """A copy of ``actor`` that no optimizer moves: the ``"clone"`` reference of the cloning
+    term (:class:`ImitationSpec`), taken when the warm start is done."""
+    reference = copy.deepcopy(actor)
+    reference.requires_grad_(False)
+    reference.eval()
+    return reference
+
+
+def keep_teacher_in_objective(
+    model: TD3,
+    config: UAVAoIConfig,
+    spec: ImitationSpec,
+    reference: th.nn.Module | None = None,
+) -> None:
     """Make ``model``'s actor objective TD3+BC's and hold the actor during the critic warm-up.
 
     SB3's TD3/DDPG actor loss is ``-critic.q1_forward(obs, actor(obs)).mean()`` and nothing
     else calls ``q1_forward``, so this replaces the critic's ``q1_forward`` by one that returns
-    ``Q - mean|Q| / bc_alpha * ||a - teacher(obs)||^2`` (the same minimiser as TD3+BC's
+    ``Q - mean|Q| / bc_alpha * ||a - wanted(obs)||^2`` (the same minimiser as TD3+BC's
     loss), and ``0`` while ``model.num_timesteps`` is within the warm-up (no actor gradient;
-    Adam, starting from zero moments, then leaves the actor as it is). The critic's own loss
-    uses ``critic(obs, a)``, unchanged. Not saved with the model: :func:`sb3_uav.training.train`
-    applies it again to a resumed model from the run's hyperparameters; a Python user who
-    loads a model to train it further calls this again.
+    Adam, starting from zero moments, then leaves the actor as it is). ``wanted`` is the
+    teacher's action (``bc_reference: teacher``) or ``reference``'s (``bc_reference:
+    clone``). The critic's own loss uses ``critic(obs, a)``, unchanged. Not saved with the
+    model: :func:`sb3_uav.training.train` applies it again to a resumed model from the run's
+    hyperparameters (and its saved clone); a Python user who loads a model to train it
+    further calls this again. :func:`bc_reference_of` returns the reference in use.
 
-    :param model: a TD3/DDPG model on the view ``spec.teacher`` reads.
+    :param model: a TD3/DDPG model; with ``bc_reference: teacher``, on the view
+        ``spec.teacher`` reads.
     :param config: the scenario.
-    :param spec: the ``imitation`` settings (``bc_alpha`` and ``critic_warmup_episodes``).
+    :param spec: the ``imitation`` settings (``bc_alpha``, ``critic_warmup_episodes`` and
+        ``bc_reference``).
+    :param reference: the frozen actor of ``bc_reference: clone`` (:func:`frozen_copy`);
+        required with it when ``bc_alpha`` is set, refused otherwise.
     """
     if spec.bc_alpha is None and spec.critic_warmup_episodes == 0:
         return
-    teacher = make_heuristic(spec.teacher, config)
-    if sees_state(teacher) or check_model(teacher, config).view != check_model(model, config).view:
+    uses_clone = spec.bc_reference == "clone" and spec.bc_alpha is not None
+    if uses_clone != (reference is not None):
         raise ValueError(
-            f"imitation.bc_alpha / critic_warmup_episodes need a teacher that reads the student's "
-            f"own observations, and {spec.teacher!r} does not: use 'auction-joint' for CADTC, "
-            "'auction-local' for DDPG or TD3"
+            "keep_teacher_in_objective needs the warm start's frozen actor as reference exactly "
+            f"when imitation.bc_reference is 'clone' and bc_alpha is set (bc_reference "
+            f"{spec.bc_reference!r}, bc_alpha {spec.bc_alpha}, reference "
+            f"{'given' if reference is not None else 'missing'})"
         )
-    assert isinstance(teacher, HeuristicPolicy)  # not the planner, which sees the state
+    teacher: HeuristicPolicy | None = None
+    if spec.bc_alpha is not None and not uses_clone:
+        found = make_heuristic(spec.teacher, config)
+        if sees_state(found) or check_model(found, config).view != check_model(model, config).view:
+            raise ValueError(
+                f"imitation.bc_alpha with bc_reference 'teacher' needs a teacher that reads the "
+                f"student's own observations, and {spec.teacher!r} does not: use "
+                "'auction-joint' for CADTC, 'auction-local' for DDPG or TD3, or bc_reference "
+                "'clone' (the cloned actor is the reference)"
+            )
+        assert isinstance(found, HeuristicPolicy)  # not the planner, which sees the state
+        teacher = found
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
-    # SB3 counts one timestep per VecEnv slot, and the per-agent views (the only ones a
-    # teacher of the student's own view exists for, checked above) have one slot per UAV.
+    # SB3 counts one timestep per VecEnv slot; the per-agent views (every learner with an
+    # imitation section) have one slot per UAV.
     warmup_timesteps = spec.critic_warmup_episodes * config.episode_length * config.num_uavs
 
     def regularised_q1_forward(observations: th.Tensor, actions: th.Tensor) -> th.Tensor:
@@ -339,12 +435,25 @@ def keep_teacher_in_objective(model: TD3, config: UAVAoIConfig, spec: ImitationS
         if spec.bc_alpha is None:
             return q_value
         with th.no_grad():
-            teacher_actions, _ = teacher.predict(observations.cpu().numpy())
-        wanted = th.as_tensor(teacher_actions, device=actions.device)
+            if reference is not None:
+                wanted = reference(observations)
+            else:
+                assert teacher is not None
+                teacher_actions, _ = teacher.predict(observations.cpu().numpy())
+                wanted = th.as_tensor(teacher_actions, device=actions.device)
         penalty = ((actions - wanted) ** 2).sum(dim=-1, keepdim=True)
         return q_value - q_value.abs().mean().detach() / spec.bc_alpha * penalty
 
+    # Read back by bc_reference_of (a function attribute: the critic's state dict, which is
+    # what SB3 saves of it, never sees it).
+    regularised_q1_forward.bc_reference = reference  # type: ignore[attr-defined]
     # Set on the instance: the original method under a name SB3's critic does not declare,
     # and the replacement over the method (which mypy does not let code assign).
     setattr(critic, "td_q1_forward", q1_forward)  # noqa: B010
     setattr(critic, "q1_forward", regularised_q1_forward)  # noqa: B010
+
+
+def bc_reference_of(model: TD3) -> th.nn.Module | None:
+    """The frozen actor the cloning term of ``model``'s objective compares with
+    (``bc_reference: clone``), or None (no such term, or the teacher's)."""
+    return getattr(getattr(model.critic, "q1_forward", None), "bc_reference", None)

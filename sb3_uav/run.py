@@ -202,6 +202,12 @@ class TrainingRun:
     def checkpoint_dir(self) -> Path:
         return self.out.parent / f"{self.out.name}_checkpoints"
 
+    @property
+    def clone_path(self) -> Path:
+        """The frozen warm-start actor of ``imitation.bc_reference: clone`` (its state dict),
+        which a resumed run's objective needs again."""
+        return self.out.parent / f"{self.out.name}_clone.pth"
+
     def replace(self, **changes: Any) -> TrainingRun:
         """This run with ``changes`` to its fields, checked again."""
         return dataclasses.replace(self, **changes)

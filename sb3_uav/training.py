@@ -172,10 +172,10 @@ def train(
 
 
 def run_outputs(run: TrainingRun) -> list[Path]:
-    """The files and folders of ``run.out`` that hold a run: its model, record, best model and
-    checkpoints (those that exist)."""
+    """The files and folders of ``run.out`` that hold a run: its model, record, best model,
+    checkpoints and warm-start clone (those that exist)."""
     best = run.out.parent / f"{run.name}_best.zip"
-    candidates = [run.model_path, run.config_path, best, run.checkpoint_dir]
+    candidates = [run.model_path, run.config_path, best, run.checkpoint_dir, run.clone_path]
     return [path for path in candidates if path.exists()]
 
 
@@ -195,6 +195,34 @@ def _clear_for_fresh_run(run: TrainingRun, overwrite: bool) -> None:
         else:
             path.unlink()
     logger.warning(f"--overwrite: removed the earlier run of {run.out} ({len(existing)} outputs)")
+
+
+def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> None:
+    """The TD3+BC objective is code, not saved state: set it again on a resumed model, with
+    the run's saved clone as reference (``bc_reference: clone``); a fresh model has it from
+    :func:`build_model`, and its clone is saved here for later resumes."""
+    from sb3_uav.imitation import bc_reference_of, frozen_copy, keep_teacher_in_objective
+
+    assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
+    assert run.imitation is not None
+    if not resumed:
+        reference = bc_reference_of(model)
+        if reference is not None:
+            write_with(run.clone_path, lambda path: th.save(reference.state_dict(), path))
+        return
+    reference = None
+    if run.imitation.bc_reference == "clone" and run.imitation.bc_alpha is not None:
+        if not run.clone_path.exists():
+            raise RunSetupError(
+                f"{run.name} keeps its warm start's actor in the objective (imitation."
+                f"bc_reference: clone) and {run.clone_path} is missing: a resume cannot "
+                "rebuild it. Train again with --overwrite"
+            )
+        reference = frozen_copy(model.policy.actor)
+        reference.load_state_dict(
+            th.load(run.clone_path, map_location=model.device, weights_only=True)
+        )
+    keep_teacher_in_objective(model, run.config, run.imitation, reference)
 
 
 def _train_locked(
@@ -256,12 +284,8 @@ def _train_locked(
     # also one a resume starts from scratch, gets a new one.
     run_id = recorded_id if resumed is not None else new_run_id()
     model = resumed if resumed is not None else build_model(run, env, progress_bar)
-    if resumed is not None and run.imitation is not None:
-        # The TD3+BC objective is code, not saved state: it is set again on a resumed model.
-        from sb3_uav.imitation import keep_teacher_in_objective
-
-        assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
-        keep_teacher_in_objective(model, run.config, run.imitation)
+    if run.imitation is not None:
+        _keep_objective(run, model, resumed=resumed is not None)
     record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 

@@ -16,7 +16,12 @@ from sb3_uav.heuristics import (
     make_heuristic,
 )
 from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.imitation import ImitationSpec, collect_demonstrations, pretrain_actor
+from sb3_uav.imitation import (
+    ImitationSpec,
+    bc_reference_of,
+    collect_demonstrations,
+    pretrain_actor,
+)
 from sb3_uav.learners import make_model
 
 SMALL = {"episodes": 4, "gradient_steps": 20, "batch_size": 64}
@@ -252,3 +257,94 @@ def test_the_critic_warmup_counts_every_uavs_slots():
         np.testing.assert_array_equal(
             model.critic.q1_forward(obs, actions), model.critic.td_q1_forward(obs, actions)
         )
+
+
+@pytest.mark.parametrize(
+    ("imitation", "message"),
+    [
+        ({"dagger_rounds": -1}, "imitation.dagger_rounds must be an integer >= 0"),
+        ({"dagger_rounds": 1.5}, "imitation.dagger_rounds must be an integer"),
+        ({"bc_reference": "planner"}, r"imitation.bc_reference must be one of \['teacher'"),
+    ],
+)
+def test_bad_dagger_settings_are_refused(imitation, message):
+    with pytest.raises(ValueError, match=message):
+        validate_hyperparams("cadtc", {"imitation": imitation})
+
+
+class _Hover:
+    """A stand-in student actor that always hovers (action 0): where it flies is known."""
+
+    def __init__(self, model):
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+
+    def predict(self, observations, deterministic=True):
+        return np.zeros((len(observations), 2), dtype=np.float32), None
+
+
+def test_in_a_dagger_round_the_student_flies_and_the_teacher_labels():
+    config = UAVAoIConfig(wind_std_mps=0.0)
+    teacher = JointAuctionPolicy(config)
+    student = _Hover(make_model("cadtc", config=config, n_envs=1, seed=0))
+    rows = config.episode_length * config.num_uavs
+    observations, actions = collect_demonstrations(
+        teacher, student, config, 2, 0, 0.0, dagger_round=1
+    )
+    np.testing.assert_allclose(teacher.predict(observations)[0], actions, atol=1e-6)
+    # The teacher flies toward SNs; the hovering student never moves, so every slot of an
+    # episode records the same own position (the first two features) for each UAV. Rows
+    # are slot-major: (slot, layout, UAV).
+    positions = observations[:, :2].reshape(config.episode_length, 2, config.num_uavs, 2)
+    np.testing.assert_array_equal(positions, np.broadcast_to(positions[:1], positions.shape))
+    assert np.abs(actions).max() > 0.5
+    assert observations.shape[0] == 2 * rows
+    # Each round draws its own layouts, reproducibly.
+    again, _ = collect_demonstrations(teacher, student, config, 2, 0, 0.0, dagger_round=1)
+    np.testing.assert_array_equal(again, observations)
+    other, _ = collect_demonstrations(teacher, student, config, 2, 0, 0.0, dagger_round=2)
+    assert not np.array_equal(other[:, :2], observations[:, :2])
+
+
+def test_dagger_rounds_add_the_students_states_to_the_data():
+    config = UAVAoIConfig()
+    model = make_model(
+        "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "dagger_rounds": 2}
+    )
+    assert model.imitation_result.samples == 3 * 4 * config.episode_length * config.num_uavs
+
+
+def test_the_planner_is_kept_in_the_objective_through_the_frozen_clone():
+    config = UAVAoIConfig()
+    model = make_model(
+        "cadtc",
+        config=config,
+        n_envs=1,
+        seed=0,
+        imitation={**SMALL, "teacher": "planner", "bc_alpha": 2.0, "bc_reference": "clone"},
+    )
+    reference = bc_reference_of(model)
+    assert reference is not None and not any(p.requires_grad for p in reference.parameters())
+    observations, _ = collect_demonstrations(JointAuctionPolicy(config), model, config, 1, 0, 0.0)
+    obs = th.as_tensor(observations[:32])
+    with th.no_grad():
+        cloned = model.actor(obs)
+        np.testing.assert_allclose(reference(obs), cloned, atol=1e-6)
+        # The clone's own action costs nothing; another action the TD3+BC penalty.
+        np.testing.assert_allclose(
+            model.critic.q1_forward(obs, cloned), model.critic.td_q1_forward(obs, cloned), atol=1e-6
+        )
+        other = th.zeros_like(cloned)
+        plain = model.critic.td_q1_forward(obs, other)
+        expected = plain - plain.abs().mean() / 2.0 * ((other - cloned) ** 2).sum(-1, keepdim=True)
+        np.testing.assert_allclose(model.critic.q1_forward(obs, other), expected, rtol=1e-5)
+    # Training moves the actor, never the reference.
+    before = [p.detach().clone() for p in reference.parameters()]
+    model.learning_starts = 0
+    model.learn(2 * config.episode_length * config.num_uavs)
+    assert all(th.equal(a, b) for a, b in zip(before, reference.parameters(), strict=True))
+
+
+def test_the_planner_cannot_be_the_objectives_reference_itself():
+    with pytest.raises(ValueError, match="or bc_reference 'clone'"):
+        make_model("cadtc", n_envs=1, imitation={**SMALL, "teacher": "planner", "bc_alpha": 2.5})

@@ -561,3 +561,33 @@ def test_evaluations_come_every_eval_freq_env_steps(tmp_path):
     run = small_run(tmp_path, env_steps=100, eval_freq=20, eval_episodes=1, checkpoint_freq=None)
     train(run, progress_bar=False, on_eval=lambda steps, result: seen.append(steps) or True)
     assert seen == [40, 80, 120, 160, 200]
+
+
+def test_a_resumed_run_keeps_its_warm_starts_clone_in_the_objective(tmp_path):
+    """``bc_reference: clone``: the frozen warm-start actor is saved beside the run, a resume
+    compares the actor with it again, and a resume without it is refused, not rebuilt."""
+    from sb3_uav.imitation import bc_reference_of
+
+    imitation = {
+        "teacher": "planner",
+        "episodes": 2,
+        "gradient_steps": 5,
+        "batch_size": 16,
+        "bc_alpha": 2.5,
+        "bc_reference": "clone",
+    }
+    run = small_run(tmp_path, hyperparams={**FAST, "imitation": imitation}, checkpoint_freq=20)
+    with pytest.raises(KeyboardInterrupt):
+        train(run, progress_bar=False, extra_callbacks=[interrupt_at(60)])
+    saved = th.load(run.clone_path, weights_only=True)
+    model = train(run, resume=True, progress_bar=False)
+    reference = bc_reference_of(model)
+    assert reference is not None
+    for name, value in reference.state_dict().items():
+        assert th.equal(value, saved[name])
+    # The actor trained on; the reference stayed the warm start's.
+    assert not all(th.equal(v, model.actor.state_dict()[k]) for k, v in saved.items())
+    run.clone_path.unlink()
+    longer = run.replace(env_steps=140)
+    with pytest.raises(RunSetupError, match=r"_clone\.pth is missing"):
+        train(longer, resume=True, progress_bar=False)
