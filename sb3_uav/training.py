@@ -206,9 +206,10 @@ def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> No
     assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
     assert run.imitation is not None
     if not resumed:
-        reference = bc_reference_of(model)
-        if reference is not None:
-            write_with(run.clone_path, lambda path: th.save(reference.state_dict(), path))
+        clone = bc_reference_of(model)
+        if clone is not None:
+            state = clone.state_dict()
+            write_with(run.clone_path, lambda path: th.save(state, path))
         return
     reference = None
     if run.imitation.bc_reference == "clone" and run.imitation.bc_alpha is not None:
