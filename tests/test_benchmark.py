@@ -48,9 +48,9 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # preset <- report <- runner <- grid <- command <- __init__: no cycle, nothing private
-    # shared.
-    layers = ["preset", "report", "runner", "grid", "command"]
+    # trained <- preset <- report <- runner <- grid <- command <- __init__: no cycle, nothing
+    # private shared.
+    layers = ["trained", "preset", "report", "runner", "grid", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))
@@ -344,7 +344,7 @@ def test_each_override_changes_the_preset_and_is_recorded():
         ({"heuristics": ["oracle"]}, "--heuristics: preset 'paper': unknown heuristics"),
         (
             {"learners": [], "heuristics": []},
-            "--learners, --heuristics: preset 'paper': learners and heuristics are both empty",
+            "--learners, --heuristics: preset 'paper': no learner, heuristic or model to run",
         ),
         ({"n_envs": 0}, "--n-envs: preset 'paper': n_envs must be an integer >= 1, got 0"),
     ],
@@ -560,3 +560,73 @@ def test_a_restarted_run_keeps_only_the_curve_points_of_its_checkpoint(tmp_path)
     curve_file.write_text(points)
     runner._keep_curve_up_to_checkpoint(curve_file, run)
     assert [p["timesteps"] for p in runner._read_curve(curve_file)] == [20, 40]
+
+
+# --------------------------------------------------------------- trained models
+
+
+def test_trained_models_are_evaluated_as_a_method_of_their_own(tmp_path, capsys):
+    """``models``: files trained elsewhere, one per lambda and seed, evaluated on the
+    benchmark's layouts beside its heuristics (the same numbers as evaluating them directly),
+    in its tables and figures; a missing file or one of another lambda is refused by name."""
+    from sb3_uav.evaluation import evaluate_on_heldout
+    from sb3_uav.model_files import load_model
+    from sb3_uav.training import train
+
+    base = load_preset(write_preset(tmp_path, learners=[], heuristics=["greedy"]))
+    for weight in base.aoi_weights:
+        run = TrainingRun(
+            algo="ddpg",
+            config=base.config(weight),
+            env_steps=20,
+            n_envs=1,
+            hyperparams={
+                "learning_starts": 10,
+                "batch_size": 8,
+                "policy_kwargs": {"net_arch": [8]},
+            },
+            out=tmp_path / "trained" / f"ddpg_lam{weight:g}_seed0",
+            checkpoint_freq=None,
+            eval_freq=0,
+        )
+        train(run, progress_bar=False)
+    template = str(tmp_path / "trained" / "ddpg_lam{aoi_weight}_seed{seed}.zip")
+    preset_file = write_preset(
+        tmp_path, learners=[], heuristics=["greedy"], models={"mine": template}
+    )
+    out = tmp_path / "results"
+    assert cli.main(["benchmark", "--preset", preset_file, "--out", str(out), "--no-progress"]) == 0
+    assert "4 runs done" in capsys.readouterr().out
+    rows = {(r["method"], float(r["aoi_weight"])): r for r in read_rows(out / "results.csv")}
+    assert set(rows) == {("mine", 0.0), ("mine", 0.5), ("greedy", 0.0), ("greedy", 0.5)}
+    assert rows["mine", 0.5]["kind"] == "model" and int(rows["mine", 0.5]["timesteps"]) == 0
+    model, _, _ = load_model(tmp_path / "trained" / "ddpg_lam0.5_seed0.zip")
+    direct = evaluate_on_heldout(model, base.config(0.5), n_episodes=base.eval_episodes, seed=0)
+    assert float(rows["mine", 0.5]["episode_return"]) == pytest.approx(direct.episode_return.mean())
+    assert load_results(out).methods == ["mine", "greedy"]
+    # A lambda without its file, and a file of another lambda, are named.
+    missing = write_preset(
+        tmp_path, learners=[], heuristics=[], aoi_weights=[0.25], models={"mine": template}
+    )
+    with pytest.raises(BenchmarkError, match=r"no model file .*ddpg_lam0\.25_seed0\.zip"):
+        runner.run_job(
+            load_preset(missing), benchmark.Job("mine", "model", 0.25, 0), tmp_path / "r2"
+        )
+    same = {"mine": str(tmp_path / "trained" / "ddpg_lam0_seed{seed}.zip")}
+    other = load_preset(write_preset(tmp_path, learners=[], heuristics=[], models=same))
+    with pytest.raises(BenchmarkError, match=r"aoi_weight 0\.0, not 0\.5"):
+        runner.run_job(other, benchmark.Job("mine", "model", 0.5, 0), tmp_path / "r3")
+
+
+@pytest.mark.parametrize(
+    ("models", "message"),
+    [
+        ({"greedy": "a_{seed}.zip"}, "must be a new method name"),
+        ({"mine": "a_{lam}.zip"}, "may use only the placeholders"),
+        ({"mine": "a.pt"}, r"must be the path of a \.zip model file"),
+        (["a.zip"], "models must map method names"),
+    ],
+)
+def test_bad_trained_models_are_refused_naming_the_entry(tmp_path, models, message):
+    with pytest.raises(BenchmarkError, match=message):
+        load_preset(write_preset(tmp_path, models=models))

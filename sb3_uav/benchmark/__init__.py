@@ -1,8 +1,8 @@
 """``sb3-uav benchmark``: train every learner over a lambda grid and seeds, evaluate every
 method on the same held-out layouts, and write the paper's Fig. 3 / Fig. 4 and a table.
 
-Presets, budgets, resuming, outputs and this package's modules (preset, report, runner, grid,
-command, each importing only those before it): docs/benchmark.md.
+Presets, budgets, resuming, outputs and this package's modules (trained, preset, report,
+runner, grid, command, each importing only those before it): docs/benchmark.md.
 """
 
 from __future__ import annotations

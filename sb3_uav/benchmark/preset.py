@@ -25,6 +25,7 @@ from typing import Any
 import yaml
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+from sb3_uav.benchmark.trained import check_models, model_file
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import describe
 from sb3_uav.evaluation import check_training_seed
@@ -89,6 +90,9 @@ class BenchmarkPreset:
     :param tensorboard: write TensorBoard logs to ``OUT/tensorboard``.
     :param scenario: UAVAoIConfig fields changed from the defaults (not ``aoi_weight``).
     :param hyperparams: changes to the learners' defaults: ``common``, then per learner.
+    :param models: trained models evaluated as methods of their own, not trained here: method
+        name -> path template with ``{aoi_weight}`` and ``{seed}``
+        (:mod:`sb3_uav.benchmark.trained`).
     :param overrides: what :func:`override_preset` changed (the command-line flags): key ->
         ``{"value": given, "preset": the preset's own value}``, keys of ``OVERRIDE_FLAGS``
         (``episodes`` stands for ``env_steps``); empty for a preset used as written.
@@ -113,6 +117,7 @@ class BenchmarkPreset:
     tensorboard: bool
     scenario: dict[str, Any] = field(default_factory=dict)
     hyperparams: dict[str, dict[str, Any]] = field(default_factory=dict)
+    models: dict[str, str] = field(default_factory=dict)
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -143,8 +148,12 @@ class BenchmarkPreset:
                 )
             if len(set(values)) != len(values):
                 raise BenchmarkError(f"{where}: {key} lists a method twice: {list(values)}")
-        if not self.learners and not self.heuristics:
-            raise BenchmarkError(f"{where}: learners and heuristics are both empty")
+        try:
+            check_models(where, self.models, {*LEARNERS, *HEURISTICS})
+        except ValueError as error:
+            raise BenchmarkError(str(error)) from None
+        if not self.learners and not self.heuristics and not self.models:
+            raise BenchmarkError(f"{where}: no learner, heuristic or model to run")
         if not self.aoi_weights or len(set(self.aoi_weights)) != len(self.aoi_weights):
             raise BenchmarkError(f"{where}: aoi_weights must be distinct values, at least one")
         for value in self.aoi_weights:
@@ -223,7 +232,7 @@ class BenchmarkPreset:
         keys = [f for f in cls.__dataclass_fields__ if f != "name"]
         # key=str: YAML keys may be numbers too (``1: x``), which do not sort with strings.
         unknown = sorted(set(values) - set(keys), key=str)
-        optional = ("scenario", "hyperparams", "overrides")
+        optional = ("scenario", "hyperparams", "models", "overrides")
         missing = [key for key in keys if key not in values and key not in optional]
         if unknown or missing:
             raise BenchmarkError(
@@ -242,7 +251,7 @@ class BenchmarkPreset:
             values[key] = tuple(values[key] or ())
         values["aoi_weights"] = tuple(_as_float(v) for v in values["aoi_weights"])
         values["curve_aoi_weight"] = _as_float(values["curve_aoi_weight"])
-        for key in ("scenario", "hyperparams", "overrides"):
+        for key in ("scenario", "hyperparams", "models", "overrides"):
             # Left out or null: none. Any other value is checked as it is (``0`` or ``""`` is
             # no mapping either).
             values[key] = {} if values.get(key) is None else values[key]
@@ -266,8 +275,9 @@ class BenchmarkPreset:
         return self.base_config.replace(aoi_weight=float(aoi_weight))
 
     def timesteps_per_env_step(self, method: str) -> int:
-        """SB3 timesteps per env step: N for a per-agent learner, 1 centralized, 0 heuristic."""
-        if method in self.heuristics:
+        """SB3 timesteps per env step: N for a per-agent learner, 1 centralized, 0 heuristic
+        (and 0 for a trained model of ``models``, whose training is not the benchmark's)."""
+        if method in self.heuristics or method in self.models:
             return 0
         from sb3_uav.registry import slots_per_env
 
@@ -288,14 +298,29 @@ class BenchmarkPreset:
             )
         return changes
 
+    @property
+    def methods(self) -> tuple[str, ...]:
+        """Every method, in the order of the outputs: learners, trained models, heuristics."""
+        return (*self.learners, *self.models, *self.heuristics)
+
     def jobs(self) -> list[Job]:
-        """Every run of the preset: learners, then heuristics, each over lambdas and seeds."""
+        """Every run of the preset: learners, then trained models (``"model"``: evaluated
+        only), then heuristics, each over lambdas and seeds."""
+        kinds = {
+            **dict.fromkeys(self.learners, "learner"),
+            **dict.fromkeys(self.models, "model"),
+            **dict.fromkeys(self.heuristics, "heuristic"),
+        }
         return [
-            Job(method, "learner" if method in self.learners else "heuristic", weight, seed)
-            for method in (*self.learners, *self.heuristics)
+            Job(method, kinds[method], weight, seed)
+            for method in self.methods
             for weight in self.aoi_weights
             for seed in self.seeds
         ]
+
+    def model_file(self, job: Job) -> Path:
+        """The file of a ``"model"`` job: its template at the job's lambda and seed."""
+        return model_file(self.models[job.method], job.aoi_weight, job.seed)
 
     def settings(self, job: Job) -> dict[str, Any]:
         """What determines ``job``'s result; a finished run made with other settings is not
@@ -306,6 +331,8 @@ class BenchmarkPreset:
             "eval_episodes": self.eval_episodes,
             "eval_seed": self.eval_seed,
         }
+        if job.kind == "model":
+            settings["model"] = str(self.model_file(job))
         if job.kind == "learner":
             settings.update(
                 env_steps=self.env_steps,
@@ -370,7 +397,8 @@ class Job:
     """One run: a method at one lambda and seed.
 
     :param method: learner or heuristic name.
-    :param kind: ``"learner"`` or ``"heuristic"``.
+    :param kind: ``"learner"``, ``"model"`` (a trained model, evaluated only) or
+        ``"heuristic"``.
     :param aoi_weight: lambda.
     :param seed: training seed (the random heuristic's policy seed).
     """

@@ -245,9 +245,7 @@ class BenchmarkResults:
     @property
     def methods(self) -> list[str]:
         """Methods present, learners first in the preset's order."""
-        return plot_data.method_order(
-            self.results, (*self.preset.learners, *self.preset.heuristics)
-        )
+        return plot_data.method_order(self.results, self.preset.methods)
 
     def aggregated(self) -> list[dict[str, Any]]:
         """Per method and lambda over seeds (:func:`sb3_uav.plot_data.aggregate`)."""

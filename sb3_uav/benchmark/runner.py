@@ -147,6 +147,9 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         curve = _read_curve(curve_file)
         policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
+    elif job.kind == "model":
+        policy = _load_trained(preset, job)
+        model_file = str(preset.model_file(job))
     else:
         policy = make_heuristic(job.method, config, seed=job.seed)
         model_file = None
@@ -184,6 +187,35 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         shutil.rmtree(run.checkpoint_dir, ignore_errors=True)
         (runs / f"{job.name}.curve.jsonl").unlink(missing_ok=True)
     return record
+
+
+def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
+    """The trained model of a ``"model"`` job (its run record checked against the zip)."""
+    from sb3_uav.model_files import load_model
+
+    path = preset.model_file(job)
+    if not path.is_file():
+        raise BenchmarkError(
+            f"{job.name}: no model file {path} (models.{job.method} of preset {preset.name!r} "
+            f"at lambda {job.aoi_weight:g}, seed {job.seed})"
+        )
+    try:
+        model, _, trained = load_model(path)
+    except ValueError as error:
+        raise BenchmarkError(f"{job.name}: {path}: {error}") from None
+    if trained is not None:
+        # A model trained on another scenario or lambda would be plotted as this job's.
+        wanted, found = preset.config(job.aoi_weight).to_dict(), trained.to_dict()
+        differing = sorted(key for key in wanted if wanted[key] != found.get(key))
+        if differing:
+            changes = ", ".join(
+                f"{key} {found.get(key)!r}, not {wanted[key]!r}" for key in differing
+            )
+            raise BenchmarkError(
+                f"{job.name}: {path} was trained with other scenario values than the job's "
+                f"({changes})"
+            )
+    return model
 
 
 def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:

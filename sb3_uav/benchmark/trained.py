@@ -1,0 +1,52 @@
+"""Trained models that a benchmark evaluates as a method of its own, without training them.
+
+A preset's ``models`` maps a method name to a path template of model files, one per lambda and
+seed, e.g. ``{ddpg-tuned: runs/fig4/ddpg_lam{aoi_weight}_seed{seed}_best.zip}``. Models trained
+by ``sb3-uav train`` with other settings than the preset's (a tuned set, a longer budget, a
+model chosen on validation layouts) then sit in Fig. 4, the table and the hypervolumes beside
+the methods the benchmark runs itself, evaluated on the same held-out layouts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+TEMPLATE_FIELDS = ("aoi_weight", "seed")
+"""The placeholders a path template may use: ``{aoi_weight}`` (written as ``0.5``, ``0``,
+``1``, the way run names write lambda) and ``{seed}``."""
+
+
+def model_file(template: str, aoi_weight: float, seed: int) -> Path:
+    """The model file of ``template`` at ``aoi_weight`` and ``seed``."""
+    return Path(template.format(aoi_weight=f"{aoi_weight:g}", seed=int(seed)))
+
+
+def check_models(where: str, models: Any, taken: set[str]) -> None:
+    """Raise ValueError (the message says what is wrong) unless ``models`` maps new method
+    names (none of ``taken``) to path templates that format with :data:`TEMPLATE_FIELDS`.
+
+    :param where: what to name in the message (the preset).
+    :param models: the preset's ``models`` value.
+    :param taken: the names of the learners and heuristics.
+    """
+    if not isinstance(models, dict):
+        raise ValueError(f"{where}: models must map method names to model path templates")
+    for name, template in models.items():
+        if not isinstance(name, str) or not name or name in taken:
+            raise ValueError(
+                f"{where}: models: {name!r} must be a new method name, not empty and not a "
+                f"learner's or heuristic's ({sorted(taken)})"
+            )
+        if not isinstance(template, str) or not template.endswith(".zip"):
+            raise ValueError(
+                f"{where}: models.{name} must be the path of a .zip model file (with "
+                f"{{aoi_weight}} and {{seed}} where they change), got {template!r}"
+            )
+        try:
+            model_file(template, 0.5, 0)
+        except (KeyError, IndexError, ValueError) as error:
+            raise ValueError(
+                f"{where}: models.{name}: {template!r} may use only the placeholders "
+                f"{{aoi_weight}} and {{seed}} ({type(error).__name__}: {error})"
+            ) from None
