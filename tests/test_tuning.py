@@ -152,6 +152,38 @@ def test_every_ppo_learner_has_a_space_whose_samples_build_a_model(algo):
         study.tell(trial, 0.0)
 
 
+def test_the_imitation_space_samples_valid_warm_start_recipes():
+    """The warm-start study's space: every sample is an ``imitation`` section the learner
+    accepts, the planner always with the frozen clone as the objective's reference (it cannot
+    be asked for actions on observations), and the shipped recipe lies inside every range."""
+    from sb3_uav.tuning.samplers import space_path
+
+    from sb3_uav.hyperparam_checks import validate_hyperparams
+    from sb3_uav.imitation import ImitationSpec
+
+    space = load_space("cadtc", space_path("cadtc-imitation"))
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    teachers = set()
+    for _ in range(12):
+        trial = study.ask()
+        hyperparams, scenario = to_hyperparams(space, space.sample(trial))
+        spec = ImitationSpec.from_mapping(hyperparams["imitation"])
+        validate_hyperparams("cadtc", hyperparams)
+        assert scenario == {} and set(hyperparams) == {"imitation"}
+        assert (spec.teacher, spec.bc_reference) in {
+            ("auction-joint", "teacher"),
+            ("planner", "clone"),
+        }
+        teachers.add(spec.teacher)
+        study.tell(trial, 0.0)
+    assert teachers == {"auction-joint", "planner"}
+    recipe = {"episodes": 384, "gradient_steps": 3000, "bc_alpha": 2.5}
+    ranges = {p.target: p for p in space.parameters}
+    for key, value in recipe.items():
+        parameter = ranges[f"imitation.{key}"]
+        assert parameter.convert(value) == value
+
+
 def test_conversion_of_tuner_parameters_to_hyperparameters_by_hand():
     space = load_space("cadtc")
     params = {

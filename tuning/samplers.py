@@ -285,14 +285,20 @@ def has_path(mapping: Mapping[str, Any], path: str) -> bool:
 
 
 def set_path(mapping: dict[str, Any], path: str, value: Any) -> None:
-    """Set the dotted ``path`` of the nested ``mapping`` to ``value``, creating mappings."""
+    """Set the dotted ``path`` of the nested ``mapping`` to ``value``, creating mappings. A
+    mapping ``value`` at a path that holds one already is merged into it, so parameters that
+    set a section (``imitation``) and parameters that set keys inside it (``imitation.episodes``)
+    give the same result in any order."""
     *parents, last = path.split(".")
     node = mapping
     for part in parents:
         node = node.setdefault(part, {})
         if not isinstance(node, dict):
             raise ValueError(f"cannot set {path!r}: {part!r} is not a mapping")
-    node[last] = value
+    if isinstance(value, dict) and isinstance(node.get(last), dict):
+        node[last] = {**node[last], **value}
+    else:
+        node[last] = value
 
 
 def param_sampler(algo: str, path: str | Path | None = None) -> Callable[..., dict[str, Any]]:
