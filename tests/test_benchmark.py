@@ -366,7 +366,7 @@ def test_cli_usage_errors(tmp_path, capsys):
         (["--aoi-weights", "half"], "argument --aoi-weights: invalid float value: 'half'"),
         (["--aoi-weights", "1.5"], "--aoi-weights: preset 'quick': every aoi_weight must be"),
         (["--learners", "ppo"], "--learners: preset 'quick': unknown learners ['ppo']"),
-        (["--learners", "--heuristics"], "--learners, --heuristics: preset 'quick': learners"),
+        (["--learners", "--heuristics"], "--learners, --heuristics: preset 'quick': no learner"),
         (["--n-envs", "0"], "argument --n-envs: must be an integer >= 1, got 0"),
         (["--replot", "--seeds", "1", "--out", str(tmp_path)], "--seeds: no effect with --replot"),
         (["--list-presets", "--episodes", "5"], "--episodes: no effect with --list-presets"),
