@@ -470,3 +470,48 @@ def load_model(
         config = UAVAoIConfig.from_dict(record["scenario"])
     model = load_sb3_model(path, learner, record, trust_model, device=device)
     return model, learner, config
+
+
+OPTIMIZER_SUFFIX = ".optimizer.pth"
+"""How SB3 names an optimizer's state in a model zip (``actor.optimizer.pth``, ...)."""
+
+
+def strip_optimizer_state(path: str | Path, out: str | Path | None = None) -> Path:
+    """Write ``path``'s model without its optimizers' moments: a model to ship, about half the
+    size of an off-policy zip, that acts exactly as the original.
+
+    Every entry of the zip is copied byte for byte, but each optimizer's state dict, whose
+    per-parameter state (Adam's step counts and moment estimates) is replaced by none, the
+    state of a fresh optimizer; its ``param_groups`` (learning rate, betas, ...) stay. So
+    ``load_model`` and SB3's ``load`` read it as they read any zip, the policy's weights are
+    the original's, and training it further starts Adam's moments afresh. The write is
+    atomic. ``NAME.yaml`` beside it is not touched (copy it with the zip).
+
+    :param path: the model zip.
+    :param out: where to write (default: over ``path``).
+    :raises ValueError: ``path`` is no SB3 model zip (it has no ``data`` entry).
+    :return: the path written.
+    """
+    import io
+
+    import torch as th
+
+    from sb3_uav.files import atomic_write
+
+    source = _zip_path(path)
+    target = Path(out) if out is not None else source
+    with zipfile.ZipFile(source) as archive:
+        names = archive.namelist()
+        if "data" not in names:
+            raise ValueError(f"{source} is not a Stable-Baselines3 model zip (no data entry)")
+        entries = {name: archive.read(name) for name in names}
+    for name in names:
+        if name.endswith(OPTIMIZER_SUFFIX):
+            state = th.load(io.BytesIO(entries[name]), map_location="cpu", weights_only=True)
+            buffer = io.BytesIO()
+            th.save({**state, "state": {}}, buffer)
+            entries[name] = buffer.getvalue()
+    with atomic_write(target) as temporary, zipfile.ZipFile(temporary, "w") as archive:
+        for name in names:
+            archive.writestr(name, entries[name])
+    return target

@@ -228,7 +228,10 @@ def test_every_shipped_run_record_reads_back_as_a_run():
     from sb3_uav.registry import slots_per_env
 
     root = Path(__file__).resolve().parents[1] / "docs" / "benchmark-data"
-    records = [path.with_suffix(".yaml") for path in sorted(root.rglob("*.zip"))]
+    from sb3_uav.model_files import run_config_path
+
+    # A chosen model (NAME_best.zip) reads its run's NAME.yaml.
+    records = [run_config_path(path) for path in sorted(root.rglob("*.zip"))]
     assert len(records) >= 12
     for path in records:
         values = yaml_module.safe_load(path.read_text())
@@ -254,3 +257,48 @@ def test_the_model_chosen_on_evaluations_loads_with_its_runs_record(tmp_path):
     record = run.config_path.read_text().replace("num_sensors: 3", "num_sensors: 4")
     best.with_suffix(".yaml").write_text(record)
     assert load_model(best)[2] == wrong
+
+
+def test_a_model_without_its_optimizer_moments_acts_the_same_and_trains_on(honest, tmp_path):
+    """``strip_optimizer_state``: every entry but the optimizers' is byte-identical, each
+    optimizer keeps its settings and loses its per-parameter state, the model loads and acts
+    as the original, and it trains further from fresh Adam moments."""
+    import io
+
+    import torch as th
+
+    from sb3_uav.model_files import strip_optimizer_state
+
+    slim = strip_optimizer_state(honest, tmp_path / "slim.zip")
+    shutil.copy(honest.with_suffix(".yaml"), tmp_path / "slim.yaml")
+    with zipfile.ZipFile(honest) as before, zipfile.ZipFile(slim) as after:
+        assert before.namelist() == after.namelist()
+        optimizers = [n for n in before.namelist() if n.endswith(".optimizer.pth")]
+        assert sorted(optimizers) == ["actor.optimizer.pth", "critic.optimizer.pth"]
+        for name in before.namelist():
+            if name not in optimizers:
+                assert before.read(name) == after.read(name), name
+                continue
+            full, stripped = (
+                th.load(io.BytesIO(archive.read(name)), weights_only=True)
+                for archive in (before, after)
+            )
+            assert full["state"] and stripped["state"] == {}
+            assert stripped["param_groups"] == full["param_groups"]
+    assert slim.stat().st_size < honest.stat().st_size
+    original, _, _ = load_model(honest)
+    model, _, config = load_model(slim)
+    assert same_actions(model, original)
+    model.set_env(make_model("ddpg", config=config, n_envs=1).get_env())
+    model.learn(20)
+    assert model.actor.optimizer.state
+
+
+def test_stripping_refuses_what_is_no_model_zip(tmp_path):
+    from sb3_uav.model_files import strip_optimizer_state
+
+    path = tmp_path / "notes.zip"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("readme.txt", "hello")
+    with pytest.raises(ValueError, match="not a Stable-Baselines3 model zip"):
+        strip_optimizer_state(path)
