@@ -7,6 +7,7 @@ import ast
 import csv
 import json
 import math
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -616,6 +617,21 @@ def test_trained_models_are_evaluated_as_a_method_of_their_own(tmp_path, capsys)
     other = load_preset(write_preset(tmp_path, learners=[], heuristics=[], models=same))
     with pytest.raises(BenchmarkError, match=r"aoi_weight 0\.0, not 0\.5"):
         runner.run_job(other, benchmark.Job("mine", "model", 0.5, 0), tmp_path / "r3")
+    # A chosen model whose run has not written its final model yet is not final either.
+    trained = tmp_path / "trained"
+    shutil.copy(trained / "ddpg_lam0.5_seed0.zip", trained / "early_best.zip")
+    shutil.copy(trained / "ddpg_lam0.5_seed0.yaml", trained / "early.yaml")
+    early = {"mine": str(trained / "early_best.zip")}
+    early_preset = load_preset(
+        write_preset(tmp_path, learners=[], heuristics=[], aoi_weights=[0.5], models=early)
+    )
+    with pytest.raises(BenchmarkError, match=r"has not finished \(early\.zip is missing\)"):
+        runner.run_job(early_preset, benchmark.Job("mine", "model", 0.5, 0), tmp_path / "r4")
+    # Another file under the same name: the earlier result is not reused.
+    shutil.copy(trained / "ddpg_lam0_seed0.zip", trained / "ddpg_lam0.5_seed0.zip")
+    job = benchmark.Job("mine", "model", 0.5, 0)
+    with pytest.raises(BenchmarkError, match=r"other settings .*differing: model"):
+        runner.read_finished_run(load_preset(preset_file), job, out)
 
 
 @pytest.mark.parametrize(

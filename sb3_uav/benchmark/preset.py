@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from sb3_uav.benchmark.trained import check_models, model_file
+from sb3_uav.benchmark.trained import check_models, file_digest, model_file
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import describe
 from sb3_uav.evaluation import check_training_seed
@@ -332,7 +332,8 @@ class BenchmarkPreset:
             "eval_seed": self.eval_seed,
         }
         if job.kind == "model":
-            settings["model"] = str(self.model_file(job))
+            path = self.model_file(job)
+            settings["model"] = {"path": str(path), "sha256": file_digest(path)}
         if job.kind == "learner":
             settings.update(
                 env_steps=self.env_steps,

@@ -27,6 +27,7 @@ from tqdm import tqdm
 
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
+from sb3_uav.benchmark.trained import unfinished
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
@@ -199,6 +200,9 @@ def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
             f"{job.name}: no model file {path} (models.{job.method} of preset {preset.name!r} "
             f"at lambda {job.aoi_weight:g}, seed {job.seed})"
         )
+    reason = unfinished(path)
+    if reason is not None:
+        raise BenchmarkError(f"{job.name}: {path}: {reason}")
     try:
         model, _, trained = load_model(path)
     except ValueError as error:

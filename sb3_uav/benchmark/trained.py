@@ -9,6 +9,7 @@ the methods the benchmark runs itself, evaluated on the same held-out layouts.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -50,3 +51,30 @@ def check_models(where: str, models: Any, taken: set[str]) -> None:
                 f"{where}: models.{name}: {template!r} may use only the placeholders "
                 f"{{aoi_weight}} and {{seed}} ({type(error).__name__}: {error})"
             ) from None
+
+
+def file_digest(path: Path) -> str | None:
+    """The SHA-256 of a model file (None while it does not exist): in a job's settings, so a
+    result of another file under the same name is never reused."""
+    if not path.is_file():
+        return None
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def unfinished(path: Path) -> str | None:
+    """Why the model ``path`` may not be final yet, or None. A run's chosen model
+    (``NAME_best.zip``) is rewritten at each better evaluation while the run trains; it is
+    final once the run has written its ``NAME.zip``."""
+    if not path.stem.endswith("_best"):
+        return None
+    final = path.with_name(f"{path.stem.removesuffix('_best')}.zip")
+    if final.exists():
+        return None
+    return (
+        f"its run has not finished ({final.name} is missing): {path.name} is the best model "
+        "so far of a run still training, or of one that stopped"
+    )
