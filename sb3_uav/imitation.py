@@ -40,6 +40,7 @@ import collections
 import copy
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -309,6 +310,7 @@ def pretrain_actor(
     spec: ImitationSpec | None = None,
     seed: int = 0,
     progress_bar: bool = False,
+    on_round: Callable[[int, float], None] | None = None,
 ) -> ImitationResult:
     """Fit ``model``'s actor (and target actor) to ``spec.teacher``'s actions; see the module
     docstring. Works for the per-agent TD3/DDPG learners (CADTC, CADTC-noSC, DDPG, TD3).
@@ -318,6 +320,9 @@ def pretrain_actor(
     :param spec: the settings (``None``: the defaults).
     :param seed: seed of the recorded layouts, the noise and the minibatches.
     :param progress_bar: show tqdm bars.
+    :param on_round: called after each round's fit (the first one, then each DAgger round)
+        with the round and the mean squared error of its last 100 updates, e.g. to evaluate
+        the actor as it is then.
     """
     spec = spec if spec is not None else ImitationSpec()
     actor = getattr(getattr(model, "policy", None), "actor", None)
@@ -354,6 +359,9 @@ def pretrain_actor(
         labels = th.cat([labels, th.as_tensor(actions, device=model.device).clamp(-1.0, 1.0)])
         model.policy.set_training_mode(True)
         _fit_actor(actor, optimizer, inputs, labels, spec, generator, recent, progress_bar)
+        if on_round is not None:
+            model.policy.set_training_mode(False)
+            on_round(dagger_round, float(np.mean(recent)))
     model.policy.set_training_mode(False)
     target.load_state_dict(actor.state_dict())
     return ImitationResult(

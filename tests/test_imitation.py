@@ -312,6 +312,18 @@ def test_dagger_rounds_add_the_students_states_to_the_data():
         "cadtc", config=config, n_envs=1, seed=0, imitation={**SMALL, "dagger_rounds": 2}
     )
     assert model.imitation_result.samples == 3 * 4 * config.episode_length * config.num_uavs
+    # Each round reports its fit, the actor then in evaluation mode.
+    rounds = []
+    student = make_model("cadtc", config=config, n_envs=1, seed=0)
+    spec = ImitationSpec(**SMALL, dagger_rounds=2)
+    result = pretrain_actor(
+        student,
+        config,
+        spec,
+        on_round=lambda index, mse: rounds.append((index, mse, student.policy.training)),
+    )
+    assert [index for index, _, _ in rounds] == [0, 1, 2]
+    assert rounds[-1][1] == result.final_loss and not any(mode for _, _, mode in rounds)
 
 
 def test_the_planner_is_kept_in_the_objective_through_the_frozen_clone():
