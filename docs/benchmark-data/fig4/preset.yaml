@@ -1,10 +1,10 @@
-# Fig. 4 for the heuristics and the planner (docs/results.md, "Fig. 4"), the resolved preset
-# the benchmark wrote. Rerun: sb3-uav benchmark --preset docs/benchmark-data/fig4/preset.yaml
-#   --out fig4   (about 4 CPU-minutes, the planner most of them); redraw: --replot --out
-#   docs/benchmark-data/fig4
+# Fig. 4 (docs/results.md, "Fig. 4"), the resolved preset the benchmark wrote. First train the tuned DDPG
+# at each lambda and seed (the commands in docs/results.md), then rerun: sb3-uav benchmark --preset
+#   docs/benchmark-data/fig4/preset.yaml --out fig4; redraw: --replot --out docs/benchmark-data/fig4
 name: fig4
-description: 'Fig. 4 for the heuristics and the planner: lambda 0, 0.25, 0.5, 0.75,
-  1 on the paper setting, 100 held-out layouts; no learner.'
+description: 'Fig. 4: the heuristics, the planner and the tuned DDPG (trained by sb3-uav
+  train, chosen on validation layouts) at lambda 0, 0.25, 0.5, 0.75, 1 on the paper
+  setting, 3 seeds, 100 held-out layouts'
 small_budget: false
 learners: []
 heuristics:
@@ -21,6 +21,8 @@ aoi_weights:
 - 1.0
 seeds:
 - 0
+- 1
+- 2
 env_steps: 50000
 n_envs: 32
 learning_starts_env_steps: 500
@@ -40,4 +42,6 @@ hyperparams:
       sigma: 0.3
       decay_episodes: 800
       final_scale: 0.0
+models:
+  ddpg-tuned: runs/fig4-learners/ddpg_lam{aoi_weight}_seed{seed}_best.zip
 overrides: {}
