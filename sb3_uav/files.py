@@ -169,3 +169,14 @@ def write_csv(
         writer.writeheader()
         writer.writerows(rows)
     return Path(path)
+
+
+BEST_SUFFIX = "_best"
+"""What a run's chosen model adds to its name: ``NAME_best.zip`` beside ``NAME.zip``."""
+
+
+def chosen_run_name(model_path: str | Path) -> str | None:
+    """The run's ``NAME`` when ``model_path`` is the model a run chose on its evaluations
+    (``NAME_best.zip``), else None."""
+    stem = Path(model_path).name.removesuffix(".zip")
+    return stem.removesuffix(BEST_SUFFIX) if stem.endswith(BEST_SUFFIX) else None

@@ -145,6 +145,12 @@ class ImitationSpec:
                 ) from None
         check_finite_float(self.exploration_sigma, "imitation.exploration_sigma", low=0.0)
 
+    @property
+    def keeps_clone(self) -> bool:
+        """Whether the TD objective's cloning term compares the actor with the frozen clone
+        (``bc_reference: clone`` with ``bc_alpha`` set): the copy must then exist and be kept."""
+        return self.bc_reference == "clone" and self.bc_alpha is not None
+
     def samples(self, config: UAVAoIConfig) -> int:
         """The (observation, action) pairs recorded on ``config``: ``episodes * N * T``."""
         return self.episodes * config.num_uavs * config.episode_length
@@ -410,8 +416,7 @@ def keep_teacher_in_objective(
     """
     if spec.bc_alpha is None and spec.critic_warmup_episodes == 0:
         return
-    uses_clone = spec.bc_reference == "clone" and spec.bc_alpha is not None
-    if uses_clone != (reference is not None):
+    if spec.keeps_clone != (reference is not None):
         raise ValueError(
             "keep_teacher_in_objective needs the warm start's frozen actor as reference exactly "
             f"when imitation.bc_reference is 'clone' and bc_alpha is set (bc_reference "
@@ -419,7 +424,7 @@ def keep_teacher_in_objective(
             f"{'given' if reference is not None else 'missing'})"
         )
     teacher: HeuristicPolicy | None = None
-    if spec.bc_alpha is not None and not uses_clone:
+    if spec.bc_alpha is not None and not spec.keeps_clone:
         found = make_heuristic(spec.teacher, config)
         if sees_state(found) or check_model(found, config).view != check_model(model, config).view:
             raise ValueError(

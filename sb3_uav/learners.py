@@ -204,14 +204,13 @@ def make_model(
         # A TrainingRun hands over the spec it parsed; Python keywords and YAML give a mapping.
         spec = given if isinstance(given, ImitationSpec) else ImitationSpec.from_mapping(given)
         assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
-        clone_reference = spec.bc_reference == "clone" and spec.bc_alpha is not None
-        if not clone_reference:
+        if not spec.keeps_clone:
             # Before the warm start: a teacher that cannot be kept in the objective costs nothing.
             keep_teacher_in_objective(model, config, spec)
         result = pretrain_actor(
             model, config, spec, seed=0 if seed is None else seed, progress_bar=progress_bar
         )
-        if clone_reference:
+        if spec.keeps_clone:
             keep_teacher_in_objective(model, config, spec, frozen_copy(model.policy.actor))
         # An attribute of ours that SB3's class does not declare (saved with the model).
         setattr(model, "imitation_result", result)  # noqa: B010

@@ -22,7 +22,7 @@ from stable_baselines3.common.utils import FloatSchedule
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
-from sb3_uav.files import read_yaml_mapping
+from sb3_uav.files import chosen_run_name, read_yaml_mapping
 from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS, Learner, get_learner
@@ -66,10 +66,10 @@ def run_config_path(model_path: str | Path) -> Path:
     the model a run chose on its evaluations (``NAME_best.zip``) without a ``NAME_best.yaml``
     of its own, the run's ``NAME.yaml`` (the same run wrote both)."""
     model_path = Path(model_path)
-    stem = model_path.name.removesuffix(".zip")
-    config_path = model_path.parent / f"{stem}.yaml"
-    run_path = model_path.parent / f"{stem.removesuffix('_best')}.yaml"
-    if not config_path.exists() and stem.endswith("_best") and run_path.exists():
+    config_path = model_path.parent / f"{model_path.name.removesuffix('.zip')}.yaml"
+    run_name = chosen_run_name(model_path)
+    run_path = model_path.parent / f"{run_name}.yaml"
+    if not config_path.exists() and run_name is not None and run_path.exists():
         return run_path
     return config_path
 

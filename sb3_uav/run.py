@@ -17,6 +17,7 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_int, check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import check_training_seed
+from sb3_uav.files import BEST_SUFFIX
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.registry import (
@@ -197,6 +198,12 @@ class TrainingRun:
     @property
     def config_path(self) -> Path:
         return self.out.parent / f"{self.out.name}.yaml"
+
+    @property
+    def best_model_path(self) -> Path:
+        """The model the run chose on its evaluations (:func:`sb3_uav.model_files.chosen_run_name`
+        reads the run's name back from it)."""
+        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
 
     @property
     def checkpoint_dir(self) -> Path:

@@ -174,8 +174,13 @@ def train(
 def run_outputs(run: TrainingRun) -> list[Path]:
     """The files and folders of ``run.out`` that hold a run: its model, record, best model,
     checkpoints and warm-start clone (those that exist)."""
-    best = run.out.parent / f"{run.name}_best.zip"
-    candidates = [run.model_path, run.config_path, best, run.checkpoint_dir, run.clone_path]
+    candidates = [
+        run.model_path,
+        run.config_path,
+        run.best_model_path,
+        run.checkpoint_dir,
+        run.clone_path,
+    ]
     return [path for path in candidates if path.exists()]
 
 
@@ -212,7 +217,7 @@ def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> No
             write_with(run.clone_path, lambda path: th.save(state, path))
         return
     reference = None
-    if run.imitation.bc_reference == "clone" and run.imitation.bc_alpha is not None:
+    if run.imitation.keeps_clone:
         if not run.clone_path.exists():
             raise RunSetupError(
                 f"{run.name} keeps its warm start's actor in the objective (imitation."
@@ -322,7 +327,7 @@ def _train_locked(
                 eval_freq=max(run.eval_freq // run.n_envs, 1),
                 n_eval_episodes=run.eval_episodes,
                 eval_seed=run.eval_seed,
-                best_model_path=run.out.parent / f"{run.name}_best.zip",
+                best_model_path=run.best_model_path,
                 on_result=on_eval,
             )
         )
@@ -392,7 +397,7 @@ def check_output_folders(run: TrainingRun) -> None:
             ) from None
     # A folder where a file goes, or a file where a folder goes, would fail late (SB3 even
     # saves NAME.zip_2 beside a folder named NAME.zip): refuse it before anything runs.
-    for path in (run.model_path, run.config_path, run.out.parent / f"{run.name}_best.zip"):
+    for path in (run.model_path, run.config_path, run.best_model_path):
         if path.is_dir():
             raise RunSetupError(
                 f"cannot write {path}: it is a folder; remove it or pick another --out"

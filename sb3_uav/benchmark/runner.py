@@ -69,7 +69,7 @@ def read_finished_run(preset: BenchmarkPreset, job: Job, out: str | Path) -> dic
     expected = preset.settings(job)
     found = record.get("settings", {})
     if found != expected:
-        differing = sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
+        differing = _differing(expected, found)
         raise BenchmarkError(
             f"{path} was made with other settings than preset {preset.name!r} (differing: "
             f"{', '.join(differing)}); use another --out folder, or delete that file to redo "
@@ -190,6 +190,11 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     return record
 
 
+def _differing(expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
+    """The keys whose values differ between two mappings (missing on one side included)."""
+    return sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
+
+
 def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
     """The trained model of a ``"model"`` job (its run record checked against the zip)."""
     from sb3_uav.model_files import load_model
@@ -210,10 +215,10 @@ def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
     if trained is not None:
         # A model trained on another scenario or lambda would be plotted as this job's.
         wanted, found = preset.config(job.aoi_weight).to_dict(), trained.to_dict()
-        differing = sorted(key for key in wanted if wanted[key] != found.get(key))
+        differing = _differing(wanted, found)
         if differing:
             changes = ", ".join(
-                f"{key} {found.get(key)!r}, not {wanted[key]!r}" for key in differing
+                f"{key} {found.get(key)!r}, not {wanted.get(key)!r}" for key in differing
             )
             raise BenchmarkError(
                 f"{job.name}: {path} was trained with other scenario values than the job's "

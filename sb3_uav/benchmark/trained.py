@@ -13,6 +13,8 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+from sb3_uav.files import chosen_run_name
+
 TEMPLATE_FIELDS = ("aoi_weight", "seed")
 """The placeholders a path template may use: ``{aoi_weight}`` (written as ``0.5``, ``0``,
 ``1``, the way run names write lambda) and ``{seed}``."""
@@ -69,9 +71,10 @@ def unfinished(path: Path) -> str | None:
     """Why the model ``path`` may not be final yet, or None. A run's chosen model
     (``NAME_best.zip``) is rewritten at each better evaluation while the run trains; it is
     final once the run has written its ``NAME.zip``."""
-    if not path.stem.endswith("_best"):
+    run_name = chosen_run_name(path)
+    if run_name is None:
         return None
-    final = path.with_name(f"{path.stem.removesuffix('_best')}.zip")
+    final = path.with_name(f"{run_name}.zip")
     if final.exists():
         return None
     return (
