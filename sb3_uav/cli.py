@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -538,13 +539,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     :param argv: the command-line arguments, without the program name.
     """
-    parser = build_parser()
-    args, unknown = parser.parse_known_args(argv)
-    if unknown:
-        # The subcommand's usage, with the closest of its options: argparse would print the
-        # top-level usage for an option only a subcommand can misspell.
-        args._parser.error(unrecognized_message(args._parser, unknown))
-    return args._subcommand.run(args, args._parser)
+    try:
+        parser = build_parser()
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:
+            # The subcommand's usage, with the closest of its options: argparse would print
+            # the top-level usage for an option only a subcommand can misspell.
+            args._parser.error(unrecognized_message(args._parser, unknown))
+        return args._subcommand.run(args, args._parser)
+    except BrokenPipeError:
+        # The reader of our output left (`sb3-uav evaluate --json | head`): stop quietly like
+        # the shell's tools rather than with a traceback. Python flushes stdout again at
+        # exit, so point it at /dev/null first (the recipe of Python's signal docs).
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 def unrecognized_message(parser: argparse.ArgumentParser, unknown: Sequence[str]) -> str:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import subprocess
+import sys
 
 import pytest
 import yaml
@@ -198,3 +201,19 @@ def test_the_lower_bound_is_skipped_for_long_episodes_and_on_request(capsys):
     assert json.loads(capsys.readouterr().out)["lower_bound"] is None
     assert cli.main([*argv, "--set", "episode_length=5"]) == 0
     assert "lower bound (any policy)" in capsys.readouterr().out
+
+
+def test_a_closed_pipe_ends_quietly():
+    # `sb3-uav ... | head` closes the pipe before we are done writing: no traceback, exit 1.
+    reader, writer = os.pipe()
+    os.close(reader)
+    argv = [*QUICK, "--json"]
+    script = f"import sys; from sb3_uav.cli import main; sys.exit(main({argv!r}))"
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", script], stdout=writer, stderr=subprocess.PIPE, timeout=120
+        )
+    finally:
+        os.close(writer)
+    assert "Traceback" not in done.stderr.decode(), done.stderr.decode()
+    assert done.returncode == 1

@@ -1,0 +1,111 @@
+"""The Pareto study's points in Fig. 4 (docs/results.md, "The Pareto study's points").
+
+Every complete trial of the study of ``study.sh`` (one model each: the tuned DDPG's recipe at
+2,000 episodes, training seed 0, at the lambda the study chose) is evaluated on the 100 test
+layouts of Fig. 4 (evaluation seed 0; the study ranked them on validation layouts, seed 1).
+Writes ``episodes.csv`` beside this file (the benchmark's per-layout columns, method
+``ddpg-pareto-2k``, one lambda per trial), then draws them into Fig. 4 with the benchmark's
+methods (``../episodes.csv``): ``fig4_with_study.png``, ``hypervolume.png`` and ``table.md``.
+From the repository root:
+
+    python docs/benchmark-data/fig4/pareto/points.py --study runs/pareto/ddpg-pareto
+    python docs/benchmark-data/fig4/pareto/points.py --replot     # from the CSVs only
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import functools
+from pathlib import Path
+from typing import Any
+
+from sb3_uav import plot_data, plots
+from sb3_uav.benchmark.report import EPISODE_COLUMNS, load_results, read_csv
+from sb3_uav.evaluation import METRICS, evaluate_on_heldout
+from sb3_uav.files import write_csv, write_text_atomic, write_with
+from sb3_uav.model_files import load_model
+
+HERE = Path(__file__).parent
+METHOD = "ddpg-pareto-2k"
+SHOWN = ("planner", "ddpg-tuned", METHOD, "auction", "greedy", "random")
+"""Fig. 4's methods drawn beside the study's points (auction-joint sits on auction)."""
+
+
+def evaluate_trials(study: Path, episodes: int, seed: int) -> list[dict[str, Any]]:
+    """Per-layout rows of every complete trial's model on evaluation seed ``seed``."""
+    with open(study / "trials.csv", newline="", encoding="utf-8") as stream:
+        trials = [row for row in csv.DictReader(stream) if row["state"] == "COMPLETE"]
+    if not trials:
+        raise SystemExit(f"{study}/trials.csv has no complete trial")
+    rows = []
+    for trial in trials:
+        path = study / f"trial_{int(trial['trial']):04d}" / "seed_0.zip"
+        policy, _, config = load_model(path)
+        result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
+        print(f"trial {trial['trial']}: lambda {config.aoi_weight:.3f}, {result.summary()}")
+        for episode in range(result.n_episodes):
+            row: dict[str, Any] = {
+                "method": METHOD,
+                "aoi_weight": round(config.aoi_weight, 4),
+                "seed": 0,
+                "episode": episode,
+            }
+            row.update({metric: float(getattr(result, metric)[episode]) for metric in METRICS})
+            rows.append(row)
+    return rows
+
+
+def draw() -> str:
+    """Fig. 4 with the study's points, the hypervolumes and their table; returns the table."""
+    benchmark = load_results(HERE.parent)
+    study_rows = read_csv(HERE / "episodes.csv", EPISODE_COLUMNS)
+    aggregated = plot_data.aggregate([*benchmark.episodes, *study_rows])
+    shown = [row for row in aggregated if row["method"] in SHOWN]
+    volumes = plot_data.hypervolumes(shown, benchmark.config)
+    write_with(
+        HERE / "fig4_with_study.png",
+        functools.partial(plots.plot_pareto(shown, methods=SHOWN).savefig, dpi=120),
+    )
+    write_with(
+        HERE / "hypervolume.png",
+        functools.partial(plots.plot_hypervolume(volumes).savefig, dpi=120),
+    )
+    points = sorted(
+        (row for row in aggregated if row["method"] == METHOD), key=lambda r: r["aoi_weight"]
+    )
+    lines = [
+        f"| {METHOD} lambda | mean AoI | mean energy | return | collisions |",
+        "|---|---|---|---|---|",
+    ]
+    for row in points:
+        lines.append(
+            f"| {row['aoi_weight']:.3f} | {row['mean_aoi']:.3f} ± {row['mean_aoi_ci95']:.3f} "
+            f"| {row['mean_energy']:.4f} | {row['episode_return']:.1f} "
+            f"± {row['episode_return_ci95']:.1f} | {row['collisions']:.2f} |"
+        )
+    lines += ["", "| method | hypervolume | non-dominated lambdas |", "|---|---|---|"]
+    for volume in volumes:
+        front = ", ".join(f"{weight:g}" for weight in volume["front_aoi_weights"])
+        lines.append(f"| {volume['method']} | {volume['hypervolume']:.4f} | {front} |")
+    table = "\n".join(lines) + "\n"
+    write_text_atomic(HERE / "table.md", table)
+    return table
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--study", type=Path, help="the study's folder (trials.csv, trial_N/)")
+    parser.add_argument("--episodes", type=int, default=100, help="test layouts (default 100)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
+    parser.add_argument("--replot", action="store_true", help="only redraw from the CSVs")
+    args = parser.parse_args()
+    if not args.replot:
+        if args.study is None:
+            parser.error("--study is required unless --replot")
+        write_csv(HERE / "episodes.csv", evaluate_trials(args.study, args.episodes, args.seed))
+    print(draw())
+
+
+if __name__ == "__main__":
+    main()

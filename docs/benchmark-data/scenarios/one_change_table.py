@@ -1,0 +1,69 @@
+"""The learners' one-change-at-a-time table of docs/results.md ("One change at a time, for the
+learners") from one_change_learners.csv and the heuristics' one_change.csv.
+
+Per change and learner: the mean over the training seeds of the mean AoI and the return on the
+100 test layouts, and the learner's return minus auction's in the same scenario, with the
+half-width of the 95% Student-t CI over the seeds (auction is deterministic: one value per
+scenario). Prints a Markdown table; from the repository root:
+
+    python docs/benchmark-data/scenarios/one_change_table.py
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from sb3_uav.evaluation import confidence_half_width
+
+HERE = Path(__file__).parent
+LEARNERS = ("ddpg-tuned-2k", "cadtc-tuned-2k")
+CHANGES = ("paper", "geometry", "observed-sensors-3", "instant-uplink", "energy-weighting")
+
+
+def read(name: str) -> list[dict[str, str]]:
+    with open(HERE / name, newline="", encoding="utf-8") as stream:
+        return list(csv.DictReader(stream))
+
+
+def with_ci(values: np.ndarray) -> str:
+    half_width = confidence_half_width(values)
+    mean = f"{values.mean():+.1f}" if values.mean() > 0 else f"{values.mean():.1f}"
+    return mean if np.isnan(half_width) else f"{mean} ± {half_width:.1f}"
+
+
+def main() -> None:
+    auction = {
+        row["change"]: float(row["episode_return"])
+        for row in read("one_change.csv")
+        if row["policy"] == "auction"
+    }
+    runs: dict[tuple[str, str], list[dict[str, str]]] = defaultdict(list)
+    for row in read("one_change_learners.csv"):
+        runs[row["change"], row["policy"]].append(row)
+    header = ["scenario", "auction: return"]
+    for learner in LEARNERS:
+        header += [f"{learner}: seeds, AoI / return", f"{learner} - auction"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
+    for change in CHANGES:
+        cells = [change, f"{auction[change]:.1f}"]
+        for learner in LEARNERS:
+            rows = runs.get((change, learner), [])
+            if not rows:
+                cells += ["(not run)", ""]
+                continue
+            aoi = np.array([float(row["mean_aoi"]) for row in rows])
+            returns = np.array([float(row["episode_return"]) for row in rows])
+            cells += [
+                f"{len(rows)}, {aoi.mean():.2f} / {with_ci(returns)}",
+                with_ci(returns - auction[change]),
+            ]
+        print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
