@@ -6,16 +6,7 @@
 set -euo pipefail
 out=docs/benchmark-data/scenarios
 export OMP_NUM_THREADS=1
-declare -A changes=(
-    [paper]=""
-    [geometry]="--set area_size_m=100 --set altitude_m=50 --set comm_radius_m=10"
-    [los]="--set los_a=5 --set los_b=0.35"
-    [collisions]="--set collision_distance_m=6 --set collision_penalty=0.5"
-    [no-wind]="--set wind_std_mps=0"
-    [observed-sensors-3]="--set observed_sensors=3"
-    [instant-uplink]="--set uplink=instant"
-    [energy-weighting]="--set energy_normalisation=min-max --set energy_weight=10 --set energy_over_uavs=mean"
-)
+source "$(dirname "${BASH_SOURCE[0]}")/changes.sh"
 order=(paper geometry los collisions no-wind observed-sensors-3 instant-uplink energy-weighting)
 echo "change,policy,mean_aoi,mean_aoi_ci95,mean_energy,collisions,episode_return,episode_return_ci95" \
     > "$out/one_change.csv"

@@ -2,8 +2,9 @@
 # One change at a time for the learners (docs/results.md, "One change at a time"): the tuned DDPG
 # and the tuned CADTC at their studies' budget (2,000 episodes = 50,000 env steps of 32 copies,
 # ddpg-tuned-2k.yaml and cadtc-tuned-2k.yaml), lambda 0.5, difference reward, in the paper
-# setting and in each scenario change that moves a heuristic most (one_change.sh), evaluated on
-# the same 100 test layouts (evaluation seed 0) as one_change.csv's random and auction.
+# setting and in each scenario change that moves a heuristic most (one_change.sh; CHANGES may
+# name any of changes.sh, e.g. los, collisions, no-wind), evaluated on the same 100 test layouts
+# (evaluation seed 0) as one_change.csv's random and auction.
 # Rerunning skips a trained run and a row the CSV holds; a run stopped half-way resumes from its
 # checkpoint. From the repository root (OUT: the models' folder; LEARNERS, SEEDS and CHANGES
 # pick a part, e.g. for two workers):
@@ -15,13 +16,7 @@ here=docs/benchmark-data/scenarios
 out=${OUT:-runs/one-change}
 mkdir -p "$out"
 export OMP_NUM_THREADS=1
-declare -A changes=(
-    [paper]=""
-    [geometry]="--set area_size_m=100 --set altitude_m=50 --set comm_radius_m=10"
-    [observed-sensors-3]="--set observed_sensors=3"
-    [instant-uplink]="--set uplink=instant"
-    [energy-weighting]="--set energy_normalisation=min-max --set energy_weight=10 --set energy_over_uavs=mean"
-)
+source "$(dirname "${BASH_SOURCE[0]}")/changes.sh"
 order=(${CHANGES:-paper geometry observed-sensors-3 instant-uplink energy-weighting})
 learners=(${LEARNERS:-ddpg cadtc})
 seeds=(${SEEDS:-0 1 2})

@@ -21,7 +21,17 @@ from sb3_uav.evaluation import confidence_half_width
 
 HERE = Path(__file__).parent
 LEARNERS = ("ddpg-tuned-2k", "cadtc-tuned-2k")
-CHANGES = ("paper", "geometry", "observed-sensors-3", "instant-uplink", "energy-weighting")
+CHANGES = (
+    "paper",
+    "geometry",
+    "los",
+    "collisions",
+    "no-wind",
+    "observed-sensors-3",
+    "instant-uplink",
+    "energy-weighting",
+)
+"""one_change.sh's order; a change no learner ran is left out of the table."""
 
 
 def read(name: str) -> list[dict[str, str]]:
@@ -50,6 +60,8 @@ def main() -> None:
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     for change in CHANGES:
+        if not any((change, learner) in runs for learner in LEARNERS):
+            continue
         cells = [change, f"{auction[change]:.1f}"]
         for learner in LEARNERS:
             rows = runs.get((change, learner), [])

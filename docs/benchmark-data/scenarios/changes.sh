@@ -1,0 +1,13 @@
+# The scenario changes from the paper's setting toward the authors' code, one group of settings
+# each, as `sb3-uav --set` flags (sourced by one_change.sh and one_change_learners.sh).
+# shellcheck disable=SC2034  # read by the scripts that source this file
+declare -A changes=(
+    [paper]=""
+    [geometry]="--set area_size_m=100 --set altitude_m=50 --set comm_radius_m=10"
+    [los]="--set los_a=5 --set los_b=0.35"
+    [collisions]="--set collision_distance_m=6 --set collision_penalty=0.5"
+    [no-wind]="--set wind_std_mps=0"
+    [observed-sensors-3]="--set observed_sensors=3"
+    [instant-uplink]="--set uplink=instant"
+    [energy-weighting]="--set energy_normalisation=min-max --set energy_weight=10 --set energy_over_uavs=mean"
+)
