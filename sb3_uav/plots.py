@@ -57,14 +57,53 @@ METHOD_COLORS = {
 }
 """One colour per method, never shared (:func:`method_color`)."""
 
-_SPARE_COLORS = ("navy", "lime", "maroon", "darkviolet", "coral", "indigo", "sienna", "crimson")
-"""Colours no listed method uses, for the others in the order a figure meets them."""
+_SPARE_COLORS = (
+    "navy",
+    "darkgreen",
+    "maroon",
+    "darkviolet",
+    "coral",
+    "indigo",
+    "sienna",
+    "crimson",
+)
+"""Colours no listed method uses (all dark enough to read on white), for the others in the
+order a figure meets them."""
 
 
 def method_color(method: str, index: int) -> str:
     """The colour of ``method``: its own in :data:`METHOD_COLORS`, else the ``index``-th spare
     one (``index``: the method's position in the figure)."""
     return METHOD_COLORS.get(method, _SPARE_COLORS[index % len(_SPARE_COLORS)])
+
+
+def method_colors(methods: Sequence[str]) -> dict[str, str]:
+    """One colour per method of a figure, no two alike.
+
+    A listed method has its own (:data:`METHOD_COLORS`). A variant named after a listed one,
+    ``<method>-<suffix>`` (``ddpg-tuned``, ``cadtc-warm``), takes that method's colour when the
+    figure draws neither it nor another of its variants, so a reader still finds DDPG in blue;
+    every other method takes the next spare colour.
+
+    :param methods: the figure's methods, in its order.
+    """
+    drawn = set(methods)
+    colors: dict[str, str] = {}
+    for method in methods:
+        if method in METHOD_COLORS:
+            colors[method] = METHOD_COLORS[method]
+            continue
+        bases = [base for base in METHOD_COLORS if method.startswith(f"{base}-")]
+        base = max(bases, key=len, default=None)
+        if base is not None and base not in drawn and METHOD_COLORS[base] not in colors.values():
+            colors[method] = METHOD_COLORS[base]
+            continue
+        spare = next(
+            (color for color in _SPARE_COLORS if color not in colors.values()),
+            _SPARE_COLORS[len(colors) % len(_SPARE_COLORS)],
+        )
+        colors[method] = spare
+    return colors
 
 
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
@@ -109,6 +148,7 @@ def plot_learning_curves(
     fig = fig if fig is not None else Figure(figsize=(11, 8), layout="constrained")
     axes = fig.subplots(2, 2, sharey="col", squeeze=False)
     drawn = [m for m in methods if any(r["method"] == m for r in rows)]
+    colors = method_colors(drawn)
     series = {
         (method, metric): learning_curve(rows, method, metric)
         for method in drawn
@@ -121,9 +161,9 @@ def plot_learning_curves(
     over_seeds = "mean over seeds" if max(seeds, default=1) > 1 else "one seed"
     for column, (metric, label) in enumerate(CURVE_METRICS.items()):
         top, bottom = axes[0, column], axes[1, column]
-        for index, method in enumerate(drawn):
+        for method in drawn:
             curve = series[(method, metric)]
-            color = method_color(method, index)
+            color = colors[method]
             low, high = curve["mean"] - curve["band"], curve["mean"] + curve["band"]
             top.plot(curve["episodes"], curve["mean"], color=color, marker=".")
             top.fill_between(curve["episodes"], low, high, color=color, alpha=0.2, linewidth=0)
@@ -155,8 +195,7 @@ def plot_learning_curves(
     )
     if drawn:
         handles: list[Artist] = [
-            Line2D([], [], color=method_color(m, i), marker=".", label=m)
-            for i, m in enumerate(drawn)
+            Line2D([], [], color=colors[m], marker=".", label=m) for m in drawn
         ]
         band = "95% CI over the seeds" if min(seeds) > 1 else "95% CI (see the title)"
         handles.append(Patch(color="0.5", alpha=0.3, linewidth=0, label=f"band: {band}"))
@@ -208,6 +247,7 @@ def plot_pareto(
 
     aggregated = list(aggregated)
     methods = method_order(aggregated) if methods is None else list(methods)
+    colors = method_colors(methods)
     fig = fig if fig is not None else Figure(figsize=(10.5, 6), layout="constrained")
     ax = fig.subplots()
     handles = []
@@ -223,7 +263,7 @@ def plot_pareto(
         )
         if not rows:
             continue
-        color = method_color(method, index)
+        color = colors[method]
         marker = _MARKERS[index % len(_MARKERS)]
         energy = np.array([r["mean_energy"] for r in rows])
         aoi = np.array([r["mean_aoi"] for r in rows])
@@ -335,7 +375,8 @@ def plot_hypervolume(volumes: Iterable[Row], fig: Figure | None = None) -> Figur
     ax = fig.subplots()
     x = np.arange(len(volumes))
     heights = [v["hypervolume"] for v in volumes]
-    colors = [method_color(v["method"], i) for i, v in enumerate(volumes)]
+    by_method = method_colors([v["method"] for v in volumes])
+    colors = [by_method[v["method"]] for v in volumes]
     ax.bar(x, heights, color=colors, alpha=0.8)
     for i, volume in enumerate(volumes):
         seeds = volume["seed_hypervolumes"]

@@ -209,3 +209,19 @@ def test_every_method_has_a_colour_of_its_own():
     colors = [method_color(method, index) for index, method in enumerate(methods)]
     assert len(set(colors)) == len(colors)
     assert len(set(METHOD_COLORS.values())) == len(METHOD_COLORS)
+
+
+def test_a_variant_takes_its_learners_colour_unless_that_is_drawn():
+    from sb3_uav.plots import METHOD_COLORS, method_colors
+
+    colors = method_colors(["ddpg-tuned", "cadtc-warm", "auction", "ddpg-pareto", "cadtc-nosc"])
+    assert colors["ddpg-tuned"] == METHOD_COLORS["ddpg"]
+    assert colors["cadtc-warm"] == METHOD_COLORS["cadtc"]
+    # cadtc-nosc is a method of its own, not a variant of cadtc; a second ddpg variant gets
+    # a spare colour rather than DDPG's again.
+    assert colors["cadtc-nosc"] == METHOD_COLORS["cadtc-nosc"]
+    assert colors["ddpg-pareto"] not in METHOD_COLORS.values()
+    assert len(set(colors.values())) == len(colors)
+    # With DDPG itself in the figure its variant keeps off DDPG's blue.
+    both = method_colors(["ddpg", "ddpg-tuned"])
+    assert both["ddpg"] == METHOD_COLORS["ddpg"] != both["ddpg-tuned"]

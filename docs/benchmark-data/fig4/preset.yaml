@@ -1,10 +1,12 @@
-# Fig. 4 (docs/results.md, "Fig. 4"), the resolved preset the benchmark wrote. First train the tuned DDPG
-# at each lambda and seed (the commands in docs/results.md), then rerun: sb3-uav benchmark --preset
-#   docs/benchmark-data/fig4/preset.yaml --out fig4; redraw: --replot --out docs/benchmark-data/fig4
+# Fig. 4 (docs/results.md, "Fig. 4"), the resolved preset the benchmark wrote. First train the
+# tuned DDPG and the CADTC warm start at each lambda and seed (the commands in docs/results.md),
+# then rerun: sb3-uav benchmark --preset docs/benchmark-data/fig4/preset.yaml --out fig4;
+# redraw: --replot --out docs/benchmark-data/fig4
 name: fig4
-description: 'Fig. 4: the heuristics, the planner and the tuned DDPG (trained by sb3-uav
-  train, chosen on validation layouts) at lambda 0, 0.25, 0.5, 0.75, 1 on the paper
-  setting, 3 seeds, 100 held-out layouts'
+description: 'Fig. 4: the heuristics, the planner, the tuned DDPG (trained by sb3-uav
+  train, chosen on validation layouts) and the CADTC warm start (the imitation preset''s
+  final models) at lambda 0, 0.25, 0.5, 0.75, 1 on the paper setting, 3 seeds, 100
+  held-out layouts'
 small_budget: false
 learners: []
 heuristics:
@@ -44,4 +46,5 @@ hyperparams:
       final_scale: 0.0
 models:
   ddpg-tuned: runs/fig4-learners/ddpg_lam{aoi_weight}_seed{seed}_best.zip
+  cadtc-warm: runs/fig4-learners/cadtc-warm_lam{aoi_weight}_seed{seed}.zip
 overrides: {}
