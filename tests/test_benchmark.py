@@ -88,7 +88,20 @@ def test_git_does_not_ignore_the_shipped_tables():
     # `.gitignore` ignores every results/ folder; the shipped tables must stay versioned.
     names = [str(SHIPPED / name) for name in ("results.csv", "curves.csv", "preset.yaml")]
     ignored = subprocess.run(
-        ["git", "check-ignore", *names], cwd=ROOT, capture_output=True, text=True
+        ["git", "check-ignore", "--no-index", *names], cwd=ROOT, capture_output=True, text=True
+    )
+    if ignored.returncode == 128:
+        pytest.skip(f"not a git checkout: {ignored.stderr.strip()}")
+    assert ignored.returncode == 1 and ignored.stdout == "", ignored.stdout
+
+
+def test_git_does_not_ignore_the_shipped_models():
+    # `.gitignore` ignores every models/ folder but the shipped ones, at any depth of
+    # docs/benchmark-data (a fig4/learners/models/ once went unversioned).
+    names = sorted(str(path) for path in SHIPPED.rglob("*") if path.parent.name == "models")
+    assert names, "docs/benchmark-data ships no models/ folder"
+    ignored = subprocess.run(
+        ["git", "check-ignore", "--no-index", *names], cwd=ROOT, capture_output=True, text=True
     )
     if ignored.returncode == 128:
         pytest.skip(f"not a git checkout: {ignored.stderr.strip()}")
