@@ -4,9 +4,9 @@ Every complete trial of the study of ``study.sh`` (one model each: the tuned DDP
 2,000 episodes, training seed 0, at the lambda the study chose) is evaluated on the 100 test
 layouts of Fig. 4 (evaluation seed 0; the study ranked them on validation layouts, seed 1).
 Writes ``episodes.csv`` beside this file (the benchmark's per-layout columns, method
-``ddpg-pareto-2k``, one lambda per trial), then draws them into Fig. 4 with the benchmark's
-methods (``../episodes.csv``): ``fig4_with_study.png``, ``hypervolume.png`` and ``table.md``.
-From the repository root:
+``ddpg-pareto-2k``, one lambda per trial), then draws them beside Fig. 4's planner and tuned
+DDPG (``../episodes.csv``): ``fig4_with_study.png``, ``hypervolume.png`` and ``table.md``. From
+the repository root:
 
     python docs/benchmark-data/fig4/pareto/points.py --study runs/pareto/ddpg-pareto
     python docs/benchmark-data/fig4/pareto/points.py --replot     # from the CSVs only
@@ -28,8 +28,9 @@ from sb3_uav.model_files import load_model
 
 HERE = Path(__file__).parent
 METHOD = "ddpg-pareto-2k"
-SHOWN = ("planner", "ddpg-tuned", METHOD, "auction", "greedy", "random")
-"""Fig. 4's methods drawn beside the study's points (auction-joint sits on auction)."""
+SHOWN = ("planner", "ddpg-tuned", METHOD)
+"""Fig. 4's methods drawn beside the study's points: the learners' corner only, so its 17
+points spread out (the heuristics, at energy 0.96-1.0, are in Fig. 4 itself)."""
 
 
 def evaluate_trials(study: Path, episodes: int, seed: int) -> list[dict[str, Any]]:
@@ -62,7 +63,9 @@ def draw() -> str:
     study_rows = read_csv(HERE / "episodes.csv", EPISODE_COLUMNS)
     aggregated = plot_data.aggregate([*benchmark.episodes, *study_rows])
     shown = [row for row in aggregated if row["method"] in SHOWN]
-    volumes = plot_data.hypervolumes(shown, benchmark.config)
+    volumes = sorted(
+        plot_data.hypervolumes(shown, benchmark.config), key=lambda v: SHOWN.index(v["method"])
+    )
     write_with(
         HERE / "fig4_with_study.png",
         functools.partial(plots.plot_pareto(shown, methods=SHOWN).savefig, dpi=120),
