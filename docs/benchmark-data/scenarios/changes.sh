@@ -1,5 +1,6 @@
 # The scenario changes from the paper's setting toward the authors' code, one group of settings
-# each, as `sb3-uav --set` flags (sourced by one_change.sh and one_change_learners.sh).
+# each, as `sb3-uav --set` flags, and the CSV row both one-change scripts write per evaluation
+# (sourced by one_change.sh and one_change_learners.sh).
 # shellcheck disable=SC2034  # read by the scripts that source this file
 declare -A changes=(
     [paper]=""
@@ -11,3 +12,16 @@ declare -A changes=(
     [instant-uplink]="--set uplink=instant"
     [energy-weighting]="--set energy_normalisation=min-max --set energy_weight=10 --set energy_over_uavs=mean"
 )
+
+metric_columns="mean_aoi,mean_aoi_ci95,mean_energy,collisions,episode_return,episode_return_ci95"
+
+# One CSV row: the arguments as its first cells, then metric_columns from the JSON summary of
+# `sb3-uav evaluate --json` read on stdin.
+summary_row() {
+    python -c "
+import json, sys
+s = json.load(sys.stdin)['summary']
+print(','.join(sys.argv[1:] + [f'{s[m][k]:.4f}' for m, k in (
+    ('mean_aoi', 'mean'), ('mean_aoi', 'ci95'), ('mean_energy', 'mean'), ('collisions', 'mean'),
+    ('episode_return', 'mean'), ('episode_return', 'ci95'))]))" "$@"
+}

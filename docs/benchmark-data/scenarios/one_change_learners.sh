@@ -21,7 +21,7 @@ order=(${CHANGES:-paper geometry observed-sensors-3 instant-uplink energy-weight
 learners=(${LEARNERS:-ddpg cadtc})
 seeds=(${SEEDS:-0 1 2})
 csv="$here/one_change_learners.csv"
-[[ -f $csv ]] || echo "change,policy,seed,mean_aoi,mean_aoi_ci95,mean_energy,collisions,episode_return,episode_return_ci95" >"$csv"
+[[ -f $csv ]] || echo "change,policy,seed,$metric_columns" >"$csv"
 for learner in "${learners[@]}"; do
     policy="$learner-tuned-2k"
     for seed in "${seeds[@]}"; do
@@ -38,12 +38,7 @@ for learner in "${learners[@]}"; do
                     --no-progress --quiet --out "$target" "${resume[@]}" >>"$target.log" 2>&1
             fi
             sb3-uav evaluate --model "$target.zip" --episodes 100 --seed 0 --json --no-progress \
-                --no-bound | python -c "
-import json, sys
-s = json.load(sys.stdin)['summary']
-print(','.join(['$change', '$policy', '$seed'] + [f'{s[m][k]:.4f}' for m, k in (
-    ('mean_aoi', 'mean'), ('mean_aoi', 'ci95'), ('mean_energy', 'mean'), ('collisions', 'mean'),
-    ('episode_return', 'mean'), ('episode_return', 'ci95'))]))" >>"$csv"
+                --no-bound | summary_row "$change" "$policy" "$seed" >>"$csv"
         done
     done
 done
