@@ -11,32 +11,17 @@ scenario). Prints a Markdown table; from the repository root:
 
 from __future__ import annotations
 
-import csv
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from sb3_uav.benchmark.report import read_csv
 from sb3_uav.evaluation import confidence_half_width
 
 HERE = Path(__file__).parent
 LEARNERS = ("ddpg-tuned-2k", "cadtc-tuned-2k")
-CHANGES = (
-    "paper",
-    "geometry",
-    "los",
-    "collisions",
-    "no-wind",
-    "observed-sensors-3",
-    "instant-uplink",
-    "energy-weighting",
-)
-"""one_change.sh's order; a change no learner ran is left out of the table."""
-
-
-def read(name: str) -> list[dict[str, str]]:
-    with open(HERE / name, newline="", encoding="utf-8") as stream:
-        return list(csv.DictReader(stream))
 
 
 def with_ci(values: np.ndarray) -> str:
@@ -46,20 +31,22 @@ def with_ci(values: np.ndarray) -> str:
 
 
 def main() -> None:
+    # one_change.csv's rows give the changes in one_change.sh's order; a change no learner ran
+    # (the authors' whole scenario, say) is left out of the table.
     auction = {
         row["change"]: float(row["episode_return"])
-        for row in read("one_change.csv")
+        for row in read_csv(HERE / "one_change.csv")
         if row["policy"] == "auction"
     }
-    runs: dict[tuple[str, str], list[dict[str, str]]] = defaultdict(list)
-    for row in read("one_change_learners.csv"):
+    runs: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for row in read_csv(HERE / "one_change_learners.csv"):
         runs[row["change"], row["policy"]].append(row)
     header = ["scenario", "auction: return"]
     for learner in LEARNERS:
         header += [f"{learner}: seeds, AoI / return", f"{learner} - auction"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
-    for change in CHANGES:
+    for change in auction:
         if not any((change, learner) in runs for learner in LEARNERS):
             continue
         cells = [change, f"{auction[change]:.1f}"]

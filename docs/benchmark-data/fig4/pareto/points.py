@@ -15,7 +15,6 @@ the repository root:
 from __future__ import annotations
 
 import argparse
-import csv
 import functools
 from pathlib import Path
 from typing import Any
@@ -35,13 +34,12 @@ points spread out (the heuristics, at energy 0.96-1.0, are in Fig. 4 itself)."""
 
 def evaluate_trials(study: Path, episodes: int, seed: int) -> list[dict[str, Any]]:
     """Per-layout rows of every complete trial's model on evaluation seed ``seed``."""
-    with open(study / "trials.csv", newline="", encoding="utf-8") as stream:
-        trials = [row for row in csv.DictReader(stream) if row["state"] == "COMPLETE"]
+    trials = [row for row in read_csv(study / "trials.csv") if row["state"] == "COMPLETE"]
     if not trials:
         raise SystemExit(f"{study}/trials.csv has no complete trial")
     rows = []
     for trial in trials:
-        path = study / f"trial_{int(trial['trial']):04d}" / "seed_0.zip"
+        path = study / f"trial_{trial['trial']:04d}" / "seed_0.zip"
         policy, _, config = load_model(path)
         result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
         print(f"trial {trial['trial']}: lambda {config.aoi_weight:.3f}, {result.summary()}")
