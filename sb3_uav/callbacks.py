@@ -6,8 +6,10 @@ episodes and ``eval/...`` for the held-out evaluation, so TensorBoard shows both
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -25,7 +27,7 @@ from sb3_uav.evaluation import (
     format_mean_ci,
     format_metric,
 )
-from sb3_uav.files import write_with
+from sb3_uav.files import write_text_atomic, write_with
 
 EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")
 """Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``: the
@@ -96,6 +98,46 @@ class UAVMetricsCallback(BaseCallback):
         return True
 
 
+@dataclass(frozen=True)
+class BestModelRecord:
+    """What ``NAME_best.json`` records of the model beside it (``NAME_best.zip``), written
+    with it at every better evaluation: a resume reads it back, so its first evaluations
+    compete with the run's true best and a worse model never replaces it.
+
+    :param episode_return: the model's mean held-out return (the score it was chosen on).
+    :param env_steps: the env steps at which the run reached it.
+    :param run_id: the run it belongs to (``run_id`` of ``NAME.yaml``; None for a run
+        recorded before run ids).
+    :param eval_seed: the evaluation seed it was scored on.
+    :param eval_episodes: the held-out layouts it was scored on.
+    """
+
+    episode_return: float
+    env_steps: int
+    run_id: str | None
+    eval_seed: int
+    eval_episodes: int
+
+    def write(self, path: str | Path) -> None:
+        """Write the record (JSON) to ``path``, atomically."""
+        write_text_atomic(path, json.dumps(asdict(self), indent=1) + "\n")
+
+    @classmethod
+    def read(cls, path: str | Path) -> BestModelRecord | None:
+        """The record of ``path``; None when it is missing or does not read as one."""
+        try:
+            values = json.loads(Path(path).read_text(encoding="utf-8"))
+            record = cls(**values)
+        except (OSError, ValueError, TypeError):
+            return None
+        fields = (record.episode_return, record.env_steps, record.eval_seed, record.eval_episodes)
+        if not all(isinstance(value, int | float) for value in fields) or not (
+            record.run_id is None or isinstance(record.run_id, str)
+        ):
+            return None
+        return record
+
+
 class UAVEvalCallback(BaseCallback):
     """Evaluates the model every ``eval_freq`` calls on held-out layouts; logs ``eval/...``.
 
@@ -110,9 +152,14 @@ class UAVEvalCallback(BaseCallback):
     :param eval_seed: evaluation seed (layouts from ``EVAL_SEED_OFFSET + eval_seed``).
     :param observation_fn: builds the model's input from the core (``None``: the one of the
         view the model reads, ``sb3_uav.evaluation.check_model``).
-    :param best_model_path: if given, the model with the best mean return is saved there.
+    :param best_model_path: if given, the model with the best mean return is saved there,
+        and its :class:`BestModelRecord` beside it (``.json`` instead of ``.zip``).
     :param on_result: called with ``(num_timesteps, result)`` after each evaluation; returning
         False stops training (used by the Optuna pruner).
+    :param best: the best so far of a resumed run (its ``NAME_best.json``): an evaluation
+        replaces the best model only when it beats this score.
+    :param run_id: the run, recorded in the best model's record.
+    :param timesteps_per_env_step: SB3 timesteps per env step (the record counts env steps).
     """
 
     def __init__(
@@ -124,6 +171,9 @@ class UAVEvalCallback(BaseCallback):
         observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None,
         best_model_path: str | Path | None = None,
         on_result: Callable[[int, EvaluationResult], bool] | None = None,
+        best: BestModelRecord | None = None,
+        run_id: str | None = None,
+        timesteps_per_env_step: int = 1,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
@@ -134,7 +184,10 @@ class UAVEvalCallback(BaseCallback):
         self.observation_fn = observation_fn
         self.best_model_path = Path(best_model_path) if best_model_path else None
         self.on_result = on_result
-        self.best_episode_return = -np.inf
+        self.run_id = run_id
+        self.timesteps_per_env_step = timesteps_per_env_step
+        self.best = best
+        self.best_episode_return = best.episode_return if best is not None else -np.inf
         self.last_result: EvaluationResult | None = None
         self.history: list[tuple[int, dict[str, dict[str, float]]]] = []
 
@@ -161,8 +214,17 @@ class UAVEvalCallback(BaseCallback):
         episode_return = summary["episode_return"]["mean"]
         if episode_return > self.best_episode_return:
             self.best_episode_return = episode_return
+            self.best = BestModelRecord(
+                episode_return=float(episode_return),
+                env_steps=self.num_timesteps // self.timesteps_per_env_step,
+                run_id=self.run_id,
+                eval_seed=self.eval_seed,
+                eval_episodes=self.n_eval_episodes,
+            )
             if self.best_model_path is not None:
+                # The model first: a record never claims more than the zip beside it scores.
                 write_with(self.best_model_path, self.model.save)
+                self.best.write(self.best_model_path.with_suffix(".json"))
         self.logger.dump(self.num_timesteps)
         if self.on_result is not None:
             return bool(self.on_result(self.num_timesteps, result))
@@ -237,6 +299,11 @@ class EvaluationPrinter:
         self.timesteps_per_env_step = timesteps_per_env_step
         self.print_fn = print_fn or tqdm.write
         self.best = -math.inf
+
+    def restore_best(self, episode_return: float) -> None:
+        """Start from the best return of a resumed run's earlier part (its ``NAME_best.json``),
+        so the lines show the run's true best, not the best since the resume."""
+        self.best = max(self.best, float(episode_return))
 
     def __call__(self, num_timesteps: int, result: EvaluationResult) -> bool:
         summary = result.summary()

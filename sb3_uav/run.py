@@ -206,6 +206,13 @@ class TrainingRun:
         return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
 
     @property
+    def best_record_path(self) -> Path:
+        """The record of :attr:`best_model_path`: its held-out return, the env steps it was
+        reached at and the run it belongs to (``sb3_uav.callbacks.BestModelRecord``), which a
+        resume reads back so that a worse model never replaces it."""
+        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.json"
+
+    @property
     def checkpoint_dir(self) -> Path:
         return self.out.parent / f"{self.out.name}_checkpoints"
 

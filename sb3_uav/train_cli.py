@@ -60,8 +60,9 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--overwrite",
         action="store_true",
-        help="replace the run --out holds (its NAME.zip, NAME.yaml, NAME_best.zip and "
-        "checkpoints are removed first); without it a fresh run to a used --out is refused",
+        help="replace the run --out holds (its NAME.zip, NAME.yaml, NAME_best.zip, "
+        "NAME_best.json and checkpoints are removed first); without it a fresh run to a used "
+        "--out is refused",
     )
     parser.add_argument(
         "--resume-without-buffer",

@@ -28,8 +28,10 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.callbacks import (
+    BestModelRecord,
     DivergenceGuard,
     EnvStepProgressBar,
+    EvaluationPrinter,
     StopOnSignal,
     TrainingDiverged,
     UAVEvalCallback,
@@ -46,10 +48,10 @@ from sb3_uav.checkpoints import (
     new_run_id,
     recorded_run_id,
 )
-from sb3_uav.evaluation import EvaluationResult
+from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners import make_model, reads_state
-from sb3_uav.model_files import load_sb3_model
+from sb3_uav.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.run import RunSetupError, TrainingRun
 from sb3_uav.run_logging import RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
@@ -133,6 +135,12 @@ def train(
     finished ``NAME.zip`` is never overwritten by that: one of ``timesteps`` or more is
     returned as it is, a shorter one raises :class:`RunSetupError`.
 
+    **The best model.** ``NAME_best.zip`` (the best held-out return so far) and its record
+    ``NAME_best.json`` (that return, its env steps, the run id) survive every resume: a
+    resumed run starts from the recorded best (:func:`best_so_far`), so an evaluation
+    replaces the model only when it beats it, and ``on_eval`` (an
+    :class:`~sb3_uav.callbacks.EvaluationPrinter`) prints the run's true best.
+
     **Interrupts.** Ctrl-C, and SIGTERM (what schedulers send) while training in the main
     thread, write a checkpoint and raise :class:`TrainingInterrupted` (a KeyboardInterrupt).
 
@@ -178,6 +186,7 @@ def run_outputs(run: TrainingRun) -> list[Path]:
         run.model_path,
         run.config_path,
         run.best_model_path,
+        run.best_record_path,
         run.checkpoint_dir,
         run.clone_path,
     ]
@@ -320,6 +329,11 @@ def _train_locked(
             timesteps_per_env_step=per_step,
         )
         callbacks.append(checkpointer)
+    # The best of the run's earlier part, which the next evaluations compete with.
+    resumed_evaluating = resumed is not None and run.eval_freq > 0
+    best = best_so_far(run, run_id, trust_model) if resumed_evaluating else None
+    if best is not None and isinstance(on_eval, EvaluationPrinter):
+        on_eval.restore_best(best.episode_return)
     if run.eval_freq > 0:
         callbacks.append(
             UAVEvalCallback(
@@ -329,6 +343,9 @@ def _train_locked(
                 eval_seed=run.eval_seed,
                 best_model_path=run.best_model_path,
                 on_result=on_eval,
+                best=best,
+                run_id=run_id,
+                timesteps_per_env_step=per_step,
             )
         )
     if not any(isinstance(callback, DivergenceGuard) for callback in extra_callbacks or []):
@@ -358,6 +375,68 @@ def _train_locked(
     check_finite_parameters(model, run.name)
     write_with(run.model_path, model.save)
     return model
+
+
+def best_so_far(run: TrainingRun, run_id: str | None, trust_model: bool) -> BestModelRecord | None:
+    """The best model of the run that resumes (``NAME_best.zip``) with its record, or None:
+    there is none, or it belongs to another run (its record's run id is not ``run_id``).
+
+    A record of the same evaluations (seed and layouts) is taken as it is. A best model
+    without one (written by an older sb3-uav), or scored on other evaluations (a resume that
+    changes ``eval_seed`` or ``eval_episodes``), is scored again on the run's evaluations,
+    and that record written, so the model competes on the same layouts as the next ones.
+
+    :param run: the run about to resume.
+    :param run_id: its run id (``NAME.yaml``'s).
+    :param trust_model: load a best model without a record the SB3 way (``--trust-model``).
+    """
+    path = run.best_model_path
+    if not path.exists():
+        return None
+    record = BestModelRecord.read(run.best_record_path)
+    if record is not None and record.run_id != run_id:
+        logger.warning(
+            f"{run.best_record_path.name} belongs to run {record.run_id}, not to this run "
+            f"({run_id}): {path.name} is replaced at the next evaluation"
+        )
+        return None
+    if record is not None and (record.eval_seed, record.eval_episodes) == (
+        run.eval_seed,
+        run.eval_episodes,
+    ):
+        logger.info(
+            f"best so far: {path.name}, held-out return {record.episode_return:.6g} at "
+            f"{record.env_steps:,} env steps"
+        )
+        return record
+    why = (
+        "has no record of its score (an older sb3-uav)"
+        if record is None
+        else f"was scored on evaluation seed {record.eval_seed} over {record.eval_episodes} layouts"
+    )
+    try:
+        model = load_sb3_model(path, run.learner, run.to_dict(), trust_model, device=run.device)
+    except UntrustedModelError as error:
+        raise RunSetupError(str(error)) from None
+    except Exception as error:
+        logger.warning(f"{path} does not load ({error}): it is replaced at the next evaluation")
+        return None
+    result = evaluate_on_heldout(
+        model, run.config, n_episodes=run.eval_episodes, seed=run.eval_seed
+    )
+    record = BestModelRecord(
+        episode_return=float(result.summary()["episode_return"]["mean"]),
+        env_steps=model.num_timesteps // run.timesteps_per_env_step,
+        run_id=run_id,
+        eval_seed=run.eval_seed,
+        eval_episodes=run.eval_episodes,
+    )
+    record.write(run.best_record_path)
+    logger.warning(
+        f"{path.name} {why}: scored again on evaluation seed {run.eval_seed} over "
+        f"{run.eval_episodes} layouts, held-out return {record.episode_return:.6g}"
+    )
+    return record
 
 
 def check_finite_parameters(model: BaseAlgorithm, name: str) -> None:
@@ -397,7 +476,7 @@ def check_output_folders(run: TrainingRun) -> None:
             ) from None
     # A folder where a file goes, or a file where a folder goes, would fail late (SB3 even
     # saves NAME.zip_2 beside a folder named NAME.zip): refuse it before anything runs.
-    for path in (run.model_path, run.config_path, run.best_model_path):
+    for path in (run.model_path, run.config_path, run.best_model_path, run.best_record_path):
         if path.is_dir():
             raise RunSetupError(
                 f"cannot write {path}: it is a folder; remove it or pick another --out"

@@ -415,3 +415,161 @@ def test_pruning_keeps_the_newest_keep_checkpoints(tmp_path, keep):
     for steps in saved[:-keep]:
         files = checkpoint_files(tmp_path, "run", steps, PER_STEP)
         assert not any(path.exists() for path in files)
+
+
+EVALUATED = {"eval_freq": 20, "eval_episodes": 2}
+"""Held-out evaluations every 20 env steps (10 vector steps of 2 copies) on 2 layouts."""
+
+
+def shifted_evaluations(monkeypatch, shift: float) -> None:
+    """Every held-out evaluation of the training callback returns ``shift`` more: a resumed
+    part made worse (or better) than the part before, whatever the learner learns."""
+    import dataclasses
+
+    from sb3_uav import callbacks
+
+    real = callbacks.evaluate_on_heldout
+
+    def evaluate(*args, **kwargs):
+        result = real(*args, **kwargs)
+        return dataclasses.replace(result, episode_return=result.episode_return + shift)
+
+    monkeypatch.setattr(callbacks, "evaluate_on_heldout", evaluate)
+
+
+@pytest.fixture(scope="module")
+def evaluated(tmp_path_factory):
+    """A run with held-out evaluations, interrupted (Ctrl-C) at 200 timesteps (100 env steps:
+    5 evaluations, checkpoints at 80 and 98 env steps)."""
+    folder = tmp_path_factory.mktemp("evaluated")
+    lines: list[str] = []
+    from sb3_uav.callbacks import EvaluationPrinter
+
+    with pytest.raises(KeyboardInterrupt):
+        train(
+            make_run(folder, **EVALUATED),
+            progress_bar=False,
+            extra_callbacks=[InterruptAt(200)],
+            on_eval=EvaluationPrinter(PER_STEP, print_fn=lines.append),
+        )
+    return folder, lines
+
+
+def best_files(folder):
+    return folder / "models" / "run_best.zip", folder / "models" / "run_best.json"
+
+
+def resume_evaluated(folder, monkeypatch, shift, **changes):
+    from sb3_uav.callbacks import EvaluationPrinter
+
+    shifted_evaluations(monkeypatch, shift)
+    lines: list[str] = []
+    train(
+        make_run(folder, **{**EVALUATED, **changes}),
+        resume=True,
+        progress_bar=False,
+        on_eval=EvaluationPrinter(PER_STEP, print_fn=lines.append),
+    )
+    return lines
+
+
+@pytest.mark.parametrize("fallback", [False, True], ids=["newest", "older-checkpoint"])
+def test_a_resume_whose_evaluations_are_worse_keeps_the_best_model_and_its_score(
+    evaluated, tmp_path, monkeypatch, fallback
+):
+    """Issue 30.1: the resumed part evaluates 1,000 lower than anything before, so none of its
+    evaluations may replace NAME_best.zip, and every line shows the earlier best. Also when the
+    newest checkpoint does not load and the run falls back to the older one."""
+    original, before = evaluated
+    folder = tmp_path / "copy"
+    shutil.copytree(original, folder)
+    best_zip, best_json = best_files(folder)
+    record = json.loads(best_json.read_text())
+    run_id = yaml.safe_load((folder / "models" / "run.yaml").read_text())["run_id"]
+    assert record["run_id"] == run_id and record["env_steps"] % 20 == 0
+    assert (record["eval_seed"], record["eval_episodes"]) == (0, 2)
+    assert f"(best {record['episode_return']:.1f}; 2 layouts)" in before[-1]
+    zip_bytes = best_zip.read_bytes()
+    if fallback:
+        files_of(folder, steps_of(folder)[-1]).model.write_bytes(b"truncated")
+    after = resume_evaluated(folder, monkeypatch, -1_000.0)
+    assert after, "the resumed part evaluated nothing"
+    for line in after:
+        assert f"(best {record['episode_return']:.1f}; 2 layouts)" in line
+    assert best_zip.read_bytes() == zip_bytes
+    assert json.loads(best_json.read_text()) == record
+    assert (folder / "models" / "run.zip").exists()
+
+
+def test_a_resume_whose_evaluation_is_better_replaces_the_best_model(
+    evaluated, tmp_path, monkeypatch
+):
+    original, _ = evaluated
+    folder = tmp_path / "copy"
+    shutil.copytree(original, folder)
+    best_zip, best_json = best_files(folder)
+    earlier = json.loads(best_json.read_text())
+    zip_bytes = best_zip.read_bytes()
+    after = resume_evaluated(folder, monkeypatch, 1_000.0)
+    record = json.loads(best_json.read_text())
+    assert record["episode_return"] > earlier["episode_return"] + 500
+    assert record["env_steps"] > 100 and record["run_id"] == earlier["run_id"]
+    assert best_zip.read_bytes() != zip_bytes
+    assert f"(best {record['episode_return']:.1f}; 2 layouts)" in after[-1]
+
+
+@pytest.mark.parametrize("case", ["no-record", "other-eval-seed"])
+def test_a_best_model_without_a_record_of_these_evaluations_is_scored_again(
+    evaluated, tmp_path, monkeypatch, caplog, case
+):
+    """A best model of an older sb3-uav (no NAME_best.json), or one scored on other layouts
+    (a resume changing --eval-seed), is scored on the resumed run's evaluations first."""
+    from sb3_uav.evaluation import evaluate_on_heldout
+    from sb3_uav.model_files import load_sb3_model
+
+    original, _ = evaluated
+    folder = tmp_path / "copy"
+    shutil.copytree(original, folder)
+    best_zip, best_json = best_files(folder)
+    zip_bytes = best_zip.read_bytes()
+    changes = {"eval_seed": 3} if case == "other-eval-seed" else {}
+    if case == "no-record":
+        best_json.unlink()
+    run = make_run(folder, **{**EVALUATED, **changes})
+    model = load_sb3_model(best_zip, run.learner, run.to_dict())
+    expected = evaluate_on_heldout(model, SMALL, n_episodes=2, seed=run.eval_seed)
+    score = float(expected.summary()["episode_return"]["mean"])
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    after = resume_evaluated(folder, monkeypatch, -1_000.0, **changes)
+    assert "scored again on evaluation seed" in caplog.text
+    assert best_zip.read_bytes() == zip_bytes
+    record = json.loads(best_json.read_text())
+    assert record["episode_return"] == score and record["eval_seed"] == run.eval_seed
+    assert f"(best {score:.1f}; 2 layouts)" in after[-1]
+
+
+def test_a_best_record_of_another_run_is_not_restored(evaluated, tmp_path, monkeypatch, caplog):
+    original, _ = evaluated
+    folder = tmp_path / "copy"
+    shutil.copytree(original, folder)
+    _, best_json = best_files(folder)
+    record = json.loads(best_json.read_text())
+    best_json.write_text(json.dumps({**record, "run_id": "0123456789ab"}))
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    resume_evaluated(folder, monkeypatch, -1_000.0)
+    assert "belongs to run 0123456789ab" in caplog.text
+    # The first evaluation of the resumed part replaced the other run's model.
+    assert json.loads(best_json.read_text())["run_id"] == record["run_id"]
+    assert json.loads(best_json.read_text())["env_steps"] > 100
+
+
+def test_overwrite_removes_the_best_record_with_the_other_outputs(evaluated, tmp_path):
+    original, _ = evaluated
+    folder = tmp_path / "copy"
+    shutil.copytree(original, folder)
+    best_zip, best_json = best_files(folder)
+    best_zip.unlink()
+    with pytest.raises(RunSetupError, match=r"run_best\.json"):
+        train(make_run(folder, env_steps=10, checkpoint_freq=None), progress_bar=False)
+    train(make_run(folder, env_steps=10, checkpoint_freq=None), progress_bar=False, overwrite=True)
+    assert not best_json.exists() and not best_zip.exists()
