@@ -25,7 +25,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from sb3_uav import __version__
 from sb3_uav.cli_args import (
@@ -81,7 +81,8 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument(
         "--policy",
         choices=sorted(HEURISTICS),
-        help="a baseline that needs no learning (planner: an oracle that sees the whole state)",
+        help="a baseline that needs no learning (planner: an oracle that sees the whole state; "
+        "planner-local: each UAV plans on its own joint observation)",
     )
     source.add_argument(
         "--model",
@@ -129,7 +130,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
-    from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, ORACLE_NOTE, aoi_lower_bound
+    from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound
 
     notes: list[str] = []
     trained_config = None
@@ -181,8 +182,9 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         label = f"policy {args.policy}"
         description = {"policy": args.policy}
         if sees_state(policy):
-            label = f"{label} ({ORACLE_NOTE})"
-            description["oracle"] = ORACLE_NOTE
+            note = cast("SeesState", policy).note
+            label = f"{label} ({note})"
+            description["oracle" if args.policy == "planner" else "planner"] = note
     try:
         channel = message_channel_from_args(args, config)
     except ValueError as error:
@@ -200,7 +202,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
             description["message_channel"] = None
             channel = None
     if sees_state(policy):
-        _check_planner_time(config, args, parser)
+        _check_planner_time(cast("SeesState", policy), config, args, parser)
     result = evaluate_on_heldout(
         policy,
         config,
@@ -244,23 +246,27 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
 
 
 def _check_planner_time(
-    config: UAVAoIConfig, args: argparse.Namespace, parser: argparse.ArgumentParser
+    planner: SeesState,
+    config: UAVAoIConfig,
+    args: argparse.Namespace,
+    parser: argparse.ArgumentParser,
 ) -> None:
     """Print the planner's estimated time (to stderr: ``--json`` keeps stdout for the JSON)
     and refuse one over ``LONG_PLANNER_SECONDS`` without ``--allow-long``."""
     from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
-    from sb3_uav.planner import LONG_PLANNER_SECONDS, planner_seconds
+    from sb3_uav.planner import LONG_PLANNER_SECONDS
 
-    seconds = planner_seconds(config, args.episodes, MAX_ENVS_PER_BATCH)
+    seconds = planner.estimated_seconds(args.episodes, MAX_ENVS_PER_BATCH)
     scenario = f"N={config.num_uavs}, K={config.num_sensors}, T={config.episode_length}"
     estimate = (
-        f"the planner needs about {_duration(seconds)} of CPU for {args.episodes} "
+        f"{'the planner' if args.policy == 'planner' else args.policy} needs about "
+        f"{_duration(seconds)} of CPU for {args.episodes} "
         f"episode{'' if args.episodes == 1 else 's'} at {scenario} (fitted in "
         "docs/performance.md)"
     )
     if seconds > LONG_PLANNER_SECONDS and not args.allow_long:
         parser.error(
-            f"--policy planner: {estimate}, over {_duration(LONG_PLANNER_SECONDS)}: give "
+            f"--policy {args.policy}: {estimate}, over {_duration(LONG_PLANNER_SECONDS)}: give "
             "--allow-long to run it anyway, or fewer --episodes or a smaller scenario"
         )
     print(f"note: {estimate}", file=sys.stderr, flush=True)

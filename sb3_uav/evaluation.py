@@ -96,9 +96,15 @@ class SeesState(Protocol):
     """
 
     sees_state: bool
+    note: str
+    """How outputs label its results (an oracle, or what it reads of the state)."""
 
     def act_on_state(self, core: UAVAoIBatch) -> np.ndarray:
         """Normalised velocities ``(B, N, 2)`` for the core's current state."""
+        ...
+
+    def estimated_seconds(self, n_episodes: int, max_batch: int) -> float:
+        """Estimated CPU seconds of ``n_episodes`` episodes, ``max_batch`` stepped together."""
         ...
 
 

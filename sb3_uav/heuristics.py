@@ -29,6 +29,7 @@ from sb3_uav.envs.observation import SENSOR_FEATURES, ObservationLayout
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
 
 if TYPE_CHECKING:
+    from sb3_uav.local_planner import LocalPlannerPolicy
     from sb3_uav.planner import PlannerPolicy
 
 # Features of one observed-SN block of the observation (see sb3_uav.envs.observation's layout).
@@ -309,23 +310,33 @@ def _planner(config: UAVAoIConfig, seed: int | None) -> PlannerPolicy:
     return PlannerPolicy(config)
 
 
-HEURISTICS: dict[str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | PlannerPolicy]] = {
+def _local_planner(config: UAVAoIConfig, seed: int | None) -> LocalPlannerPolicy:
+    from sb3_uav.local_planner import LocalPlannerPolicy
+
+    return LocalPlannerPolicy(config)
+
+
+HEURISTICS: dict[
+    str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | PlannerPolicy | LocalPlannerPolicy]
+] = {
     "random": lambda config, seed: RandomPolicy(config, seed=seed),
     "greedy": lambda config, seed: GreedyPolicy(config),
     "auction": lambda config, seed: AuctionPolicy(config),
     "auction-joint": lambda config, seed: JointAuctionPolicy(config),
     "auction-local": lambda config, seed: LocalAuctionPolicy(config),
     "planner": _planner,
+    "planner-local": _local_planner,
 }
 """Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
-deployable policy (see the module docstring)."""
+deployable policy (see the module docstring); ``"planner-local"`` plans each UAV on its own
+joint observation (``sb3_uav.local_planner``)."""
 
 
 def make_heuristic(
     name: str, config: UAVAoIConfig | None = None, seed: int | None = None
-) -> HeuristicPolicy | PlannerPolicy:
+) -> HeuristicPolicy | PlannerPolicy | LocalPlannerPolicy:
     """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"``, ``"auction-joint"``,
-    ``"auction-local"`` or ``"planner"``).
+    ``"auction-local"``, ``"planner"`` or ``"planner-local"``).
 
     ``"planner"`` is the full-information oracle (``sb3_uav.planner.PlannerPolicy``), which
     sees the whole state and is not a deployable policy.

@@ -93,6 +93,9 @@ class PlannerPolicy:
     sees_state = True
     """Marks an oracle: ``evaluate_on_heldout`` calls ``act_on_state(core)``, not ``predict``."""
 
+    note = ORACLE_NOTE
+    """How outputs label its results."""
+
     def __init__(
         self,
         config: UAVAoIConfig | None = None,
@@ -116,6 +119,11 @@ class PlannerPolicy:
         self.sweeps = int(sweeps)
         # The targets chosen in the last call, with the slot they were chosen in.
         self._last: tuple[int, np.ndarray] | None = None
+
+    def estimated_seconds(self, n_episodes: int, max_batch: int) -> float:
+        """Estimated CPU seconds of ``n_episodes`` episodes stepped ``max_batch`` at a time
+        (:func:`planner_seconds`)."""
+        return planner_seconds(self.config, n_episodes, max_batch)
 
     def act_on_state(self, core: UAVAoIBatch) -> np.ndarray:
         """Normalised velocities ``(B, N, 2)`` for the core's current state.
@@ -182,6 +190,7 @@ class PlannerPolicy:
             for array in (uav_positions_m, sensor_positions_m, aoi_slots, remaining_bits)
         )
         rows = np.arange(batch)
+        unknown = self._unknown_sensors(sensor_positions_m)
         for _ in range(self.sweeps):
             for uav in range(num_uavs):
                 trial = np.repeat(targets, num_candidates, axis=0)
@@ -189,6 +198,9 @@ class PlannerPolicy:
                 returns = self.rollout(uavs, sensors, aoi, bits, trial, horizon).reshape(
                     batch, num_candidates
                 )
+                if unknown is not None:
+                    # A sensor its planner does not know of is never a target.
+                    returns[:, :num_sensors][unknown] = -np.inf
                 current = np.where(targets[:, uav] == HOVER, num_sensors, targets[:, uav])
                 best = np.argmax(returns, axis=-1)
                 # Switch only to a strictly better target.
@@ -258,8 +270,28 @@ class PlannerPolicy:
         *_, bits, aoi, completed = uplink(cfg, distance_m, remaining_bits, aoi_slots)
         energy = energy_shares(cfg, velocities)
         collided = physics.collisions(positions, cfg.collision_distance_m)
-        rewards = physics.team_reward(aoi, energy, collided, cfg.aoi_weight, cfg.collision_penalty)
+        rewards = self._team_reward(sensor_positions_m, aoi, energy, collided)
         return positions, distance_m, aoi, bits, completed, rewards
+
+    def _unknown_sensors(self, sensor_positions_m: np.ndarray) -> np.ndarray | None:
+        """Which SNs ``(B, K)`` the planner must neither target nor count (None: all are
+        known, as for this full-information planner; ``LocalPlannerPolicy``'s worlds pad with
+        unknown ones)."""
+        return None
+
+    def _team_reward(
+        self,
+        sensor_positions_m: np.ndarray,
+        aoi_slots: np.ndarray,
+        energy: np.ndarray,
+        collided: np.ndarray,
+    ) -> np.ndarray:
+        """The reward a rollout sums: the team reward of the config (a planner of part of
+        the team weighs its part as the whole team's reward does)."""
+        cfg = self.config
+        return physics.team_reward(
+            aoi_slots, energy, collided, cfg.aoi_weight, cfg.collision_penalty
+        )
 
     def _auction(
         self,
@@ -283,6 +315,9 @@ class PlannerPolicy:
         claimed = np.zeros((batch, num_sensors), dtype=bool)
         has_target = targets >= 0
         claimed[np.nonzero(has_target)[0], targets[has_target]] = True
+        unknown = self._unknown_sensors(sensor_positions_m)
+        if unknown is not None:
+            claimed |= unknown
         bids[~(free[:, :, None] & ~claimed[:, None, :])] = -np.inf
         flat = bids.reshape(batch, -1)  # a view: masking ``bids`` masks ``flat``
         result = np.where(free, HOVER, targets)
