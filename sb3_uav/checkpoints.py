@@ -349,8 +349,10 @@ def check_resume_settings(run: TrainingRun) -> None:
         raise RunSetupError(str(error)) from None
     if "algo" not in recorded:
         raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
-    # The run id names the run; it is no setting to compare.
+    # The run id names the run; it is no setting to compare. A record without eval_seed is
+    # of a run evaluated on seed 0 (TrainingRun.from_dict), recorded only when not 0 then.
     recorded.pop(RUN_ID_KEY, None)
+    recorded.setdefault("eval_seed", 0)
     try:
         # A record of the budget in SB3 timesteps, as runs before env steps wrote it.
         recorded = upgrade_record(recorded)

@@ -28,6 +28,12 @@ BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3", "ip
 """The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
 importing it (it imports torch); tests/test_packaging.py checks the two agree."""
 
+VALIDATION_EVAL_SEED = 1
+"""The evaluation seed that chooses models: ``train``'s held-out evaluations (which pick
+``NAME_best.zip``), ``tune``'s trials and the benchmark's learning curves default to it, the
+validation layouts (``EVAL_SEED_OFFSET + 1``). The results are scored on the test layouts of
+seed 0 (``evaluate --seed 0``, the benchmark's final evaluation), which no choice has seen."""
+
 
 @dataclass(frozen=True)
 class Subcommand:

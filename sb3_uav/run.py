@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_int, check_non_negative_int, check_positive_int
@@ -78,10 +79,11 @@ class TrainingRun:
         interrupted run then cannot resume).
     :param eval_freq: env steps between held-out evaluations (0: none).
     :param eval_episodes: held-out layouts per evaluation.
-    :param eval_seed: evaluation seed of those evaluations (layouts from
-        ``EVAL_SEED_OFFSET + eval_seed``); a study tunes on validation layouts (seed 1) that
-        the test layouts of the results (seed 0) never share; recorded in ``NAME.yaml`` when
-        not 0.
+    :param eval_seed: evaluation seed of those evaluations, which choose ``NAME_best.zip``
+        (layouts from ``EVAL_SEED_OFFSET + eval_seed``); default
+        :data:`~sb3_uav.cli_args.VALIDATION_EVAL_SEED`, the validation layouts that the test
+        layouts of the results (seed 0) never share. Always recorded in ``NAME.yaml``; a
+        record without it (runs before the default was 1) reads as 0, as they ran.
     :param device: torch device.
     :param message_channel: lost, late or noisy neighbour messages in the training env
         (``--message-loss``, ``--message-delay``, ``--message-noise``), only for a learner
@@ -101,7 +103,7 @@ class TrainingRun:
     checkpoint_freq: int | None = 10_000
     eval_freq: int = 5_000
     eval_episodes: int = 20
-    eval_seed: int = 0
+    eval_seed: int = VALIDATION_EVAL_SEED
     device: str = "cpu"
     message_channel: MessageChannel | None = None
     learner: Learner = field(init=False, repr=False, compare=False)
@@ -242,8 +244,7 @@ class TrainingRun:
             "tensorboard_log": self.tensorboard_log,
             "hyperparams": self.resolved_hyperparams,
             "scenario": self.config.to_dict(),
-            # Only when not the default, as runs before the setting existed recorded.
-            **({"eval_seed": self.eval_seed} if self.eval_seed else {}),
+            "eval_seed": self.eval_seed,
             # Only when set: a run with every message has none (as runs before it).
             **(
                 {"message_channel": self.message_channel.to_dict()}
@@ -287,6 +288,7 @@ class TrainingRun:
             checkpoint_freq=values.get("checkpoint_freq"),
             eval_freq=values.get("eval_freq", 5_000),
             eval_episodes=values.get("eval_episodes", 20),
+            # Runs recorded without it evaluated on seed 0, the default then.
             eval_seed=values.get("eval_seed", 0),
             device=values.get("device", "cpu"),
             message_channel=None if channel is None else MessageChannel.from_dict(channel),

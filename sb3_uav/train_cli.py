@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from sb3_uav.cli_args import (
+    VALIDATION_EVAL_SEED,
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
@@ -92,10 +93,10 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--eval-seed",
         type=non_negative_int,
-        default=0,
+        default=VALIDATION_EVAL_SEED,
         help="evaluation seed of those evaluations, which choose NAME_best.zip (layouts from "
-        "EVAL_SEED_OFFSET + seed; 1: validation layouts apart from the test layouts of "
-        "`evaluate --seed 0`; default 0)",
+        f"EVAL_SEED_OFFSET + seed; default {VALIDATION_EVAL_SEED}: the validation layouts, "
+        "apart from the test layouts of `evaluate --seed 0` that results are scored on)",
     )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")

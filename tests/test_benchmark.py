@@ -659,3 +659,20 @@ def test_trained_models_are_evaluated_as_a_method_of_their_own(tmp_path, capsys)
 def test_bad_trained_models_are_refused_naming_the_entry(tmp_path, models, message):
     with pytest.raises(BenchmarkError, match=message):
         load_preset(write_preset(tmp_path, models=models))
+
+
+def test_a_learner_run_chooses_on_validation_layouts_and_is_scored_on_the_test_ones(tmp_path):
+    """Issue 30.2: the learning curve's evaluations, which choose NAME_best.zip, use the
+    validation seed; the result that the tables report stays on the preset's test seed 0."""
+    from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+
+    preset = load_preset(write_preset(tmp_path, learners=["ddpg"], aoi_weights=[0.5]))
+    job = benchmark.Job("ddpg", "learner", 0.5, 0)
+    record = runner.run_job(preset, job, tmp_path)
+    assert preset.eval_seed == 0 and record["settings"]["eval_seed"] == 0
+    assert record["settings"]["curve_eval_seed"] == VALIDATION_EVAL_SEED
+    models = tmp_path / "runs" / "models"
+    recorded = yaml.safe_load((models / f"{job.name}.yaml").read_text())
+    assert recorded["eval_seed"] == VALIDATION_EVAL_SEED
+    chosen = json.loads((models / f"{job.name}_best.json").read_text())
+    assert chosen["eval_seed"] == VALIDATION_EVAL_SEED

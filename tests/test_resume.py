@@ -487,7 +487,7 @@ def test_a_resume_whose_evaluations_are_worse_keeps_the_best_model_and_its_score
     record = json.loads(best_json.read_text())
     run_id = yaml.safe_load((folder / "models" / "run.yaml").read_text())["run_id"]
     assert record["run_id"] == run_id and record["env_steps"] % 20 == 0
-    assert (record["eval_seed"], record["eval_episodes"]) == (0, 2)
+    assert (record["eval_seed"], record["eval_episodes"]) == (1, 2)  # the validation layouts
     assert f"(best {record['episode_return']:.1f}; 2 layouts)" in before[-1]
     zip_bytes = best_zip.read_bytes()
     if fallback:

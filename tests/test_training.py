@@ -485,9 +485,51 @@ def test_the_run_record_holds_exactly_its_settings(tmp_path):
     record = yaml.safe_load(run.config_path.read_text())
     assert set(record) == {
         "algo", "seed", "env_steps", "timesteps", "n_envs", "device", "checkpoint_freq",
-        "eval_freq", "eval_episodes", "tensorboard_log", "hyperparams", "scenario", "run_id",
+        "eval_freq", "eval_episodes", "eval_seed", "tensorboard_log", "hyperparams", "scenario",
+        "run_id",
     }  # fmt: skip
-    assert set(small_run(tmp_path, eval_seed=1).to_dict()) - set(record) == {"eval_seed"}
+    # eval_seed is recorded whatever its value, 0 included.
+    assert small_run(tmp_path, eval_seed=0).to_dict()["eval_seed"] == 0
+
+
+def test_models_are_chosen_on_the_validation_layouts_by_default(tmp_path, capsys):
+    """Issue 30.2: with no --eval-seed, NAME_best.zip is chosen on evaluation seed 1 (the
+    validation layouts), never on the test layouts of seed 0 that results are scored on;
+    train, tune and the benchmark's curves alike."""
+    from sb3_uav import cli
+    from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+
+    assert VALIDATION_EVAL_SEED == 1
+    run = small_run(tmp_path)
+    assert run.eval_seed == VALIDATION_EVAL_SEED
+    assert run.to_dict()["eval_seed"] == VALIDATION_EVAL_SEED
+    parser = cli.build_parser()
+    args = parser.parse_args(["train", "--algo", "ddpg", "--out", str(tmp_path / "m")])
+    assert args.eval_seed == VALIDATION_EVAL_SEED
+    for command in ("train", "tune"):
+        with pytest.raises(SystemExit):
+            cli.main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "default 1: the validation layouts" in text, command
+
+
+def test_a_record_without_eval_seed_reads_as_seed_0_and_resumes_unchanged(tmp_path, caplog):
+    """A run recorded before the validation default (no eval_seed key: it evaluated on seed 0)
+    reads back as seed 0, and resuming it with seed 0 reports no changed setting."""
+    import logging
+
+    from sb3_uav.checkpoints import check_resume_settings
+
+    run = small_run(tmp_path, eval_seed=0)
+    record = {key: value for key, value in run.to_dict().items() if key != "eval_seed"}
+    assert TrainingRun.from_dict(record, out=run.out) == run
+    run.config_path.parent.mkdir(parents=True)
+    run.config_path.write_text(yaml.safe_dump(record, sort_keys=False))
+    caplog.set_level(logging.INFO, logger="sb3_uav.checkpoints")
+    check_resume_settings(run)
+    assert "changed settings" not in caplog.text
+    check_resume_settings(run.replace(eval_seed=1))
+    assert "eval_seed: recorded 0, given 1" in caplog.text
 
 
 @pytest.mark.parametrize("algo", ["cadtc", "ddpg", "ippo", "mappo"])

@@ -720,8 +720,31 @@ def test_a_two_trial_ppo_study_completes_and_its_export_trains(tmp_path, algo):
     assert all(math.isfinite(t.value) for t in trials)
     (path,) = export_hyperparams(study, tmp_path / "best.yaml")
     exported = load_hyperparams(str(path))
-    assert exported["n_steps"] == 5 and exported["minibatches"] == 1
+    assert exported["n_steps"] == 5
     model = make_model(algo, config=SMALL, n_envs=2, seed=0, hyperparams=exported)
-    # One mini-batch: the whole rollout of 5 steps x 2 copies x N UAVs.
-    assert model.batch_size == 5 * 2 * SMALL.num_uavs
+    # The rollout of 5 steps x 2 copies x N UAVs in the exported number of mini-batches
+    # (whichever trial won: the winner depends on the evaluation layouts).
+    rollout = 5 * 2 * SMALL.num_uavs
+    assert model.batch_size == max(2, rollout // exported["minibatches"])
     model.learn(40)
+
+
+def test_trials_are_scored_on_the_validation_layouts_by_default():
+    """Issue 30.2: a study chooses its hyperparameters on evaluation seed 1 unless told."""
+    from sb3_uav.tuning.objective import TuningSetup
+
+    from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+
+    setup = TuningSetup(algo="ddpg")
+    assert setup.eval_seed == VALIDATION_EVAL_SEED
+    assert setup.to_dict()["eval_seed"] == VALIDATION_EVAL_SEED
+    # A study of before the default (seed 0, stored without the key) keeps its settings.
+    assert "eval_seed" not in TuningSetup(algo="ddpg", eval_seed=0).to_dict()
+
+
+def test_a_study_made_on_seed_0_says_how_to_resume_it(tmp_path):
+    storage = sqlite(tmp_path)
+    new_study(tmp_path, small_setup("ddpg", eval_seed=0), storage=storage)
+    with pytest.raises(ValueError, match=r"eval_seed differ.*pass --eval-seed 0 to resume it"):
+        new_study(tmp_path, small_setup("ddpg"), storage=storage)
+    new_study(tmp_path, small_setup("ddpg", eval_seed=0), storage=storage)

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_uav.cli_args import (
+    VALIDATION_EVAL_SEED,
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
@@ -176,9 +177,10 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     trial.add_argument(
         "--eval-seed",
         type=non_negative_int,
-        default=0,
-        help="evaluation seed of the trials (layouts from EVAL_SEED_OFFSET + seed; 1: "
-        "validation layouts apart from the results' test layouts, seed 0; default 0)",
+        default=VALIDATION_EVAL_SEED,
+        help="evaluation seed of the trials (layouts from EVAL_SEED_OFFSET + seed; default "
+        f"{VALIDATION_EVAL_SEED}: the validation layouts, apart from the results' test "
+        "layouts of seed 0; a study made before this default needs --eval-seed 0 to resume)",
     )
     trial.add_argument(
         "--hyperparams",

@@ -33,6 +33,7 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 
 from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
@@ -63,7 +64,8 @@ class TuningSetup:
         one, so nothing to prune on).
     :param eval_episodes: held-out layouts per evaluation.
     :param eval_seed: evaluation seed of the trials' evaluations (layouts from
-        ``EVAL_SEED_OFFSET + eval_seed``): 1 tunes on validation layouts that the test
+        ``EVAL_SEED_OFFSET + eval_seed``); default
+        :data:`~sb3_uav.cli_args.VALIDATION_EVAL_SEED`, validation layouts that the test
         layouts of the results (seed 0) never share.
     :param hyperparams: fixed changes to the learner's defaults; the parameters of the space
         they set are not searched.
@@ -82,7 +84,7 @@ class TuningSetup:
     n_envs: int = 1
     eval_freq: int = 5_000
     eval_episodes: int = 20
-    eval_seed: int = 0
+    eval_seed: int = VALIDATION_EVAL_SEED
     hyperparams: dict[str, Any] = field(default_factory=dict)
     space_file: str | None = None
     aoi_weight_grid: tuple[float, ...] | None = None
@@ -140,7 +142,8 @@ class TuningSetup:
             "n_envs": self.n_envs,
             "eval_freq": self.eval_freq,
             "eval_episodes": self.eval_episodes,
-            # Only when not 0, so that the studies made before the setting existed join.
+            # Only when not 0, as the studies made before the setting existed stored it: one
+            # of those (seed 0) resumes with --eval-seed 0, and is refused without it.
             **({"eval_seed": self.eval_seed} if self.eval_seed else {}),
             "hyperparams": self.hyperparams,
             "space": self.space.to_dict(),

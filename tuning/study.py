@@ -163,9 +163,16 @@ def open_study(
     elif stored != wanted:
         keys = wanted.keys() | stored.keys()
         changed = sorted(key for key in keys if wanted.get(key) != stored.get(key))
+        hint = ""
+        if "eval_seed" in changed and "eval_seed" not in stored:
+            hint = (
+                "; it evaluates its trials on seed 0 (made before the validation seed was "
+                "the default): pass --eval-seed 0 to resume it"
+            )
         raise ValueError(
             f"study {study_name!r} was created with other settings ({', '.join(changed)} "
             f"differ): use the same settings to resume or join it, or another --study-name"
+            f"{hint}"
         )
     names = METRIC_NAMES[setup.objective]
     if study.metric_names != names:

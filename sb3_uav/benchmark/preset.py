@@ -26,6 +26,7 @@ import yaml
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from sb3_uav.benchmark.trained import check_models, file_digest, model_file
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import describe
 from sb3_uav.evaluation import check_training_seed
@@ -82,7 +83,7 @@ class BenchmarkPreset:
     :param n_envs: env copies per training run.
     :param learning_starts_env_steps: random warm-up in env steps (None: learner default).
     :param eval_episodes: held-out layouts of the final evaluation, the same for all methods.
-    :param eval_seed: evaluation seed (layouts from ``EVAL_SEED_OFFSET + eval_seed``).
+    :param eval_seed: seed of the scoring final evaluation (0: test layouts; curves: validation).
     :param curve_every_env_steps: env steps between learning-curve evaluations (0: none).
     :param curve_episodes: held-out layouts per learning-curve evaluation.
     :param curve_aoi_weight: the lambda of the learning-curve figure (Fig. 3).
@@ -344,6 +345,7 @@ class BenchmarkPreset:
                 ),
                 curve_every_env_steps=self.curve_every_env_steps,
                 curve_episodes=self.curve_episodes,
+                curve_eval_seed=VALIDATION_EVAL_SEED,
             )
         # The JSON round trip makes tuples lists, as a run file read back has them.
         return json.loads(json.dumps(settings))

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.benchmark.trained import unfinished
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
@@ -117,6 +118,9 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
             checkpoint_freq=checkpoint_every if checkpoint_every > 0 else preset.env_steps + 1,
             eval_freq=preset.curve_every_env_steps,
             eval_episodes=preset.curve_episodes,
+            # The curve's evaluations choose NAME_best.zip: on validation layouts; the
+            # result below is scored on the preset's (test) ones.
+            eval_seed=VALIDATION_EVAL_SEED,
             device=device,
         )
         curve_file = runs / f"{job.name}.curve.jsonl"
