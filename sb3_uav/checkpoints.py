@@ -360,12 +360,14 @@ def check_resume_settings(run: TrainingRun) -> None:
         pass  # compared as it is: its differences are listed
     refused, accepted = resume_differences(recorded, run.to_dict())
     if refused:
-        allowed = ", ".join(_flag(name) for name in RESUMABLE_SETTINGS)
+        # timesteps is derived from env_steps: no flag of its own.
+        allowed = ", ".join(_flag(name) for name in RESUMABLE_SETTINGS if name != "timesteps")
         raise RunSetupError(
             f"cannot resume {run.out}: the recorded configuration {run.config_path} is what "
             "its checkpoints were trained with, and these settings differ (recorded vs "
-            "given):\n" + "\n".join(refused) + "\nResume with the recorded settings or train "
-            f"to another --out; only {allowed} may change on resume"
+            "given):\n" + "\n".join(refused) + "\nLeave out the flags that differ (a resume "
+            f"reads them from the record) or train to another --out; only {allowed} may change "
+            "on resume"
         )
     if accepted:
         logger.warning(

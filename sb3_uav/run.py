@@ -57,6 +57,64 @@ class RunSetupError(ValueError):
 
 
 @dataclass(frozen=True)
+class RunFiles:
+    """The files of the run that trains to ``--out models/NAME`` (what a run writes, and what
+    a resume looks for before any setting is known).
+
+    :param out: the output stem: ``models/ddpg_lam0.5`` keeps its ".5"; only a ".zip" is
+        dropped.
+    """
+
+    out: Path
+
+    def __post_init__(self) -> None:
+        out = Path(self.out)
+        object.__setattr__(self, "out", out.with_suffix("") if out.suffix == ".zip" else out)
+
+    @property
+    def name(self) -> str:
+        return self.out.name
+
+    @property
+    def model_path(self) -> Path:
+        return self.out.parent / f"{self.out.name}.zip"
+
+    @property
+    def config_path(self) -> Path:
+        return self.out.parent / f"{self.out.name}.yaml"
+
+    @property
+    def best_model_path(self) -> Path:
+        """The model the run chose on its evaluations (:func:`sb3_uav.model_files.chosen_run_name`
+        reads the run's name back from it)."""
+        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
+
+    @property
+    def best_record_path(self) -> Path:
+        """The record of :attr:`best_model_path`: its held-out return, the env steps it was
+        reached at and the run it belongs to (``sb3_uav.callbacks.BestModelRecord``), which a
+        resume reads back so that a worse model never replaces it."""
+        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.json"
+
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.out.parent / f"{self.out.name}_checkpoints"
+
+    @property
+    def clone_path(self) -> Path:
+        """The frozen warm-start actor of ``imitation.bc_reference: clone`` (its state dict),
+        which a resumed run's objective needs again."""
+        return self.out.parent / f"{self.out.name}_clone.pth"
+
+    def holds_a_run(self) -> bool:
+        """Whether any of a run is here: its record, its model or a checkpoint."""
+        checkpoints = self.checkpoint_dir.is_dir() and any(
+            self.checkpoint_dir.glob(f"{self.name}_*_env_steps.zip")
+        )
+        return self.config_path.exists() or self.model_path.exists() or checkpoints
+
+
+@dataclass(frozen=True)
 class TrainingRun:
     """Everything that defines a training run, checked once on construction and frozen;
     ``to_dict`` is the YAML written beside the model and ``from_dict`` reads it back.
@@ -134,9 +192,7 @@ class TrainingRun:
         settle("eval_freq", check_non_negative_int(self.eval_freq, "eval_freq"))
         if self.checkpoint_freq is not None:
             settle("checkpoint_freq", check_positive_int(self.checkpoint_freq, "checkpoint_freq"))
-        # ``out`` is a stem: ``models/ddpg_lam0.5`` keeps its ".5"; only a ".zip" is dropped.
-        out = Path(self.out)
-        settle("out", out.with_suffix("") if out.suffix == ".zip" else out)
+        settle("out", RunFiles(self.out).out)
         # A typed section given from Python (an ActionNoiseSpec, an ImitationSpec) is the whole
         # section, as in make_model: it replaces the default one and is recorded as its data.
         typed = {
@@ -190,39 +246,37 @@ class TrainingRun:
         return typed
 
     @property
+    def files(self) -> RunFiles:
+        """The run's files (those of ``out``)."""
+        return RunFiles(self.out)
+
+    @property
     def name(self) -> str:
-        return self.out.name
+        return self.files.name
 
     @property
     def model_path(self) -> Path:
-        return self.out.parent / f"{self.out.name}.zip"
+        return self.files.model_path
 
     @property
     def config_path(self) -> Path:
-        return self.out.parent / f"{self.out.name}.yaml"
+        return self.files.config_path
 
     @property
     def best_model_path(self) -> Path:
-        """The model the run chose on its evaluations (:func:`sb3_uav.model_files.chosen_run_name`
-        reads the run's name back from it)."""
-        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
+        return self.files.best_model_path
 
     @property
     def best_record_path(self) -> Path:
-        """The record of :attr:`best_model_path`: its held-out return, the env steps it was
-        reached at and the run it belongs to (``sb3_uav.callbacks.BestModelRecord``), which a
-        resume reads back so that a worse model never replaces it."""
-        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.json"
+        return self.files.best_record_path
 
     @property
     def checkpoint_dir(self) -> Path:
-        return self.out.parent / f"{self.out.name}_checkpoints"
+        return self.files.checkpoint_dir
 
     @property
     def clone_path(self) -> Path:
-        """The frozen warm-start actor of ``imitation.bc_reference: clone`` (its state dict),
-        which a resumed run's objective needs again."""
-        return self.out.parent / f"{self.out.name}_clone.pth"
+        return self.files.clone_path
 
     def replace(self, **changes: Any) -> TrainingRun:
         """This run with ``changes`` to its fields, checked again."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from sb3_uav.cli_args import (
     VALIDATION_EVAL_SEED,
@@ -22,9 +23,34 @@ from sb3_uav.cli_args import (
     positive_int,
 )
 
+if TYPE_CHECKING:
+    from sb3_uav.run import TrainingRun
+
+
+RUN_DEFAULTS = {
+    "env_steps": 40_000,
+    "seed": 0,
+    "n_envs": 1,
+    "checkpoint_freq": 10_000,
+    "eval_freq": 5_000,
+    "eval_episodes": 20,
+    "eval_seed": VALIDATION_EVAL_SEED,
+    "device": "cpu",
+    "message_loss": 0.0,
+    "message_delay": 0,
+    "message_noise": 0.0,
+}
+"""The settings flags of a new run and their defaults. Their parsed default is None, so a
+resume knows which were given: those are compared with the run's record (``NAME.yaml``), the
+others are read from it."""
+
 
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
+    parser.add_argument(
+        "--algo",
+        choices=learner_names(),
+        help="the learner (required for a new run; --resume reads it from NAME.yaml)",
+    )
     # 40,000 env steps: the former default of 200,000 timesteps of the per-agent learners, N = 5.
     add_budget_arguments(parser, default_env_steps=40_000, per="of the run")
     parser.add_argument(
@@ -55,8 +81,10 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--resume",
         action="store_true",
         help="continue from the newest checkpoint of --out that loads, with the settings "
-        "recorded in NAME.yaml (only --env-steps, --checkpoint-freq, --eval-freq, "
-        "--eval-episodes, --eval-seed, --tensorboard-log and --device may change)",
+        "recorded in NAME.yaml: `train --out M --resume` needs no other flag (add --env-steps "
+        "for a larger budget). Flags given are compared with the record; only --env-steps, "
+        "--checkpoint-freq, --eval-freq, --eval-episodes, --eval-seed, --tensorboard-log and "
+        "--device may change. An --out that holds no run is refused: drop --resume to start one",
     )
     parser.add_argument(
         "--overwrite",
@@ -109,6 +137,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "Here the training env's channel (recorded in NAME.yaml; the held-out evaluations "
         "during training see every message); refused for a learner without messages.",
     )
+    # None: not given (RUN_DEFAULTS holds a new run's values; a resume reads the record's).
+    parser.set_defaults(**dict.fromkeys(RUN_DEFAULTS))
 
 
 def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -120,29 +150,11 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     from sb3_uav.callbacks import EvaluationPrinter, TrainingDiverged
     from sb3_uav.files import ResultWriteError
     from sb3_uav.imitation import ImitationDiverged
-    from sb3_uav.registry import load_hyperparams
-    from sb3_uav.run import RunSetupError, TrainingRun
+    from sb3_uav.run import RunSetupError
     from sb3_uav.training import TrainingInterrupted, train
 
-    config = config_from_args(args, parser)
     try:
-        hyperparams = load_hyperparams(args.hyperparams, args.algo) if args.hyperparams else {}
-        run = TrainingRun(
-            algo=args.algo,
-            config=config,
-            env_steps=args.env_steps,
-            seed=args.seed,
-            n_envs=args.n_envs,
-            hyperparams=hyperparams,
-            out=args.out,
-            tensorboard_log=args.tensorboard_log,
-            checkpoint_freq=args.checkpoint_freq,
-            eval_freq=args.eval_freq,
-            eval_episodes=args.eval_episodes,
-            eval_seed=args.eval_seed,
-            device=args.device,
-            message_channel=message_channel_from_args(args, config),
-        )
+        run = _run_of_args(args, parser)
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))
     if args.resume_without_buffer and not args.resume:
@@ -192,6 +204,74 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         f"{run.model_path}"
     )
     return 0
+
+
+def _run_of_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> TrainingRun:
+    """The run the flags ask for. A new run: the flags, RUN_DEFAULTS for those not given. A
+    resume: the run recorded in ``NAME.yaml``, changed by the flags given only (the training
+    then refuses the changes a resume may not make, listing each)."""
+    from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+    from sb3_uav.files import read_yaml_mapping
+    from sb3_uav.registry import load_hyperparams
+    from sb3_uav.run import RunFiles, TrainingRun
+
+    files = RunFiles(args.out)
+    if args.resume and not files.holds_a_run():
+        parser.error(
+            f"--resume: {args.out} holds no run to resume (no {files.config_path.name}, "
+            f"{files.model_path.name} or checkpoint in {files.checkpoint_dir}/): check --out "
+            "for a typo, or drop --resume to start a new run there"
+        )
+    given = {key: getattr(args, key) for key in RUN_DEFAULTS if getattr(args, key) is not None}
+    recorded = None
+    if args.resume and files.config_path.exists():
+        values = read_yaml_mapping(files.config_path, "the run record of --resume")
+        try:
+            recorded = TrainingRun.from_dict(values, out=args.out)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"--resume: {files.config_path} does not read: {error}") from None
+    if recorded is None:
+        if args.algo is None:
+            why = f" ({files.config_path.name} is missing)" if args.resume else ""
+            parser.error(f"the following arguments are required: --algo{why}")
+        settings = {**RUN_DEFAULTS, **given}
+        algo, config, tensorboard_log = args.algo, config_from_args(args, parser), None
+        hyperparams: dict[str, Any] = {}
+    else:
+        channel = recorded.message_channel or MessageChannel()
+        settings = {
+            **{key: getattr(recorded, key) for key in RUN_DEFAULTS if hasattr(recorded, key)},
+            "message_loss": channel.loss,
+            "message_delay": channel.delay_slots,
+            "message_noise": channel.noise_std,
+            **given,
+        }
+        algo = args.algo or recorded.algo
+        config = config_from_args(args, parser, base=recorded.config)
+        tensorboard_log = recorded.tensorboard_log
+        # Another learner's record: its defaults, so that the refusal lists the learner.
+        hyperparams = recorded.hyperparams if algo == recorded.algo else {}
+    if args.hyperparams:
+        hyperparams = load_hyperparams(args.hyperparams, algo)
+    args.message_loss, args.message_delay, args.message_noise = (
+        settings[key] for key in ("message_loss", "message_delay", "message_noise")
+    )
+    return TrainingRun(
+        algo=algo,
+        config=config,
+        env_steps=settings["env_steps"],
+        seed=settings["seed"],
+        n_envs=settings["n_envs"],
+        hyperparams=hyperparams,
+        out=args.out,
+        tensorboard_log=args.tensorboard_log or tensorboard_log,
+        checkpoint_freq=settings["checkpoint_freq"],
+        eval_freq=settings["eval_freq"],
+        eval_episodes=settings["eval_episodes"],
+        eval_seed=settings["eval_seed"],
+        device=settings["device"],
+        message_channel=message_channel_from_args(args, config),
+    )
 
 
 TRAIN = Subcommand(

@@ -573,3 +573,62 @@ def test_overwrite_removes_the_best_record_with_the_other_outputs(evaluated, tmp
         train(make_run(folder, env_steps=10, checkpoint_freq=None), progress_bar=False)
     train(make_run(folder, env_steps=10, checkpoint_freq=None), progress_bar=False, overwrite=True)
     assert not best_json.exists() and not best_zip.exists()
+
+
+def test_cli_resume_reads_every_setting_from_the_record(copy, capsys, caplog):
+    """Issue 30.3: `train --out M --resume` continues with the settings of M.yaml (learner,
+    env copies, hyperparameters, scenario): the flags left out are not "given"."""
+    out = copy / "models" / "run"
+    code = cli.main(["train", "--out", str(out), "--resume", "--no-progress", "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "changed settings" not in caplog.text
+    assert f"trained ddpg for {ENV_STEPS} env steps" in captured.out
+    # A larger budget: only --env-steps is given, and recorded.
+    code = cli.main(
+        ["train", "--out", str(out), "--resume", "--env-steps", "140", "--no-progress", "--quiet"]
+    )
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "env_steps: recorded 120, given 140" in caplog.text
+    assert "trained ddpg for 140 env steps" in captured.out
+    record = yaml.safe_load((copy / "models" / "run.yaml").read_text())
+    assert (record["env_steps"], record["n_envs"], record["hyperparams"]["batch_size"]) == (
+        140,
+        2,
+        FAST["batch_size"],
+    )
+    assert record["scenario"]["num_uavs"] == SMALL.num_uavs
+
+
+def test_cli_resume_compares_only_the_flags_given_and_names_no_removed_flag(copy, capsys):
+    out = copy / "models" / "run"
+    recorded = (copy / "models" / "run.yaml").read_text()
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--out", str(out), "--resume", "--n-envs", "1", "--seed", "0"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    listed = [line.strip() for line in err.splitlines() if line.startswith("  ") and ":" in line]
+    # --seed 0 is the recorded seed: given, and equal.
+    assert listed == ["n_envs: recorded 2, given 1"]
+    assert "--timesteps" not in err and "--env-steps" in err
+    assert (copy / "models" / "run.yaml").read_text() == recorded
+
+
+def test_cli_resume_to_an_out_without_a_run_is_refused(tmp_path, capsys):
+    """Issue 30.4: a mistyped --out with --resume starts nothing: exit 2, saying how to start a
+    new run."""
+    out = tmp_path / "models" / "typo"
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--algo", "ddpg", "--out", str(out), "--resume", "--no-progress"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "holds no run to resume" in err and "drop --resume to start a new run" in err
+    assert not out.parent.exists() or not any(out.parent.iterdir())
+
+
+def test_cli_a_new_run_still_needs_its_learner(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["train", "--out", str(tmp_path / "run")])
+    assert exit_info.value.code == 2
+    assert "required: --algo" in capsys.readouterr().err

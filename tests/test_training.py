@@ -503,9 +503,11 @@ def test_models_are_chosen_on_the_validation_layouts_by_default(tmp_path, capsys
     run = small_run(tmp_path)
     assert run.eval_seed == VALIDATION_EVAL_SEED
     assert run.to_dict()["eval_seed"] == VALIDATION_EVAL_SEED
+    from sb3_uav.train_cli import _run_of_args
+
     parser = cli.build_parser()
     args = parser.parse_args(["train", "--algo", "ddpg", "--out", str(tmp_path / "m")])
-    assert args.eval_seed == VALIDATION_EVAL_SEED
+    assert _run_of_args(args, parser).eval_seed == VALIDATION_EVAL_SEED
     for command in ("train", "tune"):
         with pytest.raises(SystemExit):
             cli.main([command, "--help"])
