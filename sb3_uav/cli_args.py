@@ -24,8 +24,20 @@ from typing import Any
 from sb3_uav.envs.config import UAVAoIConfig, field_names
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
-BUILTIN_LEARNERS = ("cadtc", "cadtc-nosc", "ddpg", "td3", "maddpg", "matd3", "ippo", "mappo")
-"""The learners ``sb3_uav.learners`` registers itself (``LEARNERS``), named here without
+BUILTIN_LEARNERS = (
+    "cadtc",
+    "cadtc-nosc",
+    "ddpg",
+    "td3",
+    "maddpg",
+    "matd3",
+    "ippo",
+    "mappo",
+    "ippo-targets",
+    "mappo-targets",
+    "cadtc-ppo-targets",
+)
+"""The learners ``sb3_uav.registry`` registers (``LEARNERS``), named here without
 importing it (it imports torch); tests/test_packaging.py checks the two agree."""
 
 VALIDATION_EVAL_SEED = 1
@@ -58,7 +70,7 @@ def learner_names() -> list[str]:
     once that module is loaded, so learners added to ``LEARNERS`` are offered; before, the
     built-in ones (``BUILTIN_LEARNERS``), without importing torch.
     """
-    learners = getattr(sys.modules.get("sb3_uav.learners"), "LEARNERS", None)
+    learners = getattr(sys.modules.get("sb3_uav.registry"), "LEARNERS", None)
     return sorted(BUILTIN_LEARNERS if learners is None else learners)
 
 

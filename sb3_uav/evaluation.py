@@ -32,6 +32,7 @@ from tqdm import tqdm
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
+from sb3_uav.envs.target_actions import is_target_action_space, target_velocities
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
@@ -536,6 +537,9 @@ def _run_batch(
     state = None
     episode_start = np.ones(batch_size * num_uavs, dtype=bool)
     oracle = sees_state(policy)
+    # A policy of target actions (sb3_uav.vec_env.TargetActions) is flown by its controller.
+    space = None if oracle else getattr(policy, "action_space", None)
+    speeds = int(space.nvec[1]) if space is not None and is_target_action_space(space, cfg) else 0
     for _ in range(horizon):
         if oracle:
             # sees_state(policy) marks an oracle (SeesState), by a flag mypy cannot narrow on.
@@ -546,6 +550,7 @@ def _run_batch(
                     f"expected ({batch_size}, {num_uavs}, 2)"
                 )
         else:
+            local = obs
             if observation_fn is not None:
                 obs = _checked_observation(observation_fn(core), batch_size, num_uavs)
             # Not an oracle (see above): a PredictsActions.
@@ -556,6 +561,10 @@ def _run_batch(
                 deterministic=deterministic,
             )
             actions = np.asarray(actions)
+            if speeds:
+                actions = target_velocities(
+                    local, actions.reshape(batch_size, num_uavs, 2), cfg, speeds
+                )
             if actions.size != batch_size * num_uavs * 2:
                 raise ValueError(
                     f"policy.predict returned actions of shape {actions.shape} for "

@@ -26,7 +26,7 @@ from sb3_uav.files import chosen_run_name, read_yaml_mapping
 from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS, Learner, get_learner
-from sb3_uav.vec_env import make_view
+from sb3_uav.vec_env import learner_action_space, make_view
 
 logger = logging.getLogger(__name__)
 
@@ -291,7 +291,8 @@ def _objects_from_record(
     config = UAVAoIConfig.from_dict(record["scenario"])
     hyperparams = record.get("hyperparams") or {}
     view = make_view(learner, config, with_state=reads_state(hyperparams))
-    spaces = {"observation_space": view.observation_space, "action_space": view.action_space}
+    action_space = learner_action_space(learner, view)
+    spaces = {"observation_space": view.observation_space, "action_space": action_space}
     for key, space in spaces.items():
         entry = data.get(key)
         stated = (entry.get("_shape"), entry.get("dtype")) if isinstance(entry, dict) else None
@@ -303,7 +304,7 @@ def _objects_from_record(
             )
     kwargs = sb3_kwargs(
         hyperparams,
-        action_shape=view.action_space.shape,
+        action_shape=action_space.shape,
         env_copies=int(record.get("n_envs", 1)),
         episode_length=config.episode_length,
     )

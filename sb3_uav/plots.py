@@ -52,8 +52,12 @@ METHOD_COLORS = {
     "auction-joint": "goldenrod",
     "auction-local": "tab:pink",
     "planner": "black",
+    "planner-local": "dimgray",
     "ippo": "magenta",
     "mappo": "teal",
+    "ippo-targets": "hotpink",
+    "mappo-targets": "darkcyan",
+    "cadtc-ppo-targets": "firebrick",
 }
 """One colour per method, never shared (:func:`method_color`)."""
 

@@ -19,7 +19,7 @@ import yaml
 from stable_baselines3 import DDPG, PPO, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
-from sb3_uav.cadtc import CADTCnoSCPolicy, CADTCPolicy
+from sb3_uav.cadtc import CADTCActorCriticPolicy, CADTCnoSCPolicy, CADTCPolicy
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping
 from sb3_uav.maddpg import MADDPG, MATD3
@@ -38,6 +38,9 @@ class Learner:
         or ``CentralizedView`` of :mod:`sb3_uav.vec_env`): the env training builds, the
         slots per env copy and the evaluation input all follow from it.
     :param description: one line for ``--help`` and tables.
+    :param actions: ``"velocity"`` (each UAV's normalised velocity, the default) or
+        ``"targets"`` (an observed SN or hover and a speed, flown by a fixed controller:
+        :class:`sb3_uav.vec_env.TargetActions`).
     """
 
     name: str
@@ -45,6 +48,7 @@ class Learner:
     policy: type | str
     view: type[SlotView]
     description: str
+    actions: str = "velocity"
 
 
 LEARNERS: dict[str, Learner] = {
@@ -64,6 +68,21 @@ LEARNERS: dict[str, Learner] = {
     "ippo": Learner("ippo", PPO, "MlpPolicy", LocalView, "IPPO: PPO, shared independent learners"),
     "mappo": Learner(
         "mappo", PPO, MAPPOPolicy, LocalView, "MAPPO: PPO, value function on the global state"
+    ),
+    # The same learners acting in the target action space: an observed SN or hover, a speed.
+    "ippo-targets": Learner(
+        "ippo-targets", PPO, "MlpPolicy", LocalView, "IPPO with target actions", "targets"
+    ),
+    "mappo-targets": Learner(
+        "mappo-targets", PPO, MAPPOPolicy, LocalView, "MAPPO with target actions", "targets"
+    ),
+    "cadtc-ppo-targets": Learner(
+        "cadtc-ppo-targets",
+        PPO,
+        CADTCActorCriticPolicy,
+        JointView,
+        "PPO on CADTC's message features, target actions",
+        "targets",
     ),
 }
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 from sb3_uav.envs import UAVAoIConfig
+from stable_baselines3 import PPO
 
 import sb3_uav
 from sb3_uav.learners import make_model
@@ -18,7 +19,7 @@ from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS
 from sb3_uav.run import TrainingRun
 from sb3_uav.training import build_model
-from sb3_uav.vec_env import make_cadtc_vec_env, make_uav_vec_env, make_vec_env
+from sb3_uav.vec_env import TargetActions, make_cadtc_vec_env, make_uav_vec_env, make_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 TINY = {"buffer_size": 1_000}
@@ -69,7 +70,8 @@ def test_every_public_name_resolves_and_is_listed():
         sb3_uav.nope  # noqa: B018
 
 
-OFF_POLICY = sorted(name for name in LEARNERS if name not in ("ippo", "mappo"))
+ON_POLICY = sorted(name for name, learner in LEARNERS.items() if learner.algorithm is PPO)
+OFF_POLICY = sorted(name for name in LEARNERS if name not in ON_POLICY)
 
 
 @pytest.mark.parametrize("name", OFF_POLICY)
@@ -90,16 +92,17 @@ def test_make_model_builds_each_learner_with_the_project_defaults(name):
     assert isinstance(model.action_noise, ScheduledActionNoise)
 
 
-@pytest.mark.parametrize("name", ["ippo", "mappo"])
+@pytest.mark.parametrize("name", ON_POLICY)
 def test_make_model_builds_each_ppo_learner_with_the_mappo_papers_defaults(name):
     model = make_model(name, config=SMALL, n_envs=3, seed=0)
     learner = LEARNERS[name]
     assert type(model) is learner.algorithm and type(model.env.view) is learner.view
+    assert isinstance(model.env, TargetActions) is (learner.actions == "targets")
     assert (model.n_steps, model.n_epochs, model.learning_rate) == (50, 10, 7e-4)
     assert (model.gamma, model.gae_lambda, model.ent_coef, model.vf_coef) == (0.99, 0.95, 0.01, 1.0)
     # One mini-batch: the whole rollout of 50 steps of every slot (3 copies x N UAVs).
     assert model.batch_size == 50 * 3 * SMALL.num_uavs
-    assert model.env.view.with_state is (name == "mappo")
+    assert model.env.view.with_state is name.startswith("mappo")
 
 
 def test_make_model_is_what_sb3_uav_train_builds():

@@ -1,6 +1,7 @@
 """CADTC: communication-assisted decentralized trajectory control (TD3/DDPG policies)."""
 
 from sb3_uav.cadtc.policies import (
+    CADTCActorCriticPolicy,
     CADTCExtractor,
     CADTCnoSCPolicy,
     CADTCPolicy,
@@ -9,6 +10,7 @@ from sb3_uav.cadtc.policies import (
 )
 
 __all__ = [
+    "CADTCActorCriticPolicy",
     "CADTCExtractor",
     "CADTCPolicy",
     "CADTCnoSCPolicy",

@@ -28,7 +28,7 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCritic
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
     FlattenExtractor,
@@ -340,3 +340,31 @@ class CADTCnoSCPolicy(CADTCPolicy):
             **(features_extractor_kwargs or {}),
         }
         super().__init__(observation_space, action_space, lr_schedule, *args, **kwargs)
+
+
+class CADTCActorCriticPolicy(ActorCriticPolicy):
+    """SB3's PPO ``ActorCriticPolicy`` with CADTC's message features: the policy and value
+    heads read the output of a :class:`CADTCExtractor` (message encoder + bi-GRU + skip
+    connection) over each UAV's joint observation, so PPO learns on what a CADTC actor reads.
+
+    Takes ActorCriticPolicy's arguments; the only difference is the default
+    ``features_extractor_class`` (:class:`CADTCExtractor`, configured through
+    ``features_extractor_kwargs``). It acts in any action space PPO supports: the target
+    actions of ``sb3_uav.vec_env.TargetActions`` (``--algo cadtc-ppo-targets``) or velocities.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        features_extractor_class: type[BaseFeaturesExtractor] = CADTCExtractor,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            features_extractor_class=features_extractor_class,
+            **kwargs,
+        )

@@ -92,3 +92,26 @@ mappo:
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: relu
     critic_observation: state
+
+# The same PPO learners in the target action space (sb3_uav.vec_env.TargetActions: an observed
+# SN or hover and a speed per UAV), with IPPO's / MAPPO's settings; cadtc-ppo-targets reads the
+# joint view through CADTC's message encoder and bi-GRU (CADTCActorCriticPolicy) with the
+# authors' encoder sizes.
+ippo-targets:
+  <<: *ppo
+
+mappo-targets:
+  <<: *ppo
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: relu
+    critic_observation: state
+
+cadtc-ppo-targets:
+  <<: *ppo
+  policy_kwargs:
+    net_arch: {pi: [64, 64], vf: [64, 64]}
+    activation_fn: relu
+    features_extractor_kwargs:
+      encoder_arch: [128, 128]
+      gru_hidden_size: 64

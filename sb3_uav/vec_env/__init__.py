@@ -20,17 +20,20 @@ use: it imports SuperSuit), which is also what ``make_uav_vec_env(pettingzoo_wra
 
 Modules: ``views`` (the slot views), ``uav_vec_env`` (the VecEnv and its env copies),
 ``factories`` (one per view, and the one a learner trains on), ``slots`` (bookkeeping shared
-with the bridge), ``pettingzoo_bridge``.
+with the bridge), ``pettingzoo_bridge``, ``target_actions`` (:class:`TargetActions`: the
+target action space, an observed SN or hover and a speed, over any per-agent view).
 """
 
 from .factories import (
     check_message_channel,
+    learner_action_space,
     make_cadtc_vec_env,
     make_centralized_vec_env,
     make_uav_vec_env,
     make_vec_env,
     make_view,
 )
+from .target_actions import TargetActions
 from .uav_vec_env import EnvCopy, UAVVecEnv
 from .views import VIEWS, CentralizedView, JointView, LocalView, SlotView
 
@@ -41,8 +44,10 @@ __all__ = [
     "JointView",
     "LocalView",
     "SlotView",
+    "TargetActions",
     "UAVVecEnv",
     "check_message_channel",
+    "learner_action_space",
     "make_cadtc_vec_env",
     "make_centralized_vec_env",
     "make_uav_vec_env",

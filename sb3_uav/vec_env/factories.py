@@ -5,13 +5,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
+from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs import UAVAoIConfig, uav_aoi_v0
+from sb3_uav.envs.target_actions import DEFAULT_NUM_SPEEDS, target_action_space
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.uav_aoi.uav_aoi import resolve_config
 from sb3_uav.envs.validation import check_positive_int
 
+from .target_actions import TargetActions
 from .uav_vec_env import UAVVecEnv
 from .views import JointView, LocalView, SlotView
 
@@ -29,9 +32,13 @@ class ReadsView(Protocol):
     @property
     def view(self) -> type[SlotView]: ...
 
+    @property
+    def actions(self) -> str: ...
+
 
 __all__ = [
     "check_message_channel",
+    "learner_action_space",
     "make_cadtc_vec_env",
     "make_centralized_vec_env",
     "make_uav_vec_env",
@@ -148,9 +155,19 @@ def make_vec_env(
     message_channel: MessageChannel | None = None,
     with_state: bool = False,
 ) -> VecEnv:
-    """The training VecEnv of ``learner``'s observation view (:func:`make_view`)."""
+    """The training VecEnv of ``learner``'s observation view (:func:`make_view`), acting with
+    target actions (:class:`TargetActions`) when ``learner.actions == "targets"``."""
     view = make_view(learner, config, message_channel, with_state)
-    return UAVVecEnv(config, n_envs, view, seed=seed)
+    env = UAVVecEnv(config, n_envs, view, seed=seed)
+    return TargetActions(env, DEFAULT_NUM_SPEEDS) if learner.actions == "targets" else env
+
+
+def learner_action_space(learner: ReadsView, view: SlotView) -> spaces.Box | spaces.MultiDiscrete:
+    """One slot's action space of ``learner`` on ``view``: the view's velocities, or the
+    target actions of :class:`TargetActions` when ``learner.actions == "targets"``."""
+    if learner.actions == "targets":
+        return target_action_space(view.config, DEFAULT_NUM_SPEEDS)
+    return view.action_space
 
 
 def make_view(
