@@ -748,3 +748,13 @@ def test_a_study_made_on_seed_0_says_how_to_resume_it(tmp_path):
     with pytest.raises(ValueError, match=r"eval_seed differ.*pass --eval-seed 0 to resume it"):
         new_study(tmp_path, small_setup("ddpg"), storage=storage)
     new_study(tmp_path, small_setup("ddpg", eval_seed=0), storage=storage)
+
+
+def test_a_studys_trials_dataframe_works(tmp_path):
+    """Issue 30.6: Optuna's trials_dataframe() needs pandas, which the tuning extra installs."""
+    study = new_study(tmp_path, small_setup("ddpg"))
+    study.optimize(lambda trial: trial.suggest_float("x", 0.0, 1.0), n_trials=2)
+    frame = study.trials_dataframe()
+    # The study names its metric: the value column is named by it.
+    assert len(frame) == 2 and "value_held-out return" in frame.columns
+    assert list(frame["params_x"]) == [trial.params["x"] for trial in study.trials]
