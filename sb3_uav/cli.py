@@ -33,6 +33,7 @@ from sb3_uav.cli_args import (
     Subcommand,
     add_config_arguments,
     add_message_channel_arguments,
+    add_torch_threads_argument,
     add_trust_model_argument,
     config_from_args,
     learner_names,
@@ -42,6 +43,7 @@ from sb3_uav.cli_args import (
     non_negative_int,
     positive_float,
     positive_int,
+    set_torch_threads,
 )
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.train_cli import TRAIN
@@ -102,6 +104,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="evaluation seed (layouts from EVAL_SEED_OFFSET + seed; default 0)",
     )
+    add_torch_threads_argument(parser, "the evaluation")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     parser.add_argument(
         "--per-episode",
@@ -129,6 +132,7 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    set_torch_threads(args.torch_threads)
     from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
     from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound
 
@@ -357,6 +361,7 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--list-presets", action="store_true", help="describe the presets")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    add_torch_threads_argument(parser, "each run (each --jobs worker)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     overrides = parser.add_argument_group(
         "preset overrides",
@@ -435,6 +440,7 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_benchmark(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_uav.benchmark.command import run
 
+    set_torch_threads(args.torch_threads)
     return run(args, parser)
 
 
@@ -499,6 +505,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, required=True, metavar="DIR", help="writes transfer.csv and figures"
     )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    add_torch_threads_argument(parser, "the evaluations")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_config_arguments(parser)
 
@@ -506,6 +513,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_transfer(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from sb3_uav.transfer import run
 
+    set_torch_threads(args.torch_threads)
     return run(args, parser)
 
 

@@ -268,6 +268,41 @@ def add_budget_arguments(
     )
 
 
+DEFAULT_TORCH_THREADS = 1
+"""torch CPU threads per process unless ``--torch-threads`` says otherwise: one, so runs side
+by side (benchmark workers, tune workers, a shared machine) do not oversubscribe its cores;
+small networks train fastest on one thread anyway."""
+
+
+def add_torch_threads_argument(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup, what: str
+) -> None:
+    """Add ``--torch-threads`` (every subcommand that runs torch): set with
+    :func:`set_torch_threads` before the work starts.
+
+    :param parser: the subcommand's parser or one of its argument groups.
+    :param what: whose threads, e.g. ``"each trial's training"``.
+    """
+    parser.add_argument(
+        "--torch-threads",
+        type=positive_int,
+        default=DEFAULT_TORCH_THREADS,
+        metavar="N",
+        help=f"torch CPU threads of {what} (default {DEFAULT_TORCH_THREADS}: one per process, "
+        "which does not oversubscribe a shared machine and is fastest for small networks)",
+    )
+
+
+def set_torch_threads(threads: int) -> None:
+    """Use ``threads`` torch CPU threads in this process (``--torch-threads``; imports torch).
+
+    :param threads: the thread count, >= 1.
+    """
+    import torch
+
+    torch.set_num_threads(threads)
+
+
 def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
     """The learner's SB3 timesteps per env step (``sb3_uav.training.slots_per_env``, the one
     conversion of the console's env steps, the benchmark's too): every ``--env-steps``,

@@ -15,12 +15,14 @@ from sb3_uav.cli_args import (
     add_budget_arguments,
     add_config_arguments,
     add_message_channel_arguments,
+    add_torch_threads_argument,
     add_trust_model_argument,
     config_from_args,
     learner_names,
     message_channel_from_args,
     non_negative_int,
     positive_int,
+    set_torch_threads,
 )
 
 if TYPE_CHECKING:
@@ -127,6 +129,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "apart from the test layouts of `evaluate --seed 0` that results are scored on)",
     )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
+    add_torch_threads_argument(parser, "the training")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument(
         "--quiet", action="store_true", help="print no line per held-out evaluation"
@@ -153,6 +156,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     from sb3_uav.run import RunSetupError
     from sb3_uav.training import TrainingInterrupted, train
 
+    set_torch_threads(args.torch_threads)
     try:
         run = _run_of_args(args, parser)
     except (ValueError, OSError, yaml.YAMLError) as error:

@@ -217,3 +217,29 @@ def test_a_closed_pipe_ends_quietly():
         os.close(writer)
     assert "Traceback" not in done.stderr.decode(), done.stderr.decode()
     assert done.returncode == 1
+
+
+@pytest.mark.parametrize("command", ["train", "tune", "evaluate", "transfer", "benchmark"])
+def test_every_torch_command_has_torch_threads_defaulting_to_one(command, capsys):
+    """Issue 31.4: one --torch-threads for every command that runs torch, one thread per
+    process unless told."""
+    with pytest.raises(SystemExit):
+        cli.main([command, "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--torch-threads N" in text and "(default 1: one per process" in text
+
+
+def test_torch_threads_is_set_before_the_work(capsys):
+    import torch
+
+    before = torch.get_num_threads()
+    small = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
+    try:
+        for threads, expected in (([], 1), (["--torch-threads", "2"], 2)):
+            torch.set_num_threads(3)
+            args = ["evaluate", "--policy", "greedy", "--episodes", "2", *small, *threads]
+            assert cli.main(args) == 0
+            assert torch.get_num_threads() == expected
+    finally:
+        torch.set_num_threads(before)
+    capsys.readouterr()

@@ -26,11 +26,13 @@ from sb3_uav.cli_args import (
     Subcommand,
     add_budget_arguments,
     add_config_arguments,
+    add_torch_threads_argument,
     config_from_args,
     learner_names,
     non_negative_int,
     positive_float,
     positive_int,
+    set_torch_threads,
     timesteps_per_env_step,
 )
 
@@ -198,11 +200,7 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
         help="a training loss above this ends the trial as diverged (default 1e10)",
     )
     trial.add_argument("--device", default="cpu", help="torch device (default cpu)")
-    trial.add_argument(
-        "--torch-threads",
-        type=positive_int,
-        help="torch CPU threads (1 is fastest for small networks and several workers)",
-    )
+    add_torch_threads_argument(trial, "this worker's trials")
     output = parser.add_argument_group("results")
     output.add_argument(
         "--log-dir",
@@ -252,10 +250,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     config = config_from_args(args, parser)
     if args.export_trial is not None and args.export is None:
         parser.error("--export-trial needs --export FILE.yaml")
-    if args.torch_threads is not None:
-        import torch
-
-        torch.set_num_threads(args.torch_threads)
+    set_torch_threads(args.torch_threads)
     try:
         per_step = timesteps_per_env_step(args.algo, config)
         setup = TuningSetup(

@@ -97,7 +97,12 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     print(f"{len(preset.jobs())} runs into {args.out} with {args.jobs} job(s)")
     try:
         summary = run_benchmark(
-            preset, args.out, jobs=args.jobs, progress_bar=not args.no_progress, device=args.device
+            preset,
+            args.out,
+            jobs=args.jobs,
+            progress_bar=not args.no_progress,
+            device=args.device,
+            torch_threads=args.torch_threads,
         )
     except BenchmarkError as error:
         parser.error(str(error))

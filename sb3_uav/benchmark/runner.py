@@ -28,7 +28,7 @@ from tqdm import tqdm
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.benchmark.trained import unfinished
-from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+from sb3_uav.cli_args import DEFAULT_TORCH_THREADS, VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
@@ -263,11 +263,11 @@ def _read_curve(curve_file: Path) -> list[dict[str, Any]]:
     return [points[steps] for steps in sorted(points)]
 
 
-def _init_worker() -> None:
-    import torch
+def _init_worker(torch_threads: int = DEFAULT_TORCH_THREADS) -> None:
+    from sb3_uav.cli_args import set_torch_threads
 
-    # K workers on K cores: one thread each avoids oversubscription.
-    torch.set_num_threads(1)
+    # K workers on K cores: one thread each (the default) avoids oversubscription.
+    set_torch_threads(torch_threads)
 
 
 @dataclass
@@ -298,19 +298,22 @@ def run_benchmark(
     jobs: int = 1,
     progress_bar: bool = True,
     device: str = "cpu",
+    torch_threads: int = DEFAULT_TORCH_THREADS,
 ) -> BenchmarkSummary:
     """Run every unfinished run of ``preset`` into ``out`` and write all outputs.
 
     A run whose file exists is skipped; if that file was made with other settings (budget,
     scenario, hyperparameters, evaluation) BenchmarkError is raised before anything runs, so
     results of different settings are never mixed. With ``jobs == 1`` the runs execute in this
-    process (on one torch thread, restored afterwards), else in ``jobs`` spawned processes.
+    process (on ``torch_threads`` torch threads, restored afterwards), else in ``jobs`` spawned
+    processes of ``torch_threads`` threads each.
 
     :param preset: what to run.
     :param out: the output folder.
     :param jobs: runs at once (>= 1).
     :param progress_bar: show a progress bar over the runs.
     :param device: torch device of the learners.
+    :param torch_threads: torch CPU threads per process (``--torch-threads``, default 1).
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise BenchmarkError(f"jobs must be an integer >= 1, got {jobs!r}")
@@ -331,7 +334,7 @@ def run_benchmark(
             import torch
 
             threads = torch.get_num_threads()
-            torch.set_num_threads(1)
+            torch.set_num_threads(torch_threads)
             try:
                 for job in pending:
                     try:
@@ -344,7 +347,9 @@ def run_benchmark(
                 torch.set_num_threads(threads)
         else:
             context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(jobs, mp_context=context, initializer=_init_worker) as pool:
+            with ProcessPoolExecutor(
+                jobs, mp_context=context, initializer=_init_worker, initargs=(torch_threads,)
+            ) as pool:
                 futures: dict[Future, Job] = {
                     pool.submit(run_job, preset, job, out, device): job for job in pending
                 }
