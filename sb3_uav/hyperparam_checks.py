@@ -307,6 +307,14 @@ def _is_class(value: Any) -> str | None:
     return None if isinstance(value, type) else "a class (not a name: YAML cannot give one)"
 
 
+def _extractor(value: Any) -> str | None:
+    from sb3_uav.cadtc.set_encoder import FEATURES_EXTRACTORS
+
+    if isinstance(value, type) or value in FEATURES_EXTRACTORS:
+        return None
+    return f"a class or one of {sorted(FEATURES_EXTRACTORS)}"
+
+
 _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "learning_rate": _learning_rate,
     "buffer_size": _integer(1),
@@ -339,7 +347,7 @@ _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
 _POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "net_arch": _net_arch,
     "activation_fn": _activation,
-    "features_extractor_class": _is_class,
+    "features_extractor_class": _extractor,
     "optimizer_class": _is_class,
     "optimizer_kwargs": _one_of((Mapping,), "a mapping"),
     "n_critics": _integer(1),

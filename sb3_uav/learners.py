@@ -19,6 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_uav.cadtc import FEATURES_EXTRACTORS, SetFeaturesExtractor
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
@@ -56,7 +57,9 @@ def sb3_kwargs(
       joint episode whatever the number of copies (the authors' regime is u = 1). It replaces
       ``train_freq`` / ``gradient_steps``, which may not be given with it (``null`` unsets
       it, as the paper-literal regime file does).
-    - ``policy_kwargs.activation_fn: relu|tanh|elu|leaky_relu`` becomes a torch module class.
+    - ``policy_kwargs.activation_fn: relu|tanh|elu|leaky_relu`` becomes a torch module class,
+      ``policy_kwargs.features_extractor_class: sets`` the Deep Sets extractor
+      (``sb3_uav.cadtc.FEATURES_EXTRACTORS``).
 
     Everything else passes through unchanged.
 
@@ -94,6 +97,14 @@ def sb3_kwargs(
                 f"got {activation!r}"
             )
         policy_kwargs["activation_fn"] = ACTIVATIONS[activation]
+    extractor = policy_kwargs.get("features_extractor_class")
+    if isinstance(extractor, str):
+        if extractor not in FEATURES_EXTRACTORS:
+            raise ValueError(
+                f"policy_kwargs.features_extractor_class must be a class or one of "
+                f"{sorted(FEATURES_EXTRACTORS)}, got {extractor!r}"
+            )
+        policy_kwargs["features_extractor_class"] = FEATURES_EXTRACTORS[extractor]
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     return kwargs
@@ -232,6 +243,20 @@ def scenario_policy_kwargs(
     resolved = copy.deepcopy(policy_kwargs) if policy_kwargs else {}
     if learner.view is JointView:
         resolved = joint_policy_kwargs(resolved, config)
+    extractor = resolved.get("features_extractor_class")
+    extractor_kwargs = resolved.get("features_extractor_kwargs") or {}
+    if extractor in ("sets", SetFeaturesExtractor) or (
+        learner.view is JointView and extractor_kwargs.get("observation_encoder") == "sets"
+    ):
+        # The Deep Sets encoder splits each observation into its SN and UAV blocks by it.
+        extractor_kwargs = resolved.setdefault("features_extractor_kwargs", {})
+        given = extractor_kwargs.setdefault("observed_sensors", config.observed_sensors)
+        if given != config.observed_sensors:
+            raise ValueError(
+                f"policy_kwargs.features_extractor_kwargs.observed_sensors = {given!r} but the "
+                f"scenario observes {config.observed_sensors} SNs: leave it out, it follows "
+                "the scenario"
+            )
     if reads_state({"policy_kwargs": resolved}):
         resolved["state_size"] = global_state_size(config)
     return resolved

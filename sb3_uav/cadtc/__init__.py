@@ -8,12 +8,20 @@ from sb3_uav.cadtc.policies import (
     LocalObservationExtractor,
     MaskedBiGRU,
 )
+from sb3_uav.cadtc.set_encoder import (
+    FEATURES_EXTRACTORS,
+    ObservationSetEncoder,
+    SetFeaturesExtractor,
+)
 
 __all__ = [
+    "FEATURES_EXTRACTORS",
     "CADTCActorCriticPolicy",
     "CADTCExtractor",
     "CADTCPolicy",
     "CADTCnoSCPolicy",
     "LocalObservationExtractor",
     "MaskedBiGRU",
+    "ObservationSetEncoder",
+    "SetFeaturesExtractor",
 ]

@@ -38,6 +38,8 @@ from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
+from sb3_uav.cadtc.set_encoder import ObservationSetEncoder
+from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
 from sb3_uav.envs.validation import check_int
 from sb3_uav.global_state import (
@@ -149,6 +151,12 @@ class CADTCExtractor(BaseFeaturesExtractor):
     :param skip_connection: concatenate the own message to the integrated one (CADTC) or not
         (CADTC-noSC).
     :param activation_fn: activation of the encoder.
+    :param observation_encoder: ``"mlp"`` (the paper): the message encoder is an MLP over the
+        local observation; ``"sets"``: a permutation-invariant Deep Sets encoder over its SN
+        and UAV blocks (:class:`sb3_uav.cadtc.set_encoder.ObservationSetEncoder`) with
+        ``encoder_arch`` as its output MLP, so any ``observed_sensors`` fits.
+    :param observed_sensors: SN blocks of each local observation (``"sets"`` only; the
+        scenario's ``observed_sensors``).
     """
 
     def __init__(
@@ -159,6 +167,8 @@ class CADTCExtractor(BaseFeaturesExtractor):
         gru_hidden_size: int = 64,
         skip_connection: bool = True,
         activation_fn: type[nn.Module] = nn.ReLU,
+        observation_encoder: str = "mlp",
+        observed_sensors: int | None = None,
     ) -> None:
         # The project's one integer check: numpy integers pass as Python ints, as everywhere.
         num_neighbours = check_int(num_neighbours, "CADTC num_neighbours", 0)
@@ -177,9 +187,25 @@ class CADTCExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim)
         self.layout = layout
         self.skip_connection = skip_connection
-        self.encoder = nn.Sequential(
-            *create_mlp(layout.local_size, -1, encoder_arch, activation_fn)
-        )
+        self.observation_encoder = observation_encoder
+        if observation_encoder == "sets":
+            if observed_sensors is None:
+                raise ValueError("observation_encoder 'sets' needs observed_sensors")
+            rest = layout.local_size - OWN_FEATURES - SENSOR_FEATURES * int(observed_sensors)
+            self.encoder: nn.Module = ObservationSetEncoder(
+                observed_sensors,
+                rest // UAV_FEATURES,
+                output_arch=encoder_arch,
+                activation_fn=activation_fn,
+            )
+        elif observation_encoder == "mlp":
+            self.encoder = nn.Sequential(
+                *create_mlp(layout.local_size, -1, encoder_arch, activation_fn)
+            )
+        else:
+            raise ValueError(
+                f"observation_encoder must be 'mlp' or 'sets', got {observation_encoder!r}"
+            )
         self.information_extraction = MaskedBiGRU(message_size, gru_hidden_size)
 
     def messages(self, observations: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
