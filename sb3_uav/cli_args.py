@@ -222,23 +222,38 @@ def message_channel_from_args(
 
 
 def _parse_override(item: str, parser: argparse.ArgumentParser) -> tuple[str, Any]:
-    """``"field=value"`` -> ``(field, value converted to the field's type)``."""
+    """``parse_override`` for a parser: a bad item ends through ``parser.error``."""
+    try:
+        return parse_override(item)
+    except ValueError as error:
+        parser.error(str(error))
+
+
+def parse_override(item: str, flag: str = "--set") -> tuple[str, Any]:
+    """``"field=value"`` -> ``(field, value converted to the field's type)``: the parser of
+    ``--set`` (``sb3-uav compare`` reads its bracketed scenario changes with it too).
+
+    :param item: the ``FIELD=VALUE`` text.
+    :param flag: what the messages name, e.g. ``"--set"``.
+    :raises ValueError: no ``=``, an unknown field (with the closest names) or a value of the
+        wrong type.
+    """
     name, sep, text = item.partition("=")
     name, text = name.strip(), text.strip()
     if not sep or not name:
-        parser.error(f"--set expects FIELD=VALUE, got {item!r}")
+        raise ValueError(f"{flag} expects FIELD=VALUE, got {item!r}")
     types = _config_field_types()
     if name not in types:
         close = difflib.get_close_matches(name, list(types), n=3)
         hint = f"did you mean {', '.join(close)}? " if close else ""
-        parser.error(
-            f"--set: unknown UAVAoIConfig field {name!r}; {hint}valid fields: {field_names()}"
+        raise ValueError(
+            f"{flag}: unknown UAVAoIConfig field {name!r}; {hint}valid fields: {field_names()}"
         )
     field_type = types[name]
     try:
         return name, field_type(text)
     except ValueError:
-        parser.error(f"--set {name}: {text!r} is not a valid {field_type.__name__}")
+        raise ValueError(f"{flag} {name}: {text!r} is not a valid {field_type.__name__}") from None
 
 
 def _config_field_types() -> dict[str, type]:
