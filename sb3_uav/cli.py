@@ -45,6 +45,7 @@ from sb3_uav.cli_args import (
     positive_int,
     set_torch_threads,
 )
+from sb3_uav.compare_cli import COMPARE
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.train_cli import TRAIN
 from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
@@ -527,6 +528,7 @@ register_subcommand(
 )
 
 register_subcommand(TUNE)
+register_subcommand(COMPARE)
 
 
 def build_parser() -> argparse.ArgumentParser:
