@@ -329,8 +329,13 @@ def scenario_difference(first: UAVAoIConfig, second: UAVAoIConfig) -> list[str]:
 
 
 def check_entry(entry: Entry) -> None:
-    """Refuse an entry whose sources would see other layouts (their mean would mix them)."""
+    """Refuse an entry whose sources would see other layouts (their mean would mix them) or
+    that holds one source twice (it would weigh double)."""
     first = entry.sources[0]
+    keys = [source.key for source in entry.sources]
+    for index, source in enumerate(entry.sources):
+        if source.key in keys[:index]:
+            raise CompareError(f"--entry {entry.name}: {source.label} is given twice")
     for source in entry.sources[1:]:
         differ = scenario_difference(first.config, source.config)
         if differ:

@@ -326,8 +326,8 @@ def _check_planner_time(
     if not planners:
         return
     estimate = (
-        f"{', '.join(planners)} need about {seconds:.0f} s of CPU for {episodes} layouts "
-        "(fitted in docs/performance.md)"
+        f"the planners ({', '.join(planners)}) need about {seconds:.2g} s of CPU for "
+        f"{episodes} layouts (fitted in docs/performance.md)"
     )
     if seconds > LONG_PLANNER_SECONDS and not allow_long:
         raise CompareError(

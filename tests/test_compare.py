@@ -351,6 +351,10 @@ ERRORS = {
         lambda model, tmp: ["--entry", "auction", "--layouts", "test=5"],
         "test is the layout set of evaluation seed 0 everywhere",
     ),
+    "a model twice in one entry": (
+        lambda model, tmp: ["--entry", f"m={model},{model}"],
+        "ddpg.zip is given twice",
+    ),
     "empty entry name": (
         lambda model, tmp: ["--entry", "=auction"],
         "the name before '=' is empty",
@@ -364,3 +368,10 @@ def test_usage_errors_are_one_line_exit_2_before_any_evaluation(case, capsys, mo
     message = usage_error(capsys, *make_argv(model, tmp_path))
     assert message.startswith("sb3-uav compare: error: ")
     assert expected in message, message
+
+
+def test_compare_has_torch_threads_defaulting_to_one(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["compare", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--torch-threads N" in text and "(default 1: one per process" in text
