@@ -316,6 +316,12 @@ def _local_planner(config: UAVAoIConfig, seed: int | None) -> LocalPlannerPolicy
     return LocalPlannerPolicy(config)
 
 
+def _local_planner_with_bits(config: UAVAoIConfig, seed: int | None) -> LocalPlannerPolicy:
+    from sb3_uav.local_planner import LocalPlannerPolicy
+
+    return LocalPlannerPolicy(config, observes_bits=True)
+
+
 HEURISTICS: dict[
     str, Callable[[UAVAoIConfig, int | None], HeuristicPolicy | PlannerPolicy | LocalPlannerPolicy]
 ] = {
@@ -326,10 +332,12 @@ HEURISTICS: dict[
     "auction-local": lambda config, seed: LocalAuctionPolicy(config),
     "planner": _planner,
     "planner-local": _local_planner,
+    "planner-local-bits": _local_planner_with_bits,
 }
 """Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
 deployable policy (see the module docstring); ``"planner-local"`` plans each UAV on its own
-joint observation (``sb3_uav.local_planner``)."""
+joint observation (``sb3_uav.local_planner``); ``"planner-local-bits"`` is its diagnostic that
+also knows its SNs' remaining bits, which no observation carries."""
 
 
 def make_heuristic(

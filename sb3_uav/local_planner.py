@@ -58,6 +58,9 @@ from sb3_uav.planner import FREE, HOVER, PlannerPolicy, planner_seconds
 LOCAL_NOTE = "decentralized: each UAV plans on its own joint observation"
 """How outputs label the local planner's results."""
 
+BITS_NOTE = "decentralized: each UAV plans on its joint observation and its SNs' remaining bits"
+"""How outputs label the diagnostic that also knows the remaining bits (``observes_bits``)."""
+
 UNKNOWN_SENSOR_M = -1.0e9
 """Where a local world puts the padding SNs its UAV does not know of: so far outside the area
 that none is ever within an SN's radius, and recognised by it (``x <= UNKNOWN_SENSOR_M / 2``)."""
@@ -145,6 +148,9 @@ class LocalPlannerPolicy:
     :param sweeps: as :class:`sb3_uav.planner.PlannerPolicy`'s.
     :param unseen_sensors: what it assumes about the SNs it has not seen, one of
         :data:`UNSEEN_SENSORS` (above).
+    :param observes_bits: a diagnostic beyond CADTC's information: each UAV also knows the
+        remaining bits of the SNs it knows (the core's), instead of assuming full packets.
+        It measures what the observation's lack of them costs.
     """
 
     sees_state = True
@@ -160,6 +166,7 @@ class LocalPlannerPolicy:
         approach_m: float = 0.0,
         sweeps: int = 1,
         unseen_sensors: str = "spread",
+        observes_bits: bool = False,
     ) -> None:
         self.config = config if config is not None else UAVAoIConfig()
         if not isinstance(self.config, UAVAoIConfig):
@@ -170,6 +177,8 @@ class LocalPlannerPolicy:
             )
         cfg = self.config
         self.unseen_sensors = unseen_sensors
+        self.observes_bits = bool(observes_bits)
+        self.note = BITS_NOTE if self.observes_bits else LOCAL_NOTE
         self.num_neighbours = min(cfg.observed_uavs, cfg.num_uavs - 1)
         self.observed_sensors = min(cfg.observed_sensors, cfg.num_sensors)
         world_uavs = 1 + self.num_neighbours
@@ -264,6 +273,9 @@ class LocalPlannerPolicy:
             known[..., None], core.sensor_positions_m[rows, sensor_ids], UNKNOWN_SENSOR_M
         )
         aoi = np.where(known, core.aoi_slots[rows, sensor_ids], 1)
+        bits = np.full(known.shape, cfg.data_size_bits)
+        if self.observes_bits:
+            bits = np.where(known, core.remaining_bits[rows, sensor_ids], bits)
         extra = world_sensors - self.known_slots
         if extra:
             # The prior's unseen SNs fill the slots after the known ones: K in all.
@@ -283,6 +295,9 @@ class LocalPlannerPolicy:
                 [aoi, np.zeros((batch, num_uavs, extra), dtype=aoi.dtype)], axis=-1
             )
             aoi = np.where(padded_known, aoi, core.time_step + 1)
+            bits = np.concatenate(
+                [bits, np.full((batch, num_uavs, extra), cfg.data_size_bits)], axis=-1
+            )
             known = padded_known
             sensor_ids = np.concatenate(
                 [sensor_ids, np.zeros((batch, num_uavs, extra), dtype=sensor_ids.dtype)],
@@ -302,7 +317,7 @@ class LocalPlannerPolicy:
             uavs.reshape(flat, world_uavs, 2),
             sensors.reshape(flat, world_sensors, 2),
             aoi.reshape(flat, world_sensors),
-            np.full((flat, world_sensors), cfg.data_size_bits),
+            bits.reshape(flat, world_sensors),
             horizon,
             initial.reshape(flat, world_uavs),
         ).reshape(batch, num_uavs, world_uavs)

@@ -53,6 +53,7 @@ METHOD_COLORS = {
     "auction-local": "tab:pink",
     "planner": "black",
     "planner-local": "dimgray",
+    "planner-local-bits": "slategray",
     "ippo": "magenta",
     "mappo": "teal",
     "ippo-targets": "hotpink",

@@ -171,3 +171,20 @@ def test_planner_local_is_registered_and_labelled_in_evaluate(capsys):
     assert output["policy"] == "planner-local" and output["planner"] == LOCAL_NOTE
     assert "oracle" not in output
     assert "note: planner-local needs about" in captured.err
+
+
+def test_the_bits_diagnostic_differs_only_by_the_remaining_bits():
+    config = UAVAoIConfig(num_uavs=5, num_sensors=10, observed_sensors=3)
+    core = reset_core(config, num_envs=4, seed=5)
+    # At a reset every packet is full, which is what planner-local assumes.
+    np.testing.assert_array_equal(
+        LocalPlannerPolicy(config, observes_bits=True).act_on_state(core),
+        LocalPlannerPolicy(config).act_on_state(core),
+    )
+    core.remaining_bits[:] = 1.0
+    # Almost-delivered packets everywhere: one who knows it plans otherwise.
+    assert not np.array_equal(
+        LocalPlannerPolicy(config, observes_bits=True).act_on_state(core),
+        LocalPlannerPolicy(config).act_on_state(core),
+    )
+    assert make_heuristic("planner-local-bits", config).note.endswith("remaining bits")
