@@ -123,16 +123,20 @@ def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
             comparison.check_pair(by_name[first], by_name[second])
         ranks = [comparison.parse_rank(text, by_name) for text in args.rank]
         _check_planner_time(entries, policies, args.episodes * len(layouts), args.allow_long)
+        if out is not None:
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise CompareError(f"--out {out}: {error.strerror or error}") from None
     except CompareError as error:
         parser.error(str(error))
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
 
     def evaluate(source: Source, seed: int) -> EvaluationResult:
         from sb3_uav.evaluation import evaluate_on_heldout
         from sb3_uav.heuristics import make_heuristic
 
         if source.heuristic is not None:
+            # Seeded by the layout set, as `sb3-uav evaluate --policy random --seed S` is.
             policy: Any = make_heuristic(source.heuristic, source.config, seed=seed)
         else:
             policy = policies[source.key]

@@ -355,6 +355,10 @@ ERRORS = {
         lambda model, tmp: ["--entry", f"m={model},{model}"],
         "ddpg.zip is given twice",
     ),
+    "out not writable": (
+        lambda model, tmp: ["--entry", "auction", "--out", "/proc/compare-out"],
+        "--out /proc/compare-out: ",
+    ),
     "empty entry name": (
         lambda model, tmp: ["--entry", "=auction"],
         "the name before '=' is empty",
