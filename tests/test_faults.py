@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
+from stable_baselines3 import PPO
 
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import LEARNERS, default_hyperparams, merge_hyperparams
@@ -513,7 +514,7 @@ def test_the_shipped_hyperparameters_are_valid():
     for algo in LEARNERS:
         defaults = default_hyperparams(algo)
         validate_hyperparams(algo, defaults)
-        if algo in ("ippo", "mappo"):
+        if LEARNERS[algo].algorithm is PPO:
             # On-policy: the regime files and presets' noise are the off-policy learners'.
             with pytest.raises(ValueError, match="unknown hyperparameter 'train_freq'"):
                 validate_hyperparams(algo, merge_hyperparams(defaults, literal))

@@ -32,6 +32,7 @@ from sb3_uav.tuning.study import (
     run_study,
     write_plots,
 )
+from stable_baselines3 import PPO
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_uav import cli
@@ -110,7 +111,8 @@ ON_POLICY = sorted(set(LEARNERS) - set(OFF_POLICY))
 
 
 def test_the_learners_split_into_off_and_on_policy():
-    assert ON_POLICY == ["ippo", "mappo"] and "cadtc" in OFF_POLICY
+    assert {"ippo", "mappo", "ippo-targets"} <= set(ON_POLICY) and "cadtc" in OFF_POLICY
+    assert all(LEARNERS[name].algorithm is PPO for name in ON_POLICY)
 
 
 @pytest.mark.parametrize("algo", OFF_POLICY)
