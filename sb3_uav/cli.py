@@ -19,7 +19,6 @@ needs.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import os
 import sys
@@ -31,6 +30,7 @@ from sb3_uav import __version__
 from sb3_uav.cli_args import (
     SCENARIO_NAMES,
     Subcommand,
+    UsageParser,
     add_config_arguments,
     add_message_channel_arguments,
     add_torch_threads_argument,
@@ -44,6 +44,7 @@ from sb3_uav.cli_args import (
     positive_float,
     positive_int,
     set_torch_threads,
+    unrecognized_message,
 )
 from sb3_uav.compare_cli import COMPARE
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
@@ -62,6 +63,7 @@ __all__ = [
     "config_from_args",
     "main",
     "register_subcommand",
+    "unrecognized_message",
 ]
 
 SUBCOMMANDS: dict[str, Subcommand] = {}
@@ -533,7 +535,7 @@ register_subcommand(COMPARE)
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``sb3-uav`` parser with one sub-parser per registered subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = UsageParser(
         prog="sb3-uav",
         description="Multi-UAV Age-of-Information data collection with Stable-Baselines3.",
     )
@@ -569,27 +571,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         # exit, so point it at /dev/null first (the recipe of Python's signal docs).
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
-
-
-def unrecognized_message(parser: argparse.ArgumentParser, unknown: Sequence[str]) -> str:
-    """``unrecognized arguments: ...`` for ``parser``, each unknown option with the closest of
-    the parser's options ("did you mean --n-envs?": underscores and case count little).
-
-    :param parser: the subcommand's parser.
-    :param unknown: the arguments it did not recognise.
-    """
-    options = [option for action in parser._actions for option in action.option_strings]
-    hints = []
-    for argument in unknown:
-        if not argument.startswith("--"):
-            continue
-        name = argument.split("=", 1)[0]
-        normalised = {option.replace("_", "-").lower(): option for option in options}
-        close = difflib.get_close_matches(name.replace("_", "-").lower(), normalised, n=1)
-        if close:
-            hints.append(f"{name}: did you mean {normalised[close[0]]}?")
-    message = f"unrecognized arguments: {' '.join(unknown)}"
-    return message + ("" if not hints else " (" + "; ".join(hints) + ")")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,64 @@ class Subcommand:
     run: Callable[[argparse.Namespace, argparse.ArgumentParser], int]
 
 
+class UsageParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose "required" errors name a mistyped option first.
+
+    argparse checks required arguments before it reports unknown ones, so ``evaluate --polcy
+    greedy`` would answer "one of the arguments --policy --model is required" and hide the
+    typo. Here such an error becomes the unknown options with their closest matches
+    (:func:`unrecognized_message`) whenever the command line holds an option this parser does
+    not know. Sub-parsers are of the same class (argparse's default ``parser_class``).
+    """
+
+    _argv: list[str] | None = None
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._argv = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
+    def error(self, message: str) -> typing.NoReturn:
+        required = message.startswith(("the following arguments are required", "one of the "))
+        unknown = [argument for argument in self._argv or [] if self._is_unknown(argument)]
+        if required and unknown:
+            message = unrecognized_message(self, unknown)
+        super().error(message)
+
+    def _is_unknown(self, argument: str) -> bool:
+        if not argument.startswith("--") or argument == "--":
+            return False
+        name = argument.split("=", 1)[0]
+        # An unambiguous prefix is an abbreviation argparse accepts.
+        return not any(option.startswith(name) for option in self._option_string_actions)
+
+
+def unrecognized_message(parser: argparse.ArgumentParser, unknown: list[str]) -> str:
+    """``unrecognized arguments: ...`` for ``parser``, each unknown option with the closest of
+    the parser's options ("did you mean --n-envs?": underscores and case count little).
+
+    :param parser: the subcommand's parser.
+    :param unknown: the arguments it did not recognise.
+    """
+    options = [option for action in parser._actions for option in action.option_strings]
+    normalised = {option.replace("_", "-").lower(): option for option in options}
+    hints = []
+    for argument in unknown:
+        if not argument.startswith("--"):
+            continue
+        name = argument.split("=", 1)[0]
+        close = difflib.get_close_matches(name.replace("_", "-").lower(), normalised, n=1)
+        if close:
+            hints.append(f"{name}: did you mean {normalised[close[0]]}?")
+    message = f"unrecognized arguments: {' '.join(unknown)}"
+    return message + ("" if not hints else " (" + "; ".join(hints) + ")")
+
+
+def learner_name(text: str) -> str:
+    """``type=`` of ``--algo``: a learner name in any case, ``_`` for ``-`` (``CADTC``,
+    ``cadtc_nosc``); argparse then checks it against the choices."""
+    return text.strip().lower().replace("_", "-")
+
+
 def learner_names() -> list[str]:
     """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.registry.LEARNERS``)
     once that module is loaded, so learners added to ``LEARNERS`` are offered; before, the

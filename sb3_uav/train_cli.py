@@ -18,6 +18,7 @@ from sb3_uav.cli_args import (
     add_torch_threads_argument,
     add_trust_model_argument,
     config_from_args,
+    learner_name,
     learner_names,
     message_channel_from_args,
     non_negative_int,
@@ -50,6 +51,7 @@ others are read from it."""
 def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--algo",
+        type=learner_name,
         choices=learner_names(),
         help="the learner (required for a new run; --resume reads it from NAME.yaml)",
     )

@@ -28,6 +28,7 @@ from sb3_uav.cli_args import (
     add_config_arguments,
     add_torch_threads_argument,
     config_from_args,
+    learner_name,
     learner_names,
     non_negative_int,
     positive_float,
@@ -77,7 +78,9 @@ def heartbeat_from_args(args: argparse.Namespace) -> Any:
 
 
 def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algo", required=True, choices=learner_names(), help="the learner")
+    parser.add_argument(
+        "--algo", required=True, type=learner_name, choices=learner_names(), help="the learner"
+    )
     parser.add_argument(
         "--objective",
         default="single",
