@@ -8,7 +8,7 @@ import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, state_test
 from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
 from sb3_uav.envs.observation import ObservationLayout
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
@@ -576,3 +576,11 @@ def test_numpy_integer_seeds_are_accepted_like_ints():
     first, _ = env.reset(seed=np.int64(7))
     second, _ = env.reset(seed=7)
     np.testing.assert_array_equal(first, second)
+
+
+def test_pettingzoos_state_test_passes():
+    """The env declares ``state_space``, so PettingZoo's own check of ``state()`` runs."""
+    env = uav_aoi_v0.env(**sizes_kwargs(3, 4, 2, 2))
+    parallel = uav_aoi_v0.parallel_env(**sizes_kwargs(3, 4, 2, 2))
+    assert parallel.state_space.shape == (2 * 3 + 4 * 4,)
+    state_test(env, parallel, num_cycles=20)

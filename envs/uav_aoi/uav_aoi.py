@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 
 from ..batch import UAVAoIBatch
 from ..config import UAVAoIConfig
+from ..observation import global_state_size
 from ..validation import FLOAT_MAX, REAL_KINDS, describe, real_array
 
 if TYPE_CHECKING:
@@ -63,6 +64,9 @@ class UAVAoIParallelEnv(ParallelEnv):
             self._core.observation_low, self._core.observation_high, dtype=np.float32
         )
         self._action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self._state_space = spaces.Box(
+            0.0, 1.0, (global_state_size(self.config),), dtype=np.float32
+        )
         self._trail_m: list[np.ndarray] = []
         self._renderer: UAVAoIRenderer | None = None
 
@@ -74,6 +78,12 @@ class UAVAoIParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._action_space
+
+    @property
+    def state_space(self) -> spaces.Box:
+        """The space of :meth:`state` (every entry in [0, 1]), as PettingZoo's ``state_test``
+        expects of an env with a global state."""
+        return self._state_space
 
     def _check_agent(self, agent: str) -> None:
         if agent not in self.possible_agents:
