@@ -295,8 +295,12 @@ NO_BOUND_LINE = (
 
 
 def _scenario_lines(config: UAVAoIConfig) -> str:
-    """The scenario as evaluation tables title it: N, K, lambda, T and what a UAV observes."""
+    """The scenario as evaluation tables title it: its name (a built-in one, or the closest
+    with what changed), N, K, lambda, T and what a UAV observes."""
+    from sb3_uav.scenarios import scenario_label
+
     return (
+        f"scenario {scenario_label(config)}\n"
         f"N={config.num_uavs} UAVs, K={config.num_sensors} SNs, lambda={config.aoi_weight:g}, "
         f"T={config.episode_length}\nobserved: {config.observed_sensors} SNs, "
         f"{config.observed_uavs} UAVs"

@@ -50,3 +50,22 @@ def test_a_learner_name_in_another_case_is_accepted(capsys, tmp_path, algo):
     # come next: here the refusal of a resume of nothing.
     line = usage_error(capsys, ["train", "--algo", algo, "--out", str(tmp_path / "m"), "--resume"])
     assert "holds no run to resume" in line
+
+
+# 10. The evaluate table names its scenario ----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [
+        ([], "scenario paper"),
+        (["--config", "authors-code"], "scenario authors-code"),
+        (["--set", "num_uavs=3"], "scenario paper with num_uavs=3"),
+        (["--config", "authors-code", "--set", "wind_std_mps=1.5"], "authors-code with wind_std"),
+    ],
+)
+def test_the_evaluate_table_names_its_scenario(capsys, flags, named):
+    argv = ["evaluate", "--policy", "greedy", "--episodes", "1", "--no-bound", "--no-progress"]
+    assert cli.main([*argv, *flags]) == 0
+    # Before: the same title for the paper's and the authors' code's scenario.
+    assert named in capsys.readouterr().out

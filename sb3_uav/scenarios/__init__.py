@@ -24,7 +24,7 @@ from typing import Any
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.files import read_yaml_mapping
 
-__all__ = ["load_scenario", "scenario_names", "scenario_values"]
+__all__ = ["load_scenario", "scenario_label", "scenario_names", "scenario_values"]
 
 
 def scenario_names() -> list[str]:
@@ -67,3 +67,35 @@ def load_scenario(name_or_path: str | Path, **changes: Any) -> UAVAoIConfig:
         field or an invalid value.
     """
     return UAVAoIConfig.from_dict({**scenario_values(name_or_path), **changes})
+
+
+NOT_A_SCENARIO = ("aoi_weight", "reward_mode")
+"""Fields no scenario sets (the module's docstring): :func:`scenario_label` ignores them."""
+
+
+def scenario_label(config: UAVAoIConfig, most: int = 4) -> str:
+    """The scenario ``config`` is, named for a table's title: a built-in scenario's name
+    (``"authors-code"``), or the closest one with its changed fields (``"paper with
+    num_uavs=3, wind_std_mps=1"``). ``aoi_weight`` and ``reward_mode`` are no part of a
+    scenario and not compared.
+
+    :param config: the scenario evaluated.
+    :param most: changed fields named at most; the rest are counted.
+    """
+    values = config.to_dict()
+    best: tuple[int, str, list[str]] | None = None
+    for name in scenario_names():
+        base = load_scenario(name).to_dict()
+        changed = [
+            f"{key}={value:g}" if isinstance(value, float) else f"{key}={value}"
+            for key, value in values.items()
+            if key not in NOT_A_SCENARIO and base.get(key) != value
+        ]
+        if best is None or len(changed) < best[0]:
+            best = (len(changed), name, changed)
+    assert best is not None  # the package ships scenarios
+    _, name, changed = best
+    if not changed:
+        return name
+    more = f" and {len(changed) - most} more" if len(changed) > most else ""
+    return f"{name} with {', '.join(changed[:most])}{more}"
