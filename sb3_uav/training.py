@@ -27,6 +27,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_uav.budget import plan_budget
 from sb3_uav.callbacks import (
     BestModelRecord,
     DivergenceGuard,
@@ -356,6 +357,11 @@ def _train_locked(
     callbacks.extend(extra_callbacks or [])
     remaining = run.timesteps - model.num_timesteps
     if remaining > 0:
+        # Said at the start: what the budget trains, and whether it trains at all.
+        plan = plan_budget(run, model.num_timesteps)
+        for note in (plan.rounding_note(), plan.untrained_note()):
+            if note is not None:
+                logger.warning(f"{run.name}: {note}")
         with _sigterm_stops(stop):
             try:
                 model.learn(

@@ -69,3 +69,84 @@ def test_the_evaluate_table_names_its_scenario(capsys, flags, named):
     assert cli.main([*argv, *flags]) == 0
     # Before: the same title for the paper's and the authors' code's scenario.
     assert named in capsys.readouterr().out
+
+
+# 12 and 5. What a budget trains, said at the start --------------------------------------------
+
+TINY = ["--set", "episode_length=10", "--set", "num_sensors=3", "--set", "num_uavs=2"]
+QUIET = ["--no-progress", "--eval-freq", "0", *TINY]
+
+
+def test_a_budget_rounded_up_to_whole_rollouts_is_said_at_the_start(tmp_path, capsys):
+    argv = ["train", "--algo", "ddpg", "--env-steps", "50", "--n-envs", "2"]
+    assert cli.main([*argv, "--out", str(tmp_path / "m"), *QUIET]) == 0
+    captured = capsys.readouterr()
+    # Before: only the last line said 60 env steps were trained.
+    assert "the budget of 50 env steps trains 60: SB3 collects whole rollouts of 20 env" in (
+        captured.err
+    )
+    assert "10 vector steps x 2 copies" in captured.err
+    assert "trained ddpg for 60 env steps" in captured.out
+
+
+def test_a_budget_that_ends_before_the_first_update_is_said_at_the_start(tmp_path, capsys):
+    argv = ["train", "--algo", "td3", "--env-steps", "40", "--out", str(tmp_path / "m")]
+    assert cli.main([*argv, *QUIET]) == 0
+    # Before: nothing said; the model was an untrained network.
+    assert "ends before the first gradient step" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("algo", "learning_starts", "env_steps", "n_envs"),
+    [
+        ("ddpg", 40, 20, 1),  # 40 timesteps = 20 env steps: not past it at 20
+        ("ddpg", 40, 30, 1),  # past it after the second rollout (20 env steps)
+        ("ddpg", 39, 20, 1),
+        ("maddpg", 25, 20, 2),
+        ("maddpg", 25, 40, 2),
+    ],
+)
+def test_the_budget_plan_says_what_sb3_trains(algo, learning_starts, env_steps, n_envs):
+    from sb3_uav.envs import UAVAoIConfig
+
+    from sb3_uav.budget import plan_budget
+    from sb3_uav.learners import make_model
+    from sb3_uav.run import TrainingRun
+    from sb3_uav.vec_env import make_vec_env
+
+    config = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=10)
+    hyperparams = {"learning_starts": learning_starts, "batch_size": 8, "buffer_size": 500}
+    run = TrainingRun(algo, config, env_steps, n_envs=n_envs, hyperparams=hyperparams)
+    plan = plan_budget(run)
+    env = make_vec_env(run.learner, config, n_envs, 0)
+    model = make_model(algo, env, config=config, n_envs=n_envs, hyperparams=hyperparams)
+    model.learn(run.timesteps)
+    assert plan.trained * run.timesteps_per_env_step == model.num_timesteps
+    assert (plan.first_update is None) == (model._n_updates == 0)
+
+
+def test_a_tune_trial_whose_budget_ends_before_the_first_update_fails_with_its_reason(tmp_path):
+    pytest.importorskip("optuna")
+    from optuna.trial import TrialState
+    from sb3_uav.envs import UAVAoIConfig
+    from sb3_uav.tuning.objective import Objective, TuningSetup
+    from sb3_uav.tuning.storage import make_storage
+    from sb3_uav.tuning.study import make_pruner, make_sampler, open_study, run_study
+
+    setup = TuningSetup(
+        algo="ddpg",
+        config=UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5),
+        timesteps=40,
+        seeds=(0,),
+        eval_freq=40,
+        eval_episodes=1,
+        hyperparams={"learning_starts": 1000, "batch_size": 8},
+    )
+    storage = make_storage(f"sqlite:///{tmp_path / 'studies.db'}")
+    study = open_study(setup, "s", storage, make_sampler("random", seed=0), make_pruner("none"))
+    run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2)
+    # Before: two complete trials, each scoring the same untrained network.
+    for trial in study.trials:
+        assert trial.state == TrialState.FAIL
+        assert trial.user_attrs["fail_reason"].startswith("untrained: the budget of 20 env steps")
+    assert not (tmp_path / "runs" / "trial_0000" / "seed_0.zip").exists()

@@ -667,10 +667,13 @@ def test_sigterm_in_a_trials_final_evaluation_fails_the_trial_and_exits_143(
 
     monkeypatch.setattr(objective, "evaluate_on_heldout", terminated)
     storage = f"sqlite:///{tmp_path / 'studies.db'}"
+    # A budget past learning_starts: a trial that cannot train fails before its evaluation.
+    (tmp_path / "fast.yaml").write_text("learning_starts: 0\n")
     argv = [
         "tune", "--algo", "ddpg", "--n-trials", "2", "--env-steps", "16", "--n-envs", "2",
         "--eval-freq", "0", "--eval-episodes", "1", "--storage", storage, "--no-plots",
-        "--log-dir", str(tmp_path / "runs"), *SCENARIO_ARGS,
+        "--log-dir", str(tmp_path / "runs"), "--hyperparams", str(tmp_path / "fast.yaml"),
+        *SCENARIO_ARGS,
     ]  # fmt: skip
     assert cli.main(argv) == 128 + signal.SIGTERM
     assert "interrupted: rerun the same command" in capsys.readouterr().out

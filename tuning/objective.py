@@ -14,7 +14,9 @@ with the evaluation path every sb3-uav policy uses
 
 A NaN/inf (or absurdly large) loss, non-finite parameters or a non-finite evaluation end the
 trial as diverged: it fails (its value is NaN) with the reason in its ``fail_reason`` user
-attribute, and the study goes on.
+attribute, and the study goes on. So does a trial whose budget ends before its first gradient
+step (its ``learning_starts`` past the budget, :func:`sb3_uav.budget.plan_budget`): it would
+score an untrained network, the same value whatever its other hyperparameters.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import optuna
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 
+from sb3_uav.budget import plan_budget
 from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
 from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
@@ -47,6 +50,11 @@ PARETO_TARGETS = ("mean_aoi", "mean_energy")
 """The evaluation metrics a Pareto study minimises, in the order of its objective values."""
 
 _logger = optuna.logging.get_logger(__name__)
+
+
+class UntrainedBudget(ValueError):
+    """A trial whose budget ends before its first gradient step: it fails (value NaN) with
+    the reason, rather than score an untrained network."""
 
 
 @dataclass
@@ -207,6 +215,11 @@ class Objective:
             trial.set_user_attr("fail_reason", f"diverged: {error}")
             _logger.warning(f"Trial {trial.number} diverged: {error}")
             return math.nan if setup.objective == "single" else (math.nan, math.nan)
+        except UntrainedBudget as error:
+            # Its value would be an untrained network's, the same for any hyperparameters.
+            trial.set_user_attr("fail_reason", f"untrained: {error}")
+            _logger.warning(f"Trial {trial.number} failed: {error}")
+            return math.nan if setup.objective == "single" else (math.nan, math.nan)
         means = {
             metric: float(np.mean([summary[metric]["mean"] for summary in summaries]))
             for metric in summaries[0]
@@ -249,6 +262,9 @@ class Objective:
             eval_seed=setup.eval_seed,
             device=setup.device,
         )
+        untrained = plan_budget(run).untrained_note()
+        if untrained is not None:
+            raise UntrainedBudget(untrained)
         reporter = _Reporter(
             trial, offset=index * setup.timesteps, report=setup.objective == "single"
         )
