@@ -28,6 +28,7 @@ from sb3_uav.evaluation import (
     format_metric,
 )
 from sb3_uav.files import write_text_atomic, write_with
+from sb3_uav.progress import progress
 
 EPISODE_METRICS = ("mean_aoi", "mean_energy", "collisions", "served")
 """Keys logged per finished episode under ``uav/`` and per evaluation under ``eval/``: the
@@ -266,7 +267,7 @@ class EnvStepProgressBar(BaseCallback):
         self.bar: Any = None
 
     def _on_training_start(self) -> None:
-        self.bar = tqdm(
+        self.bar = progress(
             total=self.total_env_steps,
             initial=self.num_timesteps // self.timesteps_per_env_step,
             unit=" env steps",

@@ -36,6 +36,7 @@ from sb3_uav.envs.target_actions import is_target_action_space, target_velocitie
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
+from sb3_uav.progress import progress
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,
@@ -469,7 +470,7 @@ def evaluate_on_heldout(
     full, rest = divmod(int(n_episodes), int(max_envs_per_batch))
     batch_sizes = [max_envs_per_batch] * full + ([rest] if rest else [])
     parts: dict[str, list[np.ndarray]] = {name: [] for name in METRICS}
-    with tqdm(
+    with progress(
         total=len(batch_sizes) * config.episode_length,
         disable=not progress_bar,
         desc="evaluate",

@@ -35,11 +35,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS, check_model, evaluate_on_heldout, sees_state
 from sb3_uav.heuristics import HEURISTICS, make_heuristic
+from sb3_uav.progress import progress
 
 __all__ = [
     "COLUMNS",
@@ -300,7 +299,7 @@ def run_transfer(
     ]
     notes = [note for method in methods for note in _check(method, base, points)]
     rows = []
-    bar = tqdm(total=len(methods) * len(points), disable=not progress_bar, desc="transfer")
+    bar = progress(total=len(methods) * len(points), disable=not progress_bar, desc="transfer")
     with bar:
         for method in methods:
             trained = method.trained_config

@@ -150,3 +150,32 @@ def test_a_tune_trial_whose_budget_ends_before_the_first_update_fails_with_its_r
         assert trial.state == TrialState.FAIL
         assert trial.user_attrs["fail_reason"].startswith("untrained: the budget of 20 env steps")
     assert not (tmp_path / "runs" / "trial_0000" / "seed_0.zip").exists()
+
+
+# 8. Progress bars do not flood a log ----------------------------------------------------------
+
+
+def test_progress_written_to_a_log_is_a_few_plain_lines(tmp_path, capsys):
+    argv = ["train", "--algo", "ddpg", "--env-steps", "400", "--out", str(tmp_path / "m")]
+    assert cli.main([*argv, "--eval-freq", "200", "--eval-episodes", "1", *TINY]) == 0
+    err = capsys.readouterr().err
+    # Before: a carriage-return redraw per refresh (137 for a captured 1,000-step run).
+    assert "\r" not in err
+    bar_lines = [line for line in err.splitlines() if "env steps" in line and "%" in line]
+    assert 2 <= len(bar_lines) <= 6, bar_lines
+    assert bar_lines[-1].startswith("100% 400/400") or " 400/400 " in bar_lines[-1]
+
+
+def test_progress_on_a_terminal_is_tqdm_s_bar(monkeypatch):
+    import sys
+
+    from tqdm import tqdm
+
+    from sb3_uav.progress import LineProgress, progress
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    with progress(total=3, disable=True) as bar:
+        assert type(bar) is tqdm
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
+    with progress(total=3, disable=True) as bar:
+        assert isinstance(bar, LineProgress)

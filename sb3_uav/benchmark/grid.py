@@ -57,6 +57,7 @@ from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, write_tables
 from sb3_uav.benchmark.runner import read_finished_run, run_job
 from sb3_uav.files import write_text_atomic
+from sb3_uav.progress import progress
 from sb3_uav.tuning.objective import worker_id
 from sb3_uav.tuning.storage import Heartbeat, make_storage
 from sb3_uav.tuning.study import SETUP_ATTR, check_study_name, fail_stale_trials
@@ -211,7 +212,7 @@ def work_on_grid(
     out.mkdir(parents=True, exist_ok=True)
     jobs = {job.name: job for job in preset.jobs()}
     summary = GridSummary(study.study_name, len(jobs), 0, 0, {}, [], 0, 0.0)
-    bar = tqdm(total=len(jobs), desc="grid points (all workers)", disable=not progress_bar)
+    bar = progress(total=len(jobs), desc="grid points (all workers)", disable=not progress_bar)
     waiting_said = False
     try:
         while True:

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from tqdm import tqdm
 
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
@@ -32,6 +31,7 @@ from sb3_uav.cli_args import DEFAULT_TORCH_THREADS, VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
 from sb3_uav.heuristics import make_heuristic
+from sb3_uav.progress import progress
 
 __all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
 
@@ -328,7 +328,7 @@ def run_benchmark(
         yaml.safe_dump({"name": preset.name, **preset.to_dict()}, sort_keys=False),
     )
     failed: dict[str, str] = {}
-    bar = tqdm(total=len(pending), desc="benchmark runs", unit="run", disable=not progress_bar)
+    bar = progress(total=len(pending), desc="benchmark runs", unit="run", disable=not progress_bar)
     try:
         if jobs == 1:
             import torch
