@@ -6,7 +6,7 @@ install:
 lint:
 	ruff check . && ruff format --check .
 
-# mypy over sb3_uav, envs/ and tuning/ (pyproject.toml's [tool.mypy]).
+# mypy over sb3_uav, envs/, tuning/ and experiments/ (pyproject.toml's [tool.mypy]).
 typecheck:
 	bash .ci/mypy.sh
 

@@ -1,10 +1,12 @@
 """The import structure: no circle between modules or packages (function-level imports and
 ``TYPE_CHECKING`` imports included), layers one way (``envs`` <- ``sb3_uav`` <- ``tuning`` /
-CLI) and no source module over 600 lines."""
+CLI), no source module over 600 lines, and no code under docs/ (its drivers live in
+experiments/)."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -140,3 +142,19 @@ def test_the_circle_check_finds_a_circle():
 def test_no_source_module_is_over_600_lines(module):
     lines = modules()[module].read_text(encoding="utf-8").count("\n")
     assert lines <= MAX_LINES, f"{module}: {lines} lines"
+
+
+def test_docs_hold_no_code():
+    """docs/ keeps text, figures and data: a driver of its data goes to experiments/ (linted,
+    type-checked and smoke-run: tests/test_experiments.py), or its rerun is written as
+    `sb3-uav` commands in the docs. The files git tracks there (every file, outside a git
+    checkout)."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--", "docs"], cwd=ROOT, capture_output=True, text=True
+    )
+    if listed.returncode == 0:
+        paths = [path for path in listed.stdout.split("\0") if path]
+    else:
+        paths = [path.relative_to(ROOT).as_posix() for path in (ROOT / "docs").rglob("*")]
+    assert paths, "no docs/ found"
+    assert [path for path in paths if path.endswith((".py", ".sh"))] == []

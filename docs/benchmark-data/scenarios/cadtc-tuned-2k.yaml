@@ -1,6 +1,6 @@
 # The tuned CADTC of sb3_uav/hyperparams/tuned/cadtc.yaml (study cadtc-tuned, trial 33) at the
 # study's own budget of 2,000 episodes: its noise decays over 843 of them, as in the trial
-# (the shipped file scales the decay to 5,058 of 12,000). Used by one_change_learners.sh.
+# (the shipped file scales the decay to 5,058 of 12,000). Used by experiments/one_change_learners.sh.
 learning_rate: 0.0018479171524836946
 gamma: 0.8747390504373778
 batch_size: 512

@@ -1,6 +1,6 @@
 # The tuned CADTC hyperparameters (sb3_uav/hyperparams/tuned/cadtc.yaml) with a critic that
 # sees the full state (policy_kwargs.critic_observation: state; docs/algorithms.md). Data only.
-# Trained by: bash docs/benchmark-data/state-critic/run.sh
+# Trained by: the train commands of docs/results.md ("A critic that sees the full state").
 learning_rate: 0.0018479171524836946
 gamma: 0.8747390504373778
 batch_size: 512

@@ -9,7 +9,7 @@
 # Its noise decay, 843 of 2,000 episodes, is scaled to 5,058 for the 12,000-episode budget the
 # results train (the same fraction of training). Tuned against the defaults at 12,000
 # episodes, 3 seeds: docs/results.md ("Tuned hyperparameters").
-# Reproduce: bash docs/benchmark-data/tuning/run_studies.sh   (STAGES=cadtc: the study;
+# Reproduce: bash experiments/tuning_studies.sh   (STAGES=cadtc: the study;
 #   retrain-cadtc: this file's runs)
 learning_rate: 0.0018479171524836946
 gamma: 0.8747390504373778

@@ -9,7 +9,7 @@
 # Its noise decay, 858 of 2,000 episodes, is scaled to 5,148 for the 12,000-episode budget the
 # results train (the same fraction of training). Tuned against the defaults at 12,000
 # episodes, 3 seeds: docs/results.md ("Tuned hyperparameters").
-# Reproduce: bash docs/benchmark-data/tuning/run_studies.sh   (STAGES=ddpg: the study;
+# Reproduce: bash experiments/tuning_studies.sh   (STAGES=ddpg: the study;
 #   retrain-ddpg: this file's runs)
 learning_rate: 0.0006728896938551628
 gamma: 0.9265731761156277

@@ -11,7 +11,7 @@
 # of 1.5e-3 to 2.9e-3: about ten times the defaults' gradient steps per env step.
 # Trials CSV and plots: docs/benchmark-data/ppo/ippo/. At 12,000 episodes: docs/results.md
 # ("IPPO and MAPPO").
-# Reproduce: STAGES=study ALGOS=ippo TRIALS=24 bash docs/benchmark-data/ppo/run.sh
+# Reproduce: STAGES=study ALGOS=ippo TRIALS=24 bash experiments/ppo.sh
 learning_rate: 0.002495911694126959
 n_steps: 25
 minibatches: 4

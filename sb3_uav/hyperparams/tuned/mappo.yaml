@@ -11,7 +11,7 @@
 # (policy_kwargs.critic_observation: state), the actor its local observation.
 # Trials CSV and plots: docs/benchmark-data/ppo/mappo/. At 12,000 episodes: docs/results.md
 # ("IPPO and MAPPO").
-# Reproduce: STAGES=study ALGOS=mappo TRIALS=24 bash docs/benchmark-data/ppo/run.sh
+# Reproduce: STAGES=study ALGOS=mappo TRIALS=24 bash experiments/ppo.sh
 learning_rate: 0.0012181507679717637
 n_steps: 25
 minibatches: 4

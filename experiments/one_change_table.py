@@ -6,21 +6,23 @@ Per change and learner: the mean over the training seeds of the mean AoI and the
 half-width of the 95% Student-t CI over the seeds (auction is deterministic: one value per
 scenario). Prints a Markdown table; from the repository root:
 
-    python docs/benchmark-data/scenarios/one_change_table.py
+    python experiments/one_change_table.py
 """
 
 from __future__ import annotations
 
+import argparse
 from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_uav.benchmark.report import read_csv
+from sb3_uav.benchmark import read_csv
 from sb3_uav.evaluation import confidence_half_width
 
-HERE = Path(__file__).parent
+DATA = Path("docs/benchmark-data/scenarios")
 LEARNERS = ("ddpg-tuned-2k", "cadtc-tuned-2k")
 
 
@@ -30,16 +32,24 @@ def with_ci(values: np.ndarray) -> str:
     return mean if np.isnan(half_width) else f"{mean} ± {half_width:.1f}"
 
 
-def main() -> None:
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=DATA,
+        help=f"the folder of one_change.csv and one_change_learners.csv (default {DATA})",
+    )
+    data = parser.parse_args(argv).data
     # one_change.csv's rows give the changes in one_change.sh's order; a change no learner ran
     # (the authors' whole scenario, say) is left out of the table.
     auction = {
         row["change"]: float(row["episode_return"])
-        for row in read_csv(HERE / "one_change.csv")
+        for row in read_csv(data / "one_change.csv")
         if row["policy"] == "auction"
     }
     runs: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
-    for row in read_csv(HERE / "one_change_learners.csv"):
+    for row in read_csv(data / "one_change_learners.csv"):
         runs[row["change"], row["policy"]].append(row)
     header = ["scenario", "auction: return"]
     for learner in LEARNERS:

@@ -1,14 +1,14 @@
 """Export a study's top trials for the full budget and print the commands that retrain them.
 
-The trials of ``run_studies.sh`` train 2,000 episodes (the budget, scenario, env copies and
-evaluation layouts are read from the study's setup); their exploration noise decays over
-``noise_decay_episodes`` of them. At 12,000 episodes the same fraction of training is
-exploration, so each export scales ``action_noise.decay_episodes`` by the budgets' ratio
+The trials of ``experiments/tuning_studies.sh`` train 2,000 episodes (the budget, scenario,
+env copies and evaluation layouts are read from the study's setup); their exploration noise
+decays over ``noise_decay_episodes`` of them. At 12,000 episodes the same fraction of training
+is exploration, so each export scales ``action_noise.decay_episodes`` by the budgets' ratio
 (as the defaults' 8,000 of 12,000 are 1,333 of 2,000). Writes ``OUT/<study>_trialN.yaml``
 (the format ``sb3-uav train --hyperparams`` reads) and prints one ``sb3-uav train`` command
 per line: the top ``--top`` trials at seed 0, and the best one also at ``--extra-seeds``.
 
-    python docs/benchmark-data/tuning/retrain.py \\
+    python experiments/tuning_retrain.py \\
         --storage journal:///$PWD/runs/tuning/studies.log \\
         --study cadtc-tuned --top 5 --out runs/tuning/retrain > jobs.txt
 """
@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import shlex
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import optuna
 import yaml
@@ -30,17 +32,17 @@ from sb3_uav.cli_args import timesteps_per_env_step
 FULL_EPISODES = 12_000
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--storage", required=True)
     parser.add_argument("--study", required=True)
     parser.add_argument("--top", type=int, default=5)
     parser.add_argument("--extra-seeds", type=int, nargs="*", default=[1, 2])
     parser.add_argument("--out", type=Path, required=True)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     study = optuna.load_study(study_name=args.study, storage=make_storage(args.storage))
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    ranked = sorted(complete, key=lambda trial: trial.value, reverse=True)[: args.top]
+    ranked = sorted(complete, key=lambda trial: cast(float, trial.value), reverse=True)[: args.top]
     setup = study.user_attrs[SETUP_ATTR]
     algo = setup["algo"]
     config = UAVAoIConfig.from_dict(setup["scenario"])

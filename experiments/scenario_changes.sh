@@ -1,6 +1,11 @@
 # The scenario changes from the paper's setting toward the authors' code, one group of settings
 # each, as `sb3-uav --set` flags, and the CSV row both one-change scripts write per evaluation
-# (sourced by one_change.sh and one_change_learners.sh).
+# (sourced by experiments/one_change.sh and experiments/one_change_learners.sh).
+# usage: source experiments/scenario_changes.sh   (from a bash script; it runs nothing)
+if [[ ${BASH_SOURCE[0]} == "$0" ]]; then
+    echo "usage: source experiments/scenario_changes.sh (it defines changes, metric_columns and summary_row)" >&2
+    exit 2
+fi
 # shellcheck disable=SC2034  # read by the scripts that source this file
 declare -A changes=(
     [paper]=""

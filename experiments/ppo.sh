@@ -7,11 +7,16 @@
 #   train   the defaults and the study's best trial at 12,000 episodes (300,000 env steps),
 #           seeds 0-2, the model chosen on validation layouts every 25,000 env steps; one run
 #           at a time (NAMES and SEEDS pick which).
-#   bash docs/benchmark-data/ppo/run.sh                 # both stages, resumable
-#   STAGES=train ALGOS=ippo NAMES=tuned SEEDS=0 bash docs/benchmark-data/ppo/run.sh
+#   bash experiments/ppo.sh                 # both stages, resumable
+#   STAGES=train ALGOS=ippo NAMES=tuned SEEDS=0 bash experiments/ppo.sh
+# OUT (default runs/ppo), TRIALS, STUDY, ALGOS, NAMES and SEEDS pick the output and a part.
 set -euo pipefail
+usage="usage: [STAGES=\"study train\"] [ALGOS=\"ippo mappo\"] [OUT=runs/ppo] bash experiments/ppo.sh"
+if [[ ${1:-} == -h || ${1:-} == --help ]]; then echo "$usage"; exit 0; fi
+if (($#)); then echo "$usage" >&2; exit 2; fi
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=${OUT:-runs/ppo}
-here=docs/benchmark-data/ppo
+here=docs/benchmark-data/ppo  # defaults.yaml, the enqueued trial 0
 mkdir -p "$out"
 storage="journal:///$(cd "$out" && pwd)/studies.log"
 export OMP_NUM_THREADS=1

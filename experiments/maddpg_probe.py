@@ -8,7 +8,9 @@ buffer samples the coherence |mean dQ/da| / mean |dQ/da| of the critic's own-act
 (1: the same direction in every state) and mean |dQ/da|; at the end the return on 20
 validation layouts (evaluation seed 1, apart from the test layouts of seed 0).
 
-``OMP_NUM_THREADS=1 python docs/benchmark-data/maddpg-fix/probe.py --episodes 400 --tag base
+The printed lines give the values of docs/benchmark-data/maddpg-fix/probe_curves.csv and
+probe_eval.csv. From the repository root:
+``OMP_NUM_THREADS=1 python experiments/maddpg_probe.py --episodes 400 --tag base
 --kw '{"normalize_reward": false, "pre_tanh_penalty": 0}'``; ``--rscale 0.04`` multiplies the
 sampled rewards (a probe, not an option of the learner).
 """
@@ -17,15 +19,15 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
+from typing import Any, cast
 
 import numpy as np
 import torch as th
-from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_uav import make_model
-from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.maddpg import make_centralized_vec_env
+from sb3_uav import MADDPG, evaluate_on_heldout, make_centralized_vec_env, make_model
 
 NOISE = {"type": "normal", "sigma": 0.3, "decay_episodes": 8000, "final_scale": 0.0}
 
@@ -49,13 +51,14 @@ class Watch(BaseCallback):
         key = episode // 20 if episode < 300 else 1000 + episode // 100
         if key != self.last:
             self.last = key
+            model = cast(MADDPG, self.model)
             with th.no_grad():
-                pre = self.model.actor.pre_activation(self.rows)
+                pre = model.actor.pre_activation(self.rows)
             coherence, size = float("nan"), float("nan")
-            if self.model.replay_buffer.size() >= 40:
-                data = self.model.replay_buffer.sample(1024)
-                own = self.model.actor(data.observations).detach().requires_grad_(True)
-                (q,) = self.model.critic.agent_q_values(
+            if model.replay_buffer.size() >= 40:
+                data = model.replay_buffer.sample(1024)
+                own = model.actor(data.observations).detach().requires_grad_(True)
+                (q,) = model.critic.agent_q_values(
                     data.observations, data.actions, own_actions=own, first_only=True
                 )
                 (grad,) = th.autograd.grad(q.sum(), own)
@@ -71,15 +74,15 @@ class Watch(BaseCallback):
         return True
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=400)
     parser.add_argument("--hp", default="{}", help="hyperparameter changes (JSON)")
     parser.add_argument("--kw", default="{}", help="more MADDPG arguments (JSON)")
     parser.add_argument("--rscale", type=float, default=1.0)
     parser.add_argument("--tag", default="run")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
     config = UAVAoIConfig(reward_mode="difference", aoi_weight=0.5)
     hyperparams = {"action_noise": NOISE, **json.loads(args.hp)}
@@ -94,7 +97,7 @@ def main() -> None:
     if args.rscale != 1.0:
         sample = model.replay_buffer.sample
 
-        def scaled(*a, **k):
+        def scaled(*a: Any, **k: Any) -> Any:
             data = sample(*a, **k)
             return data._replace(rewards=data.rewards * args.rscale)
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The studies of docs/results.md ("Tuned hyperparameters"), from the repository root:
-#   bash docs/benchmark-data/tuning/run_studies.sh            # every stage, resumable
-#   STAGES="cadtc ddpg" bash docs/benchmark-data/tuning/run_studies.sh
+#   bash experiments/tuning_studies.sh            # every stage, resumable
+#   STAGES="cadtc ddpg" bash experiments/tuning_studies.sh
 # Stages: cadtc and ddpg (a study each: 40 finished trials of 2,000 episodes, two worker
 # processes on one JournalStorage file, TPE, median pruning on 50 validation layouts, seed 1),
 # retrain-cadtc and retrain-ddpg (the top TOP_<algo> trials of a study at 12,000 episodes,
@@ -9,12 +9,17 @@
 # TOP_cadtc=1 JOBS=3 beside the ddpg study, then TOP_ddpg=3 JOBS=3, for the CPU time of one
 # session), retrain (both). Rerunning a stage resumes it:
 # the studies count finished trials, a trained run is skipped, an interrupted one resumes
-# from its checkpoint.
+# from its checkpoint. Outputs in OUT (default runs/tuning); the retraining's commands come from
+# experiments/tuning_retrain.py.
 set -euo pipefail
+usage="usage: [STAGES=\"cadtc ddpg retrain\"] [TOP_cadtc=N] [TOP_ddpg=N] [JOBS=2] [OUT=runs/tuning] bash experiments/tuning_studies.sh"
+if [[ ${1:-} == -h || ${1:-} == --help ]]; then echo "$usage"; exit 0; fi
+if (($#)); then echo "$usage" >&2; exit 2; fi
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=${OUT:-runs/tuning}
 mkdir -p "$out"
 storage="journal:///$(cd "$out" && pwd)/studies.log"
-here=docs/benchmark-data/tuning
+here=docs/benchmark-data/tuning  # the studies' enqueued defaults, <algo>/defaults-2k.yaml
 export OMP_NUM_THREADS=1
 
 study() {
@@ -45,7 +50,7 @@ retrain() {
     : >"$jobs"
     for algo in "$@"; do
         top="TOP_$algo"
-        python "$here/retrain.py" --storage "$storage" --study "$algo-tuned" --top "${!top:-5}" \
+        python experiments/tuning_retrain.py --storage "$storage" --study "$algo-tuned" --top "${!top:-5}" \
             --out "$out/retrain" >>"$jobs"
     done
     tr '\n' '\0' <"$jobs" | xargs -0 -P "${JOBS:-2}" -I{} bash -c 'retrain_one "$1"' _ {}

@@ -4,35 +4,49 @@ actor's validation return after each round (docs/results.md, "Planner distillati
 CADTC with the defaults (seed 0), ``imitation`` as the recipe's (384 episodes a round, 3,000
 batch-1024 updates a round), teacher the planner, ``dagger_rounds`` 2; after each round's fit
 the actor is evaluated on the 100 validation layouts (evaluation seed 1), never on the test
-layouts. Writes ``rounds.csv`` beside this file and prints it (about 900 CPU-s).
+layouts. Writes ``docs/benchmark-data/dagger/rounds.csv`` and prints it (about 900 CPU-s).
+From the repository root:
 
-    OMP_NUM_THREADS=1 python docs/benchmark-data/dagger/rounds.py
+    OMP_NUM_THREADS=1 python experiments/dagger_rounds.py
 """
 
 from __future__ import annotations
 
+import argparse
+import csv
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import torch as th
-from sb3_uav.envs.config import UAVAoIConfig
+from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.files import write_csv
+from sb3_uav import evaluate_on_heldout, make_model
 from sb3_uav.imitation import ImitationSpec, pretrain_actor
-from sb3_uav.learners import make_model
 
 COLUMNS = ("round", "fit_mse", "episode_return", "episode_return_ci95", "mean_aoi", "mean_energy")
+OUT = Path("docs/benchmark-data/dagger/rounds.csv")
 
 
-def main() -> None:
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=OUT, help=f"the CSV (default {OUT})")
+    parser.add_argument(
+        "--episodes", type=int, default=100, help="validation layouts per round (default 100)"
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    args = parse_args(argv)
     th.set_num_threads(1)
     config = UAVAoIConfig(reward_mode="difference")
     model = make_model("cadtc", config=config, n_envs=4, seed=0)
     spec = ImitationSpec(teacher="planner", dagger_rounds=2)
-    rows = []
+    rows: list[dict[str, Any]] = []
 
     def evaluate(index: int, mse: float) -> None:
-        summary = evaluate_on_heldout(model, config, n_episodes=100, seed=1).summary()
+        summary = evaluate_on_heldout(model, config, n_episodes=args.episodes, seed=1).summary()
         rows.append(
             {
                 "round": index,
@@ -46,7 +60,11 @@ def main() -> None:
         print(rows[-1], flush=True)
 
     pretrain_actor(model, config, spec, seed=0, on_round=evaluate)
-    write_csv(Path(__file__).with_name("rounds.csv"), rows, COLUMNS)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with open(args.out, "w", newline="", encoding="utf-8") as file:
+        writer = csv.DictWriter(file, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 if __name__ == "__main__":

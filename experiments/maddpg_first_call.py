@@ -1,21 +1,27 @@
 """The actor after MADDPG's first train call (first_call.csv): mean |pre-tanh| and the share
 of saturated components (|tanh| > 0.99) on the first 50 stored joint observations.
 
-Run from the repository root, one torch thread:
-``OMP_NUM_THREADS=1 python docs/benchmark-data/maddpg-fix/first_call.py``.
+Prints one line per case (its settings, mean |pre-tanh|, saturated share): the values of
+docs/benchmark-data/maddpg-fix/first_call.csv's rows. Run from the repository root, one torch
+thread (``--case`` picks cases by index, all by default):
+``OMP_NUM_THREADS=1 python experiments/maddpg_first_call.py``.
 """
 
 from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_uav.maddpg import MADDPG, make_centralized_vec_env
+from sb3_uav import MADDPG, make_centralized_vec_env
 
-OLD = {"normalize_reward": False, "pre_tanh_penalty": 0.0}
+OLD: dict[str, Any] = {"normalize_reward": False, "pre_tanh_penalty": 0.0}
 # (n_envs, batch_size, learning_starts, timesteps, gradient_steps per call), settings
-CASES = [
+CASES: list[tuple[tuple[int, int, int, int, int], dict[str, Any]]] = [
     ((32, 1024, 2500, 3400, 32), OLD),
     ((32, 1024, 2500, 3400, 32), {}),
     ((32, 1024, 1000, 1700, 32), OLD),
@@ -32,7 +38,9 @@ CASES = [
 ]
 
 
-def first_call(n_envs: int, batch_size: int, starts: int, steps: int, grad: int, **kwargs):
+def first_call(
+    n_envs: int, batch_size: int, starts: int, steps: int, grad: int, **kwargs: Any
+) -> tuple[float, float]:
     env = make_centralized_vec_env(n_envs=n_envs, seed=0, reward_mode="difference", aoi_weight=0.5)
     noise = NormalActionNoise(np.zeros((5, 2)), 0.3 * np.ones((5, 2)))
     model = MADDPG(
@@ -57,7 +65,22 @@ def first_call(n_envs: int, batch_size: int, starts: int, steps: int, grad: int,
     return float(pre.abs().mean()), float((pre.abs() > 2.647).float().mean())
 
 
-if __name__ == "__main__":
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
+    parser.add_argument(
+        "--case",
+        type=int,
+        nargs="+",
+        choices=range(len(CASES)),
+        metavar="N",
+        help=f"the cases run, by index 0-{len(CASES) - 1} (default all)",
+    )
+    args = parser.parse_args(argv)
     th.set_num_threads(1)
-    for case, kwargs in CASES:
+    for index in args.case if args.case is not None else range(len(CASES)):
+        case, kwargs = CASES[index]
         print(case, kwargs, *(round(v, 3) for v in first_call(*case, **kwargs)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

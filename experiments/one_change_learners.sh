@@ -3,20 +3,25 @@
 # and the tuned CADTC at their studies' budget (2,000 episodes = 50,000 env steps of 32 copies,
 # ddpg-tuned-2k.yaml and cadtc-tuned-2k.yaml), lambda 0.5, difference reward, in the paper
 # setting and in each scenario change that moves a heuristic most (one_change.sh; CHANGES may
-# name any of changes.sh, e.g. los, collisions, no-wind), evaluated on the same 100 test layouts
+# name any of scenario_changes.sh, e.g. los, collisions, no-wind), evaluated on the same 100 test layouts
 # (evaluation seed 0) as one_change.csv's random and auction.
 # Rerunning skips a trained run and a row the CSV holds; a run stopped half-way resumes from its
 # checkpoint. From the repository root (OUT: the models' folder; LEARNERS, SEEDS and CHANGES
 # pick a part, e.g. for two workers):
-#   bash docs/benchmark-data/scenarios/one_change_learners.sh
-#   LEARNERS=cadtc SEEDS="1 2" CHANGES=geometry bash docs/benchmark-data/scenarios/one_change_learners.sh
-# Then the table: python docs/benchmark-data/scenarios/one_change_table.py
+#   bash experiments/one_change_learners.sh
+#   LEARNERS=cadtc SEEDS="1 2" CHANGES=geometry bash experiments/one_change_learners.sh
+# Writes docs/benchmark-data/scenarios/one_change_learners.csv. Then the table:
+#   python experiments/one_change_table.py
 set -euo pipefail
-here=docs/benchmark-data/scenarios
+usage="usage: [LEARNERS=\"ddpg cadtc\"] [SEEDS=\"0 1 2\"] [CHANGES=\"paper ...\"] [OUT=runs/one-change] bash experiments/one_change_learners.sh"
+if [[ ${1:-} == -h || ${1:-} == --help ]]; then echo "$usage"; exit 0; fi
+if (($#)); then echo "$usage" >&2; exit 2; fi
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+here=docs/benchmark-data/scenarios  # the recipes <learner>-tuned-2k.yaml and the CSV
 out=${OUT:-runs/one-change}
 mkdir -p "$out"
 export OMP_NUM_THREADS=1
-source "$(dirname "${BASH_SOURCE[0]}")/changes.sh"
+source experiments/scenario_changes.sh
 order=(${CHANGES:-paper geometry observed-sensors-3 instant-uplink energy-weighting})
 learners=(${LEARNERS:-ddpg cadtc})
 seeds=(${SEEDS:-0 1 2})

@@ -2,8 +2,13 @@
 # The heuristics in the paper's and the authors' scenario (docs/environment.md, "Two
 # scenarios"): one `sb3-uav evaluate --json` per scenario and policy, 100 held-out layouts,
 # evaluation seed 0, one process at a time on one thread; then scenarios.csv from the JSON.
-# Run from the repository root: bash docs/benchmark-data/scenarios/run.sh
+# Writes them into docs/benchmark-data/scenarios/. From the repository root:
+#   bash experiments/scenarios_heuristics.sh
 set -euo pipefail
+usage="usage: bash experiments/scenarios_heuristics.sh"
+if [[ ${1:-} == -h || ${1:-} == --help ]]; then echo "$usage"; exit 0; fi
+if (($#)); then echo "$usage" >&2; exit 2; fi
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
 out=docs/benchmark-data/scenarios
 export OMP_NUM_THREADS=1
 for scenario in paper authors-code; do
