@@ -148,7 +148,8 @@ class UAVEvalCallback(BaseCallback):
     names of the evaluation results.
 
     :param config: the scenario to evaluate on.
-    :param eval_freq: evaluate every this many callback calls (vector steps); <= 0 disables.
+    :param eval_freq: evaluate every this many vector steps (at each multiple of
+        ``eval_freq`` x the VecEnv's slots SB3 timesteps, also after a resume); <= 0 disables.
     :param n_eval_episodes: held-out layouts per evaluation.
     :param eval_seed: evaluation seed (layouts from ``EVAL_SEED_OFFSET + eval_seed``).
     :param observation_fn: builds the model's input from the core (``None``: the one of the
@@ -192,9 +193,22 @@ class UAVEvalCallback(BaseCallback):
         self.last_result: EvaluationResult | None = None
         self.history: list[tuple[int, dict[str, dict[str, float]]]] = []
 
+    def _on_training_start(self) -> None:
+        # On the grid of an uninterrupted run: a resumed run (its call count restarted at
+        # 0) evaluates at the next multiple of eval_freq vector steps, not eval_freq after
+        # the checkpoint.
+        self._period = self.num_timesteps // self._period_timesteps()
+
+    def _period_timesteps(self) -> int:
+        return max(self.eval_freq, 1) * self.training_env.num_envs
+
     def _on_step(self) -> bool:
-        if self.eval_freq <= 0 or self.n_calls % self.eval_freq:
+        if self.eval_freq <= 0:
             return True
+        period = self.num_timesteps // self._period_timesteps()
+        if period == getattr(self, "_period", 0):
+            return True
+        self._period = period
         return self.evaluate()
 
     def evaluate(self) -> bool:

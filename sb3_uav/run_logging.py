@@ -5,6 +5,10 @@
 (TensorBoard's HPARAMS tab: one column per scalar setting, e.g. ``algo``, ``seed``,
 ``scenario/aoi_weight``, ``hyperparams/batch_size``), straight to the TensorBoard writer of the
 model's logger. Without TensorBoard (no ``tensorboard_log``) it does nothing.
+
+:class:`EnvStepAxis` puts every TensorBoard tag of a run on the console's axis, env steps
+(SB3's own ``time/total_timesteps`` keeps its count of timesteps): "eval at 1,000 env steps"
+is plotted at 1,000, whatever the learner's SB3 timesteps per env step.
 """
 
 from __future__ import annotations
@@ -42,6 +46,53 @@ def flatten_settings(values: Mapping[str, Any], prefix: str = "") -> dict[str, A
         else:
             flat[name] = str(value)
     return flat
+
+
+class EnvStepTensorBoard(TensorBoardOutputFormat):
+    """The TensorBoard output of a model's logger with its steps in env steps: SB3 dumps at
+    its timesteps, ``timesteps_per_env_step`` of them per env step (N for the per-agent
+    learners, 1 for maddpg/matd3).
+
+    :param inner: the logger's TensorBoard output, whose writer this one writes with.
+    :param timesteps_per_env_step: SB3 timesteps per env step.
+    """
+
+    def __init__(self, inner: TensorBoardOutputFormat, timesteps_per_env_step: int) -> None:
+        # The inner output's writer and state: no second event file.
+        self.writer = inner.writer
+        self._is_closed = inner._is_closed
+        self.timesteps_per_env_step = timesteps_per_env_step
+
+    def write(
+        self,
+        key_values: dict[str, Any],
+        key_excluded: dict[str, tuple[str, ...]],
+        step: int = 0,
+    ) -> None:
+        super().write(key_values, key_excluded, step // self.timesteps_per_env_step)
+
+
+class EnvStepAxis(BaseCallback):
+    """Puts the model's TensorBoard output on env steps (:class:`EnvStepTensorBoard`) when
+    training starts; first in the callback list, so every later writer uses it.
+
+    :param timesteps_per_env_step: SB3 timesteps per env step.
+    """
+
+    def __init__(self, timesteps_per_env_step: int) -> None:
+        super().__init__()
+        self.timesteps_per_env_step = timesteps_per_env_step
+
+    def _on_training_start(self) -> None:
+        formats = self.model.logger.output_formats
+        for index, output in enumerate(formats):
+            if isinstance(output, TensorBoardOutputFormat) and not isinstance(
+                output, EnvStepTensorBoard
+            ):
+                formats[index] = EnvStepTensorBoard(output, self.timesteps_per_env_step)
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class RunConfigCallback(BaseCallback):

@@ -25,6 +25,7 @@ import yaml
 from stable_baselines3 import TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.budget import plan_budget
@@ -54,7 +55,7 @@ from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_wit
 from sb3_uav.learners import make_model, reads_state
 from sb3_uav.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.run import RunSetupError, TrainingRun
-from sb3_uav.run_logging import RunConfigCallback
+from sb3_uav.run_logging import EnvStepAxis, RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
 
 logger = logging.getLogger(__name__)
@@ -307,6 +308,8 @@ def _train_locked(
 
     stop = StopOnSignal()
     callbacks: list[BaseCallback] = [
+        # First: every later writer to TensorBoard writes at env steps.
+        EnvStepAxis(per_step),
         stop,
         UAVMetricsCallback(per_step),
         RunConfigCallback(run.to_dict()),
@@ -370,6 +373,7 @@ def _train_locked(
                     progress_bar=False,
                     reset_num_timesteps=resumed is None,
                     tb_log_name=run.name,
+                    **_log_interval(model, env),
                 )
             except KeyboardInterrupt as error:
                 # Nothing is lost: the interrupted run resumes from this checkpoint.
@@ -381,6 +385,15 @@ def _train_locked(
     check_finite_parameters(model, run.name)
     write_with(run.model_path, model.save)
     return model
+
+
+def _log_interval(model: BaseAlgorithm, env: VecEnv) -> dict[str, int]:
+    """``learn``'s ``log_interval`` of an off-policy learner: one dump per joint episode. SB3
+    counts each slot's episode and dumps every ``log_interval`` of them, so its default (4)
+    wrote ``rollout/ep_rew_mean`` several times at one step (every slot ends together)."""
+    if isinstance(model, OffPolicyAlgorithm):
+        return {"log_interval": env.num_envs}
+    return {}
 
 
 def best_so_far(run: TrainingRun, run_id: str | None, trust_model: bool) -> BestModelRecord | None:

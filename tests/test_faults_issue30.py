@@ -179,3 +179,39 @@ def test_progress_on_a_terminal_is_tqdm_s_bar(monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
     with progress(total=3, disable=True) as bar:
         assert isinstance(bar, LineProgress)
+
+
+# 7. TensorBoard's axis is the CLI's: env steps ------------------------------------------------
+
+
+def scalar_steps(log_dir) -> dict[str, list[int]]:
+    """Every TensorBoard scalar tag under ``log_dir`` with the steps it was written at."""
+    from pathlib import Path
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    steps: dict[str, list[int]] = {}
+    for events in sorted(Path(log_dir).rglob("events.out.tfevents.*")):
+        accumulator = EventAccumulator(str(events))
+        accumulator.Reload()
+        for tag in accumulator.Tags()["scalars"]:
+            steps.setdefault(tag, []).extend(e.step for e in accumulator.Scalars(tag))
+    return steps
+
+
+def test_tensorboard_tags_are_at_env_steps_once_per_step_and_on_the_grid_after_a_resume(
+    tmp_path, capsys
+):
+    out, runs = str(tmp_path / "m"), str(tmp_path / "runs")
+    argv = ["train", "--algo", "ddpg", "--out", out, "--tensorboard-log", runs, *TINY]
+    flags = ["--eval-freq", "40", "--eval-episodes", "1", "--checkpoint-freq", "30"]
+    assert cli.main([*argv, "--env-steps", "60", "--no-progress", *flags]) == 0
+    assert cli.main([*argv, "--env-steps", "120", "--resume", "--no-progress", *flags]) == 0
+    steps = scalar_steps(runs)
+    # Before: at SB3 timesteps (N = 2 per env step: 80, 160, ...) and, after the resume from
+    # the checkpoint at 60 env steps, 40 env steps later (100) instead of at 80.
+    assert sorted(set(steps["eval/episode_return"])) == [40, 80, 120]
+    # Before: written several times at one step (once per UAV slot, every 4 slot-episodes).
+    rewards = steps["rollout/ep_rew_mean"]
+    assert len(rewards) == len(set(rewards))
+    assert set(steps["uav/mean_aoi"]) <= {10 * k for k in range(1, 13)}
