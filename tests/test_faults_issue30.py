@@ -215,3 +215,26 @@ def test_tensorboard_tags_are_at_env_steps_once_per_step_and_on_the_grid_after_a
     rewards = steps["rollout/ep_rew_mean"]
     assert len(rewards) == len(set(rewards))
     assert set(steps["uav/mean_aoi"]) <= {10 * k for k in range(1, 13)}
+
+
+# 15. The docs say what the code does ----------------------------------------------------------
+
+
+def test_docs_tuning_names_the_on_policy_learners():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    intro = (root / "docs/tuning.md").read_text().split("\n\n")[1]
+    # Before: ippo and mappo (and the target-action learners) were left out.
+    for learner in ("ippo", "mappo", "ippo-targets", "mappo-targets", "cadtc-ppo-targets"):
+        assert f"`{learner}`" in intro, learner
+        assert (root / f"tuning/spaces/{learner}.yaml").exists()
+
+
+def test_the_readme_names_the_metrics_callback_with_its_argument():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    # Before: `UAVMetricsCallback` without its signature; UAVMetricsCallback() fails.
+    assert "UAVMetricsCallback(slots_per_env)" in readme
+    assert "an evaluation of\nthe baselines" not in readme
