@@ -238,3 +238,28 @@ def test_the_readme_names_the_metrics_callback_with_its_argument():
     # Before: `UAVMetricsCallback` without its signature; UAVMetricsCallback() fails.
     assert "UAVMetricsCallback(slots_per_env)" in readme
     assert "an evaluation of\nthe baselines" not in readme
+
+
+def test_the_readme_train_command_has_the_noise_decay_of_the_cadtc_defaults_row(tmp_path):
+    import re
+    import shlex
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    # The printf that writes the command's --hyperparams file, and the train command itself.
+    printf = re.search(r"^printf '(.*?)\\n' \\\n +> (\S+)$", readme, re.MULTILINE)
+    assert printf is not None
+    written = yaml.safe_load(printf.group(1))
+    start = readme.index("sb3-uav train --algo cadtc --aoi-weight 0.5 --env-steps 300000")
+    command = shlex.split(readme[start : readme.index("\n", readme.index("--out", start))])
+    assert command[command.index("--hyperparams") + 1] == printf.group(2)
+    # Before: no --hyperparams, so the default decay of 20,000 episodes, not the row's 8,000.
+    recorded = yaml.safe_load(
+        (root / "docs/benchmark-data/models/cadtc_lam0.5_seed0.yaml").read_text()
+    )
+    noise = recorded["hyperparams"]["action_noise"]
+    assert written["action_noise"] == noise
+    assert f"noise decay {noise['decay_episodes']:,} episodes" in readme
