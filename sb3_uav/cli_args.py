@@ -29,6 +29,7 @@ BUILTIN_LEARNERS = (
     "cadtc-nosc",
     "ddpg",
     "td3",
+    "tqc",
     "maddpg",
     "matd3",
     "ippo",

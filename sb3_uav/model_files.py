@@ -327,6 +327,11 @@ def _objects_from_record(
     }
     if _is_number(kwargs.get("learning_rate")):
         rebuilt["learning_rate"] = kwargs["learning_rate"]
+    if "target_entropy" in keys:
+        # TQC's entropy target, which SB3 pickles as a numpy float: "auto" is -dim(action).
+        target = kwargs.get("target_entropy", "auto")
+        dimension = float(np.prod(action_space.shape))
+        rebuilt["target_entropy"] = np.float32(-dimension if target == "auto" else target)
     imitation = hyperparams.get("imitation")
     if "imitation_result" in keys and imitation is not None:
         from sb3_uav.imitation import ImitationResult, ImitationSpec

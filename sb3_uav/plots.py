@@ -44,6 +44,7 @@ METHOD_COLORS = {
     "cadtc-nosc": "tab:orange",
     "ddpg": "tab:blue",
     "td3": "tab:cyan",
+    "tqc": "steelblue",
     "maddpg": "tab:green",
     "matd3": "tab:olive",
     "random": "tab:gray",

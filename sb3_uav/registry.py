@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from sb3_contrib import TQC
 from stable_baselines3 import DDPG, PPO, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
@@ -60,6 +61,8 @@ LEARNERS: dict[str, Learner] = {
     ),
     "ddpg": Learner("ddpg", DDPG, "MlpPolicy", LocalView, "DDPG, shared independent learners"),
     "td3": Learner("td3", TD3, "MlpPolicy", LocalView, "TD3, shared independent learners"),
+    # sb3-contrib's TQC (distributional critics, truncated quantiles) on DDPG's local view.
+    "tqc": Learner("tqc", TQC, "MlpPolicy", LocalView, "TQC, shared independent learners"),
     "maddpg": Learner(
         "maddpg", MADDPG, "MlpPolicy", CentralizedView, "MADDPG, centralized critic, shared"
     ),

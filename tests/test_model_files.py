@@ -302,3 +302,17 @@ def test_stripping_refuses_what_is_no_model_zip(tmp_path):
         archive.writestr("readme.txt", "hello")
     with pytest.raises(ValueError, match="not a Stable-Baselines3 model zip"):
         strip_optimizer_state(path)
+
+
+@pytest.mark.parametrize("algo", ["tqc", "ippo-targets"])
+def test_the_newer_learners_load_from_their_record_and_act_as_saved(tmp_path, algo):
+    """TQC pickles its entropy target and a target-action model a MultiDiscrete space: both
+    are rebuilt from the run record, never unpickled, and the loaded model acts as saved."""
+    run = make_run(tmp_path, env_steps=30, eval_freq=0).replace(algo=algo, hyperparams={})
+    model = train(run, progress_bar=False)
+    loaded, learner, _ = load_model(run.model_path)
+    assert learner.name == algo and loaded.action_space == model.action_space
+    obs = np.random.default_rng(0).random((4, *model.observation_space.shape), dtype=np.float32)
+    np.testing.assert_array_equal(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )

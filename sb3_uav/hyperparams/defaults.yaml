@@ -48,6 +48,14 @@ td3:
   policy_kwargs:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
 
+# sb3-contrib's TQC (Kuznetsov et al. 2020) on the local view: DDPG's regime and networks,
+# TQC's own 2 critics of 25 quantiles (2 of each net's top quantiles dropped) and its learned
+# entropy weight; the scheduled Gaussian noise of the others adds to its stochastic actor.
+tqc:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
 # MADDPG / MATD3 on the centralized env: one SB3 timestep is one *joint* transition (all N
 # UAVs), so buffer_size and learning_starts count env steps here; one update is one joint
 # update (every agent's actor and critic loss at once).
@@ -59,6 +67,14 @@ maddpg:
 # MATD3's flags (twin critics, policy_delay 2, target smoothing 0.2 / clip 0.5) are the MATD3
 # class defaults, SB3's TD3 values.
 matd3:
+  <<: *common
+  policy_kwargs:
+    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
+
+# sb3-contrib's TQC (Kuznetsov et al. 2020) on the local view: DDPG's regime and networks,
+# TQC's own 2 critics of 25 quantiles (2 of each net's top quantiles dropped) and its learned
+# entropy weight; the scheduled Gaussian noise of the others adds to its stochastic actor.
+tqc:
   <<: *common
   policy_kwargs:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
