@@ -511,6 +511,12 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="writes transfer.csv and figures"
     )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the earlier transfer --out holds (its tables and figures are removed "
+        "before the new ones are written); refused without it",
+    )
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     add_torch_threads_argument(parser, "the evaluations")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")

@@ -462,6 +462,15 @@ def _file_name(method: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", method)
 
 
+def earlier_outputs(out: Path) -> list[Path]:
+    """The files of an earlier transfer in the folder ``out`` (its tables and figures)."""
+    if not out.is_dir():
+        return []
+    names = (CSV_NAME, TABLE_NAME, LINE_FIGURE)
+    found = [out / name for name in names if (out / name).is_file()]
+    return found + sorted(p for p in out.glob("heatmap_*.png") if p.is_file())
+
+
 def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """Run ``sb3-uav transfer`` with parsed arguments; return the exit code.
 
@@ -477,6 +486,13 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if out.exists() and not out.is_dir():
         # Checked first: the evaluations take minutes, the refusal none.
         parser.error(f"--out {out} is a file: name a folder for the tables and figures")
+    earlier = earlier_outputs(out)
+    if earlier and not args.overwrite:
+        parser.error(
+            f"--out {out} holds an earlier transfer ({', '.join(p.name for p in earlier[:3])}"
+            f"{', ...' if len(earlier) > 3 else ''}): give --overwrite to replace it (its "
+            "tables and figures are removed first), or name another folder"
+        )
     for path in args.model:
         problem = model_file_problem(path)
         if problem:
@@ -520,6 +536,9 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             f"density line (K = round({density:g} N), --sensors-per-uav): "
             + ", ".join(f"N={n}, K={k}" for n, k in added)
         )
+    for path in earlier_outputs(out):
+        # --overwrite: no old heat map of a method left beside the new tables.
+        path.unlink()
     written = write_report(rows, args.out)
     print(f"evaluated {len(methods)} methods at {len(rows) // len(methods)} points: ", end="")
     print(", ".join(str(path) for path in written))

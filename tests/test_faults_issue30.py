@@ -263,3 +263,51 @@ def test_the_readme_train_command_has_the_noise_decay_of_the_cadtc_defaults_row(
     noise = recorded["hyperparams"]["action_noise"]
     assert written["action_noise"] == noise
     assert f"noise decay {noise['decay_episodes']:,} episodes" in readme
+
+
+# 18. No data loss: an earlier transfer, an unrelated file --------------------------------------
+
+
+def test_a_transfer_into_the_folder_of_an_earlier_one_is_refused_without_overwrite(
+    tmp_path, capsys
+):
+    out = tmp_path / "transfer"
+    argv = ["transfer", "--heuristics", "greedy", "--num-uavs", "2", "--num-sensors", "3"]
+    argv += ["--episodes", "1", "--no-progress", "--out", str(out)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    (out / "heatmap_old-method.png").write_bytes(b"an earlier transfer's heat map")
+    before = (out / "transfer.csv").read_text()
+    # Before: transfer.csv and table.md replaced, the old heat maps left beside them.
+    line = usage_error(capsys, argv)
+    assert "holds an earlier transfer" in line and "--overwrite" in line
+    assert (out / "transfer.csv").read_text() == before
+    assert cli.main([*argv, "--overwrite"]) == 0
+    assert not (out / "heatmap_old-method.png").exists()
+    assert (out / "heatmap_greedy.png").exists()
+
+
+def test_tune_export_over_an_unrelated_file_is_refused_before_the_study(tmp_path, capsys):
+    pytest.importorskip("optuna")
+    import sb3_uav.tuning.cli  # noqa: F401  (registers tune)
+
+    unrelated = tmp_path / "notes.yaml"
+    unrelated.write_text("my notes: keep\n")
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    argv = ["tune", "--algo", "ddpg", "--n-trials", "0", "--storage", storage]
+    argv += ["--export", str(unrelated), "--log-dir", str(tmp_path / "runs"), "--no-plots"]
+    # Before: overwritten by the export (here: the study, created first, had no trial).
+    line = usage_error(capsys, argv)
+    assert "exists and is not an export of study 'ddpg-single'" in line
+    assert "--overwrite" in line
+    assert unrelated.read_text() == "my notes: keep\n"
+    assert not (tmp_path / "s.db").exists()
+
+
+def test_tune_refuses_an_empty_study_name(capsys):
+    pytest.importorskip("optuna")
+    import sb3_uav.tuning.cli  # noqa: F401
+
+    # Before: the default name, in silence.
+    line = usage_error(capsys, ["tune", "--algo", "ddpg", "--study-name", ""])
+    assert "--study-name: must not be empty" in line

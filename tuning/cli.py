@@ -16,6 +16,7 @@ TensorBoard runs), ``trials.csv``, ``pareto_front.csv`` (Pareto studies) and ``p
 from __future__ import annotations
 
 import argparse
+import glob
 import signal
 import sys
 from pathlib import Path
@@ -30,6 +31,7 @@ from sb3_uav.cli_args import (
     config_from_args,
     learner_name,
     learner_names,
+    non_empty_text,
     non_negative_int,
     positive_float,
     positive_int,
@@ -96,7 +98,9 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     )
     study = parser.add_argument_group("study")
     study.add_argument(
-        "--study-name", help="study to create or resume/join (default <algo>-<objective>)"
+        "--study-name",
+        type=non_empty_text,
+        help="study to create or resume/join (default <algo>-<objective>)",
     )
     study.add_argument(
         "--storage",
@@ -221,8 +225,37 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     output.add_argument(
         "--export-trial", type=non_negative_int, metavar="N", help="export trial N instead"
     )
+    output.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="let --export replace a file that is not an earlier export of this study "
+        "(refused without it; an earlier export of the study is always redone)",
+    )
     output.add_argument("--no-plots", action="store_true", help="skip the PNG/HTML plots")
     add_config_arguments(parser)
+
+
+def _check_export_target(path: Path, study_name: str) -> None:
+    """ValueError when ``--export`` would replace a file that is not an earlier export of
+    ``study_name`` (its first line names the study): ``path`` itself, or for a Pareto study
+    one of the ``<stem>_trial<N><suffix>`` files beside it."""
+    header = f"# sb3-uav tune: study {study_name!r},"
+    candidates = [path, *path.parent.glob(f"{glob.escape(path.stem)}_trial*{path.suffix}")]
+    for candidate in candidates:
+        if candidate.is_dir():
+            raise ValueError(f"--export {path}: {candidate} is a folder: name a YAML file")
+        if not candidate.exists():
+            continue
+        try:
+            with candidate.open(encoding="utf-8", errors="replace") as file:
+                first = file.readline()
+        except OSError as error:
+            raise ValueError(f"--export {path}: cannot read {candidate}: {error}") from None
+        if not first.startswith(header):
+            raise ValueError(
+                f"--export {path}: {candidate} exists and is not an export of study "
+                f"{study_name!r}: give --overwrite to replace it, or export to another file"
+            )
 
 
 def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -281,9 +314,12 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         pruner = make_pruner(
             args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps * per_step
         )
+        study_name = args.study_name or default_study_name(setup)
+        if args.export is not None and not args.overwrite:
+            # Before the storage and the study: a refusal costs nothing, a lost file is lost.
+            _check_export_target(args.export, study_name)
         heartbeat = heartbeat_from_args(args)
         storage = make_storage(args.storage, heartbeat)
-        study_name = args.study_name or default_study_name(setup)
         study = open_study(setup, study_name, storage, sampler, pruner)
         enqueued = _enqueue(study, setup, args.enqueue) if args.enqueue else None
     except (ValueError, OSError, yaml.YAMLError) as error:
