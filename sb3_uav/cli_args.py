@@ -391,6 +391,34 @@ def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
     return slots_per_env(get_learner(algo), config)
 
 
+def check_device(device: Any) -> str:
+    """``device`` as a torch device this machine has, for a run to record what ran: ``"auto"``
+    becomes ``"cuda"`` or ``"cpu"`` (SB3's choice); a CUDA or MPS device without one is refused
+    (SB3 would fall back to the CPU in silence). Imports torch.
+
+    :param device: the ``--device`` argument.
+    :raises ValueError: not a torch device, or one this machine does not have.
+    """
+    import torch
+
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError, ValueError):
+        raise ValueError(
+            f"device {device!r} is not a torch device: e.g. cpu, cuda, cuda:1, mps or auto"
+        ) from None
+    if parsed.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(
+            f"device {device!r}: this machine has no CUDA device (torch.cuda.is_available() is "
+            "False): use --device cpu"
+        )
+    if parsed.type == "mps" and not torch.backends.mps.is_available():
+        raise ValueError(f"device {device!r}: this machine has no MPS device: use --device cpu")
+    return str(device)
+
+
 def positive_int(text: str) -> int:
     """``type=`` of an integer argument >= 1 (argparse reports anything else)."""
     value = int_argument(text)

@@ -6,6 +6,7 @@ values SB3 would reject late or obscurely, and the project's own sections (actio
 from __future__ import annotations
 
 import difflib
+import importlib
 import inspect
 import math
 import numbers
@@ -98,8 +99,40 @@ def validate_hyperparams(
     policy_kwargs = hyperparams.get("policy_kwargs")
     if policy_kwargs is not None:
         problems += _policy_kwargs_problems(learner, policy_kwargs)
+    problems += _combination_problems(hyperparams)
     if problems:
         raise ValueError(f"hyperparameters of {algo_name}: " + "; ".join(problems))
+
+
+def _combination_problems(hyperparams: Mapping[str, Any]) -> list[str]:
+    """Settings that are each fine and do not work together."""
+    problems = []
+    if hyperparams.get("minibatches") is not None and hyperparams.get("batch_size") is not None:
+        # make_model sets SB3's batch_size from minibatches: the record would say another.
+        problems.append(
+            "hyperparameters 'batch_size' and 'minibatches' are both set, and minibatches sets "
+            "SB3's batch_size (the rollout / minibatches): give one (minibatches: null to use "
+            "batch_size)"
+        )
+    policy_kwargs = hyperparams.get("policy_kwargs")
+    imitation = hyperparams.get("imitation")
+    bc_alpha = (
+        imitation.get("bc_alpha")
+        if isinstance(imitation, Mapping)
+        else getattr(imitation, "bc_alpha", None)
+    )
+    state_critic = (
+        isinstance(policy_kwargs, Mapping) and policy_kwargs.get("critic_observation") == "state"
+    )
+    if state_critic and bc_alpha is not None:
+        # The TD3+BC term compares the actor's action with the teacher's on the critic's
+        # input, which the global state lengthens.
+        problems.append(
+            "imitation.bc_alpha (the TD3+BC objective) does not work with "
+            "policy_kwargs.critic_observation 'state' yet: drop bc_alpha (the warm start "
+            "alone works) or the state critic"
+        )
+    return problems
 
 
 def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
@@ -173,6 +206,19 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
         if key not in known
     ]
     problems += _value_problems(policy_kwargs, _POLICY_VALUE_CHECKS, "policy_kwargs.")
+    if "state_size" in policy_kwargs and "state_size" in known:
+        problems.append(
+            "hyperparameter 'policy_kwargs.state_size' is set by sb3-uav from the scenario "
+            "(the global state's length): remove it"
+        )
+    choices = getattr(importlib.import_module(policy.__module__), "CRITIC_OBSERVATIONS", None)
+    critic_observation = policy_kwargs.get("critic_observation")
+    if "critic_observation" in policy_kwargs and choices is not None:
+        if not isinstance(critic_observation, str) or critic_observation not in choices:
+            problems.append(
+                f"hyperparameter 'policy_kwargs.critic_observation' must be one of "
+                f"{list(choices)}, got {critic_observation!r}"
+            )
     extractor = policy_kwargs.get("features_extractor_class")
     if extractor is None and "features_extractor_class" in parameters:
         extractor = parameters["features_extractor_class"].default
@@ -286,6 +332,12 @@ def _train_freq(value: Any) -> str | None:
     return what if _integer(1)(value) else None
 
 
+def _clip_range(value: Any) -> str | None:
+    if callable(value) or _real(0.0, low_open=True)(value) is None:
+        return None
+    return "a finite number > 0 or a schedule (a callable)"
+
+
 def _net_arch(value: Any) -> str | None:
     what = "a list of layer sizes (integers >= 1) or a mapping of such lists (pi, qf)"
     layers = list(value.values()) if isinstance(value, Mapping) else [value]
@@ -341,6 +393,12 @@ _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "vf_coef": _real(0.0),
     "max_grad_norm": _real(0.0, low_open=True),
     "minibatches": _integer(1),
+    "clip_range": _clip_range,
+    "clip_range_vf": _clip_range,
+    "target_kl": _real(0.0, low_open=True),
+    "normalize_advantage": _one_of((bool,), "true or false"),
+    "use_sde": _one_of((bool,), "true or false"),
+    "sde_sample_freq": _integer(-1),
 }
 
 
@@ -353,6 +411,9 @@ _POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "n_critics": _integer(1),
     "share_features_extractor": _one_of((bool,), "true or false"),
     "normalize_images": _one_of((bool,), "true or false"),
+    "ortho_init": _one_of((bool,), "true or false"),
+    "log_std_init": _real(),
+    "squash_output": _one_of((bool,), "true or false"),
 }
 
 

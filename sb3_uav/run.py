@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED, check_device
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_int, check_non_negative_int, check_positive_int
@@ -193,6 +193,7 @@ class TrainingRun:
         if self.checkpoint_freq is not None:
             settle("checkpoint_freq", check_positive_int(self.checkpoint_freq, "checkpoint_freq"))
         settle("out", RunFiles(self.out).out)
+        settle("device", check_device(self.device))
         # A typed section given from Python (an ActionNoiseSpec, an ImitationSpec) is the whole
         # section, as in make_model: it replaces the default one and is recorded as its data.
         typed = {

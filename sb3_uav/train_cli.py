@@ -232,6 +232,9 @@ def _run_of_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> T
     recorded = None
     if args.resume and files.config_path.exists():
         values = read_yaml_mapping(files.config_path, "the run record of --resume")
+        if args.device is not None:
+            # A resume may move a run to another device: the record's may not exist here.
+            values = {**values, "device": args.device}
         try:
             recorded = TrainingRun.from_dict(values, out=args.out)
         except (TypeError, ValueError) as error:

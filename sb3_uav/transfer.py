@@ -480,7 +480,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     :param args: the parsed arguments (``sb3_uav.cli``).
     :param parser: the subcommand's parser (usage errors end through ``parser.error``).
     """
-    from sb3_uav.cli_args import config_from_args, model_file_problem
+    from sb3_uav.cli_args import check_device, config_from_args, model_file_problem
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -493,6 +493,10 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             f"{', ...' if len(earlier) > 3 else ''}): give --overwrite to replace it (its "
             "tables and figures are removed first), or name another folder"
         )
+    try:
+        args.device = check_device(args.device)
+    except ValueError as error:
+        parser.error(f"--device: {error}")
     for path in args.model:
         problem = model_file_problem(path)
         if problem:

@@ -311,3 +311,72 @@ def test_tune_refuses_an_empty_study_name(capsys):
     # Before: the default name, in silence.
     line = usage_error(capsys, ["tune", "--algo", "ddpg", "--study-name", ""])
     assert "--study-name: must not be empty" in line
+
+
+# 17, 19, 20. Hyperparameters only SB3 or a constructor checked: one line, before any work ------
+
+PPO_MISTAKES = [
+    # Before: a TypeError from SB3's schedule, or accepted (19, 20).
+    ("ippo", "clip_range: abc", "'clip_range' must be a finite number > 0 or a schedule"),
+    ("ippo", "clip_range: -0.5", "'clip_range' must be a finite number > 0 or a schedule"),
+    ("mappo", "clip_range_vf: -1", "'clip_range_vf' must be a finite number > 0 or a schedule"),
+    ("ippo", "target_kl: -1", "'target_kl' must be a finite number in (0.0, inf)"),
+    ("ippo", "policy_kwargs: {ortho_init: maybe}", "'policy_kwargs.ortho_init' must be true or"),
+    # Before: recorded batch_size 7, trained with the rollout / minibatches (20).
+    ("ippo", "batch_size: 7", "'batch_size' and 'minibatches' are both set"),
+    # Before: a ValueError traceback from the policy's constructor (19).
+    ("cadtc", "policy_kwargs: {critic_observation: bogus}", "must be one of ['local', 'joint'"),
+    ("cadtc", "policy_kwargs: {critic_observation: [state]}", "critic_observation' must be"),
+    ("mappo", "policy_kwargs: {critic_observation: bogus}", "must be one of ['local', 'state']"),
+    ("mappo", "policy_kwargs: {critic_observation: [state]}", "got ['state']"),
+    # Before: replaced by the scenario's, the ignored value recorded (20).
+    ("mappo", "policy_kwargs: {state_size: 7}", "'policy_kwargs.state_size' is set by sb3-uav"),
+    # Before: a shape ValueError at the first update, the warm start lost (17).
+    (
+        "cadtc",
+        "policy_kwargs: {critic_observation: state}\n"
+        "imitation: {teacher: auction-joint, bc_alpha: 2.5}",
+        "imitation.bc_alpha (the TD3+BC objective) does not work with",
+    ),
+]
+
+
+@pytest.mark.parametrize(("algo", "text", "message"), PPO_MISTAKES)
+def test_hyperparameters_only_sb3_checked_are_one_usage_line(tmp_path, capsys, algo, text, message):
+    hyperparams = tmp_path / "h.yaml"
+    hyperparams.write_text(text + "\n")
+    out = tmp_path / "m"
+    argv = ["train", "--algo", algo, "--hyperparams", str(hyperparams), "--out", str(out)]
+    line = usage_error(capsys, [*argv, "--env-steps", "10", *QUIET])
+    assert line.startswith("sb3-uav train: error: hyperparameters of ") and message in line
+    assert not (tmp_path / "m.yaml").exists()
+
+
+@pytest.mark.parametrize(
+    ("device", "message"),
+    [
+        # Before: a torch RuntimeError traceback.
+        ("bogus", "device 'bogus' is not a torch device"),
+        # Before: trained on the CPU, NAME.yaml said cuda (on a machine without CUDA).
+        ("cuda", "this machine has no CUDA device"),
+    ],
+)
+def test_a_device_this_machine_lacks_is_one_usage_line(tmp_path, capsys, device, message):
+    import torch
+
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    argv = ["train", "--algo", "ddpg", "--device", device, "--out", str(tmp_path / "m")]
+    line = usage_error(capsys, [*argv, "--env-steps", "10", *QUIET])
+    assert message in line
+    assert not (tmp_path / "m.yaml").exists()
+
+
+def test_device_auto_records_the_device_that_ran(tmp_path, capsys):
+    import torch
+    import yaml
+
+    argv = ["train", "--algo", "ddpg", "--device", "auto", "--out", str(tmp_path / "m")]
+    assert cli.main([*argv, "--env-steps", "10", *QUIET]) == 0
+    recorded = yaml.safe_load((tmp_path / "m.yaml").read_text())["device"]
+    assert recorded == ("cuda" if torch.cuda.is_available() else "cpu")

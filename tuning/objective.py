@@ -36,7 +36,7 @@ from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 
 from sb3_uav.budget import plan_budget
 from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
-from sb3_uav.cli_args import VALIDATION_EVAL_SEED
+from sb3_uav.cli_args import VALIDATION_EVAL_SEED, check_device
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
 from sb3_uav.hyperparam_checks import validate_hyperparams
 from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
@@ -111,6 +111,7 @@ class TuningSetup:
         self.n_envs = check_positive_int(self.n_envs, "n_envs")
         self.eval_episodes = check_positive_int(self.eval_episodes, "eval_episodes")
         self.eval_freq = check_non_negative_int(self.eval_freq, "eval_freq")
+        self.device = check_device(self.device)
         if not self.max_loss > 0:
             raise ValueError(f"max_loss must be > 0, got {self.max_loss!r}")
         # The fixed hyperparameters, checked before any trial (each trial's sampled ones are

@@ -22,6 +22,7 @@ from sb3_uav.benchmark.preset import (
 )
 from sb3_uav.benchmark.report import draw
 from sb3_uav.benchmark.runner import run_benchmark
+from sb3_uav.cli_args import check_device
 
 __all__ = ["preset_from_args", "run"]
 
@@ -75,6 +76,10 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             parser.error(f"--replot: {error}")
         print(f"redrew the figures and table.md in {args.out}")
         return 0
+    try:
+        args.device = check_device(args.device)
+    except ValueError as error:
+        parser.error(f"--device: {error}")
     try:
         preset = preset_from_args(args)
     except BenchmarkError as error:
