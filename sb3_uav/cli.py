@@ -135,6 +135,10 @@ def _add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    if args.per_episode and not args.json:
+        parser.error("--per-episode goes with --json (the table shows the summary only)")
+    if args.trust_model and args.model is None:
+        parser.error("--trust-model goes with --model (a --policy loads no file)")
     set_torch_threads(args.torch_threads)
     from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
     from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound

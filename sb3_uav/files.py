@@ -31,6 +31,39 @@ class OutputLocked(RuntimeError):
     """Another process writes the same outputs (the message names it by its PID)."""
 
 
+MAX_YAML_BYTES = 10 * 2**20
+"""The most a settings file (config, preset, hyperparameters, run record) may hold."""
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    """A YAML mapping that gives one key twice (:class:`UniqueKeyLoader`)."""
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader refusing a mapping that gives one key twice (PyYAML keeps the last
+    in silence); ``<<`` merges may still override what they merge in."""
+
+    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            seen: set[Any] = set()
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:
+                    continue  # unhashable: the safe loader's own error says so
+                if duplicate:
+                    mark = key_node.start_mark
+                    raise DuplicateKeyError(
+                        f"the key {key!r} is given twice (again at line {mark.line + 1}, "
+                        f"column {mark.column + 1}): keep one"
+                    )
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)  # type: ignore[arg-type]
+
+
 def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     """The mapping a YAML file holds; an empty file holds an empty one.
 
@@ -41,12 +74,24 @@ def read_yaml_mapping(path: str | Path, what: str) -> dict[str, Any]:
     """
     where = f"{what} {str(path)!r}"
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        # Bounded: /dev/zero or a huge file is refused, not read until memory runs out.
+        with Path(path).open("rb") as file:
+            data = file.read(MAX_YAML_BYTES + 1)
     except OSError as error:
         raise ValueError(f"cannot read {where}: {error.strerror or error}") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise ValueError(
+            f"{where} is larger than {MAX_YAML_BYTES // 2**20} MiB: not a settings file"
+        )
     try:
-        # safe_load: these files are data, never code.
-        values = yaml.safe_load(text)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{where} is not UTF-8 text: {error}") from None
+    try:
+        # A safe loader: these files are data, never code. A key given twice is refused.
+        values = yaml.load(text, Loader=UniqueKeyLoader)
+    except DuplicateKeyError as error:
+        raise ValueError(f"{where}: {error}") from None
     except yaml.YAMLError as error:
         raise ValueError(f"{where} is not valid YAML: {error}") from None
     if values is None:

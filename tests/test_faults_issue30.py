@@ -380,3 +380,59 @@ def test_device_auto_records_the_device_that_ran(tmp_path, capsys):
     assert cli.main([*argv, "--env-steps", "10", *QUIET]) == 0
     recorded = yaml.safe_load((tmp_path / "m.yaml").read_text())["device"]
     assert recorded == ("cuda" if torch.cuda.is_available() else "cpu")
+
+
+# 20 (minor), 19, 21. Flags ignored in silence; settings files -----------------------------------
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        # Before: both ignored in silence.
+        (["--per-episode"], "--per-episode goes with --json"),
+        (["--trust-model"], "--trust-model goes with --model"),
+    ],
+)
+def test_evaluate_flags_that_do_nothing_are_refused(capsys, flags, message):
+    line = usage_error(capsys, ["evaluate", "--policy", "greedy", "--episodes", "1", *flags])
+    assert message in line
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        # Before: the last value kept in silence.
+        ("num_uavs: 3\nnum_uavs: 4\n", "the key 'num_uavs' is given twice (again at line 2"),
+        # Before: TypeError "keywords must be strings".
+        ("1: 2\n", "its keys must be UAVAoIConfig field names, got [1]"),
+    ],
+)
+@pytest.mark.parametrize("command", ["evaluate", "train"])
+def test_a_scenario_file_with_a_bad_key_is_one_usage_line(tmp_path, capsys, text, message, command):
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text(text)
+    if command == "evaluate":
+        argv = ["evaluate", "--policy", "greedy", "--episodes", "1"]
+    else:
+        argv = ["train", "--algo", "ddpg", "--out", str(tmp_path / "m"), "--env-steps", "10"]
+    line = usage_error(capsys, [*argv, "--config", str(scenario)])
+    assert message in line
+    assert not (tmp_path / "m.yaml").exists()
+
+
+def test_a_merge_key_may_still_override_what_it_merges(tmp_path):
+    from sb3_uav.files import read_yaml_mapping
+
+    path = tmp_path / "h.yaml"
+    path.write_text("a: &x {b: 1, c: 2}\nd:\n  <<: *x\n  b: 3\n")
+    assert read_yaml_mapping(path, "t")["d"] == {"b": 3, "c": 2}
+
+
+def test_config_dev_zero_is_refused_without_reading_it_all(capsys):
+    import os
+
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    # Before: read until memory ran out.
+    line = usage_error(capsys, ["evaluate", "--policy", "greedy", "--config", "/dev/zero"])
+    assert "is larger than 10 MiB: not a settings file" in line

@@ -54,7 +54,13 @@ def scenario_values(name_or_path: str | Path, what: str = "scenario") -> dict[st
             f"{what} {text!r} is neither a built-in scenario ({', '.join(scenario_names())}) "
             "nor a file"
         )
-    return read_yaml_mapping(path, what)
+    values = read_yaml_mapping(path, what)
+    keys = [key for key in values if not isinstance(key, str)]
+    if keys:
+        raise ValueError(
+            f"{what} {text!r}: its keys must be UAVAoIConfig field names, got {keys[:5]}"
+        )
+    return values
 
 
 def load_scenario(name_or_path: str | Path, **changes: Any) -> UAVAoIConfig:
