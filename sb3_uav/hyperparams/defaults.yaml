@@ -71,14 +71,6 @@ matd3:
   policy_kwargs:
     net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
 
-# sb3-contrib's TQC (Kuznetsov et al. 2020) on the local view: DDPG's regime and networks,
-# TQC's own 2 critics of 25 quantiles (2 of each net's top quantiles dropped) and its learned
-# entropy weight; the scheduled Gaussian noise of the others adds to its stochastic actor.
-tqc:
-  <<: *common
-  policy_kwargs:
-    net_arch: {pi: [128, 128, 64], qf: [128, 128, 64]}
-
 # IPPO / MAPPO: SB3's PPO with parameter sharing, the settings of the MAPPO paper (Yu et al.,
 # "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games", its MPE tables):
 # learning rate 7e-4, 10 PPO epochs over one mini-batch (the whole rollout), clip 0.2,
