@@ -130,6 +130,29 @@ def test_pareto_points_replot_into_another_folder(tmp_path, capsys):
     assert (tmp_path / "hypervolume.png").stat().st_size > 0
 
 
+def test_readme_figure_from_the_shipped_csv_whose_numbers_are_the_overviews(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    module = load("readme_figure.py")
+    rows = module.read_rows(ROOT / "docs/benchmark-data/overview.csv")
+    # Every number drawn is one of the Overview table of docs/results.md (above its first
+    # section after the Overview), and the README's figure is the one drawn from them.
+    results = (ROOT / "docs/results.md").read_text(encoding="utf-8")
+    overview = results[
+        results.index("## Overview") : results.index("\n## ", results.index("## Overview") + 1)
+    ]
+    assert {row["kind"] for row in rows} == {"bound", "oracle", "learner", "heuristic"}
+    for row in rows:
+        value, half_width = float(row["return"]), float(row["return_ci95"])
+        drawn = f"<= {value:.1f}" if row["kind"] == "bound" else f"{value:.1f} ± {half_width:.1f}"
+        assert drawn in overview, row["method"]
+    assert "images/overview.png" in overview
+    assert "docs/images/overview.png" in (ROOT / "README.md").read_text(encoding="utf-8")
+    out = tmp_path / "overview.png"
+    module.main(["--out", str(out)])
+    assert out.stat().st_size > 0
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
+
+
 def test_tuning_retrain_exports_a_tiny_study(tmp_path, capsys):
     optuna = pytest.importorskip("optuna")
     from sb3_uav.envs import UAVAoIConfig

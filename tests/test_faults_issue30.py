@@ -234,10 +234,16 @@ def test_docs_tuning_names_the_on_policy_learners():
 def test_the_readme_names_the_metrics_callback_with_its_argument():
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    # The monitoring section moved from the README to docs/usage.md (issue 32.7).
+    usage = (root / "docs/usage.md").read_text()
     # Before: `UAVMetricsCallback` without its signature; UAVMetricsCallback() fails.
-    assert "UAVMetricsCallback(slots_per_env)" in readme
+    assert "UAVMetricsCallback(slots_per_env)" in usage
+    assert "UAVMetricsCallback()" not in readme + usage
     assert "an evaluation of\nthe baselines" not in readme
+    assert "an evaluation of\nthe baselines" not in usage
+    assert "docs/usage.md" in readme
 
 
 def test_the_readme_train_command_has_the_noise_decay_of_the_cadtc_defaults_row(tmp_path):
