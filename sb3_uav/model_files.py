@@ -24,6 +24,7 @@ from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import chosen_run_name, read_yaml_mapping
 from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
+from sb3_uav.model_zip import check_zip_entries, data_number, first_line
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS, Learner, get_learner
 from sb3_uav.vec_env import learner_action_space, make_view
@@ -138,9 +139,9 @@ def zip_learner(model_path: str | Path) -> Learner:
             f"{path} holds a {stored[1]} model ({stored[0]}), which no sb3-uav learner trains "
             f"({', '.join(sorted(LEARNERS))})"
         )
-    smoothed = int(data.get("policy_delay", 1)) > 1 or (
-        float(data.get("target_policy_noise", 0.0)) > 0
-        and float(data.get("target_noise_clip", 0.0)) > 0
+    smoothed = data_number(path, data, "policy_delay", 1, integer=True) > 1 or (
+        data_number(path, data, "target_policy_noise", 0.0) > 0
+        and data_number(path, data, "target_noise_clip", 0.0) > 0
     )
     same = [learner for learner in candidates if _smooths(learner.algorithm) == smoothed]
     return (same or candidates)[0]
@@ -427,14 +428,32 @@ def load_sb3_model(
     :param load_kwargs: passed to SB3's ``load`` (``env``, ``device``, ...).
     """
     path = _zip_path(path)
+    data = zip_data(path)
+    check_zip_entries(path, data, learner.algorithm)
+    objects = None
     if trust_model:
         logger.warning(
             f"--trust-model: loading {path} the Stable-Baselines3 way, which unpickles its "
             "data and runs code from the file"
         )
-        return learner.algorithm.load(path, **load_kwargs)
-    objects = model_objects(path, zip_data(path), learner, record)
-    return learner.algorithm.load(path, custom_objects=objects, **load_kwargs)
+    else:
+        objects = model_objects(path, data, learner, record)
+    try:
+        return learner.algorithm.load(path, custom_objects=objects, **load_kwargs)
+    except (RuntimeError, KeyError, AttributeError) as error:
+        # torch's load_state_dict (a size mismatch), SB3's set_parameters (an entry it lacks).
+        raise ValueError(
+            f"{path}: its weights do not fit the {learner.name} model its data describes "
+            f"({first_line(error)}{_detail(error)})"
+        ) from None
+
+
+def _detail(error: BaseException) -> str:
+    """The first line after the first of ``error``'s message (torch's first size mismatch)."""
+    lines = [line.strip() for line in str(error).splitlines()[1:] if line.strip()]
+    if not lines:
+        return ""
+    return f" {lines[0][:157]}..." if len(lines[0]) > 160 else f" {lines[0]}"
 
 
 def load_model(

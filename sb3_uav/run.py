@@ -69,6 +69,12 @@ class RunFiles:
 
     def __post_init__(self) -> None:
         out = Path(self.out)
+        if out.name in ("", ".", ".."):
+            # Path("m/") is Path("m"): a trailing separator is the CLI's to refuse.
+            raise ValueError(
+                f"out {str(self.out)!r} names no run: give models/NAME (NAME.zip, NAME.yaml, "
+                "... are written beside it)"
+            )
         object.__setattr__(self, "out", out.with_suffix("") if out.suffix == ".zip" else out)
 
     @property

@@ -5,6 +5,7 @@ logs. ``TRAIN`` is the subcommand ``sb3_uav.cli`` registers; torch and SB3 load 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -76,7 +77,7 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tensorboard-log", metavar="DIR", help="TensorBoard log folder")
     parser.add_argument(
         "--out",
-        type=Path,
+        type=run_stem,
         required=True,
         metavar="models/NAME",
         help="writes NAME.zip, NAME.yaml (resolved config) and NAME_checkpoints/",
@@ -144,6 +145,22 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )
     # None: not given (RUN_DEFAULTS holds a new run's values; a resume reads the record's).
     parser.set_defaults(**dict.fromkeys(RUN_DEFAULTS))
+
+
+def run_stem(text: str) -> Path:
+    """The ``--out`` of a run: ``models/NAME``, the stem of the files written beside it
+    (``models/NAME.zip``, ``NAME.yaml``, ``NAME_checkpoints/``), never a folder: ``''``,
+    ``.``, ``..`` (hidden ``.zip`` files, ``...zip``), a trailing separator (``m/`` writes
+    ``m.zip`` beside the folder) and an existing folder are refused."""
+    hint = "--out names a run's files (models/NAME writes models/NAME.zip, NAME.yaml, ...)"
+    stem = Path(text)
+    if text and (text.endswith(("/", os.sep)) or stem.is_dir()):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is a folder: {hint}; give {os.path.join(text, 'NAME')} for a run inside it"
+        )
+    if stem.name in ("", ".", ".."):
+        raise argparse.ArgumentTypeError(f"{text!r} names no run: {hint}")
+    return stem
 
 
 def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:

@@ -9,6 +9,7 @@ grid as an Optuna study, :mod:`sb3_uav.benchmark.grid`) needs the tuning extra,
 from __future__ import annotations
 
 import argparse
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -111,9 +112,14 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         )
     except BenchmarkError as error:
         parser.error(str(error))
-    except KeyboardInterrupt:
-        print(f"interrupted: finished runs are kept in {args.out}/runs; rerun to resume")
-        return 130
+    except KeyboardInterrupt as interrupt:
+        # Ctrl-C, or SIGTERM (the workers were stopped first, each learner checkpointed).
+        signum = getattr(interrupt, "signum", signal.SIGINT)
+        print(
+            f"interrupted ({signal.Signals(signum).name}): finished runs are kept in "
+            f"{args.out}/runs; rerun to resume"
+        )
+        return 128 + signum
     _print_table(args.out)
     print(
         f"{summary.trained} runs done, {summary.skipped} reused, {len(summary.failed)} failed, "
@@ -161,9 +167,13 @@ def _run_grid(args: argparse.Namespace, parser: argparse.ArgumentParser, preset:
         summaries = _work(args, preset, study, storage_url=args.storage)
     except BenchmarkError as error:
         parser.error(str(error))
-    except KeyboardInterrupt:
-        print(f"interrupted: the run in progress is re-queued; rerun to rejoin {study_name!r}")
-        return 130
+    except KeyboardInterrupt as interrupt:
+        signum = getattr(interrupt, "signum", signal.SIGINT)
+        print(
+            f"interrupted ({signal.Signals(signum).name}): the runs in progress are re-queued; "
+            f"rerun to rejoin {study_name!r}"
+        )
+        return 128 + signum
     _print_table(args.out)
     failed = {name: message for summary in summaries for name, message in summary.failed.items()}
     retried = sorted(number for summary in summaries for number in summary.retried)
@@ -202,13 +212,25 @@ def _work(args: argparse.Namespace, preset: Any, study: Any, storage_url: str) -
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
+    from sb3_uav.benchmark.workers import (
+        init_worker,
+        run_in_worker,
+        workers_stop_with_this_process,
+    )
+
     heartbeat = heartbeat_from_args(args)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
+    with (
+        ProcessPoolExecutor(args.jobs, mp_context=context, initializer=init_worker) as pool,
+        workers_stop_with_this_process(pool),
+    ):
         futures = [
-            pool.submit(grid_worker, storage_url, heartbeat, study.study_name, preset, **common)
+            pool.submit(
+                run_in_worker, grid_worker, storage_url, heartbeat, study.study_name, preset,
+                **common,
+            )
             for _ in range(args.jobs)
-        ]
+        ]  # fmt: skip
         summaries = [future.result() for future in futures]
     write_grid_outputs(grid_records(study, preset), preset, args.out)
     return summaries

@@ -27,6 +27,7 @@ import yaml
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.benchmark.trained import unfinished
+from sb3_uav.benchmark.workers import init_worker, run_in_worker, workers_stop_with_this_process
 from sb3_uav.cli_args import DEFAULT_TORCH_THREADS, VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
@@ -266,6 +267,9 @@ def _read_curve(curve_file: Path) -> list[dict[str, Any]]:
 def _init_worker(torch_threads: int = DEFAULT_TORCH_THREADS) -> None:
     from sb3_uav.cli_args import set_torch_threads
 
+    # SIGTERM passed on by the parent stops this worker (a learner checkpoints first).
+    init_worker()
+
     # K workers on K cores: one thread each (the default) avoids oversubscription.
     set_torch_threads(torch_threads)
 
@@ -347,23 +351,23 @@ def run_benchmark(
                 torch.set_num_threads(threads)
         else:
             context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(
-                jobs, mp_context=context, initializer=_init_worker, initargs=(torch_threads,)
-            ) as pool:
+            with (
+                ProcessPoolExecutor(
+                    jobs, mp_context=context, initializer=_init_worker, initargs=(torch_threads,)
+                ) as pool,
+                workers_stop_with_this_process(pool),
+            ):
                 futures: dict[Future, Job] = {
-                    pool.submit(run_job, preset, job, out, device): job for job in pending
+                    pool.submit(run_in_worker, run_job, preset, job, out, device): job
+                    for job in pending
                 }
-                try:
-                    for future in as_completed(futures):
-                        job = futures[future]
-                        exception = future.exception()
-                        if exception is not None:
-                            failed[job.name] = f"{type(exception).__name__}: {exception}"
-                        bar.set_postfix_str(job.name)
-                        bar.update(1)
-                except KeyboardInterrupt:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+                for future in as_completed(futures):
+                    job = futures[future]
+                    exception = future.exception()
+                    if exception is not None:
+                        failed[job.name] = f"{type(exception).__name__}: {exception}"
+                    bar.set_postfix_str(job.name)
+                    bar.update(1)
     finally:
         bar.close()
     summary = BenchmarkSummary(

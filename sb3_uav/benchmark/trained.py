@@ -10,6 +10,7 @@ the methods the benchmark runs itself, evaluated on the same held-out layouts.
 from __future__ import annotations
 
 import hashlib
+import string
 from pathlib import Path
 from typing import Any
 
@@ -46,13 +47,36 @@ def check_models(where: str, models: Any, taken: set[str]) -> None:
                 f"{where}: models.{name} must be the path of a .zip model file (with "
                 f"{{aoi_weight}} and {{seed}} where they change), got {template!r}"
             )
-        try:
-            model_file(template, 0.5, 0)
-        except (KeyError, IndexError, ValueError) as error:
+        why = _template_problem(template)
+        if why is not None:
             raise ValueError(
                 f"{where}: models.{name}: {template!r} may use only the placeholders "
-                f"{{aoi_weight}} and {{seed}} ({type(error).__name__}: {error})"
-            ) from None
+                f"{{aoi_weight}} and {{seed}} ({why})"
+            )
+
+
+def _template_problem(template: str) -> str | None:
+    """Why ``template`` is no path template of :data:`TEMPLATE_FIELDS`, or None. Each field is
+    one of those names, with a format spec at most: no attribute or index
+    (``{aoi_weight.__class__}`` formats into a path too), no conversion, no nested field."""
+    try:
+        fields = [
+            (field, spec, conversion)
+            for _, field, spec, conversion in string.Formatter().parse(template)
+            if field is not None
+        ]
+    except ValueError as error:
+        return f"ValueError: {error}"
+    for field, spec, conversion in fields:
+        if field not in TEMPLATE_FIELDS:
+            return f"{{{field}}} is none of them"
+        if conversion is not None or "{" in (spec or ""):
+            return f"{{{field}}} has a conversion or a nested field"
+    try:
+        model_file(template, 0.5, 0)
+    except (KeyError, IndexError, ValueError, TypeError) as error:
+        return f"{type(error).__name__}: {error}"
+    return None
 
 
 def file_digest(path: Path) -> str | None:
