@@ -23,6 +23,7 @@ from sb3_uav.cadtc import FEATURES_EXTRACTORS, SetFeaturesExtractor
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
+from sb3_uav.fast_updates import fast_algorithm
 from sb3_uav.hyperparam_checks import ACTIVATIONS, validate_hyperparams
 from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.registry import (
@@ -202,7 +203,9 @@ def make_model(
         # PPO's batch: the rollout (n_steps per slot, every slot) split into minibatches.
         rollout = int(kwargs.get("n_steps", 2048)) * env.num_envs
         kwargs["batch_size"] = max(2, rollout // int(resolved["minibatches"]))
-    model = learner.algorithm(learner.policy, env, seed=seed, **kwargs)
+    # SB3's DDPG and TD3 with a leaner train(): the same run in fewer CPU-seconds.
+    algorithm = fast_algorithm(learner.algorithm)
+    model = algorithm(learner.policy, env, seed=seed, **kwargs)
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import (
             ImitationSpec,

@@ -7,6 +7,8 @@ ordinary SB3 ``ActionNoise``: pass it as ``action_noise=`` to TD3/DDPG/MADDPG. I
 loaded with the model (SB3 pickles ``action_noise``), so a resumed run continues the schedule
 where it stopped. :class:`ActionNoiseSpec` is the typed form of the hyperparameters'
 ``action_noise`` section, parsed once, that builds the noise for a learner's action shape.
+:class:`BatchedActionNoise` draws SB3's per-slot copies of a Gaussian noise in one call, with
+the same numbers (``sb3_uav.fast_updates`` uses it in collection).
 """
 
 from __future__ import annotations
@@ -21,11 +23,12 @@ from stable_baselines3.common.noise import (
     ActionNoise,
     NormalActionNoise,
     OrnsteinUhlenbeckActionNoise,
+    VectorizedActionNoise,
 )
 
 from sb3_uav.envs.validation import check_positive_int
 
-__all__ = ["NOISES", "NOISE_KEYS", "ActionNoiseSpec", "ScheduledActionNoise"]
+__all__ = ["NOISES", "NOISE_KEYS", "ActionNoiseSpec", "BatchedActionNoise", "ScheduledActionNoise"]
 
 NOISES = {"normal": NormalActionNoise, "ornstein_uhlenbeck": OrnsteinUhlenbeckActionNoise}
 """The ``action_noise.type`` values and the SB3 noise each names."""
@@ -182,3 +185,53 @@ class ScheduledActionNoise(ActionNoise):
             f"ScheduledActionNoise({self.base_noise!r}, decay_steps={self.decay_steps}, "
             f"initial_scale={self.initial_scale}, final_scale={self.final_scale})"
         )
+
+
+class BatchedActionNoise(VectorizedActionNoise):
+    """SB3's ``VectorizedActionNoise`` (one noise per VecEnv slot, each its own copy) whose
+    call draws the slots' Gaussian noise in one ``np.random.normal`` call.
+
+    When every slot's noise is a ``NormalActionNoise`` or a :class:`ScheduledActionNoise` of
+    one, a call returns what SB3's per-slot loop returns, bit for bit: NumPy's legacy
+    generator draws the same normals in the same order whether it is asked for them slot by
+    slot or all at once, each slot's ``mean + sigma * z`` is cast to its dtype and scaled in
+    that dtype, as each noise does, and each schedule advances by one call. Any other noise
+    (an Ornstein-Uhlenbeck process) is drawn slot by slot, as SB3 does.
+    """
+
+    @classmethod
+    def from_vectorized(cls, noise: VectorizedActionNoise) -> BatchedActionNoise:
+        """The same slots' noises (their state and schedules, not copies) drawn in batch."""
+        batched = cls.__new__(cls)
+        batched.n_envs = noise.n_envs
+        batched.base_noise = noise.base_noise
+        # Not through the setter, which would reset them: they go on as they are.
+        batched._noises = list(noise.noises)
+        return batched
+
+    def __call__(self) -> np.ndarray:
+        noises = self.noises
+        normals: list[NormalActionNoise] = []
+        scheduled: list[ScheduledActionNoise] = []
+        for noise in noises:
+            if type(noise) is ScheduledActionNoise:
+                scheduled.append(noise)
+                noise = noise.base_noise
+            if type(noise) is not NormalActionNoise:
+                return super().__call__()
+            normals.append(noise)
+        dtype = normals[0]._dtype
+        if any(noise._dtype != dtype for noise in normals) or 0 < len(scheduled) < len(noises):
+            return super().__call__()
+        means = np.stack([noise._mu for noise in normals])
+        sigmas = np.stack([noise._sigma for noise in normals])
+        # As each NormalActionNoise: np.random.normal(mu, sigma).astype(dtype), slot by slot.
+        draws = np.random.normal(means, sigmas).astype(dtype)  # noqa: NPY002 (SB3's stream)
+        if not scheduled:
+            return draws
+        scales = [noise.scale for noise in scheduled]
+        for noise in scheduled:
+            noise.num_calls += 1
+        # A Python float times an array of ``dtype`` is computed in ``dtype``, per slot.
+        factors = np.array(scales).astype(draws.dtype)
+        return draws * factors.reshape(-1, *([1] * (draws.ndim - 1)))

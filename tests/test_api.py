@@ -14,6 +14,7 @@ from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3 import PPO
 
 import sb3_uav
+from sb3_uav.fast_updates import fast_algorithm
 from sb3_uav.learners import make_model
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.registry import LEARNERS
@@ -78,7 +79,9 @@ OFF_POLICY = sorted(name for name in LEARNERS if name not in ON_POLICY)
 def test_make_model_builds_each_learner_with_the_project_defaults(name):
     learner = LEARNERS[name]
     model = make_model(name, config=SMALL, n_envs=3, seed=0, **TINY)
-    assert type(model) is learner.algorithm
+    # SB3's DDPG and TD3 with the leaner train() of sb3_uav.fast_updates: the same run.
+    assert type(model) is fast_algorithm(learner.algorithm)
+    assert isinstance(model, learner.algorithm)
     policy_class = (
         learner.algorithm.policy_aliases[learner.policy]
         if isinstance(learner.policy, str)

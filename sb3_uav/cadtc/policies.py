@@ -37,6 +37,7 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 from sb3_uav.cadtc.set_encoder import ObservationSetEncoder
 from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES
@@ -73,6 +74,11 @@ class MaskedBiGRU(nn.Module):
     several times faster than ``nn.GRU`` on CPU. A step whose mask is 0 leaves the hidden state
     unchanged, so a missing neighbour cannot affect the result.
 
+    Its gradient is written out (:class:`_MaskedBiGRUSteps`): the same operations autograd runs
+    on :meth:`autograd_forward`, in the same order, so forward and backward give the same
+    numbers bit for bit, without autograd's per-step slices, chunks and stacks (each of which
+    back-propagates through a zero-filled copy) or its graph of some 60 nodes.
+
     :param input_size: message size.
     :param hidden_size: hidden units per direction.
     """
@@ -96,32 +102,25 @@ class MaskedBiGRU(nn.Module):
 
         :return: ``(batch, 2 * hidden_size)``: final forward state, then final backward state.
         """
-        gates = 3 * self.hidden_size
-        # Both directions' inputs and masks, step-major and in each direction's order, built
-        # once: per-step indexing of a batch-major tensor would back-propagate through a
-        # zero-filled copy of the whole tensor at every step.
-        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih).transpose(0, 1)
-        forward_in, backward_in = projected.split(gates, dim=-1)
-        step_inputs = th.stack((forward_in, backward_in.flip(0)), dim=1).unbind(0)
-        step_mask = mask.transpose(0, 1).unsqueeze(-1)
-        step_keeps = th.stack((step_mask, step_mask.flip(0)), dim=1).unbind(0)
-        two_gates = 2 * self.hidden_size
-        hidden: th.Tensor | None = None
-        for from_input, keep in zip(step_inputs, step_keeps, strict=True):
-            # The first step starts from h = 0: its recurrent product is the bias alone.
-            if hidden is None:
-                from_hidden: th.Tensor = self.bias_hh
-            else:
-                from_hidden = th.baddbmm(self.bias_hh, hidden, self.weight_hh)
-            # r and z in one sigmoid; h' = (1 - z) n + z h written as one lerp, also applying
-            # the mask (keep = 0 leaves h unchanged): fewer passes over memory per step.
-            reset, update = th.sigmoid(
-                from_input[..., :two_gates] + from_hidden[..., :two_gates]
-            ).chunk(2, dim=-1)
-            candidate = th.tanh(from_input[..., two_gates:] + reset * from_hidden[..., two_gates:])
-            weight = keep * (1.0 - update)
-            hidden = candidate * weight if hidden is None else th.lerp(hidden, candidate, weight)
-        assert hidden is not None  # the sequence has at least one step (the own message)
+        if th.is_grad_enabled() and mask.requires_grad:
+            return self.autograd_forward(inputs, mask)  # a gradient of the mask: autograd's
+        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih)
+        step_keeps = _step_keeps(mask)
+        if th.is_grad_enabled() and (
+            projected.requires_grad or self.weight_hh.requires_grad or self.bias_hh.requires_grad
+        ):
+            output = _MaskedBiGRUSteps.apply(projected, step_keeps, self.weight_hh, self.bias_hh)
+            assert isinstance(output, th.Tensor)
+            return output
+        hidden = _run_steps(_step_inputs(projected), step_keeps, self.weight_hh, self.bias_hh)
+        return th.cat((hidden[0], hidden[1]), dim=-1)
+
+    def autograd_forward(self, inputs: th.Tensor, mask: th.Tensor) -> th.Tensor:
+        """:meth:`forward` differentiated by autograd, op by op: the reference of its
+        written-out gradient (tests, ``perf/training_cpu.py``)."""
+        projected = nn.functional.linear(inputs, self.weight_ih, self.bias_ih)
+        step_inputs = _step_inputs(projected)
+        hidden = _run_steps(step_inputs, _step_keeps(mask), self.weight_hh, self.bias_hh)
         return th.cat((hidden[0], hidden[1]), dim=-1)
 
     def load_from_gru(self, gru: nn.GRU) -> None:
@@ -139,6 +138,145 @@ class MaskedBiGRU(nn.Module):
             forward_hh, backward_hh = both("weight_hh")
             self.weight_hh.copy_(th.stack((forward_hh.T, backward_hh.T)))
             self.bias_hh.copy_(th.stack(both("bias_hh")).unsqueeze(1))
+
+
+def _step_inputs(projected: th.Tensor) -> th.Tensor:
+    """``(T, 2, batch, 3H)``: step t's input projections of the forward direction (message t)
+    and of the backward one (message T - 1 - t), built once, step-major: per-step indexing of
+    a batch-major tensor would back-propagate through a zero-filled copy at every step."""
+    forward_in, backward_in = projected.transpose(0, 1).split(projected.shape[-1] // 2, dim=-1)
+    return th.stack((forward_in, backward_in.flip(0)), dim=1)
+
+
+def _step_keeps(mask: th.Tensor) -> th.Tensor:
+    """``(T, 2, batch, 1)``: the mask in each direction's step order."""
+    step_mask = mask.transpose(0, 1).unsqueeze(-1)
+    return th.stack((step_mask, step_mask.flip(0)), dim=1)
+
+
+def _gru_step(
+    step_input: th.Tensor,
+    keep: th.Tensor,
+    hidden: th.Tensor | None,
+    weight_hh: th.Tensor,
+    bias_hh: th.Tensor,
+) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+    """One step of both directions: ``(new hidden, recurrent part, r|z, candidate, weight)``.
+
+    The first step starts from h = 0: its recurrent product is the bias alone. r and z come
+    from one sigmoid; h' = (1 - z) n + z h is one lerp that also applies the mask (keep = 0
+    leaves h unchanged): fewer passes over memory per step.
+    """
+    two_gates = 2 * weight_hh.shape[1]
+    from_hidden = bias_hh if hidden is None else th.baddbmm(bias_hh, hidden, weight_hh)
+    reset_update = th.sigmoid(step_input[..., :two_gates] + from_hidden[..., :two_gates])
+    reset, update = reset_update.chunk(2, dim=-1)
+    candidate = th.tanh(step_input[..., two_gates:] + reset * from_hidden[..., two_gates:])
+    weight = keep * (1.0 - update)
+    new = candidate * weight if hidden is None else th.lerp(hidden, candidate, weight)
+    return new, from_hidden, reset_update, candidate, weight
+
+
+def _run_steps(
+    step_inputs: th.Tensor, step_keeps: th.Tensor, weight_hh: th.Tensor, bias_hh: th.Tensor
+) -> th.Tensor:
+    """The final hidden states ``(2, batch, H)`` of both directions."""
+    hidden: th.Tensor | None = None
+    for step_input, keep in zip(step_inputs.unbind(0), step_keeps.unbind(0), strict=True):
+        hidden = _gru_step(step_input, keep, hidden, weight_hh, bias_hh)[0]
+    assert hidden is not None  # the sequence has at least one step (the own message)
+    return hidden
+
+
+class _MaskedBiGRUSteps(th.autograd.Function):
+    """The recurrence of :class:`MaskedBiGRU` with its gradient written out.
+
+    Inputs: the input projections ``(batch, T, 6H)``, the step masks ``(T, 2, batch, 1)``,
+    ``weight_hh`` and ``bias_hh``; output: ``(batch, 2H)``. The backward runs, step by step in
+    reverse, the formulas of autograd's nodes for the forward's operations (lerp, mul, rsub,
+    tanh, sigmoid, baddbmm, with the broadcast bias summed over the batch) and sums the
+    gradients of a tensor used twice in the order autograd does, so it gives the same bits.
+    """
+
+    @staticmethod
+    def forward(
+        ctx: Any,
+        projected: th.Tensor,
+        step_keeps: th.Tensor,
+        weight_hh: th.Tensor,
+        bias_hh: th.Tensor,
+    ) -> th.Tensor:
+        saved: list[th.Tensor] = []
+        hidden: th.Tensor | None = None
+        for step_input, keep in zip(
+            _step_inputs(projected).unbind(0), step_keeps.unbind(0), strict=True
+        ):
+            new, from_hidden, reset_update, candidate, weight = _gru_step(
+                step_input, keep, hidden, weight_hh, bias_hh
+            )
+            # The first step's hidden state is zero: saved as an empty placeholder.
+            previous = hidden if hidden is not None else weight_hh.new_empty(0)
+            saved += [previous, from_hidden, reset_update, candidate, weight]
+            hidden = new
+        assert hidden is not None
+        ctx.save_for_backward(step_keeps, weight_hh, *saved)
+        ctx.projected_shape = projected.shape
+        return th.cat((hidden[0], hidden[1]), dim=-1)
+
+    @staticmethod
+    @once_differentiable
+    def backward(
+        ctx: Any, grad_output: th.Tensor
+    ) -> tuple[th.Tensor, None, th.Tensor | None, th.Tensor]:
+        step_keeps, weight_hh, *saved = ctx.saved_tensors
+        batch, steps, six_gates = ctx.projected_shape
+        hidden_size = weight_hh.shape[1]
+        two_gates = 2 * hidden_size
+        # The output's gradient, as the final hidden state (2, batch, H), contiguous as
+        # autograd's (a reduction over the batch adds in memory order).
+        grad_hidden = grad_output.view(batch, 2, hidden_size).transpose(0, 1).contiguous()
+        grad_steps = grad_output.new_empty(steps, 2, batch, six_gates // 2)
+        grad_weight: th.Tensor | None = None
+        grad_bias: th.Tensor | None = None
+        for step in reversed(range(steps)):
+            previous, from_hidden, reset_update, candidate, weight = saved[5 * step : 5 * step + 5]
+            reset = reset_update[..., :hidden_size]
+            first = step == 0
+            # h' = n * w (first step) or lerp(h, n, w).
+            grad_candidate = grad_hidden * weight
+            grad_weight_gate = grad_hidden * (candidate if first else candidate - previous)
+            # w = keep * (1 - z): the gradient of z.
+            grad_update = -(grad_weight_gate * step_keeps[step])
+            grad_pre_candidate = th.ops.aten.tanh_backward(grad_candidate, candidate)
+            grad_reset = grad_pre_candidate * from_hidden[..., two_gates:]
+            grad_from_hidden_n = grad_pre_candidate * reset
+            grad_pre_gates = th.ops.aten.sigmoid_backward(
+                th.cat((grad_reset, grad_update), dim=-1), reset_update
+            )
+            grad_steps[step, ..., :two_gates] = grad_pre_gates
+            grad_steps[step, ..., two_gates:] = grad_pre_candidate
+            if first:
+                # from_hidden is the bias, broadcast over the batch by the two sums.
+                step_bias = th.cat(
+                    (grad_pre_gates.sum(1, keepdim=True), grad_from_hidden_n.sum(1, keepdim=True)),
+                    dim=-1,
+                )
+            else:
+                grad_from_hidden = th.cat((grad_pre_gates, grad_from_hidden_n), dim=-1)
+                step_bias = grad_from_hidden.sum(1, keepdim=True)
+                step_weight = previous.transpose(1, 2).bmm(grad_from_hidden)
+                grad_weight = step_weight if grad_weight is None else grad_weight + step_weight
+                grad_hidden = grad_hidden * (1 - weight) + grad_from_hidden.bmm(
+                    weight_hh.transpose(1, 2)
+                )
+            grad_bias = step_bias if grad_bias is None else grad_bias + step_bias
+        assert grad_bias is not None
+        # Back to the projections' layout (batch, T, 6H): the backward direction's step t is
+        # message T - 1 - t.
+        grad_projected = grad_output.new_empty(batch, steps, 2, six_gates // 2)
+        grad_projected[:, :, 0] = grad_steps[:, 0].transpose(0, 1)
+        grad_projected[:, :, 1] = grad_steps[:, 1].flip(0).transpose(0, 1)
+        return grad_projected.view(batch, steps, six_gates), None, grad_weight, grad_bias
 
 
 class CADTCExtractor(BaseFeaturesExtractor):
