@@ -49,9 +49,9 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # trained <- preset <- report <- runner <- grid <- command <- __init__: no cycle, nothing
-    # private shared.
-    layers = ["trained", "preset", "report", "runner", "grid", "command"]
+    # workers <- trained <- preset <- report <- runner <- grid <- command <- __init__: no
+    # cycle, nothing private shared.
+    layers = ["workers", "trained", "preset", "report", "runner", "grid", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))
