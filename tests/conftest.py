@@ -46,6 +46,20 @@ TINY_PRESET = {
 (``from conftest import TINY_PRESET``)."""
 
 
+def usage_error(capsys, argv: list[str]) -> str:
+    """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
+    return that line (the tests of one-line errors share it)."""
+    from sb3_uav import cli
+
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(argv)
+    assert exit_info.value.code == 2
+    error = capsys.readouterr().err
+    assert "Traceback" not in error
+    (line,) = [line for line in error.splitlines() if "error:" in line]
+    return line
+
+
 def _scalar_tags(log_dir: Path) -> set[str]:
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

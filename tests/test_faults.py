@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from conftest import usage_error
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -603,20 +604,6 @@ def test_a_bad_recorded_message_channel_is_one_usage_line(tmp_path, capsys, reco
 
 SHIPPED_BENCHMARK = Path(__file__).resolve().parents[1] / "docs/benchmark-data"
 TABLES = ("results.csv", "episodes.csv", "curves.csv")
-
-
-def usage_error(capsys, argv: list[str]) -> str:
-    """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
-    return that line."""
-    from sb3_uav import cli
-
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(argv)
-    assert exit_info.value.code == 2
-    error = capsys.readouterr().err
-    assert "Traceback" not in error
-    (line,) = [line for line in error.splitlines() if "error:" in line]
-    return line
 
 
 @pytest.mark.parametrize(

@@ -5,21 +5,9 @@ tests/test_faults.py."""
 from __future__ import annotations
 
 import pytest
+from conftest import usage_error
 
 from sb3_uav import cli
-
-
-def usage_error(capsys, argv: list[str]) -> str:
-    """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
-    return that line."""
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(argv)
-    assert exit_info.value.code == 2
-    error = capsys.readouterr().err
-    assert "Traceback" not in error
-    (line,) = [line for line in error.splitlines() if "error:" in line]
-    return line
-
 
 # 9. The CLI names the real mistake ------------------------------------------------------------
 

@@ -12,24 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import usage_error
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav import cli
 from sb3_uav.run import RunSetupError, TrainingRun
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
-
-
-def usage_error(capsys, argv: list[str]) -> str:
-    """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
-    return that line."""
-    with pytest.raises(SystemExit) as exit_info:
-        cli.main(argv)
-    assert exit_info.value.code == 2
-    error = capsys.readouterr().err
-    assert "Traceback" not in error
-    (line,) = [line for line in error.splitlines() if "error:" in line]
-    return line
 
 
 # A resume whose record gains or loses a key ---------------------------------------------------
