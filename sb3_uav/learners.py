@@ -90,22 +90,10 @@ def sb3_kwargs(
         kwargs["train_freq"] = (int(episode_length), "step")
         kwargs["gradient_steps"] = max(1, round(float(updates) * env_copies))
     policy_kwargs = kwargs.get("policy_kwargs") or {}
-    activation = policy_kwargs.get("activation_fn")
-    if isinstance(activation, str):
-        if activation not in ACTIVATIONS:
-            raise ValueError(
-                f"policy_kwargs.activation_fn must be one of {sorted(ACTIVATIONS)}, "
-                f"got {activation!r}"
-            )
-        policy_kwargs["activation_fn"] = ACTIVATIONS[activation]
-    extractor = policy_kwargs.get("features_extractor_class")
-    if isinstance(extractor, str):
-        if extractor not in FEATURES_EXTRACTORS:
-            raise ValueError(
-                f"policy_kwargs.features_extractor_class must be a class or one of "
-                f"{sorted(FEATURES_EXTRACTORS)}, got {extractor!r}"
-            )
-        policy_kwargs["features_extractor_class"] = FEATURES_EXTRACTORS[extractor]
+    _resolve_name(policy_kwargs, "activation_fn", ACTIVATIONS, "one of")
+    _resolve_name(
+        policy_kwargs, "features_extractor_class", FEATURES_EXTRACTORS, "a class or one of"
+    )
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
     return kwargs
@@ -231,6 +219,29 @@ def make_model(
     return model
 
 
+def _resolve_name(
+    policy_kwargs: dict[str, Any], key: str, classes: dict[str, type], what: str
+) -> None:
+    """Replace a YAML name under ``policy_kwargs[key]`` by its class in ``classes``."""
+    name = policy_kwargs.get(key)
+    if isinstance(name, str):
+        if name not in classes:
+            raise ValueError(f"policy_kwargs.{key} must be {what} {sorted(classes)}, got {name!r}")
+        policy_kwargs[key] = classes[name]
+
+
+def _follow_scenario(policy_kwargs: dict[str, Any], key: str, value: int, what: str) -> None:
+    """Set ``features_extractor_kwargs[key]`` to the scenario's ``value``; ValueError when it
+    is given and differs (``what`` names the scenario's count)."""
+    extractor = policy_kwargs.setdefault("features_extractor_kwargs", {})
+    given = extractor.setdefault(key, value)
+    if given != value:
+        raise ValueError(
+            f"policy_kwargs.features_extractor_kwargs.{key} = {given!r} but the scenario "
+            f"observes {value} {what}: leave it out, it follows the scenario"
+        )
+
+
 def scenario_policy_kwargs(
     learner: Learner, policy_kwargs: dict[str, Any] | None, config: UAVAoIConfig
 ) -> dict[str, Any]:
@@ -252,14 +263,7 @@ def scenario_policy_kwargs(
         learner.view is JointView and extractor_kwargs.get("observation_encoder") == "sets"
     ):
         # The Deep Sets encoder splits each observation into its SN and UAV blocks by it.
-        extractor_kwargs = resolved.setdefault("features_extractor_kwargs", {})
-        given = extractor_kwargs.setdefault("observed_sensors", config.observed_sensors)
-        if given != config.observed_sensors:
-            raise ValueError(
-                f"policy_kwargs.features_extractor_kwargs.observed_sensors = {given!r} but the "
-                f"scenario observes {config.observed_sensors} SNs: leave it out, it follows "
-                "the scenario"
-            )
+        _follow_scenario(resolved, "observed_sensors", config.observed_sensors, "SNs")
     if reads_state({"policy_kwargs": resolved}):
         resolved["state_size"] = global_state_size(config)
     return resolved
@@ -286,12 +290,5 @@ def joint_policy_kwargs(
         scenario's ``observed_uavs``.
     """
     resolved = copy.deepcopy(policy_kwargs) if policy_kwargs else {}
-    extractor = resolved.setdefault("features_extractor_kwargs", {})
-    given = extractor.setdefault("num_neighbours", config.observed_uavs)
-    if given != config.observed_uavs:
-        raise ValueError(
-            f"policy_kwargs.features_extractor_kwargs.num_neighbours = {given!r} but the "
-            f"scenario observes {config.observed_uavs} neighbours (observed_uavs): leave it out, "
-            "it follows the scenario"
-        )
+    _follow_scenario(resolved, "num_neighbours", config.observed_uavs, "neighbours (observed_uavs)")
     return resolved
