@@ -21,7 +21,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_uav import evaluate_on_heldout, load_model, plot_data, plots
+from sb3_uav import evaluate_on_heldout, load_model
+from sb3_uav.analysis import plot_data, plots
 from sb3_uav.benchmark import EPISODE_COLUMNS, load_results, read_csv
 from sb3_uav.evaluation import METRICS
 from sb3_uav.files import write_csv, write_text_atomic, write_with

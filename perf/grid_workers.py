@@ -24,7 +24,7 @@ import uuid
 from collections import Counter
 from pathlib import Path
 
-WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+WORKER = "import sys; from sb3_uav.cli.commands import main; sys.exit(main(sys.argv[1:]))"
 
 
 def main() -> int:

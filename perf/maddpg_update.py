@@ -34,8 +34,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import configure
 from update_timing import BATCH_SIZE, count_update_macs, time_steps
 
-from sb3_uav.learners import sb3_kwargs
-from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
+from sb3_uav.learners.factory import sb3_kwargs
+from sb3_uav.learners.registry import (
+    default_hyperparams,
+    get_learner,
+    merge_hyperparams,
+    slots_per_env,
+)
 from sb3_uav.vec_env import make_vec_env
 
 NAMES = ("td3", "ddpg", "maddpg", "matd3")

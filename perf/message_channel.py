@@ -30,6 +30,7 @@ from typing import Any
 
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
+from sb3_uav.baselines.heuristics import make_heuristic
 from sb3_uav.cli_args import add_trust_model_argument
 from sb3_uav.evaluation import (
     EvaluationResult,
@@ -37,8 +38,7 @@ from sb3_uav.evaluation import (
     confidence_half_width,
     evaluate_on_heldout,
 )
-from sb3_uav.heuristics import make_heuristic
-from sb3_uav.model_files import load_model
+from sb3_uav.learners.model_files import load_model
 
 MODELS = Path("docs/benchmark-data/models")
 NOSC_MODELS = Path("nosc/runs/models")  # not tracked: retrained by the nosc preset (above)

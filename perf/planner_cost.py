@@ -9,7 +9,7 @@ Each planner point evaluates ``--episodes`` held-out episodes in one batch
   the exponents; at these sizes NumPy's per-call overhead dominates, so it does not
   extrapolate to large K;
 - the cost model that ``sb3-uav evaluate --policy planner`` uses for its estimate
-  (``sb3_uav.planner.PLANNER_COST``): a batch of B episodes costs
+  (``sb3_uav.baselines.planner.PLANNER_COST``): a batch of B episodes costs
   ``T^2 N (p + q m) + B T^2 N^2 K (K + 1) (r + s m)`` seconds with ``m = min(N, K)``, the
   rounds of the rollouts' auction: NumPy's per-call overhead (shared by the batch) plus the
   arithmetic over the K + 1 candidates of every rollout (non-negative least squares on the
@@ -35,8 +35,8 @@ import time
 import numpy as np
 from sb3_uav.envs.config import UAVAoIConfig
 
+from sb3_uav.baselines.planner import PlannerPolicy, aoi_lower_bound
 from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.planner import PlannerPolicy, aoi_lower_bound
 
 POINTS = (
     *itertools.product((25,), (3, 5), (10, 20)),

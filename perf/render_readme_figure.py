@@ -13,7 +13,7 @@ import sys
 import imageio.v3 as iio
 from sb3_uav.envs import uav_aoi_v0
 
-from sb3_uav.heuristics import AuctionPolicy
+from sb3_uav.baselines.heuristics import AuctionPolicy
 
 
 def main(path: str) -> None:

@@ -1,6 +1,6 @@
 """CPU-seconds of a short tuned CADTC and DDPG training, baseline commit against this tree.
 
-Each learner trains with ``sb3_uav.training.train`` as ``sb3-uav train`` does: its tuned
+Each learner trains with ``sb3_uav.training.trainer.train`` as ``sb3-uav train`` does: its tuned
 hyperparameters (``--hyperparams tuned``), 32 env copies, difference rewards, seed 0, from
 scratch for ``--episodes`` episodes (whole rollouts of 32 episodes), with one held-out
 evaluation of 50 validation layouts at the end and no checkpoints. Every run is a fresh
@@ -99,7 +99,7 @@ def import_tree(tree: Path) -> Any:
     sb3_uav.__path__.append(str(tree))
     import sb3_uav.envs
 
-    import sb3_uav.learners
+    import sb3_uav.learners.factory
 
     check_tree(tree)
     return sb3_uav
@@ -206,7 +206,7 @@ class Parts:
 
         self.wrap(td3, "polyak_update", "target (Polyak) updates")
         with contextlib.suppress(ImportError):
-            import sb3_uav.fast_updates as fast
+            import sb3_uav.learners.fast_updates as fast
 
             self.wrap(fast, "sample_replay", "replay sampling")
             adam_step = fast.adam_step
@@ -251,10 +251,10 @@ def worker(tree: Path, algo: str, episodes: int, out: Path) -> None:
     import_tree(tree)
     from sb3_uav.envs import UAVAoIConfig
 
-    import sb3_uav.callbacks as callbacks
-    import sb3_uav.training as training
-    from sb3_uav.registry import load_hyperparams
-    from sb3_uav.run import TrainingRun
+    import sb3_uav.training.callbacks as callbacks
+    import sb3_uav.training.trainer as training
+    from sb3_uav.learners.registry import load_hyperparams
+    from sb3_uav.training.run import TrainingRun
 
     # torch imports torch._dynamo at the first optimizer, once per process: not timed.
     th.optim.Adam([th.zeros(1, requires_grad=True)])

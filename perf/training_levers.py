@@ -1,4 +1,5 @@
-"""Each lever of sb3_uav.fast_updates on the tuned CADTC and DDPG, and the matrix-product floor.
+"""Each lever of sb3_uav.learners.fast_updates on the tuned CADTC and DDPG, and the matrix-product
+floor.
 
 One model per learner (its tuned hyperparameters, 32 env copies, difference rewards, seed 0)
 is trained one joint episode, then train calls of ``--steps`` gradient steps alternate, in a
@@ -40,10 +41,10 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import VectorizedActionNoise
 
-import sb3_uav.fast_updates as fast
+import sb3_uav.learners.fast_updates as fast
 from sb3_uav.cadtc.policies import MaskedBiGRU
-from sb3_uav.learners import make_model
-from sb3_uav.registry import load_hyperparams
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.registry import load_hyperparams
 
 COPIES = 32
 REFERENCE = "SB3 TD3.train, autograd GRU"

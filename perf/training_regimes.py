@@ -27,9 +27,9 @@ import torch as th
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.registry import load_hyperparams
-from sb3_uav.run import TrainingRun
-from sb3_uav.training import train
+from sb3_uav.learners.registry import load_hyperparams
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import train
 
 PAPER_LITERAL = Path(__file__).parents[1] / "sb3_uav/hyperparams/regimes/paper-literal.yaml"
 NOISE = {"type": "normal", "sigma": 0.3, "final_scale": 0.0}

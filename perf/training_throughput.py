@@ -19,9 +19,9 @@ import time
 import torch as th
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.registry import LEARNERS, slots_per_env
-from sb3_uav.run import TrainingRun
-from sb3_uav.training import build_model
+from sb3_uav.learners.registry import LEARNERS, slots_per_env
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import build_model
 from sb3_uav.vec_env import make_vec_env
 
 

@@ -28,8 +28,8 @@ from typing import Any
 __version__ = "0.1.0"
 
 _EXPORTS: dict[str, str] = {
-    "make_model": "sb3_uav.learners",
-    "LEARNERS": "sb3_uav.registry",
+    "make_model": "sb3_uav.learners.factory",
+    "LEARNERS": "sb3_uav.learners.registry",
     "CADTCPolicy": "sb3_uav.cadtc",
     "CADTCnoSCPolicy": "sb3_uav.cadtc",
     "MADDPG": "sb3_uav.maddpg",
@@ -42,15 +42,15 @@ _EXPORTS: dict[str, str] = {
     "evaluate_on_heldout": "sb3_uav.evaluation",
     "EvaluationResult": "sb3_uav.evaluation",
     "check_model": "sb3_uav.evaluation",
-    "make_heuristic": "sb3_uav.heuristics",
-    "HEURISTICS": "sb3_uav.heuristics",
-    "RandomPolicy": "sb3_uav.heuristics",
-    "GreedyPolicy": "sb3_uav.heuristics",
-    "AuctionPolicy": "sb3_uav.heuristics",
-    "PlannerPolicy": "sb3_uav.planner",
-    "TrainingRun": "sb3_uav.run",
-    "train": "sb3_uav.training",
-    "load_model": "sb3_uav.model_files",
+    "make_heuristic": "sb3_uav.baselines.heuristics",
+    "HEURISTICS": "sb3_uav.baselines.heuristics",
+    "RandomPolicy": "sb3_uav.baselines.heuristics",
+    "GreedyPolicy": "sb3_uav.baselines.heuristics",
+    "AuctionPolicy": "sb3_uav.baselines.heuristics",
+    "PlannerPolicy": "sb3_uav.baselines.planner",
+    "TrainingRun": "sb3_uav.training.run",
+    "train": "sb3_uav.training.trainer",
+    "load_model": "sb3_uav.learners.model_files",
 }
 """Public name -> the module defining it, imported by ``__getattr__`` on first use."""
 

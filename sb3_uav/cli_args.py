@@ -1,9 +1,10 @@
 """Argument helpers shared by the ``sb3-uav`` subcommands, with no heavy imports.
 
-``sb3_uav.cli`` builds its parser from this module, ``sb3_uav.envs.config`` and ``argparse``
+``sb3_uav.cli.commands`` builds its parser from this module, ``sb3_uav.envs.config`` and
+``argparse``
 only, so ``sb3-uav --help`` and every ``sb3-uav COMMAND --help`` start without torch,
 Stable-Baselines3, matplotlib or Optuna; a subcommand imports those when it runs. The
-subcommand modules (``sb3_uav.cli``, ``sb3_uav.tuning.cli``, ``sb3_uav.benchmark``) import
+subcommand modules (``sb3_uav.cli.commands``, ``sb3_uav.tuning.cli``, ``sb3_uav.benchmark``) import
 from here and never from each other, so there is no import cycle between them.
 """
 
@@ -38,7 +39,7 @@ BUILTIN_LEARNERS = (
     "mappo-targets",
     "cadtc-ppo-targets",
 )
-"""The learners ``sb3_uav.registry`` registers (``LEARNERS``), named here without
+"""The learners ``sb3_uav.learners.registry`` registers (``LEARNERS``), named here without
 importing it (it imports torch); tests/test_packaging.py checks the two agree."""
 
 VALIDATION_EVAL_SEED = 1
@@ -125,11 +126,12 @@ def learner_name(text: str) -> str:
 
 
 def learner_names() -> list[str]:
-    """The ``--algo`` choices, sorted: the registered learners (``sb3_uav.registry.LEARNERS``)
+    """The ``--algo`` choices, sorted: the registered learners
+    (``sb3_uav.learners.registry.LEARNERS``)
     once that module is loaded, so learners added to ``LEARNERS`` are offered; before, the
     built-in ones (``BUILTIN_LEARNERS``), without importing torch.
     """
-    learners = getattr(sys.modules.get("sb3_uav.registry"), "LEARNERS", None)
+    learners = getattr(sys.modules.get("sb3_uav.learners.registry"), "LEARNERS", None)
     return sorted(BUILTIN_LEARNERS if learners is None else learners)
 
 
@@ -378,7 +380,7 @@ def set_torch_threads(threads: int) -> None:
 
 
 def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
-    """The learner's SB3 timesteps per env step (``sb3_uav.training.slots_per_env``, the one
+    """The learner's SB3 timesteps per env step (``sb3_uav.training.trainer.slots_per_env``, the one
     conversion of the console's env steps, the benchmark's too): every ``--env-steps``,
     ``--eval-freq``, ``--checkpoint-freq`` and ``--pruner-warmup-steps`` is multiplied by it.
     Imports the learners (torch): call it when running.
@@ -386,7 +388,7 @@ def timesteps_per_env_step(algo: str, config: UAVAoIConfig) -> int:
     :param algo: the learner's name.
     :param config: the scenario (its ``num_uavs``).
     """
-    from sb3_uav.registry import get_learner, slots_per_env
+    from sb3_uav.learners.registry import get_learner, slots_per_env
 
     return slots_per_env(get_learner(algo), config)
 

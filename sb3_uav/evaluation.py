@@ -3,12 +3,12 @@
 ``evaluate_on_heldout(model_or_policy, config, n_episodes, seed)`` steps all ``n_episodes``
 held-out layouts of the scenario ``config`` at once on the batched core
 (``sb3_uav.envs.UAVAoIBatch``), so evaluating 100 episodes costs about as much as a few dozen
-single-env episodes. Heuristics (``sb3_uav.heuristics``) and trained SB3 models go through
+single-env episodes. Heuristics (``sb3_uav.baselines.heuristics``) and trained SB3 models go through
 the same path. A trained model's input is read from its observation space (``check_model``):
 the local observation, the joint one (own and neighbours', CADTC) or the centralized
 ``(N, d)`` (MADDPG), so a CADTC model trained in plain Python evaluates as it is. An oracle
 that sees the whole state (``SeesState``, e.g. the full-information planner
-``sb3_uav.planner.PlannerPolicy``) is handed the core instead of the observations.
+``sb3_uav.baselines.planner.PlannerPolicy``) is handed the core instead of the observations.
 
 Held-out layouts: evaluation draws its layouts from the seed ``EVAL_SEED_OFFSET + seed``
 while every training seed must lie in ``[0, EVAL_SEED_OFFSET)`` (``check_training_seed``), so

@@ -2,7 +2,8 @@
 
 Trained from scratch in the authors' regime, CADTC and DDPG plateau about 10 return points
 below the auction heuristic (docs/results.md). A CADTC actor can represent the auction that
-each UAV runs on its own joint observation (:class:`sb3_uav.heuristics.JointAuctionPolicy`,
+each UAV runs on its own joint observation
+(:class:`sb3_uav.baselines.heuristics.JointAuctionPolicy`,
 ``"auction-joint"``), so cloning that rule gives a learner at the heuristic's level in a few
 CPU-minutes, from which reinforcement learning can go on.
 
@@ -51,6 +52,7 @@ from stable_baselines3 import TD3
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from tqdm.auto import tqdm
 
+from sb3_uav.baselines.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import (
@@ -59,7 +61,6 @@ from sb3_uav.envs.validation import (
     check_positive_int,
 )
 from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, sees_state
-from sb3_uav.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
 
 # Layouts stepped together while collecting.
 _COLLECT_BATCH = 64
@@ -72,7 +73,7 @@ BC_REFERENCES = ("teacher", "clone")
 class ImitationSpec:
     """How :func:`pretrain_actor` warm-starts an actor (the ``imitation`` hyperparameters).
 
-    :param teacher: a baseline of ``sb3_uav.heuristics.HEURISTICS`` (``"auction-joint"``:
+    :param teacher: a baseline of ``sb3_uav.baselines.heuristics.HEURISTICS`` (``"auction-joint"``:
         the decentralized auction on CADTC's input; ``"auction-local"``: the auction each UAV
         runs alone on DDPG's or TD3's input).
     :param episodes: teacher episodes recorded (>= 1), ``episodes * N`` UAV-episodes of
@@ -402,7 +403,7 @@ def keep_teacher_in_objective(
     Adam, starting from zero moments, then leaves the actor as it is). ``wanted`` is the
     teacher's action (``bc_reference: teacher``) or ``reference``'s (``bc_reference:
     clone``). The critic's own loss uses ``critic(obs, a)``, unchanged. Not saved with the
-    model: :func:`sb3_uav.training.train` applies it again to a resumed model from the run's
+    model: :func:`sb3_uav.training.trainer.train` applies it again to a resumed model from the run's
     hyperparameters (and its saved clone); a Python user who loads a model to train it
     further calls this again. :func:`bc_reference_of` returns the reference in use.
 

@@ -8,7 +8,7 @@ loaded with the model (SB3 pickles ``action_noise``), so a resumed run continues
 where it stopped. :class:`ActionNoiseSpec` is the typed form of the hyperparameters'
 ``action_noise`` section, parsed once, that builds the noise for a learner's action shape.
 :class:`BatchedActionNoise` draws SB3's per-slot copies of a Gaussian noise in one call, with
-the same numbers (``sb3_uav.fast_updates`` uses it in collection).
+the same numbers (``sb3_uav.learners.fast_updates`` uses it in collection).
 """
 
 from __future__ import annotations
@@ -137,7 +137,8 @@ class ScheduledActionNoise(ActionNoise):
 
     One call is one SB3 step of one env slot: with ``n_envs`` slots SB3 wraps the noise in a
     ``VectorizedActionNoise`` that deep-copies it per slot, so each copy counts the vector
-    steps. ``sb3_uav.learners.sb3_kwargs`` converts a decay given in episodes to these steps.
+    steps. ``sb3_uav.learners.factory.sb3_kwargs`` converts a decay given in episodes to these
+    steps.
 
     :param base_noise: the noise to scale (e.g. ``NormalActionNoise``).
     :param decay_steps: calls over which the scale moves (>= 1).

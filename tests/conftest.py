@@ -49,7 +49,7 @@ TINY_PRESET = {
 def usage_error(capsys, argv: list[str]) -> str:
     """Run ``sb3-uav argv``, expecting a usage error (exit 2) of one line and no traceback;
     return that line (the tests of one-line errors share it)."""
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     with pytest.raises(SystemExit) as exit_info:
         cli.main(argv)

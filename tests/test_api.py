@@ -14,12 +14,12 @@ from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3 import PPO
 
 import sb3_uav
-from sb3_uav.fast_updates import fast_algorithm
-from sb3_uav.learners import make_model
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.fast_updates import fast_algorithm
+from sb3_uav.learners.registry import LEARNERS
 from sb3_uav.noise import ScheduledActionNoise
-from sb3_uav.registry import LEARNERS
-from sb3_uav.run import TrainingRun
-from sb3_uav.training import build_model
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import build_model
 from sb3_uav.vec_env import TargetActions, make_cadtc_vec_env, make_uav_vec_env, make_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
@@ -79,7 +79,7 @@ OFF_POLICY = sorted(name for name in LEARNERS if name not in ON_POLICY)
 def test_make_model_builds_each_learner_with_the_project_defaults(name):
     learner = LEARNERS[name]
     model = make_model(name, config=SMALL, n_envs=3, seed=0, **TINY)
-    # SB3's DDPG and TD3 with the leaner train() of sb3_uav.fast_updates: the same run.
+    # SB3's DDPG and TD3 with the leaner train() of sb3_uav.learners.fast_updates: the same run.
     assert type(model) is fast_algorithm(learner.algorithm)
     assert isinstance(model, learner.algorithm)
     policy_class = (

@@ -17,7 +17,8 @@ import yaml
 from conftest import TINY_PRESET
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav import benchmark, cli, plot_data
+from sb3_uav import benchmark
+from sb3_uav.analysis import plot_data
 from sb3_uav.benchmark import (
     FIGURES,
     BenchmarkError,
@@ -27,7 +28,8 @@ from sb3_uav.benchmark import (
     override_preset,
     runner,
 )
-from sb3_uav.run import TrainingRun
+from sb3_uav.cli import commands as cli
+from sb3_uav.training.run import TrainingRun
 
 OUTPUTS = ("results.csv", "curves.csv", "episodes.csv", "table.md", "preset.yaml", *FIGURES)
 
@@ -584,8 +586,8 @@ def test_trained_models_are_evaluated_as_a_method_of_their_own(tmp_path, capsys)
     benchmark's layouts beside its heuristics (the same numbers as evaluating them directly),
     in its tables and figures; a missing file or one of another lambda is refused by name."""
     from sb3_uav.evaluation import evaluate_on_heldout
-    from sb3_uav.model_files import load_model
-    from sb3_uav.training import train
+    from sb3_uav.learners.model_files import load_model
+    from sb3_uav.training.trainer import train
 
     base = load_preset(write_preset(tmp_path, learners=[], heuristics=["greedy"]))
     for weight in base.aoi_weights:

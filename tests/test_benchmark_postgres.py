@@ -19,7 +19,7 @@ import pytest
 import yaml
 from conftest import TINY_PRESET
 
-WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+WORKER = "import sys; from sb3_uav.cli.commands import main; sys.exit(main(sys.argv[1:]))"
 
 # Two learners whose runs take a few seconds (long enough to be killed in one) and four
 # heuristic runs, in the tiny scenario of tests/test_benchmark.py.

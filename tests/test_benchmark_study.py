@@ -17,7 +17,6 @@ from conftest import TINY_PRESET
 from optuna.trial import TrialState
 from sb3_uav.tuning.storage import make_storage
 
-from sb3_uav import cli
 from sb3_uav.benchmark import BenchmarkError, load_preset, runner
 from sb3_uav.benchmark.grid import (
     RUN_PARAM,
@@ -26,6 +25,7 @@ from sb3_uav.benchmark.grid import (
     requeue_failed,
     work_on_grid,
 )
+from sb3_uav.cli import commands as cli
 
 # The tiny scenario of tests/test_benchmark.py, heuristics only (runs of well under a second).
 GRID = {**TINY_PRESET, "description": "tiny grid", "learners": [], "eval_episodes": 3}

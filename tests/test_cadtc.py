@@ -220,8 +220,8 @@ def learned_and_random_aoi(
     from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
     from stable_baselines3.common.noise import NormalActionNoise
 
+    from sb3_uav.baselines.heuristics import RandomPolicy
     from sb3_uav.evaluation import evaluate_on_heldout
-    from sb3_uav.heuristics import RandomPolicy
 
     config = UAVAoIConfig(num_uavs=2, num_sensors=3, area_size_m=100.0)
     learned = []
@@ -308,7 +308,7 @@ def test_load_in_a_fresh_process_without_custom_objects(tmp_path):
 def test_the_scenarios_counts_reach_the_features_extractor(
     tmp_path, algo, num_uavs, observed_uavs, observed_sensors
 ):
-    from sb3_uav.learners import make_model
+    from sb3_uav.learners.factory import make_model
 
     config = UAVAoIConfig(
         num_uavs=num_uavs,
@@ -331,7 +331,7 @@ def test_the_scenarios_counts_reach_the_features_extractor(
 
 
 def test_a_neighbour_count_other_than_the_scenarios_is_refused():
-    from sb3_uav.learners import make_model
+    from sb3_uav.learners.factory import make_model
 
     with pytest.raises(ValueError, match="observes 3 neighbours"):
         make_model(
@@ -342,7 +342,7 @@ def test_a_neighbour_count_other_than_the_scenarios_is_refused():
 
 
 def test_train_builds_cadtc_for_another_neighbour_count(tmp_path):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     argv = [
         "train", "--algo", "cadtc", "--set", "observed_uavs=3", "--set", "num_uavs=6",

@@ -19,7 +19,7 @@ def callback_on(num_slots: int, slots_per_env: int):
     receives every ``logger.dump``'s key-values, in order."""
     from stable_baselines3.common.logger import KVWriter, Logger
 
-    from sb3_uav.callbacks import UAVMetricsCallback
+    from sb3_uav.training.callbacks import UAVMetricsCallback
 
     dumps: list[dict[str, float]] = []
 
@@ -159,7 +159,7 @@ def test_centralized_infos_over_the_uavs_and_episodes_averaged_over_a_dump():
 
 
 def test_slot_counts_that_do_not_split_into_copies_are_refused():
-    from sb3_uav.callbacks import UAVMetricsCallback
+    from sb3_uav.training.callbacks import UAVMetricsCallback
 
     with pytest.raises(ValueError, match="slots_per_env must be >= 1"):
         UAVMetricsCallback(slots_per_env=0)

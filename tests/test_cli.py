@@ -11,7 +11,7 @@ import sys
 import pytest
 import yaml
 
-from sb3_uav import cli
+from sb3_uav.cli import commands as cli
 from sb3_uav.evaluation import METRICS
 
 QUICK = ["evaluate", "--policy", "greedy", "--episodes", "3", "--no-progress"]
@@ -208,7 +208,7 @@ def test_a_closed_pipe_ends_quietly():
     reader, writer = os.pipe()
     os.close(reader)
     argv = [*QUICK, "--json"]
-    script = f"import sys; from sb3_uav.cli import main; sys.exit(main({argv!r}))"
+    script = f"import sys; from sb3_uav.cli.commands import main; sys.exit(main({argv!r}))"
     try:
         done = subprocess.run(
             [sys.executable, "-c", script], stdout=writer, stderr=subprocess.PIPE, timeout=120

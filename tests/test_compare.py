@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_uav import cli
+from sb3_uav.cli import commands as cli
 
 TINY = ["--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5"]
 QUICK = ["compare", "--episodes", "3", *TINY]
@@ -54,8 +54,8 @@ def model(tmp_path_factory):
 
 
 def heldout(name: str, seed: int, config):
+    from sb3_uav.baselines.heuristics import make_heuristic
     from sb3_uav.evaluation import evaluate_on_heldout
-    from sb3_uav.heuristics import make_heuristic
 
     policy = make_heuristic(name, config, seed=seed)
     return evaluate_on_heldout(policy, config, n_episodes=3, seed=seed)
@@ -163,7 +163,7 @@ def test_csv_and_json_outputs(capsys, tmp_path):
 
 
 def test_bracketed_scenario_changes(capsys):
-    from sb3_uav.compare import parse_entry, parse_heuristic
+    from sb3_uav.analysis.compare import parse_entry, parse_heuristic
 
     assert parse_entry("x=planner-local[observed_sensors=3,observed_uavs=1],auction") == (
         "x", ["planner-local[observed_sensors=3,observed_uavs=1]", "auction"],
@@ -215,7 +215,7 @@ def test_a_model_in_its_own_scenario_against_a_heuristic(capsys, model):
     from sb3_uav.envs.config import UAVAoIConfig
 
     from sb3_uav.evaluation import evaluate_on_heldout
-    from sb3_uav.model_files import load_model
+    from sb3_uav.learners.model_files import load_model
 
     data = run_json(capsys, "--entry", f"m={model}", "--entry", "greedy", "--pair", "m:greedy")
     policy, _, config = load_model(model)

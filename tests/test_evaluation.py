@@ -12,7 +12,9 @@ import yaml
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
 
-from sb3_uav import cli
+from sb3_uav.baselines.heuristics import GreedyPolicy, RandomPolicy
+from sb3_uav.baselines.planner import PlannerPolicy
+from sb3_uav.cli import commands as cli
 from sb3_uav.evaluation import (
     EVAL_SEED_OFFSET,
     METRICS,
@@ -23,11 +25,9 @@ from sb3_uav.evaluation import (
     evaluate_on_heldout,
     evaluation_seed,
 )
-from sb3_uav.heuristics import GreedyPolicy, RandomPolicy
-from sb3_uav.learners import make_model
-from sb3_uav.model_files import load_model, zip_learner
-from sb3_uav.planner import PlannerPolicy
-from sb3_uav.run import TrainingRun
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.model_files import load_model, zip_learner
+from sb3_uav.training.run import TrainingRun
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 TINY = {"buffer_size": 500}

@@ -27,8 +27,8 @@ from hypothesis.extra.numpy import arrays
 from sb3_uav.envs import UAVAoIBatch, UAVAoICentralizedEnv, UAVAoIConfig, uav_aoi_v0
 from stable_baselines3 import PPO
 
-from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.registry import LEARNERS, default_hyperparams, merge_hyperparams
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
+from sb3_uav.learners.registry import LEARNERS, default_hyperparams, merge_hyperparams
 from sb3_uav.vec_env import make_cadtc_vec_env, make_centralized_vec_env, make_uav_vec_env
 
 CONFIG = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=3)
@@ -549,7 +549,7 @@ def test_the_shipped_hyperparameters_are_valid():
     ],
 )
 def test_silent_accepts_and_tracebacks_are_one_usage_line(capsys, argv, message):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     with pytest.raises(SystemExit) as exit_info:
         cli.main(argv)
@@ -560,7 +560,7 @@ def test_silent_accepts_and_tracebacks_are_one_usage_line(capsys, argv, message)
 
 @pytest.mark.parametrize("kind", ["zip-folder", "checkpoints-file", "transfer-out-file"])
 def test_outputs_of_the_wrong_kind_are_refused_before_anything_runs(tmp_path, capsys, kind):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     if kind == "zip-folder":
         (tmp_path / "run.zip").mkdir()
@@ -585,7 +585,7 @@ def test_outputs_of_the_wrong_kind_are_refused_before_anything_runs(tmp_path, ca
 def test_a_bad_recorded_message_channel_is_one_usage_line(tmp_path, capsys, recorded):
     import shutil
 
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     shipped = Path(__file__).resolve().parents[1] / "docs/benchmark-data/imitation/models"
     for suffix in (".zip", ".yaml"):
@@ -750,7 +750,7 @@ def test_an_imitation_batch_larger_than_the_demonstrations_is_refused(
         spec.check_batch(config)
     # The training command refuses it before building anything.
     with pytest.raises(ValueError, match=rf"at most {samples:,}, or record more episodes"):
-        from sb3_uav.run import TrainingRun
+        from sb3_uav.training.run import TrainingRun
 
         TrainingRun(
             algo="ddpg",
@@ -823,8 +823,8 @@ def test_a_model_that_is_a_folder_or_another_zip_is_one_usage_line(
     ],
 )
 def test_a_planner_run_estimated_over_10_minutes_is_refused(capsys, changes, episodes):
+    from sb3_uav.baselines.planner import LONG_PLANNER_SECONDS, planner_seconds
     from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
-    from sb3_uav.planner import LONG_PLANNER_SECONDS, planner_seconds
 
     sets = [arg for change in changes for arg in ("--set", change)]
     argv = ["evaluate", "--policy", "planner", "--episodes", str(episodes), *sets]
@@ -844,14 +844,14 @@ def test_a_planner_run_estimated_over_10_minutes_is_refused(capsys, changes, epi
      (25, 5, 40, 0.987)],
 )  # fmt: skip
 def test_the_planner_estimate_follows_the_measured_cost(length, team, sensors, measured):
-    from sb3_uav.planner import planner_seconds
+    from sb3_uav.baselines.planner import planner_seconds
 
     config = UAVAoIConfig(num_uavs=team, num_sensors=sensors, episode_length=length)
     assert planner_seconds(config, 2, max_batch=2) / 2 == pytest.approx(measured, rel=0.2)
 
 
 def test_the_planner_estimate_is_printed_before_a_short_run(capsys):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     small = ["--set", "num_uavs=2", "--set", "num_sensors=4", "--set", "episode_length=10"]
     argv = ["evaluate", "--policy", "planner", "--episodes", "1", "--no-progress", "--no-bound"]
@@ -1014,8 +1014,8 @@ def test_fuzzed_message_flags_give_a_channel_or_one_value_error(
 @pytest.fixture(scope="module")
 def recorded_model(tmp_path_factory) -> tuple[Path, dict[str, Any]]:
     """A small trained DDPG zip and its run record, as ``sb3-uav train`` writes them."""
-    from sb3_uav.run import TrainingRun
-    from sb3_uav.training import train
+    from sb3_uav.training.run import TrainingRun
+    from sb3_uav.training.trainer import train
 
     folder = tmp_path_factory.mktemp("recorded")
     run = TrainingRun(
@@ -1037,7 +1037,7 @@ def test_fuzzed_model_record_fields_load_or_raise_one_value_error(
 ):
     import shutil
 
-    from sb3_uav.model_files import load_model, trained_message_channel
+    from sb3_uav.learners.model_files import load_model, trained_message_channel
 
     model_path, record = recorded_model
     folder = tmp_path_factory.mktemp("fuzzed")

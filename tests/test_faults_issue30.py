@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from conftest import usage_error
 
-from sb3_uav import cli
+from sb3_uav.cli import commands as cli
 
 # 9. The CLI names the real mistake ------------------------------------------------------------
 
@@ -97,9 +97,9 @@ def test_a_budget_that_ends_before_the_first_update_is_said_at_the_start(tmp_pat
 def test_the_budget_plan_says_what_sb3_trains(algo, learning_starts, env_steps, n_envs):
     from sb3_uav.envs import UAVAoIConfig
 
-    from sb3_uav.budget import plan_budget
-    from sb3_uav.learners import make_model
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.learners.factory import make_model
+    from sb3_uav.training.budget import plan_budget
+    from sb3_uav.training.run import TrainingRun
     from sb3_uav.vec_env import make_vec_env
 
     config = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=10)

@@ -15,7 +15,7 @@ import yaml
 from conftest import usage_error
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav.run import RunSetupError, TrainingRun
+from sb3_uav.training.run import RunSetupError, TrainingRun
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 
@@ -60,7 +60,7 @@ def _without(values: dict, path: str) -> dict:
 def test_a_resume_whose_record_gains_or_loses_a_key_is_refused(tmp_path, change, line):
     """Only a key's value compared on the keys both sides have would let each through: the
     run resumes with settings its checkpoints were not trained with."""
-    from sb3_uav.checkpoints import check_resume_settings, resume_differences
+    from sb3_uav.training.checkpoints import check_resume_settings, resume_differences
 
     given = TrainingRun(
         algo="ddpg", config=SMALL, env_steps=100, hyperparams={"tau": 0.01}, out=tmp_path / "m"
@@ -84,11 +84,11 @@ def test_a_resume_whose_record_gains_or_loses_a_key_is_refused(tmp_path, change,
 
 def test_a_resume_whose_record_matches_is_not_refused(tmp_path, caplog):
     """The control of the test above: its run against its own record resumes in silence."""
-    from sb3_uav.checkpoints import check_resume_settings
+    from sb3_uav.training.checkpoints import check_resume_settings
 
     run = _recorded(tmp_path, {})
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
-    caplog.set_level(logging.INFO, logger="sb3_uav.checkpoints")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training.checkpoints")
     check_resume_settings(run)
     assert "changed settings" not in caplog.text
 
@@ -282,7 +282,7 @@ def test_sigterm_to_a_benchmark_with_two_jobs_stops_its_workers_checkpointed(tmp
     )
     out = tmp_path / "o"
     argv = ["benchmark", "--preset", str(preset), "--out", str(out), "--jobs", "2"]
-    worker = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+    worker = "import sys; from sb3_uav.cli.commands import main; sys.exit(main(sys.argv[1:]))"
     process = subprocess.Popen(
         [sys.executable, "-c", worker, *argv, "--no-progress"],
         cwd=tmp_path,
@@ -330,7 +330,7 @@ class _Pickled:
 @pytest.fixture(scope="module")
 def trained_zip(tmp_path_factory):
     """A tiny ddpg run's NAME.zip and NAME.yaml, and the weights of one with another net."""
-    from sb3_uav.training import train
+    from sb3_uav.training.trainer import train
 
     folder = tmp_path_factory.mktemp("tampered")
     paths = {}
@@ -414,7 +414,7 @@ def test_a_tampered_model_file_is_one_usage_line(tmp_path, capsys, trained_zip, 
 
 
 def test_an_untampered_copy_still_loads(tmp_path, trained_zip):
-    from sb3_uav.model_files import load_model
+    from sb3_uav.learners.model_files import load_model
 
     model, learner, _ = load_model(_tampered(tmp_path, trained_zip["m"]))
     assert learner.name == "ddpg" and model.n_envs >= 1

@@ -7,13 +7,13 @@ import pytest
 from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.observation import SENSOR_FEATURES, local_observations
 
-from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.heuristics import (
+from sb3_uav.baselines.heuristics import (
     AuctionPolicy,
     GreedyPolicy,
     RandomPolicy,
     make_heuristic,
 )
+from sb3_uav.evaluation import evaluate_on_heldout
 
 
 def observe(config: UAVAoIConfig, uavs_m, sensors_m, aoi) -> np.ndarray:

@@ -8,21 +8,21 @@ import torch as th
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.uav_aoi.joint_observation import joint_observations
 
-from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, evaluate_on_heldout
-from sb3_uav.heuristics import (
+from sb3_uav.baselines.heuristics import (
     AuctionPolicy,
     JointAuctionPolicy,
     LocalAuctionPolicy,
     make_heuristic,
 )
-from sb3_uav.hyperparam_checks import validate_hyperparams
+from sb3_uav.evaluation import EVAL_SEED_OFFSET, check_model, evaluate_on_heldout
 from sb3_uav.imitation import (
     ImitationSpec,
     bc_reference_of,
     collect_demonstrations,
     pretrain_actor,
 )
-from sb3_uav.learners import make_model
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
 
 SMALL = {"episodes": 4, "gradient_steps": 20, "batch_size": 64}
 

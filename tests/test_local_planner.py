@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, physics
 
-from sb3_uav import cli
+from sb3_uav.baselines.heuristics import make_heuristic
+from sb3_uav.baselines.local_planner import LOCAL_NOTE, UNKNOWN_SENSOR_M, LocalPlannerPolicy
+from sb3_uav.baselines.planner import PlannerPolicy
+from sb3_uav.cli import commands as cli
 from sb3_uav.evaluation import evaluate_on_heldout, sees_state
-from sb3_uav.heuristics import make_heuristic
-from sb3_uav.local_planner import LOCAL_NOTE, UNKNOWN_SENSOR_M, LocalPlannerPolicy
-from sb3_uav.planner import PlannerPolicy
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=6, area_size_m=120.0, episode_length=8)
 

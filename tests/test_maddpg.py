@@ -13,9 +13,10 @@ import yaml
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 from stable_baselines3.common.noise import NormalActionNoise
 
-from sb3_uav import cli
+from sb3_uav.cli import commands as cli
 from sb3_uav.evaluation import check_model, evaluate_on_heldout
-from sb3_uav.learners import sb3_kwargs
+from sb3_uav.learners.factory import sb3_kwargs
+from sb3_uav.learners.model_files import load_model
 from sb3_uav.maddpg import (
     MADDPG,
     MATD3,
@@ -23,9 +24,8 @@ from sb3_uav.maddpg import (
     MADDPGPolicy,
     make_centralized_vec_env,
 )
-from sb3_uav.model_files import load_model
-from sb3_uav.run import TrainingRun
-from sb3_uav.training import train
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import train
 from sb3_uav.vec_env import make_uav_vec_env
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)

@@ -15,9 +15,9 @@ from sb3_uav.envs.uav_aoi.joint_observation import (
 )
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 
-from sb3_uav import cli
+from sb3_uav.baselines.heuristics import make_heuristic
+from sb3_uav.cli import commands as cli
 from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.heuristics import make_heuristic
 from sb3_uav.vec_env import make_cadtc_vec_env
 
 CONFIG = UAVAoIConfig()
@@ -241,7 +241,7 @@ def test_cli_flag_ranges(capsys, flag, value, message):
 
 
 def test_training_run_records_the_channel_and_refuses_it_without_messages(tmp_path):
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.training.run import TrainingRun
 
     channel = MessageChannel(loss=0.3)
     run = TrainingRun("cadtc", out=tmp_path / "m", message_channel=channel)

@@ -4,8 +4,10 @@ the registry and the zip's JSON text, never unpickled, unless ``trust_model``.""
 from __future__ import annotations
 
 import base64
+import importlib
 import json
 import pickle
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -15,13 +17,13 @@ import pytest
 from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3 import DDPG
 
-from sb3_uav import cli
-from sb3_uav.checkpoints import list_checkpoints
-from sb3_uav.learners import make_model
-from sb3_uav.model_files import UntrustedModelError, load_model, zip_learner
-from sb3_uav.run import RunSetupError, TrainingRun
-from sb3_uav.training import train
-from sb3_uav.transfer import load_methods
+from sb3_uav.analysis.transfer import load_methods
+from sb3_uav.cli import commands as cli
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.model_files import UntrustedModelError, load_model, zip_learner
+from sb3_uav.training.checkpoints import list_checkpoints
+from sb3_uav.training.run import RunSetupError, TrainingRun
+from sb3_uav.training.trainer import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 10, "batch_size": 8, "buffer_size": 500}
@@ -225,10 +227,10 @@ def test_every_shipped_run_record_reads_back_as_a_run():
     they can be resumed or retrained as they are."""
     import yaml as yaml_module
 
-    from sb3_uav.registry import slots_per_env
+    from sb3_uav.learners.registry import slots_per_env
 
     root = Path(__file__).resolve().parents[1] / "docs" / "benchmark-data"
-    from sb3_uav.model_files import run_config_path
+    from sb3_uav.learners.model_files import run_config_path
 
     # A chosen model (NAME_best.zip) reads its run's NAME.yaml.
     records = [run_config_path(path) for path in sorted(root.rglob("*.zip"))]
@@ -267,7 +269,7 @@ def test_a_model_without_its_optimizer_moments_acts_the_same_and_trains_on(hones
 
     import torch as th
 
-    from sb3_uav.model_files import strip_optimizer_state
+    from sb3_uav.learners.model_files import strip_optimizer_state
 
     slim = strip_optimizer_state(honest, tmp_path / "slim.zip")
     shutil.copy(honest.with_suffix(".yaml"), tmp_path / "slim.yaml")
@@ -295,7 +297,7 @@ def test_a_model_without_its_optimizer_moments_acts_the_same_and_trains_on(hones
 
 
 def test_stripping_refuses_what_is_no_model_zip(tmp_path):
-    from sb3_uav.model_files import strip_optimizer_state
+    from sb3_uav.learners.model_files import strip_optimizer_state
 
     path = tmp_path / "notes.zip"
     with zipfile.ZipFile(path, "w") as archive:
@@ -316,3 +318,31 @@ def test_the_newer_learners_load_from_their_record_and_act_as_saved(tmp_path, al
     np.testing.assert_array_equal(
         loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
     )
+
+
+SHIPPED_ZIPS = sorted(
+    (Path(__file__).resolve().parents[1] / "docs" / "benchmark-data").rglob("*.zip")
+)
+
+
+def pickled_modules(path: Path) -> set[str]:
+    """The project modules a zip's pickled entries name (SB3's own ``load`` imports them)."""
+    data = json.loads(zipfile.ZipFile(path).read("data"))
+    named = set()
+    for value in data.values():
+        if isinstance(value, dict) and ":serialized:" in value:
+            payload = base64.b64decode(value[":serialized:"])
+            named.update(m.decode() for m in re.findall(rb"sb3_uav(?:\.[a-z_]+)+", payload))
+    return named
+
+
+@pytest.mark.parametrize("path", SHIPPED_ZIPS, ids=lambda p: p.name)
+def test_every_shipped_model_still_loads(path):
+    """The package layout may move modules, but a shipped zip loads through the project's
+    loader, and every module its pickled entries name (``sb3_uav.noise``,
+    ``sb3_uav.imitation``, ``sb3_uav.cadtc.policies``...) still imports, so SB3's own
+    ``Algorithm.load`` unpickles it too."""
+    model, learner, config = load_model(path)
+    assert model.policy is not None and learner.name and config.num_uavs > 0
+    for module in pickled_modules(path):
+        importlib.import_module(module)

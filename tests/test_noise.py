@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from stable_baselines3.common.noise import NormalActionNoise, VectorizedActionNoise
 
-from sb3_uav.learners import sb3_kwargs
+from sb3_uav.learners.factory import sb3_kwargs
+from sb3_uav.learners.registry import default_hyperparams, merge_hyperparams
 from sb3_uav.noise import NOISE_KEYS, ActionNoiseSpec, ScheduledActionNoise
-from sb3_uav.registry import default_hyperparams, merge_hyperparams
 
 
 class ConstantNoise(NormalActionNoise):

@@ -29,7 +29,7 @@ PACKAGES = ("sb3_uav",)
 """The top-level names the project installs (no ``envs``, no ``tuning``: the names collide)."""
 FOLDER_EXTRAS = {"envs": (), "sb3_uav": (), "tuning": ("tuning",)}
 """The extras whose requirements a source folder's modules may import besides the core ones."""
-CLI_MODULE = "sb3_uav.cli"
+CLI_MODULE = "sb3_uav.cli.commands"
 HEAVY = ("torch", "stable_baselines3", "matplotlib", "optuna")
 """Modules that ``sb3-uav --help`` and ``sb3-uav COMMAND --help`` must not import."""
 
@@ -148,7 +148,7 @@ def installed_requirements() -> tuple[list[str], list[str]]:
 
 
 def cli_import_closure(files: dict[str, Path]) -> set[str]:
-    """The project modules that ``import sb3_uav.cli`` loads: module-level imports only,
+    """The project modules that ``import sb3_uav.cli.commands`` loads: module-level imports only,
     parent packages included."""
     seen: set[str] = set()
     pending = [CLI_MODULE]
@@ -162,7 +162,7 @@ def cli_import_closure(files: dict[str, Path]) -> set[str]:
                 for found in imports_of(files[name]):
                     if not found.lazy and found.name in PACKAGES:
                         pending.append(found.dotted)
-                        # ``from sb3_uav import plots`` imports the module sb3_uav.plots.
+                        # ``from sb3_uav import plots`` imports the module sb3_uav.analysis.plots.
                         pending.extend(
                             f"{found.dotted}.{alias.name}"
                             for alias in _from_names(files[name], found.line)
@@ -185,8 +185,8 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
     envs/ and sb3_uav/ may import core requirements only, tuning/ also the ``tuning`` extra.
     Besides, a module of sb3_uav that documents an extra (``sb3-uav[EXTRA]`` in its
     docstring) may import that extra's requirements inside functions, or at module level
-    if ``import sb3_uav.cli`` does not load it, and the modules
-    ``import sb3_uav.cli`` loads may import nothing but core requirements at module level
+    if ``import sb3_uav.cli.commands`` does not load it, and the modules
+    ``import sb3_uav.cli.commands`` loads may import nothing but core requirements at module level
     (the CLI must start without any extra).
     """
     declared = requirements_by_extra(requirements, extras)
@@ -217,7 +217,11 @@ def undeclared_imports(requirements: list[str], extras: list[str]) -> list[str]:
                     f"{' or '.join(sorted(distributions))}), not a core requirement of "
                     f"{DISTRIBUTION}"
                     + "".join(f" nor one of its [{extra}] extra" for extra in extras_allowed)
-                    + (" (a module that sb3_uav.cli loads, at module level)" if core_only else "")
+                    + (
+                        " (a module that sb3_uav.cli.commands loads, at module level)"
+                        if core_only
+                        else ""
+                    )
                 )
     return problems
 
@@ -287,11 +291,16 @@ def test_envs_never_imports_torch_or_stable_baselines3():
 
 def test_the_cli_closure_is_followed():
     closure = cli_import_closure(project_files())
-    assert {"sb3_uav.cli", "sb3_uav.cli_args", "sb3_uav.envs", "sb3_uav.envs.config"} <= closure
+    assert {
+        "sb3_uav.cli.commands",
+        "sb3_uav.cli_args",
+        "sb3_uav.envs",
+        "sb3_uav.envs.config",
+    } <= closure
     # envs/ and tuning/ import their modules relatively.
     assert {"sb3_uav.envs.batch", "sb3_uav.envs.uav_aoi.uav_aoi", "sb3_uav.tuning.cli"} <= closure
     assert "sb3_uav.tuning" in closure  # tuning/cli.py: from . import SAMPLERS
-    assert "sb3_uav.tuning.study" not in closure and "sb3_uav.learners" not in closure
+    assert "sb3_uav.tuning.study" not in closure and "sb3_uav.learners.factory" not in closure
 
 
 def run_python(script: str, *argv: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -308,7 +317,7 @@ def test_help_imports_no_heavy_module():
     done = run_python(
         f"""
         import contextlib, io, json, sys
-        from sb3_uav.cli import SUBCOMMANDS, build_parser, main
+        from sb3_uav.cli.commands import SUBCOMMANDS, build_parser, main
 
         heavy = {HEAVY!r}
         build_parser()
@@ -338,7 +347,8 @@ def test_help_imports_no_heavy_module():
 
 def test_builtin_learner_names_are_the_learners():
     done = run_python(
-        "import json; from sb3_uav.registry import LEARNERS; print(json.dumps(sorted(LEARNERS)))"
+        "import json; from sb3_uav.learners.registry import LEARNERS; "
+        "print(json.dumps(sorted(LEARNERS)))"
     )
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout) == sorted(BUILTIN_LEARNERS)
@@ -372,7 +382,7 @@ def run_without_tuning(body: str, *argv: str, cwd: Path = ROOT) -> subprocess.Co
     return run_python(script, *argv, cwd=cwd)
 
 
-CLI = "from sb3_uav.cli import main\nsys.exit(main(sys.argv[1:]))"
+CLI = "from sb3_uav.cli.commands import main\nsys.exit(main(sys.argv[1:]))"
 
 
 TUNING_WITHOUT_OPTUNA = ("sb3_uav.tuning", "sb3_uav.tuning.cli", "sb3_uav.tuning.samplers")
@@ -462,7 +472,7 @@ USERS_PACKAGES = """
 import sys
 from sb3_uav.envs import UAVAoIConfig
 import sb3_uav.vec_env
-from sb3_uav.cli import SUBCOMMANDS
+from sb3_uav.cli.commands import SUBCOMMANDS
 from sb3_uav.tuning import SAMPLERS
 from sb3_uav.tuning.samplers import load_space
 import envs

@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, physics
 
-from sb3_uav import cli
-from sb3_uav.evaluation import evaluate_on_heldout, sees_state
-from sb3_uav.heuristics import AuctionPolicy, make_heuristic
-from sb3_uav.planner import (
+from sb3_uav.baselines.heuristics import AuctionPolicy, make_heuristic
+from sb3_uav.baselines.planner import (
     HOVER,
     ORACLE_NOTE,
     PlannerPolicy,
@@ -21,6 +19,8 @@ from sb3_uav.planner import (
     completion_capacity,
     max_uplink_rate_bps,
 )
+from sb3_uav.cli import commands as cli
+from sb3_uav.evaluation import evaluate_on_heldout, sees_state
 
 # A small scenario that plans in well under a second per episode.
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=4, area_size_m=120.0, episode_length=10)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.collections import PathCollection
 
-from sb3_uav import plot_data, plots
+from sb3_uav.analysis import plot_data, plots
 
 T_975_1 = 12.7062  # Student-t quantile 0.975 with 1 degree of freedom
 
@@ -201,9 +201,9 @@ def test_hypervolume_bars_and_labels():
 
 
 def test_every_method_has_a_colour_of_its_own():
-    from sb3_uav.heuristics import HEURISTICS
-    from sb3_uav.plots import METHOD_COLORS, method_color
-    from sb3_uav.registry import LEARNERS
+    from sb3_uav.analysis.plots import METHOD_COLORS, method_color
+    from sb3_uav.baselines.heuristics import HEURISTICS
+    from sb3_uav.learners.registry import LEARNERS
 
     methods = list(dict.fromkeys([*LEARNERS, *HEURISTICS, "planner", "a-method-of-a-user"]))
     colors = [method_color(method, index) for index, method in enumerate(methods)]
@@ -212,7 +212,7 @@ def test_every_method_has_a_colour_of_its_own():
 
 
 def test_a_variant_takes_its_learners_colour_unless_that_is_drawn():
-    from sb3_uav.plots import METHOD_COLORS, method_colors
+    from sb3_uav.analysis.plots import METHOD_COLORS, method_colors
 
     colors = method_colors(["ddpg-tuned", "cadtc-warm", "auction", "ddpg-pareto", "cadtc-nosc"])
     assert colors["ddpg-tuned"] == METHOD_COLORS["ddpg"]

@@ -43,7 +43,7 @@ def test_the_readme_python_blocks_run_as_written(tmp_path):
     # The CADTC block saves its model from plain Python; the CLI evaluates it as it is.
     assert (tmp_path / "cadtc.zip").exists()
     done = run(
-        [sys.executable, "-m", "sb3_uav.cli", "evaluate", "--model", "cadtc.zip",
+        [sys.executable, "-m", "sb3_uav.cli.commands", "evaluate", "--model", "cadtc.zip",
          "--episodes", "3", "--no-progress"],
         cwd=tmp_path,
     )  # fmt: skip

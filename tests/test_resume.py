@@ -18,10 +18,10 @@ import yaml
 from sb3_uav.envs import UAVAoIConfig
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_uav import cli
-from sb3_uav.checkpoints import checkpoint_cpu_seconds, checkpoint_files, list_checkpoints
-from sb3_uav.run import RunSetupError, TrainingRun
-from sb3_uav.training import train
+from sb3_uav.cli import commands as cli
+from sb3_uav.training.checkpoints import checkpoint_cpu_seconds, checkpoint_files, list_checkpoints
+from sb3_uav.training.run import RunSetupError, TrainingRun
+from sb3_uav.training.trainer import train
 
 # No wind: the env's generator then draws layouts only, one per copy and episode.
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5, wind_std_mps=0.0)
@@ -127,7 +127,7 @@ def files_of(folder, steps):
 
 def resume(folder, caplog=None, **changes) -> Resumed:
     if caplog is not None:
-        caplog.set_level(logging.INFO, logger="sb3_uav.training")
+        caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
     without_buffer = changes.pop("resume_without_buffer", False)
     with pytest.raises(Resumed) as resumed:
         train(
@@ -296,7 +296,7 @@ def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
 
 
 def test_resume_without_checkpoint_says_so_and_never_overwrites_a_finished_model(tmp_path, caplog):
-    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
     handler = signal.getsignal(signal.SIGTERM)
     run = make_run(tmp_path, env_steps=20, checkpoint_freq=None)
     train(run, resume=True, progress_bar=False)
@@ -333,7 +333,7 @@ def test_a_resumed_run_goes_on_drawing_the_layouts_of_the_uninterrupted_one(inte
             assert not np.array_equal(layout, earlier)
 
 
-WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
+WORKER = "import sys; from sb3_uav.cli.commands import main; sys.exit(main(sys.argv[1:]))"
 
 
 def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
@@ -380,7 +380,7 @@ def test_sigterm_writes_a_checkpoint_then_exits(tmp_path):
 
 
 def test_a_replay_buffer_that_is_not_the_checkpoints_own_is_refused_before_loading(copy):
-    from sb3_uav.checkpoints import checkpoint_files as files_at
+    from sb3_uav.training.checkpoints import checkpoint_files as files_at
 
     steps = steps_of(copy)[-1]
     files = files_at(copy / "models" / "run_checkpoints", "run", steps, PER_STEP)
@@ -398,8 +398,8 @@ def test_a_replay_buffer_that_is_not_the_checkpoints_own_is_refused_before_loadi
 def test_pruning_keeps_the_newest_keep_checkpoints(tmp_path, keep):
     """``keep`` is used, not only its default of 2: after four checkpoints the newest
     ``keep`` are on disk and the older ones are gone with every file."""
-    from sb3_uav.checkpoints import SafeCheckpointCallback
-    from sb3_uav.learners import make_model
+    from sb3_uav.learners.factory import make_model
+    from sb3_uav.training.checkpoints import SafeCheckpointCallback
 
     model = make_model("ddpg", config=SMALL, n_envs=1, seed=0, **FAST)
     callback = SafeCheckpointCallback(
@@ -426,7 +426,7 @@ def shifted_evaluations(monkeypatch, shift: float) -> None:
     part made worse (or better) than the part before, whatever the learner learns."""
     import dataclasses
 
-    from sb3_uav import callbacks
+    from sb3_uav.training import callbacks
 
     real = callbacks.evaluate_on_heldout
 
@@ -443,7 +443,7 @@ def evaluated(tmp_path_factory):
     5 evaluations, checkpoints at 80 and 98 env steps)."""
     folder = tmp_path_factory.mktemp("evaluated")
     lines: list[str] = []
-    from sb3_uav.callbacks import EvaluationPrinter
+    from sb3_uav.training.callbacks import EvaluationPrinter
 
     with pytest.raises(KeyboardInterrupt):
         train(
@@ -460,7 +460,7 @@ def best_files(folder):
 
 
 def resume_evaluated(folder, monkeypatch, shift, **changes):
-    from sb3_uav.callbacks import EvaluationPrinter
+    from sb3_uav.training.callbacks import EvaluationPrinter
 
     shifted_evaluations(monkeypatch, shift)
     lines: list[str] = []
@@ -525,7 +525,7 @@ def test_a_best_model_without_a_record_of_these_evaluations_is_scored_again(
     """A best model of an older sb3-uav (no NAME_best.json), or one scored on other layouts
     (a resume changing --eval-seed), is scored on the resumed run's evaluations first."""
     from sb3_uav.evaluation import evaluate_on_heldout
-    from sb3_uav.model_files import load_sb3_model
+    from sb3_uav.learners.model_files import load_sb3_model
 
     original, _ = evaluated
     folder = tmp_path / "copy"
@@ -539,7 +539,7 @@ def test_a_best_model_without_a_record_of_these_evaluations_is_scored_again(
     model = load_sb3_model(best_zip, run.learner, run.to_dict())
     expected = evaluate_on_heldout(model, SMALL, n_episodes=2, seed=run.eval_seed)
     score = float(expected.summary()["episode_return"]["mean"])
-    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
     after = resume_evaluated(folder, monkeypatch, -1_000.0, **changes)
     assert "scored again on evaluation seed" in caplog.text
     assert best_zip.read_bytes() == zip_bytes
@@ -555,7 +555,7 @@ def test_a_best_record_of_another_run_is_not_restored(evaluated, tmp_path, monke
     _, best_json = best_files(folder)
     record = json.loads(best_json.read_text())
     best_json.write_text(json.dumps({**record, "run_id": "0123456789ab"}))
-    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
     resume_evaluated(folder, monkeypatch, -1_000.0)
     assert "belongs to run 0123456789ab" in caplog.text
     # The first evaluation of the resumed part replaced the other run's model.

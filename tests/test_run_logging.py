@@ -9,10 +9,10 @@ from sb3_uav.envs import UAVAoIConfig
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
 
-from sb3_uav.learners import make_model
-from sb3_uav.run import TrainingRun
-from sb3_uav.run_logging import CONFIG_TAG, RunConfigCallback, flatten_settings
-from sb3_uav.training import train
+from sb3_uav.learners.factory import make_model
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.run_logging import CONFIG_TAG, RunConfigCallback, flatten_settings
+from sb3_uav.training.trainer import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 1_000, "gradient_steps": 1}

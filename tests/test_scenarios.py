@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test
 from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig, physics, uav_aoi_v0
 
-from sb3_uav import cli
+from sb3_uav.baselines.heuristics import make_heuristic
+from sb3_uav.baselines.planner import PlannerPolicy, aoi_lower_bound
 from sb3_uav.benchmark.command import preset_from_args
+from sb3_uav.cli import commands as cli
 from sb3_uav.cli_args import SCENARIO_NAMES, config_from_args
-from sb3_uav.heuristics import make_heuristic
-from sb3_uav.planner import PlannerPolicy, aoi_lower_bound
 from sb3_uav.scenarios import load_scenario, scenario_names, scenario_values
 
 # C_n / C_max at the defaults: (1 + 3 ||v||^2 0.04) / 1.12.

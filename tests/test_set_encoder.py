@@ -11,7 +11,7 @@ from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
 
 from sb3_uav.cadtc import ObservationSetEncoder, SetFeaturesExtractor
 from sb3_uav.cadtc.policies import CADTCExtractor
-from sb3_uav.learners import make_model, sb3_kwargs
+from sb3_uav.learners.factory import make_model, sb3_kwargs
 
 CONFIG = UAVAoIConfig(observed_sensors=4, observed_uavs=3)
 

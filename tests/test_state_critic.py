@@ -13,9 +13,9 @@ from sb3_uav.envs.observation import global_state_size, global_states
 from sb3_uav.cadtc import CADTCExtractor
 from sb3_uav.evaluation import check_model, evaluate_on_heldout
 from sb3_uav.global_state import LocalAndStateExtractor, ObservationPrefixExtractor
-from sb3_uav.learners import make_model, reads_state
-from sb3_uav.model_files import load_model
-from sb3_uav.registry import get_learner
+from sb3_uav.learners.factory import make_model, reads_state
+from sb3_uav.learners.model_files import load_model
+from sb3_uav.learners.registry import get_learner
 from sb3_uav.vec_env import JointView, LocalView, make_view
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=6)
@@ -114,7 +114,7 @@ def test_a_state_model_trains_saves_loads_and_evaluates_the_same(tmp_path):
     before = evaluate_on_heldout(model, SMALL, n_episodes=3, seed=0)
     model.save(tmp_path / "m.zip")
     record = {"algo": "cadtc", "scenario": SMALL.to_dict(), "hyperparams": STATE, "n_envs": 2}
-    from sb3_uav.model_files import load_sb3_model
+    from sb3_uav.learners.model_files import load_sb3_model
 
     loaded = load_sb3_model(tmp_path / "m.zip", get_learner("cadtc"), record, device="cpu")
     assert loaded.policy.state_size == model.policy.state_size
@@ -159,7 +159,7 @@ def test_an_inconsistent_state_size_is_refused(policy_kwargs, message):
 
 
 def test_train_and_load_a_state_critic_from_its_record(tmp_path):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     hyperparams = tmp_path / "state.yaml"
     hyperparams.write_text("policy_kwargs:\n  critic_observation: state\n")
@@ -195,8 +195,8 @@ def test_mappos_actor_never_reads_the_state_and_its_value_function_does(tmp_path
     model.learn(60)
     before = evaluate_on_heldout(model, SMALL, n_episodes=3, seed=0)
     model.save(tmp_path / "m.zip")
-    from sb3_uav.model_files import load_sb3_model
-    from sb3_uav.registry import default_hyperparams, merge_hyperparams
+    from sb3_uav.learners.model_files import load_sb3_model
+    from sb3_uav.learners.registry import default_hyperparams, merge_hyperparams
 
     hyperparams = merge_hyperparams(default_hyperparams("mappo"), {"n_steps": 6})
     record = {"algo": "mappo", "scenario": SMALL.to_dict(), "n_envs": 2, "hyperparams": hyperparams}

@@ -18,7 +18,21 @@ SOURCES = {
     "sb3_uav.tuning": ROOT / "tuning",
 }
 MAX_LINES = 600
-UNITS = ("envs", "tuning", "benchmark", "cadtc", "maddpg", "vec_env", "scenarios")
+UNITS = (
+    "envs",
+    "tuning",
+    "benchmark",
+    "cadtc",
+    "maddpg",
+    "mappo",
+    "vec_env",
+    "scenarios",
+    "training",
+    "learners",
+    "baselines",
+    "analysis",
+    "cli",
+)
 """Subpackages of sb3_uav counted as one unit for the package-level circles."""
 
 
@@ -129,7 +143,7 @@ def test_the_layers_run_one_way(graph):
     for module, targets in graph.items():
         if module.startswith("sb3_uav.envs"):
             assert all(t.startswith("sb3_uav.envs") for t in targets), (module, targets)
-        elif not module.startswith(("sb3_uav.tuning", "sb3_uav.benchmark", "sb3_uav.cli")):
+        elif not module.startswith(("sb3_uav.tuning", "sb3_uav.benchmark", "sb3_uav.cli.commands")):
             # The core never reaches up into the tuning layer or the command line.
             assert not [t for t in targets if t.startswith("sb3_uav.tuning")], module
 

@@ -16,8 +16,8 @@ from sb3_uav.envs.target_actions import (
 )
 
 from sb3_uav.evaluation import evaluate_on_heldout
-from sb3_uav.learners import make_model
-from sb3_uav.registry import get_learner
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.registry import get_learner
 from sb3_uav.vec_env import TargetActions, UAVVecEnv, learner_action_space, make_view
 
 CONFIG = UAVAoIConfig(wind_std_mps=0.0)

@@ -12,13 +12,13 @@ import torch as th
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav import cli
-from sb3_uav.checkpoints import latest_checkpoint
-from sb3_uav.learners import sb3_kwargs
-from sb3_uav.model_files import load_model, load_run_config
-from sb3_uav.registry import default_hyperparams
-from sb3_uav.run import RunSetupError, TrainingRun
-from sb3_uav.training import train
+from sb3_uav.cli import commands as cli
+from sb3_uav.learners.factory import sb3_kwargs
+from sb3_uav.learners.model_files import load_model, load_run_config
+from sb3_uav.learners.registry import default_hyperparams
+from sb3_uav.training.checkpoints import latest_checkpoint
+from sb3_uav.training.run import RunSetupError, TrainingRun
+from sb3_uav.training.trainer import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
@@ -335,7 +335,7 @@ def test_a_diverged_imitation_fit_stops_at_once_and_writes_no_model(tmp_path):
 
 def test_diverged_td_training_stops_with_the_setting_and_writes_no_model(tmp_path, capsys):
     run = small_run(tmp_path, hyperparams={**FAST, "learning_rate": 1e30}, checkpoint_freq=None)
-    from sb3_uav.callbacks import TrainingDiverged
+    from sb3_uav.training.callbacks import TrainingDiverged
 
     with pytest.raises(TrainingDiverged, match="learning_rate = 1e"):
         train(run, progress_bar=False)
@@ -496,14 +496,14 @@ def test_models_are_chosen_on_the_validation_layouts_by_default(tmp_path, capsys
     """Issue 30.2: with no --eval-seed, NAME_best.zip is chosen on evaluation seed 1 (the
     validation layouts), never on the test layouts of seed 0 that results are scored on;
     train, tune and the benchmark's curves alike."""
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
     from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 
     assert VALIDATION_EVAL_SEED == 1
     run = small_run(tmp_path)
     assert run.eval_seed == VALIDATION_EVAL_SEED
     assert run.to_dict()["eval_seed"] == VALIDATION_EVAL_SEED
-    from sb3_uav.train_cli import _run_of_args
+    from sb3_uav.cli.train import _run_of_args
 
     parser = cli.build_parser()
     args = parser.parse_args(["train", "--algo", "ddpg", "--out", str(tmp_path / "m")])
@@ -520,14 +520,14 @@ def test_a_record_without_eval_seed_reads_as_seed_0_and_resumes_unchanged(tmp_pa
     reads back as seed 0, and resuming it with seed 0 reports no changed setting."""
     import logging
 
-    from sb3_uav.checkpoints import check_resume_settings
+    from sb3_uav.training.checkpoints import check_resume_settings
 
     run = small_run(tmp_path, eval_seed=0)
     record = {key: value for key, value in run.to_dict().items() if key != "eval_seed"}
     assert TrainingRun.from_dict(record, out=run.out) == run
     run.config_path.parent.mkdir(parents=True)
     run.config_path.write_text(yaml.safe_dump(record, sort_keys=False))
-    caplog.set_level(logging.INFO, logger="sb3_uav.checkpoints")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training.checkpoints")
     check_resume_settings(run)
     assert "changed settings" not in caplog.text
     check_resume_settings(run.replace(eval_seed=1))
@@ -536,7 +536,7 @@ def test_a_record_without_eval_seed_reads_as_seed_0_and_resumes_unchanged(tmp_pa
 
 @pytest.mark.parametrize("algo", ["cadtc", "ddpg", "ippo", "mappo"])
 def test_the_shipped_tuned_hyperparameters_are_a_valid_run(tmp_path, algo):
-    from sb3_uav.registry import load_hyperparams
+    from sb3_uav.learners.registry import load_hyperparams
 
     shipped = Path(__file__).resolve().parents[1] / "sb3_uav/hyperparams/tuned" / f"{algo}.yaml"
     if not shipped.exists():
@@ -575,7 +575,7 @@ def test_a_warm_started_run_parses_its_imitation_section_once(tmp_path, monkeypa
     assert len(parses) == at_construction <= 2
     train(run, resume=True, progress_bar=False)
     # Only the checkpoint's loader reads a spec again: from the record a model zip carries,
-    # as for any model file (sb3_uav.model_files), not from the run's mapping.
+    # as for any model file (sb3_uav.learners.model_files), not from the run's mapping.
     assert len(parses) == at_construction + 1
 
 
@@ -583,7 +583,7 @@ def test_a_record_in_sb3_timesteps_is_upgraded_to_env_steps_by_hand():
     """A record from before env steps: its budget and both frequencies were SB3 timesteps
     (2 per env step here, one slot per UAV), and each is divided by them; a record of
     today's units is returned as it is."""
-    from sb3_uav.run import upgrade_record
+    from sb3_uav.training.run import upgrade_record
 
     old = {"algo": "ddpg", "scenario": SMALL.to_dict(), "timesteps": 240}
     upgraded = upgrade_record({**old, "checkpoint_freq": 80, "eval_freq": 40})

@@ -1,4 +1,5 @@
-"""The leaner training path (sb3_uav.fast_updates, the GRU's written-out gradient, the batched
+"""The leaner training path (sb3_uav.learners.fast_updates, the GRU's written-out gradient, the
+batched
 exploration noise) gives SB3's numbers: bit for bit for its default levers, within rounding
 (stated below) for the levers that are off by default."""
 
@@ -14,9 +15,10 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise, VectorizedActionNoise
 from torch import nn
 
-from sb3_uav import learners
 from sb3_uav.cadtc import MaskedBiGRU
-from sb3_uav.fast_updates import (
+from sb3_uav.learners import factory as learners
+from sb3_uav.learners.factory import make_model
+from sb3_uav.learners.fast_updates import (
     EXACT_LEVERS,
     ROUNDING_LEVERS,
     FastDDPG,
@@ -24,7 +26,6 @@ from sb3_uav.fast_updates import (
     fast_algorithm,
     sample_replay,
 )
-from sb3_uav.learners import make_model
 from sb3_uav.noise import ActionNoiseSpec, BatchedActionNoise
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)

@@ -10,14 +10,14 @@ import pytest
 import yaml
 from sb3_uav.envs import UAVAoIConfig
 
-from sb3_uav import cli
-from sb3_uav.transfer import (
+from sb3_uav.analysis.transfer import (
     COLUMNS,
     area_sides,
     parse_area_scale,
     parse_counts,
     transfer_points,
 )
+from sb3_uav.cli import commands as cli
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 GRID = ["--num-uavs", "2,3", "--num-sensors", "3,6"]
@@ -60,8 +60,8 @@ def test_counts_area_scale_and_points():
 @pytest.fixture
 def ddpg_zip(tmp_path):
     """An untrained DDPG model with its run configuration (trained scenario: SMALL)."""
-    from sb3_uav.learners import make_model
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.learners.factory import make_model
+    from sb3_uav.training.run import TrainingRun
 
     path = tmp_path / "ddpg_small.zip"
     make_model("ddpg", config=SMALL, buffer_size=500).save(path)
@@ -153,8 +153,8 @@ def test_transfer_refuses_a_model_that_cannot_read_the_grid(capsys, ddpg_zip):
 
 
 def test_evaluate_notices_a_transfer_of_a_cadtc_model(tmp_path, capsys):
-    from sb3_uav.learners import make_model
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.learners.factory import make_model
+    from sb3_uav.training.run import TrainingRun
 
     path = tmp_path / "cadtc.zip"
     make_model("cadtc", config=SMALL, buffer_size=500).save(path)
@@ -173,7 +173,7 @@ def test_evaluate_notices_a_transfer_of_a_cadtc_model(tmp_path, capsys):
 
 
 def test_area_factors_follow_the_order_given_and_added_points_are_named(tmp_path, capsys):
-    from sb3_uav import cli
+    from sb3_uav.cli import commands as cli
 
     argv = [
         "transfer", "--heuristics", "greedy", "--num-uavs", "8,3", "--num-sensors", "6",

@@ -35,10 +35,9 @@ from sb3_uav.tuning.study import (
 from stable_baselines3 import PPO
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-from sb3_uav import cli
-from sb3_uav.callbacks import DivergenceGuard, TrainingDiverged
-from sb3_uav.learners import make_model, sb3_kwargs
-from sb3_uav.registry import (
+from sb3_uav.cli import commands as cli
+from sb3_uav.learners.factory import make_model, sb3_kwargs
+from sb3_uav.learners.registry import (
     LEARNERS,
     default_hyperparams,
     get_learner,
@@ -46,8 +45,9 @@ from sb3_uav.registry import (
     merge_hyperparams,
     slots_per_env,
 )
-from sb3_uav.run import TrainingRun
-from sb3_uav.training import train
+from sb3_uav.training.callbacks import DivergenceGuard, TrainingDiverged
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import train
 
 SMALL = UAVAoIConfig(num_uavs=2, num_sensors=3, episode_length=5)
 FAST = {"learning_starts": 40, "batch_size": 32, "buffer_size": 5_000, "gradient_steps": 1}
@@ -160,8 +160,8 @@ def test_the_imitation_space_samples_valid_warm_start_recipes():
     be asked for actions on observations), and the shipped recipe lies inside every range."""
     from sb3_uav.tuning.samplers import space_path
 
-    from sb3_uav.hyperparam_checks import validate_hyperparams
     from sb3_uav.imitation import ImitationSpec
+    from sb3_uav.learners.hyperparam_checks import validate_hyperparams
 
     space = load_space("cadtc", space_path("cadtc-imitation"))
     study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
@@ -275,7 +275,7 @@ def test_unknown_learner_or_missing_space_file(tmp_path):
 @pytest.mark.parametrize("algo", ALL_LEARNERS)
 def test_two_trial_study_per_learner_and_its_export_trains(tmp_path, algo, budget, train_timesteps):
     if algo not in LEARNERS:
-        pytest.skip(f"learner {algo!r} is not registered in sb3_uav.registry.LEARNERS")
+        pytest.skip(f"learner {algo!r} is not registered in sb3_uav.learners.registry.LEARNERS")
     setup = small_setup(algo, **budget)
     study = new_study(tmp_path, setup)
     assert run_study(study, Objective(setup, tmp_path / "runs"), n_trials=2) == 2

@@ -22,8 +22,9 @@ from sb3_uav.tuning.objective import TuningSetup
 from sb3_uav.tuning.storage import make_storage
 from sb3_uav.tuning.study import open_study, write_plots
 
-WORKER = "import sys; from sb3_uav.cli import main; sys.exit(main(sys.argv[1:]))"
-"""A worker: `sb3-uav tune` (sb3_uav.cli registers the subcommand of sb3_uav.tuning.cli)."""
+WORKER = "import sys; from sb3_uav.cli.commands import main; sys.exit(main(sys.argv[1:]))"
+"""A worker: `sb3-uav tune` (sb3_uav.cli.commands registers the subcommand of
+sb3_uav.tuning.cli)."""
 
 BUDGET = [
     "--algo", "ddpg", "--env-steps", "120", "--n-envs", "2", "--eval-freq", "40",

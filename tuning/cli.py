@@ -1,6 +1,6 @@
 """``sb3-uav tune``: Optuna studies of a learner's hyperparameters or of the AoI/energy front.
 
-``TUNE`` is the subcommand; ``sb3_uav.cli`` registers it. Only the standard library,
+``TUNE`` is the subcommand; ``sb3_uav.cli.commands`` registers it. Only the standard library,
 ``sb3_uav.cli_args`` and ``sb3_uav.tuning`` (names, no Optuna) are imported at module level:
 Optuna (the ``tuning`` extra, ``pip install 'sb3-uav[tuning]'``) and torch load when the
 subcommand runs, so ``sb3-uav`` and ``sb3-uav tune --help`` work without Optuna, and
@@ -268,7 +268,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         return 1
     import yaml
 
-    from sb3_uav.registry import load_hyperparams
+    from sb3_uav.learners.registry import load_hyperparams
 
     from .objective import Objective, TuningSetup
     from .storage import make_storage, redact
@@ -514,4 +514,4 @@ TUNE = Subcommand(
     add_arguments=_add_tune_arguments,
     run=_run_tune,
 )
-"""``sb3-uav tune`` (registered by ``sb3_uav.cli``)."""
+"""``sb3-uav tune`` (registered by ``sb3_uav.cli.commands``)."""

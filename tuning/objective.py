@@ -1,7 +1,7 @@
 """The objective of a study: train a trial's hyperparameters on several seeds, evaluate them.
 
 A trial samples its learner's search space (:mod:`sb3_uav.tuning.samplers`), trains one run
-per seed with :func:`sb3_uav.training.train` and scores the final models on held-out layouts
+per seed with :func:`sb3_uav.training.trainer.train` and scores the final models on held-out layouts
 with the evaluation path every sb3-uav policy uses
 (:func:`sb3_uav.evaluation.evaluate_on_heldout`):
 
@@ -15,7 +15,8 @@ with the evaluation path every sb3-uav policy uses
 A NaN/inf (or absurdly large) loss, non-finite parameters or a non-finite evaluation end the
 trial as diverged: it fails (its value is NaN) with the reason in its ``fail_reason`` user
 attribute, and the study goes on. So does a trial whose budget ends before its first gradient
-step (its ``learning_starts`` past the budget, :func:`sb3_uav.budget.plan_budget`): it would
+step (its ``learning_starts`` past the budget, :func:`sb3_uav.training.budget.plan_budget`): it
+would
 score an untrained network, the same value whatever its other hyperparameters.
 """
 
@@ -34,14 +35,19 @@ import optuna
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
 
-from sb3_uav.budget import plan_budget
-from sb3_uav.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
 from sb3_uav.cli_args import VALIDATION_EVAL_SEED, check_device
 from sb3_uav.evaluation import EvaluationResult, check_training_seed, evaluate_on_heldout
-from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
-from sb3_uav.run import RESERVED_HYPERPARAMS, TrainingRun
-from sb3_uav.training import train
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
+from sb3_uav.learners.registry import (
+    default_hyperparams,
+    get_learner,
+    merge_hyperparams,
+    slots_per_env,
+)
+from sb3_uav.training.budget import plan_budget
+from sb3_uav.training.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
+from sb3_uav.training.run import RESERVED_HYPERPARAMS, TrainingRun
+from sb3_uav.training.trainer import train
 
 from . import OBJECTIVES
 from .samplers import SearchSpace, load_space, to_hyperparams
@@ -61,7 +67,7 @@ class UntrainedBudget(ValueError):
 class TuningSetup:
     """What every trial of one study shares; ``to_dict`` is stored in the study.
 
-    :param algo: learner name (``sb3_uav.registry.LEARNERS``).
+    :param algo: learner name (``sb3_uav.learners.registry.LEARNERS``).
     :param objective: ``"single"`` or ``"pareto"``.
     :param config: the scenario (a Pareto study changes its ``aoi_weight`` per trial).
     :param timesteps: SB3 timesteps per training run.

@@ -5,7 +5,8 @@ at the top of ``tuning/spaces/ddpg.yaml``). :func:`load_space` reads and validat
 :class:`SearchSpace`; :meth:`SearchSpace.sample` draws the *tuner's* parameters from an Optuna
 trial (log learning rate, ``1 - gamma``, log2 batch size...) and :func:`to_hyperparams` turns
 them into the hyperparameter mapping ``sb3-uav train --hyperparams`` reads (the format of
-``sb3_uav.registry.merge_hyperparams`` / ``sb3_kwargs``), so a trial's stored parameters are
+``sb3_uav.learners.registry.merge_hyperparams`` / ``sb3_kwargs``), so a trial's stored parameters
+are
 all that is needed to rebuild its hyperparameters. Paths starting with ``scenario.`` change
 the scenario instead (the AoI weight of a Pareto study, ``tuning/spaces/pareto.yaml``).
 
@@ -23,7 +24,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from sb3_uav.files import read_yaml_mapping
-from sb3_uav.registry import get_learner
+from sb3_uav.learners.registry import get_learner
 
 SCENARIO_PREFIX = "scenario."
 """Targets under this prefix are fields of ``sb3_uav.envs.UAVAoIConfig``, not hyperparameters."""
@@ -163,7 +164,7 @@ def space_path(algo: str) -> Path:
 def load_space(algo: str, path: str | Path | None = None) -> SearchSpace:
     """The search space of learner ``algo``: from ``path`` if given, else its own file.
 
-    :param algo: a registered learner (``sb3_uav.registry.LEARNERS``) or ``"pareto"``.
+    :param algo: a registered learner (``sb3_uav.learners.registry.LEARNERS``) or ``"pareto"``.
     :param path: a search-space YAML replacing the learner's.
     """
     if algo != "pareto":

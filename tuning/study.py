@@ -32,7 +32,12 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
 from sb3_uav.files import write_csv, write_text_atomic, write_with
-from sb3_uav.registry import default_hyperparams, get_learner, merge_hyperparams, slots_per_env
+from sb3_uav.learners.registry import (
+    default_hyperparams,
+    get_learner,
+    merge_hyperparams,
+    slots_per_env,
+)
 
 from . import PRUNERS, SAMPLERS
 from .objective import PARETO_TARGETS, Objective, TuningSetup

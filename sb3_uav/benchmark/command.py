@@ -1,6 +1,6 @@
 """``sb3-uav benchmark`` itself: the parsed arguments to a preset, a run and its report.
 
-The arguments are added by ``sb3_uav.cli`` (``_add_benchmark_arguments``), whose parser is
+The arguments are added by ``sb3_uav.cli.commands`` (``_add_benchmark_arguments``), whose parser is
 built without this package's imports; :func:`run` runs the subcommand. ``--storage`` (the
 grid as an Optuna study, :mod:`sb3_uav.benchmark.grid`) needs the tuning extra,
 ``pip install 'sb3-uav[tuning]'``.

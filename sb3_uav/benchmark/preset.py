@@ -25,14 +25,14 @@ from typing import Any
 import yaml
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+from sb3_uav.baselines.heuristics import HEURISTICS
 from sb3_uav.benchmark.trained import check_models, file_digest, model_file
 from sb3_uav.cli_args import VALIDATION_EVAL_SEED
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import describe
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.files import read_yaml_mapping
-from sb3_uav.heuristics import HEURISTICS
-from sb3_uav.registry import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
+from sb3_uav.learners.registry import LEARNERS, default_hyperparams, get_learner, merge_hyperparams
 
 __all__ = [
     "OVERRIDE_FLAGS",
@@ -75,8 +75,8 @@ class BenchmarkPreset:
     :param name: the preset's name.
     :param description: what it is for, printed at the start.
     :param small_budget: True for a budget far below the paper's (said in the output).
-    :param learners: learners trained (``sb3_uav.registry.LEARNERS``).
-    :param heuristics: baselines evaluated (``sb3_uav.heuristics.HEURISTICS``).
+    :param learners: learners trained (``sb3_uav.learners.registry.LEARNERS``).
+    :param heuristics: baselines evaluated (``sb3_uav.baselines.heuristics.HEURISTICS``).
     :param aoi_weights: the lambda grid, each in [0, 1].
     :param seeds: training seeds (the random heuristic's seed too).
     :param env_steps: training budget of every learner run, in env steps.
@@ -280,7 +280,7 @@ class BenchmarkPreset:
         (and 0 for a trained model of ``models``, whose training is not the benchmark's)."""
         if method in self.heuristics or method in self.models:
             return 0
-        from sb3_uav.registry import slots_per_env
+        from sb3_uav.learners.registry import slots_per_env
 
         return slots_per_env(get_learner(method), self.base_config)
 

@@ -5,7 +5,8 @@ lambda x seed: means, 95% CI half-widths over the layouts, budget, wall and CPU 
 ``episodes.csv`` (every evaluated layout) and ``curves.csv`` (learning-curve points, with the
 CPU seconds spent up to each). :func:`load_results` reads a benchmark's folder back (tables
 written before a column existed load with NaN in it), and :func:`draw` writes the figures
-(:mod:`sb3_uav.plots`) and ``table.md`` (:func:`markdown_table`) from the tables alone, which
+(:mod:`sb3_uav.analysis.plots`) and ``table.md`` (:func:`markdown_table`) from the tables alone,
+which
 is what ``sb3-uav benchmark --replot`` runs.
 """
 
@@ -20,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sb3_uav import plot_data, plots
+from sb3_uav.analysis import plot_data, plots
+from sb3_uav.analysis.plot_data import number_text, with_ci
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS
@@ -38,7 +40,6 @@ __all__ = [
     "markdown_table",
     "read_csv",
     "read_invocations",
-    "with_ci",
     "write_csv",
     "write_tables",
 ]
@@ -248,12 +249,12 @@ class BenchmarkResults:
         return plot_data.method_order(self.results, self.preset.methods)
 
     def aggregated(self) -> list[dict[str, Any]]:
-        """Per method and lambda over seeds (:func:`sb3_uav.plot_data.aggregate`)."""
+        """Per method and lambda over seeds (:func:`sb3_uav.analysis.plot_data.aggregate`)."""
         return plot_data.aggregate(self.episodes)
 
     def hypervolumes(self) -> list[dict[str, Any]]:
         """Per method, its front's normalised hypervolume
-        (:func:`sb3_uav.plot_data.hypervolumes`)."""
+        (:func:`sb3_uav.analysis.plot_data.hypervolumes`)."""
         volumes = plot_data.hypervolumes(self.aggregated(), self.config, self.results)
         order = self.methods
         return sorted(volumes, key=lambda v: order.index(v["method"]))
@@ -340,7 +341,7 @@ def draw(out: str | Path) -> BenchmarkResults:
         table = markdown_table(loaded)
     except BenchmarkError:
         raise
-    except ValueError as error:  # the data checks of sb3_uav.plot_data
+    except ValueError as error:  # the data checks of sb3_uav.analysis.plot_data
         raise BenchmarkError(f"{out}: the tables do not fit together: {error}") from None
     for name, figure in figures.items():
         write_with(out / name, functools.partial(figure.savefig, dpi=120))
@@ -412,8 +413,8 @@ def markdown_table(loaded: BenchmarkResults) -> str:
             ]
             if many_seeds:
                 cells += [
-                    _number_text(row["mean_aoi_seed_ci95"]),
-                    _number_text(row["mean_energy_seed_ci95"]),
+                    number_text(row["mean_aoi_seed_ci95"]),
+                    number_text(row["mean_energy_seed_ci95"]),
                 ]
             lines.append("| " + " | ".join(cells) + " |")
     ideal, worst = plot_data.objective_bounds(config)
@@ -443,20 +444,3 @@ def markdown_table(loaded: BenchmarkResults) -> str:
             cells.append(with_ci(volume["seed_mean"], volume["seed_ci95"]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-def with_ci(mean: float, half_width: float) -> str:
-    """``mean ± half-width`` for tables (the mean alone when the CI is undefined, NaN).
-
-    :param mean: a mean.
-    :param half_width: its 95% CI half-width.
-    """
-    if math.isnan(half_width):
-        return _number_text(mean)
-    # Round-off of a constant sample (e.g. greedy's full-speed energy) is shown as 0.
-    half_width = 0.0 if half_width <= 1e-9 * max(1.0, abs(mean)) else half_width
-    return f"{mean:.4g} ± {half_width:.2g}"
-
-
-def _number_text(value: float) -> str:
-    return "n/a" if math.isnan(value) else f"{value:.4g}"

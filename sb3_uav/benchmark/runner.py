@@ -1,6 +1,6 @@
 """Benchmark runs: one (method, lambda, seed) job at a time, resumable, in worker processes.
 
-:func:`run_job` trains a learner with :func:`sb3_uav.training.train` (whose held-out
+:func:`run_job` trains a learner with :func:`sb3_uav.training.trainer.train` (whose held-out
 evaluation hook gives the learning-curve points, with the CPU seconds spent so far) or takes
 a heuristic, evaluates it with :func:`sb3_uav.evaluation.evaluate_on_heldout` on the preset's
 held-out layouts and writes ``OUT/runs/<method>_lam<lambda>_seed<seed>.json``
@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from sb3_uav.baselines.heuristics import make_heuristic
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.benchmark.trained import unfinished
@@ -31,7 +32,6 @@ from sb3_uav.benchmark.workers import init_worker, run_in_worker, workers_stop_w
 from sb3_uav.cli_args import DEFAULT_TORCH_THREADS, VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
 from sb3_uav.files import write_text_atomic
-from sb3_uav.heuristics import make_heuristic
 from sb3_uav.progress import progress
 
 __all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
@@ -91,9 +91,9 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     :param out: the output folder.
     :param device: torch device of the learners.
     """
-    from sb3_uav.checkpoints import checkpoint_cpu_seconds
-    from sb3_uav.run import TrainingRun
-    from sb3_uav.training import train
+    from sb3_uav.training.checkpoints import checkpoint_cpu_seconds
+    from sb3_uav.training.run import TrainingRun
+    from sb3_uav.training.trainer import train
 
     out = Path(out)
     runs = out / "runs"
@@ -202,7 +202,7 @@ def _differing(expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
 
 def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
     """The trained model of a ``"model"`` job (its run record checked against the zip)."""
-    from sb3_uav.model_files import load_model
+    from sb3_uav.learners.model_files import load_model
 
     path = preset.model_file(job)
     if not path.is_file():
@@ -236,8 +236,8 @@ def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
     """Drop curve points a restarted run will evaluate again (all of them without a
     checkpoint to resume from, else those after the checkpoint's step); return the steps of
     the checkpoint the run resumes from, None if it starts afresh."""
-    from sb3_uav.checkpoints import list_checkpoints
-    from sb3_uav.registry import slots_per_env
+    from sb3_uav.learners.registry import slots_per_env
+    from sb3_uav.training.checkpoints import list_checkpoints
 
     checkpoints = list_checkpoints(
         run.checkpoint_dir, run.name, slots_per_env(run.learner, run.config)

@@ -2,7 +2,7 @@
 
 A scheduler's SIGTERM reaches the parent only. :func:`workers_stop_with_this_process` passes
 it on to the pool's workers and waits for them: a worker training a learner writes a checkpoint
-first (:func:`sb3_uav.training.train`'s handler), as ``sb3-uav train`` does, then ends; any
+first (:func:`sb3_uav.training.trainer.train`'s handler), as ``sb3-uav train`` does, then ends; any
 other worker ends at once (a run's file is written atomically, so none is left half written).
 Without it the parent exited alone and its workers wrote run files after it, breaking the
 one-writer rule of a rerun (issue 30.16).

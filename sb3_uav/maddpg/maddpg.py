@@ -60,8 +60,8 @@ def _check_action_noise(noise: ActionNoise | None, action_shape: tuple[int, ...]
             f"{tuple(action_shape)}, one independent draw per agent: build it in that shape "
             f"(e.g. NormalActionNoise(np.zeros({tuple(action_shape)}), sigma * "
             f"np.ones({tuple(action_shape)}))) or give it as hyperparameter data "
-            "(action_noise: {type: normal, sigma: s}), which sb3_uav.learners.sb3_kwargs builds "
-            "in the env's action shape"
+            "(action_noise: {type: normal, sigma: s}), which "
+            "sb3_uav.learners.factory.sb3_kwargs builds in the env's action shape"
         )
 
 

@@ -23,7 +23,8 @@ if TYPE_CHECKING:
 
 
 class ReadsView(Protocol):
-    """What the factories need of a learner (``sb3_uav.registry.Learner``): its name and the
+    """What the factories need of a learner (``sb3_uav.learners.registry.Learner``): its name and
+    the
     view of the slots it trains on."""
 
     @property

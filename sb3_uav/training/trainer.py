@@ -28,8 +28,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_uav.budget import plan_budget
-from sb3_uav.callbacks import (
+from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
+from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
+from sb3_uav.learners.factory import make_model, reads_state
+from sb3_uav.learners.model_files import UntrustedModelError, load_sb3_model
+from sb3_uav.training.budget import plan_budget
+from sb3_uav.training.callbacks import (
     BestModelRecord,
     DivergenceGuard,
     EnvStepProgressBar,
@@ -39,7 +43,7 @@ from sb3_uav.callbacks import (
     UAVEvalCallback,
     UAVMetricsCallback,
 )
-from sb3_uav.checkpoints import (
+from sb3_uav.training.checkpoints import (
     RUN_ID_KEY,
     SafeCheckpointCallback,
     check_resume_settings,
@@ -50,12 +54,8 @@ from sb3_uav.checkpoints import (
     new_run_id,
     recorded_run_id,
 )
-from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
-from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
-from sb3_uav.learners import make_model, reads_state
-from sb3_uav.model_files import UntrustedModelError, load_sb3_model
-from sb3_uav.run import RunSetupError, TrainingRun
-from sb3_uav.run_logging import EnvStepAxis, RunConfigCallback
+from sb3_uav.training.run import RunSetupError, TrainingRun
+from sb3_uav.training.run_logging import EnvStepAxis, RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
 
 logger = logging.getLogger(__name__)
@@ -78,7 +78,7 @@ class TrainingInterrupted(KeyboardInterrupt):
 
 def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> BaseAlgorithm:
     """A fresh model of ``run``'s learner with its resolved hyperparameters
-    (:func:`sb3_uav.learners.make_model`, what a Python user builds too), warm-started when
+    (:func:`sb3_uav.learners.factory.make_model`, what a Python user builds too), warm-started when
     they have an ``imitation`` section (``progress_bar``: show that step's bars)."""
     model = make_model(
         run.algo,
@@ -141,7 +141,7 @@ def train(
     ``NAME_best.json`` (that return, its env steps, the run id) survive every resume: a
     resumed run starts from the recorded best (:func:`best_so_far`), so an evaluation
     replaces the model only when it beats it, and ``on_eval`` (an
-    :class:`~sb3_uav.callbacks.EvaluationPrinter`) prints the run's true best.
+    :class:`~sb3_uav.training.callbacks.EvaluationPrinter`) prints the run's true best.
 
     **Interrupts.** Ctrl-C, and SIGTERM (what schedulers send) while training in the main
     thread, write a checkpoint and raise :class:`TrainingInterrupted` (a KeyboardInterrupt).
@@ -160,7 +160,7 @@ def train(
     :param trust_model: load the checkpoint (or finished model) zips the SB3 way,
         unpickling their data, which runs code from the files (``--trust-model``); by
         default what SB3 pickles in them is rebuilt from the run's record
-        (:func:`sb3_uav.model_files.load_sb3_model`).
+        (:func:`sb3_uav.learners.model_files.load_sb3_model`).
     """
     if resume and overwrite:
         raise RunSetupError("resume continues the run of --out, overwrite replaces it: not both")

@@ -17,16 +17,17 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from torch import nn
 
+from sb3_uav.learners.registry import Learner, get_learner
 from sb3_uav.noise import NOISE_KEYS, NOISES, ActionNoiseSpec
-from sb3_uav.registry import Learner, get_learner
 from sb3_uav.vec_env import CentralizedView
 
 PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation")
-"""The off-policy learners' own keys (sb3_uav.learners.sb3_kwargs turns them into SB3's)."""
+"""The off-policy learners' own keys (sb3_uav.learners.factory.sb3_kwargs turns them into SB3's)."""
 
 ON_POLICY_PROJECT_KEYS = ("minibatches",)
 """The on-policy (PPO) learners' own keys: ``minibatches``, the mini-batches per rollout
-(``batch_size`` = the rollout's transitions / minibatches, ``sb3_uav.learners.make_model``)."""
+(``batch_size`` = the rollout's transitions / minibatches,
+``sb3_uav.learners.factory.make_model``)."""
 
 
 def project_keys(learner: Learner) -> tuple[str, ...]:
@@ -65,7 +66,7 @@ def validate_hyperparams(
     :param hyperparams: the data (the defaults merged with a ``--hyperparams`` file); ``None``
         values are accepted where SB3 takes None.
     :param reserved: keys the caller passes to the constructor itself (``seed``,
-        ``device``, ... in ``sb3_uav.training.build_model``): giving them here is an error.
+        ``device``, ... in ``sb3_uav.training.trainer.build_model``): giving them here is an error.
     :raises ValueError: naming each faulty key as a dotted path (``policy_kwargs.net_arch``)
         and, for an unknown key, the closest known ones.
     """

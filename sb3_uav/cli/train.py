@@ -1,5 +1,6 @@
 """``sb3-uav train``: train a learner with checkpoints, held-out evaluations and TensorBoard
-logs. ``TRAIN`` is the subcommand ``sb3_uav.cli`` registers; torch and SB3 load when it runs.
+logs. ``TRAIN`` is the subcommand ``sb3_uav.cli.commands`` registers; torch and SB3 load when it
+runs.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from sb3_uav.cli_args import (
 )
 
 if TYPE_CHECKING:
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.training.run import TrainingRun
 
 
 RUN_DEFAULTS = {
@@ -169,11 +170,11 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     import yaml
 
-    from sb3_uav.callbacks import EvaluationPrinter, TrainingDiverged
     from sb3_uav.files import ResultWriteError
     from sb3_uav.imitation import ImitationDiverged
-    from sb3_uav.run import RunSetupError
-    from sb3_uav.training import TrainingInterrupted, train
+    from sb3_uav.training.callbacks import EvaluationPrinter, TrainingDiverged
+    from sb3_uav.training.run import RunSetupError
+    from sb3_uav.training.trainer import TrainingInterrupted, train
 
     set_torch_threads(args.torch_threads)
     try:
@@ -189,7 +190,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("sb3-uav train: %(message)s"))
-    training_logger = logging.getLogger("sb3_uav.training")
+    training_logger = logging.getLogger("sb3_uav.training.trainer")
     level = training_logger.level
     training_logger.addHandler(handler)
     training_logger.setLevel(logging.INFO)
@@ -235,8 +236,8 @@ def _run_of_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> T
     then refuses the changes a resume may not make, listing each)."""
     from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
     from sb3_uav.files import read_yaml_mapping
-    from sb3_uav.registry import load_hyperparams
-    from sb3_uav.run import RunFiles, TrainingRun
+    from sb3_uav.learners.registry import load_hyperparams
+    from sb3_uav.training.run import RunFiles, TrainingRun
 
     files = RunFiles(args.out)
     if args.resume and not files.holds_a_run():
@@ -306,4 +307,4 @@ TRAIN = Subcommand(
     add_arguments=_add_train_arguments,
     run=_run_train,
 )
-"""The ``train`` subcommand (``sb3_uav.cli`` registers it)."""
+"""The ``train`` subcommand (``sb3_uav.cli.commands`` registers it)."""

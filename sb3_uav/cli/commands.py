@@ -27,6 +27,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 from sb3_uav import __version__
+from sb3_uav.baselines.heuristics import HEURISTICS, make_heuristic
+from sb3_uav.cli.compare import COMPARE
+from sb3_uav.cli.train import TRAIN
 from sb3_uav.cli_args import (
     SCENARIO_NAMES,
     Subcommand,
@@ -46,9 +49,6 @@ from sb3_uav.cli_args import (
     set_torch_threads,
     unrecognized_message,
 )
-from sb3_uav.compare_cli import COMPARE
-from sb3_uav.heuristics import HEURISTICS, make_heuristic
-from sb3_uav.train_cli import TRAIN
 from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
 
 if TYPE_CHECKING:
@@ -140,8 +140,8 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     if args.trust_model and args.model is None:
         parser.error("--trust-model goes with --model (a --policy loads no file)")
     set_torch_threads(args.torch_threads)
+    from sb3_uav.baselines.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound
     from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
-    from sb3_uav.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound
 
     notes: list[str] = []
     trained_config = None
@@ -154,7 +154,7 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         problem = model_file_problem(args.model)
         if problem:
             parser.error(f"--model {args.model}: {problem}")
-        from sb3_uav.model_files import load_model, trained_message_channel
+        from sb3_uav.learners.model_files import load_model, trained_message_channel
 
         try:
             policy, learner, trained_config = load_model(args.model, trust_model=args.trust_model)
@@ -264,8 +264,8 @@ def _check_planner_time(
 ) -> None:
     """Print the planner's estimated time (to stderr: ``--json`` keeps stdout for the JSON)
     and refuse one over ``LONG_PLANNER_SECONDS`` without ``--allow-long``."""
+    from sb3_uav.baselines.planner import LONG_PLANNER_SECONDS
     from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
-    from sb3_uav.planner import LONG_PLANNER_SECONDS
 
     seconds = planner.estimated_seconds(args.episodes, MAX_ENVS_PER_BATCH)
     scenario = f"N={config.num_uavs}, K={config.num_sensors}, T={config.episode_length}"
@@ -466,7 +466,7 @@ register_subcommand(
 
 
 def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
-    # Lists are parsed by sb3_uav.transfer.run, which names what is wrong in them.
+    # Lists are parsed by sb3_uav.analysis.transfer.run, which names what is wrong in them.
     parser.add_argument(
         "--model",
         type=Path,
@@ -528,7 +528,7 @@ def _add_transfer_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_transfer(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav.transfer import run
+    from sb3_uav.analysis.transfer import run
 
     set_torch_threads(args.torch_threads)
     return run(args, parser)

@@ -23,15 +23,15 @@ from sb3_uav.cadtc import FEATURES_EXTRACTORS, SetFeaturesExtractor
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
-from sb3_uav.fast_updates import fast_algorithm
-from sb3_uav.hyperparam_checks import ACTIVATIONS, validate_hyperparams
-from sb3_uav.noise import ActionNoiseSpec
-from sb3_uav.registry import (
+from sb3_uav.learners.fast_updates import fast_algorithm
+from sb3_uav.learners.hyperparam_checks import ACTIVATIONS, validate_hyperparams
+from sb3_uav.learners.registry import (
     Learner,
     default_hyperparams,
     get_learner,
     merge_hyperparams,
 )
+from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.vec_env import JointView, SlotView, make_vec_env
 
 # Keys of the hyperparameter data that are this project's, not an SB3 constructor's:
@@ -120,7 +120,7 @@ def make_model(
         model = make_model("cadtc", n_envs=32, seed=0)
         model.learn(200_000)
 
-    :param name: learner name (``sb3_uav.registry.LEARNERS``: cadtc, cadtc-nosc, ddpg, td3,
+    :param name: learner name (``sb3_uav.learners.registry.LEARNERS``: cadtc, cadtc-nosc, ddpg, td3,
         maddpg, matd3, ippo, mappo).
     :param env: the training VecEnv; ``None`` builds the learner's view (``learner.view``:
         local, joint or centralized :class:`sb3_uav.vec_env.UAVVecEnv`) of ``config`` with

@@ -2,7 +2,7 @@
 
 ``LocalPlannerPolicy`` (``sb3-uav evaluate --policy planner-local``) answers one question:
 how well can a team do with *CADTC's information* and the full planner's lookahead? Its gap to
-the full-information planner (``sb3_uav.planner.PlannerPolicy``) is the price of the
+the full-information planner (``sb3_uav.baselines.planner.PlannerPolicy``) is the price of the
 information, and a learner's gap to it is the price of the learning.
 
 **What UAV n knows**, each slot, and nothing else: exactly the entries of its joint observation
@@ -29,7 +29,7 @@ information, and a learner's gap to it is the price of the learning.
 neighbours (``1 + min(observed_uavs, N - 1)`` UAVs), the distinct SNs they see (at most
 ``min((1 + observed_uavs) observed_sensors, K)``, padded with unknown ones the planner never
 targets). In that world it runs the planner's own machinery
-(:meth:`sb3_uav.planner.PlannerPolicy.plan`: coordinate-wise rollouts of the rest of the
+(:meth:`sb3_uav.baselines.planner.PlannerPolicy.plan`: coordinate-wise rollouts of the rest of the
 episode, a full-information auction for the UAVs without targets), itself first, then its
 neighbours (it predicts what they will do), starting from the SN it was flying to if that
 upload has not completed. It then flies toward its own target only. The rollout's reward is
@@ -39,7 +39,8 @@ collisions. Every UAV plans on its own; two UAVs may pick the same SN.
 
 The local worlds of all UAVs of all layouts are one batch, so a slot costs
 ``1 + min(observed_uavs, N - 1)`` vectorised rollouts over ``B N (K_l + 1)`` copies of a
-local world: the full planner's cost model (:data:`sb3_uav.planner.PLANNER_COST`) at the local
+local world: the full planner's cost model (:data:`sb3_uav.baselines.planner.PLANNER_COST`) at the
+local
 world's size and ``N`` times the episodes (:meth:`LocalPlannerPolicy.estimated_seconds`).
 """
 
@@ -49,11 +50,11 @@ import dataclasses
 
 import numpy as np
 
+from sb3_uav.baselines.planner import FREE, HOVER, PlannerPolicy, planner_seconds
 from sb3_uav.envs import physics
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import nearest_indices, nearest_other_uavs
-from sb3_uav.planner import FREE, HOVER, PlannerPolicy, planner_seconds
 
 LOCAL_NOTE = "decentralized: each UAV plans on its own joint observation"
 """How outputs label the local planner's results."""
@@ -143,9 +144,9 @@ class LocalPlannerPolicy:
 
     :param config: the scenario; ``None`` uses the defaults. Its ``observed_sensors`` and
         ``observed_uavs`` are what each UAV knows.
-    :param distance_weight: as :class:`sb3_uav.planner.PlannerPolicy`'s.
-    :param approach_m: as :class:`sb3_uav.planner.PlannerPolicy`'s.
-    :param sweeps: as :class:`sb3_uav.planner.PlannerPolicy`'s.
+    :param distance_weight: as :class:`sb3_uav.baselines.planner.PlannerPolicy`'s.
+    :param approach_m: as :class:`sb3_uav.baselines.planner.PlannerPolicy`'s.
+    :param sweeps: as :class:`sb3_uav.baselines.planner.PlannerPolicy`'s.
     :param unseen_sensors: what it assumes about the SNs it has not seen, one of
         :data:`UNSEEN_SENSORS` (above).
     :param observes_bits: a diagnostic beyond CADTC's information: each UAV also knows the
@@ -203,7 +204,7 @@ class LocalPlannerPolicy:
 
     def estimated_seconds(self, n_episodes: int, max_batch: int) -> float:
         """Estimated CPU seconds of ``n_episodes`` episodes stepped ``max_batch`` at a time:
-        the planner's fitted cost (:func:`sb3_uav.planner.planner_seconds`) at the local
+        the planner's fitted cost (:func:`sb3_uav.baselines.planner.planner_seconds`) at the local
         world's size, each episode's N local worlds planned as one batch."""
         team = self.config.num_uavs
         return planner_seconds(self.world_config, n_episodes * team, max_batch * team)

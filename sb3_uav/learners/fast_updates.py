@@ -29,7 +29,7 @@ The GRU of CADTC's extractor has its gradient written out (``sb3_uav.cadtc.polic
 same bits as autograd's. Two more levers, :data:`ROUNDING_LEVERS`, are off by default: the
 same algorithm with other rounding (about 1e-7 relative per step; a run drifts from SB3's).
 
-``make_model`` (``sb3_uav.learners``) builds the DDPG and TD3 learners (cadtc, cadtc-nosc,
+``make_model`` (``sb3_uav.learners.factory``) builds the DDPG and TD3 learners (cadtc, cadtc-nosc,
 ddpg, td3) with these classes. A model file saved by one loads into the other (SB3 saves no
 algorithm class); a model loaded with SB3's class trains as SB3 does, to the same numbers.
 """

@@ -8,7 +8,7 @@ policy can beat, however well informed.
 AoI and remaining bits) and plans by simulating the rest of the episode.
 ``sb3_uav.evaluation.evaluate_on_heldout`` recognises it by ``sees_state = True`` and hands it
 the core instead of the UAVs' observations. It is registered as ``"planner"`` in
-``sb3_uav.heuristics.HEURISTICS``, so ``sb3-uav evaluate --policy planner`` runs it.
+``sb3_uav.baselines.heuristics.HEURISTICS``, so ``sb3-uav evaluate --policy planner`` runs it.
 """
 
 from __future__ import annotations

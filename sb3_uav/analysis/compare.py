@@ -11,7 +11,7 @@ scenario field but what a UAV observes (:data:`OBSERVATION_ONLY`) must agree.
 
 This module is pure: parsing of the entry texts, the scenario check, the aggregation and the
 outputs (markdown, JSON, CSV rows). Loading models and running the evaluations is
-``sb3_uav.compare_cli``'s.
+``sb3_uav.cli.compare``'s.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from sb3_uav.baselines.heuristics import HEURISTICS
 from sb3_uav.cli_args import VALIDATION_EVAL_SEED, parse_override
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRIC_DECIMALS, EvaluationResult, confidence_half_width
-from sb3_uav.heuristics import HEURISTICS
 
 METRICS = ("episode_return", "mean_aoi", "mean_energy")
 """The metrics compared (``EvaluationResult`` fields): return first, it sorts the entries."""

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 if TYPE_CHECKING:
-    from sb3_uav.run import TrainingRun
+    from sb3_uav.training.run import TrainingRun
 
 
 @dataclass(frozen=True)

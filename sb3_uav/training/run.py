@@ -19,15 +19,15 @@ from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_int, check_non_negative_int, check_positive_int
 from sb3_uav.evaluation import check_training_seed
 from sb3_uav.files import BEST_SUFFIX
-from sb3_uav.hyperparam_checks import validate_hyperparams
-from sb3_uav.noise import ActionNoiseSpec
-from sb3_uav.registry import (
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
+from sb3_uav.learners.registry import (
     Learner,
     default_hyperparams,
     get_learner,
     merge_hyperparams,
     slots_per_env,
 )
+from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.vec_env import check_message_channel
 
 if TYPE_CHECKING:
@@ -91,14 +91,16 @@ class RunFiles:
 
     @property
     def best_model_path(self) -> Path:
-        """The model the run chose on its evaluations (:func:`sb3_uav.model_files.chosen_run_name`
+        """The model the run chose on its evaluations
+        (:func:`sb3_uav.learners.model_files.chosen_run_name`
         reads the run's name back from it)."""
         return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
 
     @property
     def best_record_path(self) -> Path:
         """The record of :attr:`best_model_path`: its held-out return, the env steps it was
-        reached at and the run it belongs to (``sb3_uav.callbacks.BestModelRecord``), which a
+        reached at and the run it belongs to (``sb3_uav.training.callbacks.BestModelRecord``),
+        which a
         resume reads back so that a worse model never replaces it."""
         return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.json"
 
@@ -130,7 +132,7 @@ class TrainingRun:
     :attr:`timesteps`, one per VecEnv slot per step (:attr:`timesteps_per_env_step` slots per
     env step: N for the per-agent views, 1 for the centralized one).
 
-    :param algo: learner name (see ``sb3_uav.registry.LEARNERS``).
+    :param algo: learner name (see ``sb3_uav.learners.registry.LEARNERS``).
     :param config: the scenario.
     :param env_steps: the training budget in env steps.
     :param seed: training seed, in ``[0, EVAL_SEED_OFFSET)``.
@@ -328,7 +330,7 @@ class TrainingRun:
         """
         if not isinstance(values, dict) or not isinstance(values.get("algo"), str):
             raise ValueError("a run record is a mapping with the learner name under 'algo'")
-        # ``timesteps`` is derived; ``run_id`` names the run (sb3_uav.checkpoints).
+        # ``timesteps`` is derived; ``run_id`` names the run (sb3_uav.training.checkpoints).
         known = set(_RECORD_KEYS) | {"timesteps", "run_id"}
         unknown = sorted(set(values) - known)
         if unknown:

@@ -300,7 +300,7 @@ class EnvStepProgressBar(BaseCallback):
 
 
 class EvaluationPrinter:
-    """An ``on_eval`` hook of :func:`sb3_uav.training.train` printing one line per held-out
+    """An ``on_eval`` hook of :func:`sb3_uav.training.trainer.train` printing one line per held-out
     evaluation: env steps, mean AoI and return with their 95% CIs, and the best return so far
     (above a progress bar, if one is shown).
 

@@ -27,9 +27,9 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
-from sb3_uav.model_files import UntrustedModelError, load_sb3_model
-from sb3_uav.registry import slots_per_env
-from sb3_uav.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun, upgrade_record
+from sb3_uav.learners.model_files import UntrustedModelError, load_sb3_model
+from sb3_uav.learners.registry import slots_per_env
+from sb3_uav.training.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun, upgrade_record
 
 logger = logging.getLogger(__name__)
 
@@ -77,7 +77,7 @@ class SafeCheckpointCallback(BaseCallback):
     :param run_id: the run the checkpoints belong to (``run_id`` of ``NAME.yaml``), recorded
         in each checkpoint's progress file: a resume uses only its own run's checkpoints.
     :param timesteps_per_env_step: SB3 timesteps per env step (the learner's VecEnv slots per
-        env copy, ``sb3_uav.registry.slots_per_env``): the file names count env steps.
+        env copy, ``sb3_uav.learners.registry.slots_per_env``): the file names count env steps.
     """
 
     def __init__(
@@ -472,7 +472,8 @@ def load_newest_checkpoint(
     with its replay buffer and env RNG state restored, or None if there are none;
     RunSetupError if none loads, or if one holds a pickled object the run's record does not
     rebuild (``trust_model`` unpickles it, running code from the file:
-    :func:`sb3_uav.model_files.load_sb3_model`). A checkpoint that records another run id is
+    :func:`sb3_uav.learners.model_files.load_sb3_model`). A checkpoint that records another run id
+    is
     another run's (left by an earlier run to the same ``--out``) and is skipped; with
     ``run_id`` None (a record written before run ids) only checkpoints without one are taken."""
     if not checkpoints:

@@ -1,8 +1,8 @@
 """``sb3-uav compare``: models and heuristics paired on the same held-out layouts.
 
-``COMPARE`` is the subcommand ``sb3_uav.cli`` registers. Every input is checked, and every
+``COMPARE`` is the subcommand ``sb3_uav.cli.commands`` registers. Every input is checked, and every
 model loaded and checked against its scenario, before the first evaluation runs; the
-comparison itself is ``sb3_uav.compare``'s::
+comparison itself is ``sb3_uav.analysis.compare``'s::
 
     sb3-uav compare --entry cadtc='models/cadtc_seed*_best.zip' --entry auction \\
         --entry local3='planner-local[observed_sensors=3]' --pair cadtc:auction \\
@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sb3_uav.baselines.heuristics import HEURISTICS
 from sb3_uav.cli_args import (
     Subcommand,
     add_config_arguments,
@@ -28,10 +29,9 @@ from sb3_uav.cli_args import (
     positive_int,
     set_torch_threads,
 )
-from sb3_uav.heuristics import HEURISTICS
 
 if TYPE_CHECKING:
-    from sb3_uav.compare import Entry, Source
+    from sb3_uav.analysis.compare import Entry, Source
     from sb3_uav.envs.config import UAVAoIConfig
     from sb3_uav.evaluation import EvaluationResult
 
@@ -107,8 +107,8 @@ def _add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sb3_uav import compare as comparison
-    from sb3_uav.compare import CompareError
+    from sb3_uav.analysis import compare as comparison
+    from sb3_uav.analysis.compare import CompareError
 
     try:
         out = _check_out(args.out, args.overwrite)
@@ -132,8 +132,8 @@ def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         parser.error(str(error))
 
     def evaluate(source: Source, seed: int) -> EvaluationResult:
+        from sb3_uav.baselines.heuristics import make_heuristic
         from sb3_uav.evaluation import evaluate_on_heldout
-        from sb3_uav.heuristics import make_heuristic
 
         if source.heuristic is not None:
             # Seeded by the layout set, as `sb3-uav evaluate --policy random --seed S` is.
@@ -168,7 +168,7 @@ def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
 
 
 def _check_out(out: Path | None, overwrite: bool) -> Path | None:
-    from sb3_uav.compare import CompareError
+    from sb3_uav.analysis.compare import CompareError
 
     if out is None:
         return None
@@ -187,7 +187,7 @@ def _entries(
 ) -> tuple[list[Entry], dict[tuple[Any, ...], Any]]:
     """The entries with their sources, each model loaded and checked once; the policies by
     source key (a heuristic's is built for the checks, rebuilt per layout set)."""
-    from sb3_uav.compare import CompareError, Entry, check_entry, parse_entry
+    from sb3_uav.analysis.compare import CompareError, Entry, check_entry, parse_entry
 
     entries: list[Entry] = []
     policies: dict[tuple[Any, ...], Any] = {}
@@ -216,7 +216,7 @@ def _sources(
     trust_model: bool,
     policies: dict[tuple[Any, ...], Any],
 ) -> list[Source]:
-    from sb3_uav.compare import (
+    from sb3_uav.analysis.compare import (
         CompareError,
         Source,
         heuristic_label,
@@ -225,8 +225,8 @@ def _sources(
         parse_heuristic,
         unknown_heuristic,
     )
+    from sb3_uav.baselines.heuristics import make_heuristic
     from sb3_uav.evaluation import check_model
-    from sb3_uav.heuristics import make_heuristic
 
     heuristic = parse_heuristic(spec)
     if heuristic is not None:
@@ -260,7 +260,7 @@ def _sources(
 
 
 def _model_paths(entry: str, spec: str) -> list[Path]:
-    from sb3_uav.compare import CompareError
+    from sb3_uav.analysis.compare import CompareError
 
     if glob.has_magic(spec):
         matches = sorted(glob.glob(spec))
@@ -278,9 +278,9 @@ def _model_paths(entry: str, spec: str) -> list[Path]:
 def _load(entry: str, path: Path, trust_model: bool) -> tuple[Any, UAVAoIConfig | None]:
     """The model at ``path`` and its recorded training scenario (None: no record), or a
     ``CompareError`` saying why it does not load."""
-    from sb3_uav.compare import CompareError
+    from sb3_uav.analysis.compare import CompareError
     from sb3_uav.files import chosen_run_name
-    from sb3_uav.model_files import load_model, run_config_path
+    from sb3_uav.learners.model_files import load_model, run_config_path
 
     where = f"--entry {entry}: {path}"
     problem = model_file_problem(path)
@@ -312,9 +312,9 @@ def _check_planner_time(
 ) -> None:
     """Print the planners' estimated time (stderr) and refuse one over 10 minutes without
     ``--allow-long``: ``episodes`` is the layouts of every set together."""
-    from sb3_uav.compare import CompareError
+    from sb3_uav.analysis.compare import CompareError
+    from sb3_uav.baselines.planner import LONG_PLANNER_SECONDS
     from sb3_uav.evaluation import MAX_ENVS_PER_BATCH, sees_state
-    from sb3_uav.planner import LONG_PLANNER_SECONDS
 
     seconds = 0.0
     planners = []
@@ -357,4 +357,4 @@ COMPARE = Subcommand(
     add_arguments=_add_compare_arguments,
     run=_run_compare,
 )
-"""The ``compare`` subcommand (``sb3_uav.cli`` registers it)."""
+"""The ``compare`` subcommand (``sb3_uav.cli.commands`` registers it)."""

@@ -9,7 +9,8 @@ parameter-sharing VecEnv receives: rows ``[copy 0: uav 0 .. uav N-1, copy 1: uav
 A single environment is the batch ``(N, obs_dim)``.
 
 ``HEURISTICS`` also registers ``"planner"``, the full-information planner
-(``sb3_uav.planner.PlannerPolicy``). It is an **oracle, not a deployable policy**: it sees the
+(``sb3_uav.baselines.planner.PlannerPolicy``). It is an **oracle, not a deployable policy**: it
+sees the
 whole state of the core (every position, AoI and remaining bits), so it has no ``predict``;
 ``evaluate_on_heldout`` hands it the core instead (``sees_state = True``). It is a reference that
 turns the other results into optimality gaps.
@@ -29,8 +30,8 @@ from sb3_uav.envs.observation import SENSOR_FEATURES, ObservationLayout
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
 
 if TYPE_CHECKING:
-    from sb3_uav.local_planner import LocalPlannerPolicy
-    from sb3_uav.planner import PlannerPolicy
+    from sb3_uav.baselines.local_planner import LocalPlannerPolicy
+    from sb3_uav.baselines.planner import PlannerPolicy
 
 # Features of one observed-SN block of the observation (see sb3_uav.envs.observation's layout).
 _SENSOR_OFFSET = slice(0, 2)
@@ -305,19 +306,19 @@ class JointAuctionPolicy(LocalAuctionPolicy):
 
 def _planner(config: UAVAoIConfig, seed: int | None) -> PlannerPolicy:
     # Imported here: the planner needs scipy, which building the CLI's parser does not.
-    from sb3_uav.planner import PlannerPolicy
+    from sb3_uav.baselines.planner import PlannerPolicy
 
     return PlannerPolicy(config)
 
 
 def _local_planner(config: UAVAoIConfig, seed: int | None) -> LocalPlannerPolicy:
-    from sb3_uav.local_planner import LocalPlannerPolicy
+    from sb3_uav.baselines.local_planner import LocalPlannerPolicy
 
     return LocalPlannerPolicy(config)
 
 
 def _local_planner_with_bits(config: UAVAoIConfig, seed: int | None) -> LocalPlannerPolicy:
-    from sb3_uav.local_planner import LocalPlannerPolicy
+    from sb3_uav.baselines.local_planner import LocalPlannerPolicy
 
     return LocalPlannerPolicy(config, observes_bits=True)
 
@@ -336,7 +337,8 @@ HEURISTICS: dict[
 }
 """Baselines by name. ``"planner"`` is an oracle that sees the whole state, not a
 deployable policy (see the module docstring); ``"planner-local"`` plans each UAV on its own
-joint observation (``sb3_uav.local_planner``); ``"planner-local-bits"`` is its diagnostic that
+joint observation (``sb3_uav.baselines.local_planner``); ``"planner-local-bits"`` is its diagnostic
+that
 also knows its SNs' remaining bits, which no observation carries."""
 
 
@@ -346,7 +348,8 @@ def make_heuristic(
     """Build a baseline by name (``"random"``, ``"greedy"``, ``"auction"``, ``"auction-joint"``,
     ``"auction-local"``, ``"planner"`` or ``"planner-local"``).
 
-    ``"planner"`` is the full-information oracle (``sb3_uav.planner.PlannerPolicy``), which
+    ``"planner"`` is the full-information oracle (``sb3_uav.baselines.planner.PlannerPolicy``),
+    which
     sees the whole state and is not a deployable policy.
 
     :param name: one of ``HEURISTICS``.

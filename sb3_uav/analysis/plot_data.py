@@ -1,5 +1,5 @@
 """The numbers behind the benchmark's figures: seed aggregates, Pareto fronts, hypervolumes
-and learning curves (:mod:`sb3_uav.plots` draws them).
+and learning curves (:mod:`sb3_uav.analysis.plots` draws them).
 
 Both objectives, mean AoI and mean energy, are minimised. ``non_dominated`` marks each
 method's Pareto-optimal points over the lambda grid and ``hypervolume_2d`` measures the area
@@ -267,3 +267,21 @@ def learning_curve(rows: Iterable[Row], method: str, metric: str) -> dict[str, n
         "cpu_seconds": np.array(cpu, dtype=np.float64),
         "n_seeds": np.array(n_seeds, dtype=np.int64),
     }
+
+
+def with_ci(mean: float, half_width: float) -> str:
+    """``mean ± half-width`` for tables (the mean alone when the CI is undefined, NaN).
+
+    :param mean: a mean.
+    :param half_width: its 95% CI half-width.
+    """
+    if math.isnan(half_width):
+        return number_text(mean)
+    # Round-off of a constant sample (e.g. greedy's full-speed energy) is shown as 0.
+    half_width = 0.0 if half_width <= 1e-9 * max(1.0, abs(mean)) else half_width
+    return f"{mean:.4g} ± {half_width:.2g}"
+
+
+def number_text(value: float) -> str:
+    """A table cell of one number (``n/a`` for NaN)."""
+    return "n/a" if math.isnan(value) else f"{value:.4g}"

@@ -1,5 +1,5 @@
 """The benchmark's and ``transfer``'s figures (the numbers behind them:
-:mod:`sb3_uav.plot_data`).
+:mod:`sb3_uav.analysis.plot_data`).
 
 Figures (each function returns a ``matplotlib.figure.Figure``, made without pyplot so a
 long benchmark never accumulates open figures):
@@ -13,7 +13,7 @@ long benchmark never accumulates open figures):
 - ``plot_hypervolume``: one bar per method, the hypervolume of its front.
 - ``plot_transfer_heatmap`` / ``plot_transfer_lines``: ``sb3-uav transfer``'s figures, a
   method's metrics against team size x sensor count and mean AoI against team size along
-  the density line (:mod:`sb3_uav.transfer`).
+  the density line (:mod:`sb3_uav.analysis.transfer`).
 
 Rows are plain dicts as read from the benchmark's CSV files (``sb3_uav.benchmark``) or
 written to ``transfer.csv``.
@@ -27,14 +27,14 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from sb3_uav.evaluation import METRICS
-from sb3_uav.plot_data import (
+from sb3_uav.analysis.plot_data import (
     REFERENCE_MARGIN,
     Row,
     learning_curve,
     method_order,
     non_dominated,
 )
+from sb3_uav.evaluation import METRICS
 
 FIG3_METHODS = ("ddpg", "maddpg", "cadtc-nosc", "cadtc")
 """The learners of the paper's Fig. 3, in its order."""

@@ -51,7 +51,7 @@ def check_zip_entries(path: Path, data: dict[str, Any], algorithm: type[BaseAlgo
     constructor's numeric arguments such as ``target_policy_noise``) are numbers.
 
     :param path: the model file.
-    :param data: its data (``sb3_uav.model_files.zip_data``).
+    :param data: its data (``sb3_uav.learners.model_files.zip_data``).
     :param algorithm: the algorithm that is to load it.
     """
     import torch as th

@@ -23,10 +23,10 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import chosen_run_name, read_yaml_mapping
-from sb3_uav.learners import reads_state, sb3_kwargs, scenario_policy_kwargs
-from sb3_uav.model_zip import check_zip_entries, data_number, first_line
+from sb3_uav.learners.factory import reads_state, sb3_kwargs, scenario_policy_kwargs
+from sb3_uav.learners.model_zip import check_zip_entries, data_number, first_line
+from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
 from sb3_uav.noise import ScheduledActionNoise
-from sb3_uav.registry import LEARNERS, Learner, get_learner
 from sb3_uav.vec_env import learner_action_space, make_view
 
 logger = logging.getLogger(__name__)

@@ -16,7 +16,7 @@ the area per UAV stays that of the training scenario, and with factors, one per 
 the side is multiplied by them. The scenario's ``reward_mode`` is set to ``"team"``: it only
 changes what a UAV is trained on, and evaluation scores the team reward whatever it is.
 
-``sb3-uav transfer`` (:func:`run`, the arguments added by ``sb3_uav.cli``) writes
+``sb3-uav transfer`` (:func:`run`, the arguments added by ``sb3_uav.cli.commands``) writes
 ``transfer.csv`` (:data:`COLUMNS`: one row per method x N x K, mean and 95% CI half-width of
 each metric over the layouts), ``table.md``, one heat map per method (``heatmap_METHOD.png``:
 mean AoI and return against N x K) and ``aoi_vs_uavs.png`` (mean AoI against N along the
@@ -35,9 +35,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sb3_uav.baselines.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.evaluation import METRICS, check_model, evaluate_on_heldout, sees_state
-from sb3_uav.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.progress import progress
 
 __all__ = [
@@ -220,10 +220,10 @@ def load_methods(
     """The models (loaded with their recorded scenarios) and baselines of a transfer run.
 
     :param model_paths: saved models; each is named by its file stem, which must be unique.
-    :param heuristics: baselines by name (``sb3_uav.heuristics.HEURISTICS``).
+    :param heuristics: baselines by name (``sb3_uav.baselines.heuristics.HEURISTICS``).
     :param device: torch device of the models.
     :param trust_model: load the models the SB3 way, which runs code from the files
-        (``--trust-model``; :func:`sb3_uav.model_files.load_model`).
+        (``--trust-model``; :func:`sb3_uav.learners.model_files.load_model`).
     :raises ValueError: a model cannot be loaded, two share a name, a baseline is unknown, or
         there is nothing to evaluate.
     """
@@ -232,7 +232,7 @@ def load_methods(
         raise ValueError(f"--heuristics: unknown {unknown}; choose from {sorted(HEURISTICS)}")
     methods: list[TransferMethod] = []
     if model_paths:
-        from sb3_uav.model_files import load_model
+        from sb3_uav.learners.model_files import load_model
 
         for path in model_paths:
             try:
@@ -399,7 +399,7 @@ def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
 
     :param rows: rows of :func:`run_transfer` (or ``transfer.csv``).
     """
-    from sb3_uav.benchmark.report import with_ci
+    from sb3_uav.analysis.plot_data import with_ci
 
     metrics = ("mean_aoi", "mean_energy", "collisions", "episode_return")
     lines = [
@@ -437,7 +437,7 @@ def write_report(rows: Sequence[dict[str, Any]], out: str | Path) -> list[Path]:
     :param out: the output folder (created if missing).
     :return: the files written.
     """
-    from sb3_uav import plot_data, plots
+    from sb3_uav.analysis import plot_data, plots
     from sb3_uav.files import write_csv, write_text_atomic, write_with
 
     out = Path(out)
@@ -477,7 +477,7 @@ def run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     The scenario is the first model's recorded training scenario (the defaults without one),
     changed by ``--config``/``--set``/``--aoi-weight``; each point replaces its N, K and area.
 
-    :param args: the parsed arguments (``sb3_uav.cli``).
+    :param args: the parsed arguments (``sb3_uav.cli.commands``).
     :param parser: the subcommand's parser (usage errors end through ``parser.error``).
     """
     from sb3_uav.cli_args import check_device, config_from_args, model_file_problem
