@@ -448,6 +448,14 @@ def test_ci_installs_and_tests_through_the_readme_commands():
     assert commands[0].startswith("pip install torch==")
     for command in commands:
         assert command in ci, f"the README's {command!r} is not a line of .ci/run"
+    # The other set-up command runs the main job, which CI runs too (its `main` step).
+    main_line = next(
+        line
+        for line in readme.splitlines()
+        if line.startswith(test_line.rsplit("&&", 1)[0]) and line != test_line
+    )
+    main_job = main_line.rsplit("&&", 1)[1].strip()
+    assert main_job.startswith("sb3-uav compare ") and main_job in ci, main_job
     assert "python -m pytest -q -m slow" in readme
     assert "python -m pytest -q -m slow" in ci
 
