@@ -26,7 +26,9 @@ drifts away from it (docs/results.md measures the drift). With ``bc_alpha`` set,
 TD3/DDPG objective keeps a cloning term, as TD3+BC (Fujimoto and Gu, 2021) does: the actor
 minimises ``-bc_alpha Q(s, pi(s)) / mean|Q| + ||pi(s) - teacher(s)||^2`` over each minibatch,
 the teacher's action computed on the minibatch's observations (so the teacher must read the
-student's own view: ``auction-joint`` for CADTC). ``critic_warmup_episodes`` first trains the
+student's own view: ``auction-joint`` for CADTC; with a critic that sees the global state,
+``critic_observation: state``, the part of each observation before the state, which is the
+actor's). ``critic_warmup_episodes`` first trains the
 critic alone on the cloned actor's data, so that the actor's first TD gradients come from a
 critic that has seen its policy rather than from a random one.
 
@@ -438,6 +440,12 @@ def keep_teacher_in_objective(
         teacher = found
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
+    # With a state critic (critic_observation: state) the critic's input, which SB3 hands
+    # q1_forward, is the student's observation followed by the global state: the teacher
+    # reads the student's observation only. The clone is a copy of the actor, whose own
+    # extractor drops the state (sb3_uav.global_state.ObservationPrefixExtractor), so it
+    # reads the whole input as the actor does.
+    state_size = int(getattr(model.policy, "state_size", 0))
     # SB3 counts one timestep per VecEnv slot; the per-agent views (every learner with an
     # imitation section) have one slot per UAV.
     warmup_timesteps = spec.critic_warmup_episodes * config.episode_length * config.num_uavs
@@ -453,7 +461,8 @@ def keep_teacher_in_objective(
                 wanted = reference(observations)
             else:
                 assert teacher is not None
-                teacher_actions, _ = teacher.predict(observations.cpu().numpy())
+                student_view = observations[:, : observations.shape[-1] - state_size]
+                teacher_actions, _ = teacher.predict(student_view.cpu().numpy())
                 wanted = th.as_tensor(teacher_actions, device=actions.device)
         penalty = ((actions - wanted) ** 2).sum(dim=-1, keepdim=True)
         return q_value - q_value.abs().mean().detach() / spec.bc_alpha * penalty

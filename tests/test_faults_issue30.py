@@ -307,7 +307,7 @@ def test_tune_refuses_an_empty_study_name(capsys):
     assert "--study-name: must not be empty" in line
 
 
-# 17, 19, 20. Hyperparameters only SB3 or a constructor checked: one line, before any work ------
+# 19, 20. Hyperparameters only SB3 or a constructor checked: one line, before any work ------
 
 PPO_MISTAKES = [
     # Before: a TypeError from SB3's schedule, or accepted (19, 20).
@@ -325,13 +325,6 @@ PPO_MISTAKES = [
     ("mappo", "policy_kwargs: {critic_observation: [state]}", "got ['state']"),
     # Before: replaced by the scenario's, the ignored value recorded (20).
     ("mappo", "policy_kwargs: {state_size: 7}", "'policy_kwargs.state_size' is set by sb3-uav"),
-    # Before: a shape ValueError at the first update, the warm start lost (17).
-    (
-        "cadtc",
-        "policy_kwargs: {critic_observation: state}\n"
-        "imitation: {teacher: auction-joint, bc_alpha: 2.5}",
-        "imitation.bc_alpha (the TD3+BC objective) does not work with",
-    ),
 ]
 
 

@@ -206,3 +206,57 @@ def test_mappos_actor_never_reads_the_state_and_its_value_function_does(tmp_path
     np.testing.assert_array_equal(before.episode_return, after.episode_return)
     with pytest.raises(ValueError, match="state_size must be >= 1"):
         MAPPOPolicy(model.observation_space, model.action_space, lambda _: 1e-3)
+
+
+@pytest.mark.parametrize("reference", ["teacher", "clone"])
+@pytest.mark.parametrize("algo", ["cadtc", "cadtc-nosc"])
+def test_the_cloning_term_reads_the_students_part_of_a_state_critics_input(
+    tmp_path, algo, reference
+):
+    """A state critic with the TD3+BC term (issue 30.17): the critic's input is the joint
+    observation followed by the global state, and the term compares the actor's action with
+    the teacher's on the joint observation alone (or with the clone, which drops the state
+    as the actor does). Before: a shape ValueError at the first update, then a refusal."""
+    from sb3_uav.baselines.heuristics import JointAuctionPolicy
+    from sb3_uav.imitation import bc_reference_of
+    from sb3_uav.training.run import TrainingRun
+    from sb3_uav.training.trainer import train
+
+    alpha = 2.5
+    imitation = {
+        "teacher": "auction-joint", "episodes": 2, "gradient_steps": 5, "batch_size": 16,
+        "bc_alpha": alpha, "bc_reference": reference,
+    }  # fmt: skip
+    hyperparams = {**STATE, "learning_starts": 12, "batch_size": 16, "imitation": imitation}
+    run = TrainingRun(
+        algo=algo, config=SMALL, env_steps=200, n_envs=2, hyperparams=hyperparams,
+        out=tmp_path / "m", checkpoint_freq=None, eval_freq=0, tensorboard_log=None,
+    )  # fmt: skip
+    model = train(run, progress_bar=False)
+    # 200 env steps (rounded up to whole rollouts) of 3 UAVs, past learning_starts' 12 slots.
+    assert model.num_timesteps >= 200 * SMALL.num_uavs and model._n_updates > 0
+    assert (tmp_path / "m_clone.pth").exists() == (reference == "clone")
+    size = global_state_size(SMALL)
+    obs = model.replay_buffer.sample(32).observations
+    assert obs.shape[1] == model.observation_space.shape[0] and obs[:, -size:].abs().max() > 0
+    other = th.zeros((len(obs), 2))
+    with th.no_grad():
+        if reference == "teacher":
+            teacher = JointAuctionPolicy(SMALL)
+            wanted = th.as_tensor(teacher.predict(obs[:, :-size].numpy())[0])
+        else:
+            clone = bc_reference_of(model)
+            assert clone is not None
+            wanted = clone(obs)
+            # The clone drops the state as the actor does.
+            noisy = obs.clone()
+            noisy[:, -size:] = th.rand((len(obs), size), generator=th.Generator().manual_seed(0))
+            np.testing.assert_array_equal(clone(noisy), wanted)
+        plain = model.critic.td_q1_forward(obs, other)
+        penalty = ((other - wanted) ** 2).sum(-1, keepdim=True)
+        expected = plain - plain.abs().mean() / alpha * penalty
+        np.testing.assert_allclose(model.critic.q1_forward(obs, other), expected, rtol=1e-5)
+        # The wanted action costs nothing.
+        np.testing.assert_allclose(
+            model.critic.q1_forward(obs, wanted), model.critic.td_q1_forward(obs, wanted), atol=1e-6
+        )

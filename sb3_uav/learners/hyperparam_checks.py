@@ -115,24 +115,6 @@ def _combination_problems(hyperparams: Mapping[str, Any]) -> list[str]:
             "SB3's batch_size (the rollout / minibatches): give one (minibatches: null to use "
             "batch_size)"
         )
-    policy_kwargs = hyperparams.get("policy_kwargs")
-    imitation = hyperparams.get("imitation")
-    bc_alpha = (
-        imitation.get("bc_alpha")
-        if isinstance(imitation, Mapping)
-        else getattr(imitation, "bc_alpha", None)
-    )
-    state_critic = (
-        isinstance(policy_kwargs, Mapping) and policy_kwargs.get("critic_observation") == "state"
-    )
-    if state_critic and bc_alpha is not None:
-        # The TD3+BC term compares the actor's action with the teacher's on the critic's
-        # input, which the global state lengthens.
-        problems.append(
-            "imitation.bc_alpha (the TD3+BC objective) does not work with "
-            "policy_kwargs.critic_observation 'state' yet: drop bc_alpha (the warm start "
-            "alone works) or the state critic"
-        )
     return problems
 
 
