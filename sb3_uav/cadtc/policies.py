@@ -39,6 +39,7 @@ from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 from torch.autograd.function import once_differentiable
 
+from sb3_uav.cadtc.critics import LayerNormCritic
 from sb3_uav.cadtc.set_encoder import ObservationSetEncoder
 from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES
 from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout
@@ -402,6 +403,9 @@ class CADTCPolicy(TD3Policy):
     :param state_size: the global state's length S at the end of each observation
         (``sb3_uav.envs.observation.global_state_size``): at least 1 with
         ``critic_observation="state"``, 0 otherwise.
+    :param critic_layer_norm: a LayerNorm after each hidden layer of each critic's Q-network
+        (:class:`sb3_uav.cadtc.critics.LayerNormCritic`), for many gradient steps per sample;
+        the actor is unchanged. False (the default) builds the plain ``ContinuousCritic``.
     """
 
     # SB3 types it as any Space; this policy's is the flat joint-observation Box (its
@@ -424,10 +428,14 @@ class CADTCPolicy(TD3Policy):
         share_features_extractor: bool = False,
         critic_observation: str = "local",
         state_size: int = 0,
+        critic_layer_norm: bool = False,
     ) -> None:
         check_critic_observation("CADTCPolicy", critic_observation, CRITIC_OBSERVATIONS, state_size)
+        if not isinstance(critic_layer_norm, bool):
+            raise ValueError(f"critic_layer_norm must be true or false, got {critic_layer_norm!r}")
         self.critic_observation = critic_observation
         self.state_size = state_size
+        self.critic_layer_norm = critic_layer_norm
         if share_features_extractor:
             raise ValueError(
                 "CADTCPolicy: share_features_extractor must be False (the critic reads only "
@@ -476,13 +484,15 @@ class CADTCPolicy(TD3Policy):
         else:
             extractor = LocalObservationExtractor(self.observation_space, self.num_neighbours)
         critic_kwargs = self._update_features_extractor(self.critic_kwargs, extractor)
-        return ContinuousCritic(**critic_kwargs).to(self.device)
+        critic_class = LayerNormCritic if self.critic_layer_norm else ContinuousCritic
+        return critic_class(**critic_kwargs).to(self.device)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return {
             **super()._get_constructor_parameters(),
             "critic_observation": self.critic_observation,
             "state_size": self.state_size,
+            "critic_layer_norm": self.critic_layer_norm,
         }
 
 
