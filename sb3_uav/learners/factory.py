@@ -23,13 +23,14 @@ from sb3_uav.cadtc import FEATURES_EXTRACTORS, SetFeaturesExtractor
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
 from sb3_uav.envs.validation import check_positive_int
-from sb3_uav.learners.fast_updates import fast_algorithm
+from sb3_uav.learners.fast_updates import FastUpdates, fast_algorithm
 from sb3_uav.learners.hyperparam_checks import ACTIVATIONS, validate_hyperparams
 from sb3_uav.learners.registry import (
     Learner,
     default_hyperparams,
     get_learner,
     merge_hyperparams,
+    slots_per_env,
 )
 from sb3_uav.noise import ActionNoiseSpec
 from sb3_uav.vec_env import JointView, SlotView, make_vec_env
@@ -58,6 +59,8 @@ def sb3_kwargs(
       joint episode whatever the number of copies (the authors' regime is u = 1). It replaces
       ``train_freq`` / ``gradient_steps``, which may not be given with it (``null`` unsets
       it, as the paper-literal regime file does).
+    - ``reset_every_episodes: E`` is applied by ``make_model`` (periodic network resets,
+      ``sb3_uav.learners.fast_updates.FastUpdates.reset_every_timesteps``), not passed on.
     - ``policy_kwargs.activation_fn: relu|tanh|elu|leaky_relu`` becomes a torch module class,
       ``policy_kwargs.features_extractor_class: sets`` the Deep Sets extractor
       (``sb3_uav.cadtc.FEATURES_EXTRACTORS``).
@@ -74,6 +77,7 @@ def sb3_kwargs(
     # Applied by make_model, not constructor arguments.
     kwargs.pop("imitation", None)
     kwargs.pop("minibatches", None)
+    kwargs.pop("reset_every_episodes", None)
     noise = kwargs.pop("action_noise", None)
     if isinstance(noise, ActionNoise):
         kwargs["action_noise"] = noise  # an SB3 noise given from Python, taken as it is
@@ -133,7 +137,9 @@ def make_model(
         holds), e.g. ``{"batch_size": 256}``. An ``imitation`` section
         (a mapping of ``sb3_uav.imitation.ImitationSpec`` fields, or the spec itself, e.g.
         ``{"imitation": {"teacher": "auction-joint"}}``) warm-starts the actor by behaviour
-        cloning before it is returned.
+        cloning before it is returned. ``reset_every_episodes: E`` (the DDPG/TD3 learners)
+        re-initialises the actor, the critics, their targets and optimizers every E joint
+        episodes of training, keeping the replay buffer (``FastUpdates.reset_networks``).
     :param progress_bar: show progress bars of the imitation warm start, if any.
     :param overrides: more changes, applied last: hyperparameters (``learning_starts=100``,
         ``updates_per_episode=2``) and SB3 constructor arguments (``tensorboard_log=``,
@@ -194,6 +200,11 @@ def make_model(
     # SB3's DDPG and TD3 with a leaner train(): the same run in fewer CPU-seconds.
     algorithm = fast_algorithm(learner.algorithm)
     model = algorithm(learner.policy, env, seed=seed, **kwargs)
+    if resolved.get("reset_every_episodes") is not None:
+        assert isinstance(model, FastUpdates)  # validate_hyperparams refused the others
+        # A joint episode is episode_length steps of every slot of one env copy.
+        episode = config.episode_length * slots_per_env(learner, config)
+        model.reset_every_timesteps = int(resolved["reset_every_episodes"]) * episode
     if resolved.get("imitation") is not None:
         from sb3_uav.imitation import (
             ImitationSpec,

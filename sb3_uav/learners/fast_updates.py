@@ -29,6 +29,10 @@ The GRU of CADTC's extractor has its gradient written out (``sb3_uav.cadtc.polic
 same bits as autograd's. Two more levers, :data:`ROUNDING_LEVERS`, are off by default: the
 same algorithm with other rounding (about 1e-7 relative per step; a run drifts from SB3's).
 
+Periodic resets (``reset_every_episodes``, off by default, :meth:`FastUpdates.reset_networks`)
+re-initialise the actor, the critics, their targets and both optimizers every so many joint
+episodes, keeping the replay buffer: the primacy-bias resets of Nikishin et al. 2022.
+
 ``make_model`` (``sb3_uav.learners.factory``) builds the DDPG and TD3 learners (cadtc, cadtc-nosc,
 ddpg, td3) with these classes. A model file saved by one loads into the other (SB3 saves no
 algorithm class); a model loaded with SB3's class trains as SB3 does, to the same numbers.
@@ -252,6 +256,19 @@ class FastUpdates:
 
     levers: ClassVar[frozenset[str]] = EXACT_LEVERS
 
+    reset_every_timesteps: int | None = None
+    """Periodic resets (Nikishin et al. 2022, "The Primacy Bias in Deep Reinforcement
+    Learning"): the first ``train`` call at or after each multiple of this many timesteps
+    (``num_timesteps``, counted from the run's start) first calls :meth:`reset_networks`.
+    ``make_model`` sets it from ``reset_every_episodes: E`` as E joint episodes' timesteps;
+    an instance attribute, so SB3 saves it with the model. None (the class's): no resets."""
+
+    _reset_interval: int = 0
+    """``num_timesteps // reset_every_timesteps`` at the last ``train`` call (saved as well)."""
+
+    n_resets: int = 0
+    """Resets so far (``train/n_resets`` in the log), saved with the model."""
+
     def _setup_learn(
         self,
         total_timesteps: int,
@@ -263,6 +280,8 @@ class FastUpdates:
         result = super()._setup_learn(  # type: ignore[misc]
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
+        if reset_num_timesteps and self.reset_every_timesteps is not None:
+            self._reset_interval = 0  # the count of timesteps starts again
         noise = getattr(self, "action_noise", None)
         if type(noise) is VectorizedActionNoise and "batched_noise" in self.levers:
             # SB3 wrapped the noise per slot just now (or it was loaded so): draw it at once.
@@ -278,8 +297,41 @@ class FastUpdates:
         with th.inference_mode():
             return super().predict(*args, **kwargs)  # type: ignore[misc]
 
+    def reset_networks(self) -> None:
+        """Re-initialise the actor, the critics, their target networks and both optimizers'
+        states; the replay buffer, the exploration noise and the step counters stay.
+
+        The new parameters are those of a fresh policy built as SB3 built this one
+        (``policy_class(observation_space, action_space, lr_schedule, **policy_kwargs)``),
+        drawn from torch's generator, which the model's seed set: a seed means the same run.
+        They are copied into the policy's own tensors, which the optimizers keep; each
+        optimizer's state is cleared, so its next step is a first step (Adam's moments and
+        step counts start again)."""
+        model: Any = self  # a TD3: its attributes, not the mixin's
+        fresh = model.policy_class(
+            model.observation_space, model.action_space, model.lr_schedule, **model.policy_kwargs
+        )
+        model.policy.load_state_dict(fresh.state_dict())
+        for optimizer in (model.actor.optimizer, model.critic.optimizer):
+            optimizer.state.clear()
+        self.n_resets += 1
+
+    def _reset_if_due(self) -> None:
+        """:meth:`reset_networks` at the first ``train`` call of a new interval of
+        :attr:`reset_every_timesteps`; not before the first gradient step (nothing learnt
+        yet) nor at the budget's last call (the model would end as good as untrained)."""
+        model: Any = self
+        assert self.reset_every_timesteps is not None
+        interval = model.num_timesteps // self.reset_every_timesteps
+        if interval > self._reset_interval:
+            self._reset_interval = interval
+            if model._n_updates > 0 and model.num_timesteps < model._total_timesteps:
+                self.reset_networks()
+
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         model: Any = self  # a TD3: its attributes, not the mixin's
+        if self.reset_every_timesteps is not None:
+            self._reset_if_due()
         levers = self.levers
         model.policy.set_training_mode(True)
         actor, critic = model.actor, model.critic
@@ -354,6 +406,8 @@ class FastUpdates:
                         polyak_update(sources, copies, 1.0)
 
         model.logger.record("train/n_updates", model._n_updates, exclude="tensorboard")
+        if self.reset_every_timesteps is not None:
+            model.logger.record("train/n_resets", self.n_resets, exclude="tensorboard")
         if actor_losses:
             model.logger.record("train/actor_loss", np.mean(th.stack(actor_losses).tolist()))
         model.logger.record("train/critic_loss", np.mean(th.stack(critic_losses).tolist()))

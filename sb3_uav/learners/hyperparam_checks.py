@@ -17,12 +17,14 @@ from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from torch import nn
 
-from sb3_uav.learners.registry import Learner, get_learner
+from sb3_uav.learners.fast_updates import FastUpdates, fast_algorithm
+from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
 from sb3_uav.noise import NOISE_KEYS, NOISES, ActionNoiseSpec
 from sb3_uav.vec_env import CentralizedView
 
-PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation")
-"""The off-policy learners' own keys (sb3_uav.learners.factory.sb3_kwargs turns them into SB3's)."""
+PROJECT_KEYS = ("action_noise", "updates_per_episode", "imitation", "reset_every_episodes")
+"""The off-policy learners' own keys (sb3_uav.learners.factory.sb3_kwargs turns them into SB3's;
+make_model applies ``reset_every_episodes``, for the learners :func:`_reset_problems` allows)."""
 
 ON_POLICY_PROJECT_KEYS = ("minibatches",)
 """The on-policy (PPO) learners' own keys: ``minibatches``, the mini-batches per rollout
@@ -77,6 +79,7 @@ def validate_hyperparams(
         )
     problems: list[str] = []
     known = _constructor_keys(learner.algorithm, "algorithm") | set(project_keys(learner))
+    known.add("reset_every_episodes")  # refused by _reset_problems where it does not apply
     for key in hyperparams:
         if key in reserved:
             problems.append(
@@ -97,6 +100,7 @@ def validate_hyperparams(
             problems.append(f"updates_per_episode replaces {clash}: give one or the other")
     problems += _noise_problems(hyperparams.get("action_noise"))
     problems += _imitation_problems(learner, hyperparams.get("imitation"))
+    problems += _reset_problems(learner, hyperparams)
     policy_kwargs = hyperparams.get("policy_kwargs")
     if policy_kwargs is not None:
         problems += _policy_kwargs_problems(learner, policy_kwargs)
@@ -116,6 +120,31 @@ def _combination_problems(hyperparams: Mapping[str, Any]) -> list[str]:
             "batch_size)"
         )
     return problems
+
+
+def _reset_problems(learner: Learner, hyperparams: Mapping[str, Any]) -> list[str]:
+    """What is wrong with ``reset_every_episodes``: the learners whose training
+    (``sb3_uav.learners.fast_updates.FastUpdates``) resets the networks take it, without a
+    warm start, which the first reset would discard."""
+    if hyperparams.get("reset_every_episodes") is None:
+        return []
+    resetting = sorted(name for name, entry in LEARNERS.items() if _resets(entry))
+    if not _resets(learner):
+        return [
+            "hyperparameter 'reset_every_episodes' (periodic network resets) is for the "
+            f"DDPG/TD3 learners {', '.join(resetting)}, not {learner.name}: remove it"
+        ]
+    if hyperparams.get("imitation") is not None:
+        return [
+            "hyperparameter 'reset_every_episodes' re-initialises the actor, which discards "
+            "the imitation warm start: give one or the other"
+        ]
+    return []
+
+
+def _resets(learner: Learner) -> bool:
+    """Whether ``learner`` trains with ``FastUpdates``, which does the periodic resets."""
+    return issubclass(fast_algorithm(learner.algorithm), FastUpdates)
 
 
 def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
@@ -368,6 +397,7 @@ _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "verbose": _integer(0),
     "seed": _integer(0),
     "updates_per_episode": _real(0.0, low_open=True),
+    "reset_every_episodes": _integer(1),
     "replay_buffer_class": _is_class,
     "replay_buffer_kwargs": _one_of((Mapping,), "a mapping"),
     "n_epochs": _integer(1),
@@ -392,6 +422,7 @@ _POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "optimizer_class": _is_class,
     "optimizer_kwargs": _one_of((Mapping,), "a mapping"),
     "n_critics": _integer(1),
+    "critic_layer_norm": _one_of((bool,), "true or false"),
     "share_features_extractor": _one_of((bool,), "true or false"),
     "normalize_images": _one_of((bool,), "true or false"),
     "ortho_init": _one_of((bool,), "true or false"),
