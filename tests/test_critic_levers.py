@@ -4,6 +4,7 @@ Nikishin et al. 2022), each off by default and then exactly today's training."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -20,7 +21,9 @@ from sb3_uav.cadtc.critics import LayerNormCritic
 from sb3_uav.learners.factory import make_model
 from sb3_uav.learners.fast_updates import FastDDPG, FastTD3
 from sb3_uav.learners.hyperparam_checks import validate_hyperparams
-from sb3_uav.learners.model_files import load_model
+from sb3_uav.learners.model_files import load_model, zip_data
+from sb3_uav.training.run import TrainingRun
+from sb3_uav.training.trainer import train
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=5)
 TIMESTEPS_PER_EPISODE = SMALL.episode_length * SMALL.num_uavs
@@ -307,3 +310,25 @@ def test_train_refuses_resets_for_a_ppo_learner_in_one_line(capsys, tmp_path):
     line = usage_error(capsys, [*argv, "--out", str(tmp_path / "m"), "--no-progress"])
     assert "'reset_every_episodes' (periodic network resets) is for the DDPG/TD3" in line
     assert not (tmp_path / "m.zip").exists()
+
+
+def test_a_resumed_run_keeps_resetting(tmp_path):
+    # The checkpoint at episode 2, written before that episode's train call, holds the
+    # setting and no reset yet; the resumed run's train calls are at episodes 3 to 8: it
+    # resets at 3 (the first call of the interval that began at 2), 4 and 6, not at 8, its
+    # last call.
+    hyperparams = {**SETTINGS, "reset_every_episodes": 2, "policy_kwargs": ARCH}
+    episode_steps = SMALL.episode_length
+    run = TrainingRun(
+        algo="cadtc", config=SMALL, env_steps=3 * episode_steps, n_envs=1,
+        hyperparams=hyperparams, out=tmp_path / "run", tensorboard_log=None,
+        checkpoint_freq=2 * episode_steps, eval_freq=0,
+    )  # fmt: skip
+    train(run, progress_bar=False)
+    (checkpoint,) = (tmp_path / "run_checkpoints").glob("run_10_env_steps.zip")
+    saved = zip_data(checkpoint)
+    assert saved["reset_every_timesteps"] == 2 * TIMESTEPS_PER_EPISODE
+    resumed = dataclasses.replace(run, env_steps=8 * episode_steps)
+    model = train(resumed, resume=True, progress_bar=False)
+    assert isinstance(model, FastDDPG) and model.num_timesteps == 8 * TIMESTEPS_PER_EPISODE
+    assert saved.get("n_resets", 0) == 0 and model.n_resets == 3
