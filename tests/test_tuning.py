@@ -20,10 +20,23 @@ from optuna.trial import TrialState
 from sb3_uav.envs import UAVAoIConfig
 from sb3_uav.tuning import PRUNERS, SAMPLERS
 from sb3_uav.tuning.objective import Objective, TuningSetup
-from sb3_uav.tuning.samplers import load_space, param_sampler, parse_space, to_hyperparams
-from sb3_uav.tuning.storage import DEFAULT_STORAGE_FILE, StorageError, make_storage, normalise_url
+from sb3_uav.tuning.samplers import (
+    load_space,
+    param_sampler,
+    parse_space,
+    space_path,
+    to_hyperparams,
+)
+from sb3_uav.tuning.storage import (
+    DEFAULT_STORAGE_FILE,
+    Heartbeat,
+    StorageError,
+    make_storage,
+    normalise_url,
+)
 from sb3_uav.tuning.study import (
     SETUP_ATTR,
+    check_space,
     export_hyperparams,
     make_pruner,
     make_sampler,
@@ -152,6 +165,20 @@ def test_every_ppo_learner_has_a_space_whose_samples_build_a_model(algo):
         model = make_model(algo, config=SMALL, n_envs=1, seed=0, hyperparams=hyperparams)
         assert model.n_epochs == hyperparams["n_epochs"]
         study.tell(trial, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("algo", "space"), [(a, None) for a in LEARNERS] + [("cadtc", "imitation")]
+)
+def test_every_shipped_space_fits_its_learner_at_every_end(algo, space):
+    path = None if space is None else str(space_path(f"{algo}-{space}"))
+    check_space(TuningSetup(algo=algo, space_file=path))
+
+
+def test_a_grace_period_must_exceed_the_heartbeat_interval():
+    assert Heartbeat(10, 11).grace_period == 11 and Heartbeat(10).grace_period is None
+    with pytest.raises(ValueError, match="--grace-period 10 must be larger than"):
+        Heartbeat(10, 10)
 
 
 def test_the_imitation_space_samples_valid_warm_start_recipes():

@@ -19,6 +19,7 @@ import argparse
 import glob
 import signal
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +62,8 @@ def add_heartbeat_arguments(group: argparse._ArgumentGroup) -> None:
     group.add_argument(
         "--grace-period",
         type=positive_int,
-        help="seconds without heartbeat before a trial counts as dead (default 2x interval)",
+        help="seconds without heartbeat before a trial counts as dead, more than the interval "
+        "(default 2x interval)",
     )
     group.add_argument(
         "--max-retry",
@@ -235,16 +237,42 @@ def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
 
 
-def _check_export_target(path: Path, study_name: str) -> None:
-    """ValueError when ``--export`` would replace a file that is not an earlier export of
-    ``study_name`` (its first line names the study): ``path`` itself, or for a Pareto study
-    one of the ``<stem>_trial<N><suffix>`` files beside it."""
+def _check_writable(flag: str, path: Path, folder: Path) -> None:
+    """ValueError unless ``folder`` can be written or created: tried on its nearest existing
+    folder, creating nothing, so a later refusal leaves no trace (``/proc/x`` or a path under a
+    file would fail after the trials).
+
+    :param flag: the option, for the message (``--export``).
+    :param path: its value, for the message.
+    :param folder: where it writes.
+    """
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"{flag} {path}: {existing} is a file, not a folder: pick another place")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise ValueError(
+            f"{flag} {path}: cannot write in {existing} ({error.strerror or error}): pick "
+            "another place"
+        ) from None
+
+
+def _check_export_target(path: Path, study_name: str, overwrite: bool) -> None:
+    """ValueError when ``--export`` cannot be written, or would replace (without
+    ``overwrite``) a file that is not an earlier export of ``study_name`` (its first line
+    names the study): ``path`` itself, or for a Pareto study one of the
+    ``<stem>_trial<N><suffix>`` files beside it."""
+    _check_writable("--export", path, path.parent)
     header = f"# sb3-uav tune: study {study_name!r},"
     candidates = [path, *path.parent.glob(f"{glob.escape(path.stem)}_trial*{path.suffix}")]
     for candidate in candidates:
         if candidate.is_dir():
             raise ValueError(f"--export {path}: {candidate} is a folder: name a YAML file")
-        if not candidate.exists():
+        if overwrite or not candidate.exists():
             continue
         try:
             with candidate.open(encoding="utf-8", errors="replace") as file:
@@ -274,6 +302,7 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from .storage import make_storage, redact
     from .study import (
         TrialProgress,
+        check_space,
         default_study_name,
         fail_stale_trials,
         finished_trials,
@@ -315,9 +344,14 @@ def _run_tune(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
             args.pruner, args.pruner_startup_trials, args.pruner_warmup_steps * per_step
         )
         study_name = args.study_name or default_study_name(setup)
-        if args.export is not None and not args.overwrite:
-            # Before the storage and the study: a refusal costs nothing, a lost file is lost.
-            _check_export_target(args.export, study_name)
+        # Before the storage and the study: a refusal costs nothing, a lost file is lost, and
+        # an unwritable place would fail after the trials.
+        if args.export is not None:
+            _check_export_target(args.export, study_name, args.overwrite)
+        if not args.cleanup:
+            _check_writable("--log-dir", args.log_dir, args.log_dir / study_name)
+        # open_study checks the space too, but after make_storage has created the file.
+        check_space(setup)
         heartbeat = heartbeat_from_args(args)
         storage = make_storage(args.storage, heartbeat)
         study = open_study(setup, study_name, storage, sampler, pruner)

@@ -19,6 +19,7 @@ import copy
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from decimal import Decimal
 from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
@@ -81,6 +82,20 @@ class Parameter:
         suggest = trial.suggest_float if self.distribution == "float" else trial.suggest_int
         return suggest(self.name, **self.arguments)
 
+    def ends(self) -> tuple[Any, ...]:
+        """The draws that bound what this parameter sets: a range's low end and the highest
+        value its step reaches, or every choice of a categorical. The transforms are monotonic
+        and the hyperparameter checks are bounds, so a range whose ends pass passes whole."""
+        if self.distribution == "categorical":
+            return tuple(self.arguments["choices"])
+        low, high = self.arguments["low"], self.arguments["high"]
+        step = self.arguments.get("step")
+        if step is not None:
+            # Optuna draws low + k * step only (and lowers high to the last of them).
+            low_, step_ = Decimal(str(low)), Decimal(str(step))
+            high = type(high)((Decimal(str(high)) - low_) // step_ * step_ + low_)
+        return (low,) if high == low else (low, high)
+
     def convert(self, value: Any) -> Any:
         """The hyperparameter value of the tuner's ``value``."""
         if self.values is not None:
@@ -109,6 +124,20 @@ class SearchSpace:
         """This space less the parameters whose target ``fixed`` (hyperparameters) sets."""
         kept = tuple(p for p in self.parameters if not has_path(fixed, p.target))
         return SearchSpace(self.name, kept)
+
+    def probes(self) -> list[tuple[str, dict[str, Any]]]:
+        """Parameter sets trials can draw that reach every end of every parameter
+        (:meth:`Parameter.ends`), each with what it is (for messages): every parameter at its
+        first end (a range's low end, a categorical's first choice), then each other end of
+        one parameter at a time."""
+        base = {p.name: p.ends()[0] for p in self.parameters}
+        probes = [("every parameter at its low end or first choice", base)]
+        others = ", the others at their low ends or first choices" if len(base) > 1 else ""
+        for p in self.parameters:
+            probes += [
+                (f"{p.name} = {value!r}{others}", {**base, p.name: value}) for value in p.ends()[1:]
+            ]
+        return probes
 
     def sample(self, trial: SuggestsParameters) -> dict[str, Any]:
         """The tuner's parameters drawn from ``trial`` (name -> value)."""
@@ -189,7 +218,14 @@ def parse_space(data: Any, name: str = "<search space>") -> SearchSpace:
     parameters = []
     targets: set[str] = set()
     for key, entry in data.items():
-        parameter = _parse_parameter(str(key), entry, name)
+        if not isinstance(key, str):
+            # YAML reads `1:` as an int and `on:` as true; Optuna and --enqueue name
+            # parameters by text, so str(key) would not be what the user wrote.
+            raise ValueError(
+                f"search space {name}: parameter name {key!r} ({type(key).__name__}) is not "
+                f"text: quote it ('{key}')"
+            )
+        parameter = _parse_parameter(key, entry, name)
         if parameter.target in targets:
             raise ValueError(f"search space {name}: two parameters set {parameter.target!r}")
         targets.add(parameter.target)
@@ -201,9 +237,9 @@ def _parse_parameter(key: str, entry: Any, name: str) -> Parameter:
     where = f"search space {name}, parameter {key!r}"
     if not isinstance(entry, Mapping):
         raise ValueError(f"{where}: must be a mapping, got {entry!r}")
-    unknown = set(entry) - _ENTRY_KEYS
+    unknown = sorted(map(str, set(entry) - _ENTRY_KEYS))
     if unknown:
-        raise ValueError(f"{where}: unknown keys {sorted(unknown)}; allowed {sorted(_ENTRY_KEYS)}")
+        raise ValueError(f"{where}: unknown keys {unknown}; allowed {sorted(_ENTRY_KEYS)}")
     kinds = [kind for kind in DISTRIBUTIONS if kind in entry]
     if len(kinds) != 1:
         raise ValueError(f"{where}: needs exactly one of {list(DISTRIBUTIONS)}, got {kinds}")
@@ -212,7 +248,7 @@ def _parse_parameter(key: str, entry: Any, name: str) -> Parameter:
     if not isinstance(target, str) or not target or any(not part for part in target.split(".")):
         raise ValueError(f"{where}: 'to' must be a dotted path such as 'policy_kwargs.net_arch'")
     transform = entry.get("transform")
-    if transform is not None and transform not in TRANSFORMS:
+    if transform is not None and (not isinstance(transform, str) or transform not in TRANSFORMS):
         raise ValueError(
             f"{where}: transform must be one of {sorted(TRANSFORMS)}, got {transform!r}"
         )
@@ -265,8 +301,11 @@ def _range_arguments(kind: str, spec: Any, where: str) -> dict[str, Any]:
         if log:
             raise ValueError(f"{where}: step and log cannot be combined")
         step = spec["step"]
-        if not isinstance(step, int | float) or isinstance(step, bool) or step <= 0:
-            raise ValueError(f"{where}: step must be > 0, got {step!r}")
+        valid = isinstance(step, int | float) and not isinstance(step, bool)
+        if kind == "int":
+            valid = valid and float(step).is_integer()
+        if not valid or not math.isfinite(step) or step <= 0:
+            raise ValueError(f"{where}: step must be a finite {kind} > 0, got {step!r}")
         arguments["step"] = number(step)
     return arguments
 

@@ -56,8 +56,8 @@ class Heartbeat:
     """How RDB storages detect dead workers.
 
     :param interval: seconds between a running trial's heartbeats (>= 1).
-    :param grace_period: seconds without a heartbeat after which a trial is stale
-        (None: Optuna's default, twice the interval).
+    :param grace_period: seconds without a heartbeat after which a trial is stale, larger
+        than ``interval`` (None: Optuna's default, twice the interval).
     :param max_retry: times a stale trial is re-queued (None: no limit).
     """
 
@@ -73,6 +73,12 @@ class Heartbeat:
                 continue
             if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
                 raise ValueError(f"heartbeat {name} must be an integer >= {minimum}, got {value!r}")
+        if self.grace_period is not None and self.grace_period <= self.interval:
+            raise ValueError(
+                f"--grace-period {self.grace_period} must be larger than --heartbeat-interval "
+                f"{self.interval} (a live trial beats once per interval): give at least "
+                f"{self.interval + 1}, or leave it out for twice the interval"
+            )
 
 
 def default_storage_url(directory: str | Path | None = None) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import importlib.util
 import json
 import math
 import re
@@ -32,12 +33,14 @@ from optuna.trial import FrozenTrial, TrialState
 from sb3_uav.envs.config import UAVAoIConfig
 
 from sb3_uav.files import write_csv, write_text_atomic, write_with
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
 from sb3_uav.learners.registry import (
     default_hyperparams,
     get_learner,
     merge_hyperparams,
     slots_per_env,
 )
+from sb3_uav.training.run import RESERVED_HYPERPARAMS
 
 from . import PRUNERS, SAMPLERS
 from .objective import PARETO_TARGETS, Objective, TuningSetup
@@ -125,6 +128,31 @@ def check_study_name(name: str) -> str:
     return name
 
 
+def check_space(setup: TuningSetup) -> None:
+    """ValueError unless ``setup`` has something to search and each end of each range and each
+    choice (``SearchSpace.probes``) gives hyperparameters and a scenario the learner takes.
+
+    :param setup: the study's shared settings.
+    """
+    space = setup.space
+    if not space.parameters:
+        raise ValueError(
+            f"nothing to search: the fixed hyperparameters (--hyperparams) set every parameter of "
+            f"search space {space.name}: fix fewer of them, or give a --space with others"
+        )
+    defaults = default_hyperparams(setup.algo)
+    for where, params in space.probes():
+        try:
+            hyperparams, _ = setup.trial_settings(params, 0)
+            merged = merge_hyperparams(defaults, hyperparams)
+            validate_hyperparams(setup.algo, merged, reserved=RESERVED_HYPERPARAMS)
+        except (TypeError, ValueError, ArithmeticError) as error:
+            raise ValueError(
+                f"search space {space.name} does not fit {setup.algo}: a trial with {where} "
+                f"would fail: {error}"
+            ) from None
+
+
 def open_study(
     setup: TuningSetup,
     study_name: str,
@@ -147,6 +175,7 @@ def open_study(
         single-objective studies only).
     """
     check_study_name(study_name)
+    check_space(setup)
     if setup.objective == "pareto":
         pruner = optuna.pruners.NopPruner()
     try:
@@ -516,12 +545,7 @@ def write_plots(study: optuna.Study, folder: str | Path) -> tuple[list[Path], li
             ("param_importances", "plot_param_importances", {}),
             ("intermediate_values", "plot_intermediate_values", {}),
         ]
-    try:
-        import plotly  # noqa: F401
-    except ModuleNotFoundError:
-        has_plotly = False
-    else:
-        has_plotly = True
+    has_plotly = importlib.util.find_spec("plotly") is not None
     written: list[Path] = []
     skipped: list[str] = []
     if not has_plotly:
