@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import TINY_PRESET
+from conftest import TINY_PRESET, usage_error
 from sb3_uav.envs import UAVAoIConfig
 
 from sb3_uav import benchmark
@@ -198,6 +198,36 @@ def test_hypervolumes_per_method_and_front():
     assert volume["hypervolume"] == pytest.approx(1.0)
     assert volume["front_aoi_weights"] == [0.0]
     assert volume["seed_hypervolumes"] == []
+
+
+def test_a_collapsed_policy_outscores_auction_by_its_energy_and_the_table_says_why():
+    """Issue 30.11: a DDPG that hovers (AoI 13.04, energy near C_min) scores 0.157, above
+    auction; the measure is right as defined (neither dominates the other), and a policy
+    dominated on both objectives scores lower. The table's note says which and why."""
+    config = UAVAoIConfig()
+    points = {"collapsed": (13.04, 0.8935), "auction": (6.309, 0.9966), "worse": (7.0, 0.999)}
+    aggregated = [
+        {"method": method, "aoi_weight": 0.5, "mean_aoi": aoi, "mean_energy": energy}
+        for method, (aoi, energy) in points.items()
+    ]
+    volumes = plot_data.hypervolumes(aggregated, config)
+    score = {volume["method"]: volume["hypervolume"] for volume in volumes}
+    assert score["collapsed"] == pytest.approx(0.157, abs=5e-4)
+    assert score["collapsed"] > score["auction"] > score["worse"]
+    # 0.01 C_max of energy weighs as much as 1.21 slots of AoI: 13 slots over 0.107 C_max.
+    assert plot_data.aoi_per_energy(config) / 100 == pytest.approx(1.2133, abs=1e-4)
+    (inversion,) = plot_data.hypervolume_inversions(volumes, aggregated)
+    assert inversion["method"] == "collapsed" and inversion["best_aoi"] == 13.04
+    assert [row["method"] for row in inversion["above"]] == ["auction", "worse"]
+    # The shipped Fig. 4: the note names the tuned DDPG, whose hovering point is at lambda 0.
+    table = benchmark.markdown_table(load_results(SHIPPED / "fig4"))
+    assert "A higher hypervolume is not a better AoI. The measure is Pareto-compliant" in table
+    assert "0.01 C_max of energy weighs as much as 1.21 slots of mean AoI" in table
+    assert (
+        "- ddpg-tuned (0.5653: best mean AoI 6.899, lowest energy 0.8935) scores above "
+        "cadtc-warm (0.1792: 6.014, 0.9782), auction (0.0755: 6.309, 0.9966), auction-joint "
+        "(0.0688: 6.337, 0.9978), whose best AoI is lower"
+    ) in table
 
 
 # --------------------------------------------------------------- presets
@@ -391,6 +421,43 @@ def test_cli_usage_errors(tmp_path, capsys):
             cli.main(["benchmark", *argv])
         assert exit_info.value.code == 2
         assert message in capsys.readouterr().err
+
+
+def test_curve_every_overrides_the_preset_and_says_when_fig3_gets_fewer_than_two_points(
+    tmp_path, capsys, monkeypatch
+):
+    """Issue 30.13: the curve interval from the command line, recorded as an override, and a
+    line at the start when the budget leaves fewer than two curve points."""
+    from sb3_uav.benchmark import command
+
+    ran = []
+
+    def run_benchmark(preset, out, **kwargs):
+        ran.append(preset)
+        return runner.BenchmarkSummary(preset.name, 1, 0, 0, 0, {}, 0.0)
+
+    monkeypatch.setattr(command, "run_benchmark", run_benchmark)
+    argv = ["benchmark", "--preset", write_preset(tmp_path), "--out", str(tmp_path / "o")]
+    assert cli.main([*argv, "--curve-every", "50"]) == 0
+    printed = capsys.readouterr().out
+    assert ran[-1].curve_every_env_steps == 50
+    assert ran[-1].overrides["curve_every_env_steps"] == {"value": 50, "preset": 30}
+    assert "overridden: --curve-every 50 (preset tiny: 30)" in printed
+    assert (
+        "note: 1 learning-curve point per learner run (one every 50 env steps in a budget of "
+        "60): Fig. 3 needs two for a curve; --curve-every 30 gives two"
+    ) in printed
+    assert cli.main([*argv, "--curve-every", "0"]) == 0
+    printed = capsys.readouterr().out
+    assert "note: no learning-curve points per learner run (curve_every 0, none in a" in printed
+    # The preset's own interval gives two points: no line.
+    assert cli.main(argv) == 0
+    assert "learning-curve point" not in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cli.main(["benchmark", "--help"])
+    assert "--curve-every ENV_STEPS" in capsys.readouterr().out
+    line = usage_error(capsys, ["benchmark", "--replot", "--curve-every", "5", "--out", "x"])
+    assert "--curve-every: no effect with --replot, which trains nothing" in line
 
 
 # --------------------------------------------------------------- end to end

@@ -17,7 +17,10 @@ the range beyond the worst corner, so that a point *on* the worst boundary still
 greedy baseline flies at full speed, energy exactly 1, and would otherwise score zero
 whatever its AoI. A front's normalised hypervolume is the area it dominates divided by the
 area of the box ``[0, reference]``, so it lies in [0, 1] and compares across methods and
-runs of the same scenario.
+runs of the same scenario. It is Pareto-compliant (a method whose points another method's
+front dominates scores lower), but no ranking by AoI: ``aoi_per_energy`` weighs 0.01 C_max
+of energy as 1.21 slots of AoI, so a policy that hovers near C_min scores high whatever its AoI
+(``hypervolume_inversions`` lists such pairs; docs/benchmark.md).
 """
 
 from __future__ import annotations
@@ -203,6 +206,57 @@ def hypervolumes(
                 "seed_ci95": confidence_half_width(np.array(seed_values)),
             }
         )
+    return out
+
+
+def aoi_per_energy(config: UAVAoIConfig) -> float:
+    """Slots of mean AoI that the hypervolume weighs as much as one C_max of mean energy:
+    the ratio of the two objectives' ranges (:func:`objective_bounds`). With the paper's
+    T = 25 and C_min / C_max = 0.893, 0.01 C_max of energy counts as 1.21 slots of AoI.
+
+    :param config: the scenario evaluated.
+    """
+    ideal, worst = objective_bounds(config)
+    return float((worst[0] - ideal[0]) / (worst[1] - ideal[1]))
+
+
+def hypervolume_inversions(volumes: Iterable[Row], aggregated: Iterable[Row]) -> list[Row]:
+    """The methods that score a higher hypervolume than others whose AoI is better.
+
+    The hypervolume is Pareto-compliant: a method whose every point another method's front
+    dominates scores lower than it. So when A scores above B although B reaches a lower mean
+    AoI than any point of A, A's front reaches a lower energy: neither dominates the other,
+    and the measure weighs A's energy more (:func:`aoi_per_energy`), as it does for a policy
+    that hovers near C_min (a collapsed learner) with a poor AoI.
+
+    :param volumes: rows of :func:`hypervolumes`.
+    :param aggregated: rows of :func:`aggregate` (the points of those fronts).
+    :return: one row per such A, highest hypervolume first: ``method``, ``hypervolume``,
+        ``best_aoi`` (its lowest mean AoI), ``lowest_energy`` and ``above``, the rows of the
+        Bs it scores above (the same keys but ``above``).
+    """
+    aggregated = list(aggregated)
+    ranked = []
+    for volume in volumes:
+        points = [r for r in aggregated if r["method"] == volume["method"]]
+        ranked.append(
+            {
+                "method": volume["method"],
+                "hypervolume": float(volume["hypervolume"]),
+                "best_aoi": min(float(r["mean_aoi"]) for r in points),
+                "lowest_energy": min(float(r["mean_energy"]) for r in points),
+            }
+        )
+    ranked.sort(key=lambda row: -row["hypervolume"])
+    out = []
+    for index, row in enumerate(ranked):
+        above = [
+            lower
+            for lower in ranked[index + 1 :]
+            if lower["hypervolume"] < row["hypervolume"] and lower["best_aoi"] < row["best_aoi"]
+        ]
+        if above:
+            out.append({**row, "above": above})
     return out
 
 

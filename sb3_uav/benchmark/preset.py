@@ -4,9 +4,8 @@ A preset (:class:`BenchmarkPreset`) lists the learners, heuristics, lambdas (``a
 and seeds, and gives the training budget in **env steps**, equal for every learner; each
 (method, lambda, seed) is one :class:`Job`. :func:`load_preset` reads a built-in preset or a
 YAML file (``base: NAME`` starts it from a built-in one), and :func:`override_preset` changes
-a few of its values the way the command-line flags do (``--episodes``, ``--seeds``,
-``--aoi-weights``, ``--learners``, ``--heuristics``, ``--n-envs``), recording in the preset
-what was overridden.
+a few of its values the way the command-line flags do (:data:`OVERRIDE_FLAGS`), recording in
+the preset what was overridden.
 """
 
 from __future__ import annotations
@@ -56,6 +55,7 @@ OVERRIDE_FLAGS = {
     "learners": "--learners",
     "heuristics": "--heuristics",
     "n_envs": "--n-envs",
+    "curve_every_env_steps": "--curve-every",
     "small_budget": "--episodes",
     "scenario": "--config",
 }
@@ -172,17 +172,8 @@ class BenchmarkPreset:
                 check_training_seed(seed)
         except ValueError as error:
             raise BenchmarkError(f"{where}: {error}") from None
-        minimum = {
-            "env_steps": 1,
-            "n_envs": 1,
-            "eval_episodes": 1,
-            "eval_seed": 0,
-            "curve_every_env_steps": 0,
-            "curve_episodes": 1,
-            "checkpoint_every_env_steps": 0,
-        }
-        for key, low in minimum.items():
-            _check_int(where, key, getattr(self, key), low)
+        for key, (low, high) in _INT_BOUNDS.items():
+            _check_int(where, key, getattr(self, key), low, high)
         if self.learning_starts_env_steps is not None:
             _check_int(where, "learning_starts_env_steps", self.learning_starts_env_steps, 0)
         if (
@@ -253,8 +244,7 @@ class BenchmarkPreset:
         values["aoi_weights"] = tuple(_as_float(v) for v in values["aoi_weights"])
         values["curve_aoi_weight"] = _as_float(values["curve_aoi_weight"])
         for key in ("scenario", "hyperparams", "models", "overrides"):
-            # Left out or null: none. Any other value is checked as it is (``0`` or ``""`` is
-            # no mapping either).
+            # Left out or null: none; any other value (``0``, ``""``) is checked as it is.
             values[key] = {} if values.get(key) is None else values[key]
         return cls(name=name, **values)
 
@@ -468,6 +458,7 @@ def override_preset(
     learners: Sequence[str] | None = None,
     heuristics: Sequence[str] | None = None,
     n_envs: int | None = None,
+    curve_every: int | None = None,
     scenario: dict[str, Any] | None = None,
 ) -> BenchmarkPreset:
     """``preset`` with the values the command line gives (``None``: keep the preset's).
@@ -486,6 +477,7 @@ def override_preset(
     :param learners: the learners trained (empty: none).
     :param heuristics: the heuristics evaluated (empty: none).
     :param n_envs: env copies per training run.
+    :param curve_every: env steps between learning-curve evaluations (0: none).
     :param scenario: UAVAoIConfig fields (``--config``, e.g. ``scenario_values("authors-code")``)
         that replace the preset's own scenario values; the preset's other scenario values
         (its ``reward_mode``) stay. ``aoi_weight`` is refused: the lambdas are the grid's.
@@ -516,6 +508,7 @@ def override_preset(
         "learners": None if learners is None else tuple(learners),
         "heuristics": None if heuristics is None else tuple(heuristics),
         "n_envs": n_envs,
+        "curve_every_env_steps": curve_every,
     }
     for key, value in given.items():
         if value is not None:
@@ -549,10 +542,6 @@ def override_preset(
     return dataclasses.replace(result, overrides=overrides)
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, float) and math.isfinite(value)
-
-
 _LIST_FIELDS = {
     "learners": "learner names",
     "heuristics": "heuristic names",
@@ -565,14 +554,25 @@ _ELEMENT_CHECKS = {
     "learners": lambda value: isinstance(value, str),
     "heuristics": lambda value: isinstance(value, str),
     # Ints are floats by now (``_as_float``); a bool, a string or a list is not.
-    "aoi_weights": _is_real,
+    "aoi_weights": lambda value: isinstance(value, float) and math.isfinite(value),
     "seeds": lambda value: isinstance(value, numbers.Integral) and not isinstance(value, bool),
 }
 
 
-def _check_int(where: str, key: str, value: Any, low: int) -> None:
+_INT_BOUNDS: dict[str, tuple[int, int | None]] = {
+    "env_steps": (1, 10**9), "n_envs": (1, 1024), "eval_episodes": (1, 10**5),
+    "eval_seed": (0, None), "curve_every_env_steps": (0, None), "curve_episodes": (1, 10**5),
+    "checkpoint_every_env_steps": (0, None),
+}  # fmt: skip
+"""The integer keys of a preset, each (lowest, highest or None). The highest refuse a typo that
+would run for ever or fill the memory: 800 times the paper's budget, 32 times its copies."""
+
+
+def _check_int(where: str, key: str, value: Any, low: int, high: int | None = None) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise BenchmarkError(f"{where}: {key} must be an integer >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise BenchmarkError(f"{where}: {key} must be at most {high:,}, got {value:,}")
 
 
 def _as_float(value: Any) -> Any:

@@ -16,7 +16,7 @@ import csv
 import functools
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,7 @@ from sb3_uav.analysis import plot_data, plots
 from sb3_uav.analysis.plot_data import number_text, with_ci
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.evaluation import METRICS
+from sb3_uav.evaluation import EVAL_SEED_OFFSET, METRICS
 from sb3_uav.files import read_yaml_mapping, write_csv, write_text_atomic, write_with
 
 __all__ = [
@@ -146,6 +146,43 @@ there. Every other column of ``columns`` is required (:func:`read_csv`)."""
 TEXT_COLUMNS = ("method", "kind")
 """The columns that hold names; every other column of the tables holds numbers."""
 
+KINDS = ("learner", "model", "heuristic")
+"""The ``kind`` of a run (``sb3_uav.benchmark.preset.Job``)."""
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and value >= 0
+
+
+def _real(value: Any, low: float = -math.inf, nan: bool = False) -> bool:
+    if isinstance(value, int | float) and math.isnan(value):
+        return nan
+    return isinstance(value, int | float) and math.isfinite(value) and value >= low
+
+
+_COUNTS = ("episode", "eval_episodes", "timesteps_per_env_step")
+_AMOUNTS = ("env_steps", "timesteps", "episodes", "episodes_trained", "power_w", "train_seconds",
+            "eval_seconds", "wall_seconds")  # fmt: skip
+_HALF_WIDTHS = (*(f"{metric}_ci95" for metric in METRICS), "power_w_ci95", *LATER_COLUMNS)
+
+CELLS: dict[str, tuple[str, Callable[[Any], bool]]] = {
+    "kind": (f"one of {', '.join(KINDS)}", lambda value: value in KINDS),
+    "aoi_weight": ("a lambda in [0, 1]", lambda value: _real(value, 0.0) and value <= 1.0),
+    "seed": (
+        f"a training seed, an integer in [0, {EVAL_SEED_OFFSET})",
+        lambda value: _integer(value) and value < EVAL_SEED_OFFSET,
+    ),
+    **dict.fromkeys(_COUNTS, ("an integer >= 0", _integer)),
+    **dict.fromkeys(_AMOUNTS, ("a finite number >= 0", lambda value: _real(value, 0.0))),
+    **dict.fromkeys(METRICS, ("a finite number", _real)),
+    **dict.fromkeys(
+        _HALF_WIDTHS, ("a finite number >= 0 or nan", lambda value: _real(value, 0.0, nan=True))
+    ),
+}
+"""What each column of the tables holds (a description for the message, and its check):
+:func:`read_csv` refuses a row whose cell is not that, so ``--replot`` never draws a NaN
+metric, an unknown kind, a negative seed or a lambda outside [0, 1]."""
+
 
 def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Rows of a benchmark CSV, numbers converted (``method``/``kind`` stay strings).
@@ -158,7 +195,8 @@ def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, An
     :raises BenchmarkError: naming the file (and the line) and what is wrong: it cannot be
         read, is not UTF-8 text (a binary file), is empty, its header lacks a column (another
         table), a row has another number of cells than the header (a row cut off while
-        written), a name is empty or a cell of ``columns`` is not a number.
+        written), a name is empty, a cell of ``columns`` is not a number or not what
+        :data:`CELLS` allows in its column (a NaN metric, an unknown kind, a seed -7).
     """
     path = Path(path)
     try:
@@ -210,6 +248,9 @@ def read_csv(path: str | Path, columns: Sequence[str] = ()) -> list[dict[str, An
                 row[name] = text
         for name in columns:
             row.setdefault(name, math.nan)
+            allowed, check = CELLS.get(name, ("", None))
+            if check is not None and not check(row[name]):
+                raise BenchmarkError(f"{where}: {name} must be {allowed}, got {row[name]!r}")
         rows.append(row)
     return rows
 
@@ -434,7 +475,8 @@ def markdown_table(loaded: BenchmarkResults) -> str:
         + (" per-seed mean ± 95% CI |" if many_seeds else ""),
         "|---|---|---|" + ("---|" if many_seeds else ""),
     ]
-    for volume in loaded.hypervolumes():
+    volumes = loaded.hypervolumes()
+    for volume in volumes:
         cells = [
             volume["method"],
             f"{volume['hypervolume']:.4f}",
@@ -443,4 +485,40 @@ def markdown_table(loaded: BenchmarkResults) -> str:
         if many_seeds:
             cells.append(with_ci(volume["seed_mean"], volume["seed_ci95"]))
         lines.append("| " + " | ".join(cells) + " |")
+    lines += _hypervolume_note(config, volumes, aggregated)
     return "\n".join(lines) + "\n"
+
+
+def _hypervolume_note(
+    config: UAVAoIConfig, volumes: list[dict[str, Any]], aggregated: list[dict[str, Any]]
+) -> list[str]:
+    """The note under the hypervolume table: why a higher hypervolume need not be a better
+    AoI, and each method that scores above others of a better AoI
+    (:func:`sb3_uav.analysis.plot_data.hypervolume_inversions`)."""
+    ideal, worst = plot_data.objective_bounds(config)
+    lines = [
+        "",
+        "A higher hypervolume is not a better AoI. The measure is Pareto-compliant (a method "
+        "whose points another method's front dominates on both objectives scores lower than "
+        "it), and on the normalised axes 0.01 C_max of energy weighs as much as "
+        f"{plot_data.aoi_per_energy(config) / 100:.2f} slots of mean AoI (the energy's range, "
+        f"hovering to full speed, is {worst[1] - ideal[1]:.3f} C_max; the AoI's "
+        f"{worst[0] - ideal[0]:g} slots): a policy that hovers near C_min, a collapsed learner "
+        "among them, scores high whatever its AoI.",
+    ]
+    inversions = plot_data.hypervolume_inversions(volumes, aggregated)
+    if inversions:
+        lines.append("")
+
+    def method(row: dict[str, Any], words: str = "") -> str:
+        return (
+            f"{row['method']} ({row['hypervolume']:.4f}: {words}{row['best_aoi']:.4g}, "
+            f"{'lowest energy ' if words else ''}{row['lowest_energy']:.4f})"
+        )
+
+    for row in inversions:
+        lower = ", ".join(method(other) for other in row["above"])
+        lines.append(
+            f"- {method(row, 'best mean AoI ')} scores above {lower}, whose best AoI is lower"
+        )
+    return lines

@@ -5,6 +5,7 @@ seed, e.g. ``{ddpg-tuned: runs/fig4/ddpg_lam{aoi_weight}_seed{seed}_best.zip}``.
 by ``sb3-uav train`` with other settings than the preset's (a tuned set, a longer budget, a
 model chosen on validation layouts) then sit in Fig. 4, the table and the hypervolumes beside
 the methods the benchmark runs itself, evaluated on the same held-out layouts.
+:func:`load_trained` loads a job's model, checked against the job's scenario.
 """
 
 from __future__ import annotations
@@ -105,3 +106,37 @@ def unfinished(path: Path) -> str | None:
         f"its run has not finished ({final.name} is missing): {path.name} is the best model "
         "so far of a run still training, or of one that stopped"
     )
+
+
+def load_trained(path: Path, scenario: dict[str, Any]) -> Any:
+    """The model ``path`` as a ``"model"`` job evaluates it, checked first: the file exists,
+    its run has finished (:func:`unfinished`), it loads (``sb3_uav.learners.model_files.
+    load_model``, its run record checked against the zip) and that record gives the job's
+    scenario, so that no point is plotted at another lambda or in another scenario.
+
+    :param path: the model file of the job.
+    :param scenario: the job's scenario (``UAVAoIConfig.to_dict``, at its lambda).
+    :raises ValueError: naming the file and what is wrong with it.
+    """
+    from sb3_uav.learners.model_files import load_model
+
+    if not path.is_file():
+        raise ValueError(f"no model file {path}")
+    reason = unfinished(path)
+    if reason is not None:
+        raise ValueError(f"{path}: {reason}")
+    try:
+        model, _, trained = load_model(path)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"{path}: {error}") from None
+    # A model saved from Python (no run record) has no scenario to compare.
+    found = scenario if trained is None else trained.to_dict()
+    differing = sorted(k for k in {*found, *scenario} if found.get(k) != scenario.get(k))
+    if differing:
+        changes = ", ".join(
+            f"{key} {found.get(key)!r}, not {scenario.get(key)!r}" for key in differing
+        )
+        raise ValueError(
+            f"{path} was trained with other scenario values than the job's ({changes})"
+        )
+    return model

@@ -416,6 +416,13 @@ def _add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
         "--n-envs", type=positive_int, metavar="N", help="env copies per training run"
     )
     overrides.add_argument(
+        "--curve-every",
+        type=non_negative_int,
+        metavar="ENV_STEPS",
+        help="env steps between the learning-curve evaluations of Fig. 3 (0: none); a line "
+        "at the start says when the budget leaves fewer than two points",
+    )
+    overrides.add_argument(
         "--config",
         metavar="NAME|FILE.yaml",
         help=f"the scenario: a built-in one ({SCENARIO_NAMES}) or a YAML mapping of "
