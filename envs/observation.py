@@ -43,6 +43,22 @@ class ObservationLayout:
     def from_config(cls, config: UAVAoIConfig) -> ObservationLayout:
         return cls(config.observed_sensors, config.observed_uavs)
 
+    @classmethod
+    def from_size(cls, size: int, observed_uavs: int) -> ObservationLayout:
+        """The layout whose observation has ``size`` entries with ``observed_uavs`` UAV slots,
+        the inverse of :attr:`size`.
+
+        :param size: the length of one local observation.
+        :param observed_uavs: the number of nearest-other-UAV slots.
+        :raises ValueError: no ``observed_sensors >= 1`` gives that size.
+        """
+        sensors, rest = divmod(size - OWN_FEATURES - UAV_FEATURES * observed_uavs, SENSOR_FEATURES)
+        if sensors < 1 or rest:
+            raise ValueError(
+                f"no local observation with observed_uavs={observed_uavs} has {size} entries"
+            )
+        return cls(sensors, observed_uavs)
+
     @property
     def own_slice(self) -> slice:
         return slice(0, OWN_FEATURES)

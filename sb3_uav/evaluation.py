@@ -4,9 +4,11 @@
 held-out layouts of the scenario ``config`` at once on the batched core
 (``sb3_uav.envs.UAVAoIBatch``), so evaluating 100 episodes costs about as much as a few dozen
 single-env episodes. Heuristics (``sb3_uav.baselines.heuristics``) and trained SB3 models go through
-the same path. A trained model's input is read from its observation space (``check_model``):
-the local observation, the joint one (own and neighbours', CADTC) or the centralized
-``(N, d)`` (MADDPG), so a CADTC model trained in plain Python evaluates as it is. An oracle
+the same path. Which view a trained model reads is found from its observation space
+(``check_model``, ``sb3_uav.policy_views``): the local observation, the joint one (own and
+neighbours', CADTC) or the centralized ``(N, d)`` (MADDPG), and its input is that view's
+observation, the one its training VecEnv gives, so a CADTC model trained in plain Python
+evaluates as it is. An oracle
 that sees the whole state (``SeesState``, e.g. the full-information planner
 ``sb3_uav.baselines.planner.PlannerPolicy``) is handed the core instead of the observations.
 
@@ -19,10 +21,9 @@ from __future__ import annotations
 
 import math
 import numbers
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, cast
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -31,12 +32,38 @@ from tqdm import tqdm
 
 from sb3_uav.envs.batch import UAVAoIBatch
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.envs.observation import OWN_FEATURES, SENSOR_FEATURES, UAV_FEATURES, ObservationLayout
 from sb3_uav.envs.target_actions import is_target_action_space, target_velocities
-from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, core_joint_observations
-from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
+from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_non_negative_int, check_positive_int
+from sb3_uav.policy_views import (
+    ModelCheck,
+    PredictsActions,
+    SeesState,
+    check_model,
+    observation_shapes,
+    sees_state,
+)
 from sb3_uav.progress import progress
+
+__all__ = [
+    "EVAL_SEED_OFFSET",
+    "MAX_ENVS_PER_BATCH",
+    "METRICS",
+    "METRIC_DECIMALS",
+    "EvaluationResult",
+    "ModelCheck",
+    "PredictsActions",
+    "SeesState",
+    "check_model",
+    "check_training_seed",
+    "confidence_half_width",
+    "evaluate_on_heldout",
+    "evaluation_seed",
+    "format_mean_ci",
+    "format_metric",
+    "observation_shapes",
+    "sees_state",
+]
 
 EVAL_SEED_OFFSET = 1_000_000
 """Training seeds must be < EVAL_SEED_OFFSET; evaluation seeds are EVAL_SEED_OFFSET + seed,
@@ -75,47 +102,6 @@ def format_metric(name: str, value: float) -> str:
 def format_mean_ci(name: str, stats: dict[str, float]) -> str:
     """``mean ± ci95`` of metric ``name`` (a :meth:`EvaluationResult.summary` entry)."""
     return f"{format_metric(name, stats['mean'])} ± {format_metric(name, stats['ci95'])}"
-
-
-class PredictsActions(Protocol):
-    """Anything with Stable-Baselines3's ``predict``: a heuristic or a trained model."""
-
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]: ...
-
-
-class SeesState(Protocol):
-    """An oracle that acts on the whole state of the core, not on observations.
-
-    Such a policy is not deployable (no UAV sees the whole state): it is a reference, as the
-    full-information planner. ``evaluate_on_heldout`` recognises it by ``sees_state = True`` and
-    calls ``act_on_state(core)`` each slot instead of ``predict``; it must not change the core.
-    """
-
-    sees_state: bool
-    note: str
-    """How outputs label its results (an oracle, or what it reads of the state)."""
-
-    def act_on_state(self, core: UAVAoIBatch) -> np.ndarray:
-        """Normalised velocities ``(B, N, 2)`` for the core's current state."""
-        ...
-
-    def estimated_seconds(self, n_episodes: int, max_batch: int) -> float:
-        """Estimated CPU seconds of ``n_episodes`` episodes, ``max_batch`` stepped together."""
-        ...
-
-
-def sees_state(policy: Any) -> bool:
-    """Whether ``policy`` is an oracle acting on the core's state (``sees_state = True``).
-
-    :param policy: a policy given to ``evaluate_on_heldout``.
-    """
-    return getattr(policy, "sees_state", False) is True
 
 
 def check_training_seed(seed: int) -> int:
@@ -230,183 +216,6 @@ class EvaluationResult:
         return data
 
 
-VIEWS = ("local", "joint", "centralized")
-"""What a trained model reads each slot: a UAV's local observation ``(d,)``, its joint one
-``(J,)`` (own and its neighbours' local observations and a mask, CADTC's input) or every
-UAV's at once ``(N, d)`` (the centralized view of MADDPG/MATD3)."""
-
-
-@dataclass(frozen=True)
-class ModelCheck:
-    """How a policy reads a scenario (:func:`check_model`).
-
-    :param view: ``"local"``, ``"joint"``, ``"centralized"`` (see :data:`VIEWS`) or
-        ``"state"`` for an oracle (``SeesState``).
-    :param observation_fn: builds the policy's input from the core (``None``: the local
-        observations), what ``evaluate_on_heldout`` uses.
-    :param notes: notices for the reader, e.g. that this is a transfer evaluation (another
-        team size or sensor count than the model was trained on).
-    """
-
-    view: str
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = None
-    notes: tuple[str, ...] = ()
-
-
-def observation_shapes(config: UAVAoIConfig) -> dict[str, tuple[int, ...]]:
-    """The observation shape of each view (:data:`VIEWS`) in scenario ``config``.
-
-    :param config: the scenario.
-    """
-    local = ObservationLayout.from_config(config).size
-    joint = JointObservationLayout(local, config.observed_uavs).size
-    return {"local": (local,), "joint": (joint,), "centralized": (config.num_uavs, local)}
-
-
-def check_model(
-    policy: Any, config: UAVAoIConfig, trained_config: UAVAoIConfig | None = None
-) -> ModelCheck:
-    """Which view ``policy`` reads, from its observation space, and whether it fits ``config``.
-
-    A model with a 2-D observation space ``(N', d)`` reads the centralized view; a 1-D one
-    ``(s,)`` reads the local view when ``s`` is the scenario's local size and the joint view
-    when it is the joint size (a CADTC policy must be joint). A policy without an observation
-    space (a heuristic) reads the local observations; an oracle (``sees_state``) the state.
-    A per-agent policy serves any team size and sensor count whose observation size it reads:
-    when that differs from the training scenario's (``trained_config``, or ``N'`` for the
-    centralized view) the result carries a transfer-evaluation notice.
-
-    Raises ValueError, saying which counts differ, when the observation sizes do not match.
-
-    :param policy: a trained SB3 model or policy, a heuristic, or an oracle.
-    :param config: the scenario to evaluate on.
-    :param trained_config: the scenario the model was trained on, if known.
-    """
-    if sees_state(policy):
-        return ModelCheck("state")
-    shape = getattr(getattr(policy, "observation_space", None), "shape", None)
-    if shape is None:
-        return ModelCheck("local")
-    shape = tuple(int(size) for size in shape)
-    state_size = _state_size(policy)
-    if state_size:
-        # The actor slices the trailing global state off (sb3_uav.global_state), so it reads
-        # the view before it; zeros stand in for the state: nothing at execution reads it.
-        shape = (shape[0] - state_size,)
-    shapes = observation_shapes(config)
-    if len(shape) == 2:
-        view = "centralized" if shape[1] == shapes["local"][0] else None
-    else:
-        view = next((name for name in ("local", "joint") if shapes[name] == shape), None)
-    cadtc = _is_cadtc(policy)
-    if cadtc and view == "local" and shapes["joint"] == shape:
-        view = "joint"
-    if view is None or (cadtc and view != "joint"):
-        raise ValueError(_shape_mismatch(shape, config, trained_config, cadtc))
-    trained = _trained_counts(shape, view, trained_config)
-    notes: tuple[str, ...] = ()
-    if trained is not None and trained != (config.num_uavs, config.num_sensors):
-        notes = (
-            f"transfer evaluation: the model was trained with N={trained[0]} UAVs"
-            + (f", K={trained[1]} sensors" if trained[1] is not None else "")
-            + f" and is evaluated with N={config.num_uavs}, K={config.num_sensors} (the same "
-            f"observation size, so its policy can act, on a team or sensor count it did not "
-            "train on)",
-        )
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None = (
-        core_joint_observations if view == "joint" else None
-    )
-    if state_size:
-        observation_fn = _without_state(observation_fn, state_size)
-    return ModelCheck(view, observation_fn, notes)
-
-
-def _state_size(policy: Any) -> int:
-    """The length of the global state that ends each of ``policy``'s observations (a critic
-    that sees the state, ``critic_observation="state"``), 0 for every other policy."""
-    return int(getattr(getattr(policy, "policy", policy), "state_size", 0))
-
-
-def _without_state(
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None, state_size: int
-) -> Callable[[UAVAoIBatch], np.ndarray]:
-    """``observation_fn`` (None: the local observations) followed by ``state_size`` zeros."""
-
-    def observe(core: UAVAoIBatch) -> np.ndarray:
-        observations = core.observe() if observation_fn is None else observation_fn(core)
-        padding = np.zeros((*observations.shape[:-1], state_size), dtype=observations.dtype)
-        return np.concatenate([observations, padding], axis=-1)
-
-    return observe
-
-
-def _is_cadtc(policy: Any) -> bool:
-    # Looked up, not imported: a CADTC model exists only once its module (and torch) is loaded.
-    module = sys.modules.get("sb3_uav.cadtc.policies")
-    if module is None:
-        return False
-    return isinstance(getattr(policy, "policy", policy), module.CADTCPolicy)
-
-
-def _trained_counts(
-    shape: tuple[int, ...], view: str, trained_config: UAVAoIConfig | None
-) -> tuple[int, int | None] | None:
-    """``(N, K)`` of the training scenario, as far as it is known (K: None if unknown)."""
-    if trained_config is not None:
-        return trained_config.num_uavs, trained_config.num_sensors
-    if view == "centralized":
-        return shape[0], None
-    return None
-
-
-def _shape_mismatch(
-    shape: tuple[int, ...],
-    config: UAVAoIConfig,
-    trained_config: UAVAoIConfig | None,
-    cadtc: bool,
-) -> str:
-    shapes = observation_shapes(config)
-    if len(shape) == 2:
-        expected = f"centralized {shapes['centralized']}"
-    elif cadtc:
-        expected = f"joint {shapes['joint']} (a CADTC policy reads the joint view)"
-    else:
-        expected = f"local {shapes['local']} or joint {shapes['joint']}"
-    message = (
-        f"the model reads observations of shape {shape} but the scenario (observed_sensors="
-        f"{config.observed_sensors}, observed_uavs={config.observed_uavs}) gives {expected}"
-    )
-    if trained_config is not None:
-        changed = [
-            f"{name}={getattr(trained_config, name)} (here {getattr(config, name)})"
-            for name in ("observed_sensors", "observed_uavs")
-            if getattr(trained_config, name) != getattr(config, name)
-        ]
-        if changed:
-            return f"{message}; it was trained with {', '.join(changed)}: evaluate it with those"
-        return (
-            f"{message}; its recorded training scenario gives the same: the zip does not match it"
-        )
-    fitting = _fitting_counts(shape, config.observed_uavs)
-    if fitting:
-        return f"{message}; its size fits {fitting}: set those (--set FIELD=VALUE)"
-    return message
-
-
-def _fitting_counts(shape: tuple[int, ...], observed_uavs: int) -> str | None:
-    """The observed_sensors that gives an observation of ``shape`` with ``observed_uavs``."""
-    size, neighbours = shape[-1], observed_uavs
-    views = [("local", size)]
-    if len(shape) == 1 and (size - neighbours) % (neighbours + 1) == 0:
-        views.append(("joint", (size - neighbours) // (neighbours + 1)))
-    for view, local in views:
-        sensors, rest = divmod(local - OWN_FEATURES - UAV_FEATURES * neighbours, SENSOR_FEATURES)
-        if sensors >= 1 and rest == 0:
-            name = "centralized" if len(shape) == 2 else view
-            return f"observed_sensors={sensors} with observed_uavs={neighbours} ({name} view)"
-    return None
-
-
 def evaluate_on_heldout(
     model_or_policy: PredictsActions | SeesState,
     config: UAVAoIConfig,
@@ -418,12 +227,14 @@ def evaluate_on_heldout(
     deterministic: bool = True,
     max_envs_per_batch: int = MAX_ENVS_PER_BATCH,
     message_channel: MessageChannel | None = None,
+    model_check: ModelCheck | None = None,
 ) -> EvaluationResult:
     """Run ``n_episodes`` held-out episodes of scenario ``config``; per-episode metrics.
 
-    The policy's input is found by :func:`check_model` from its observation space (local,
-    joint or centralized view) unless ``observation_fn`` is given; a model that cannot read
-    this scenario raises ValueError before anything runs.
+    The policy's input is the observation of the view it reads (its training VecEnv's,
+    ``ModelCheck.slot_view``), found by :func:`check_model` from its observation space
+    (local, joint or centralized view) unless ``observation_fn`` is given; a model that
+    cannot read this scenario raises ValueError before anything runs.
 
     The episodes are stepped together, at most ``max_envs_per_batch`` at a time, on
     ``UAVAoIBatch`` cores that share one generator seeded with ``EVAL_SEED_OFFSET + seed``
@@ -453,18 +264,18 @@ def evaluate_on_heldout(
         seeded with ``EVAL_SEED_OFFSET + seed``, so every policy evaluated with one seed meets
         the same ones. ValueError for a policy of another view (it receives no messages) or
         with ``observation_fn`` (build the channel into it: ``MessageLink.core_observations``).
+    :param model_check: ``check_model(model_or_policy, config, trained_config)`` when the
+        caller has it (a policy checked once, evaluated on several layout sets); ValueError
+        if it is of another scenario.
     """
     policy = model_or_policy
     if not isinstance(config, UAVAoIConfig):
         raise ValueError(f"config must be a UAVAoIConfig, got {type(config).__name__}")
     n_episodes = check_positive_int(n_episodes, "n_episodes")
     max_envs_per_batch = check_positive_int(max_envs_per_batch, "max_envs_per_batch")
-    if message_channel is not None and not message_channel.is_perfect:
-        observation_fn = _channel_observations(
-            policy, config, trained_config, message_channel, observation_fn, seed
-        )
-    elif observation_fn is None:
-        observation_fn = check_model(policy, config, trained_config).observation_fn
+    observe = _observer(
+        policy, config, trained_config, observation_fn, message_channel, model_check, seed
+    )
     rng, _ = seeding.np_random(evaluation_seed(seed))
 
     full, rest = divmod(int(n_episodes), int(max_envs_per_batch))
@@ -479,7 +290,7 @@ def evaluate_on_heldout(
         for batch_size in batch_sizes:
             core = UAVAoIBatch(config, num_envs=batch_size)
             core.np_random = rng
-            batch = _run_batch(policy, core, observation_fn, deterministic, bar)
+            batch = _run_batch(policy, core, observe, deterministic, bar)
             for name, values in batch.items():
                 parts[name].append(values)
     return EvaluationResult(
@@ -489,40 +300,40 @@ def evaluate_on_heldout(
     )
 
 
-def _channel_observations(
+def _observer(
     policy: Any,
     config: UAVAoIConfig,
     trained_config: UAVAoIConfig | None,
-    channel: MessageChannel,
     observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None,
+    channel: MessageChannel | None,
+    model_check: ModelCheck | None,
     seed: int,
-) -> Callable[[UAVAoIBatch], np.ndarray]:
-    """The joint observations through ``channel``, for a policy that reads the joint view."""
+) -> Callable[[UAVAoIBatch, np.ndarray], np.ndarray] | None:
+    """``observe(core, local) -> (B, N, d')``, the policy's input each slot (None: an oracle's,
+    which reads the core): ``observation_fn``'s, or that of the view the policy reads, with
+    ``channel`` on its messages (seeded with the evaluation's env seed)."""
     if observation_fn is not None:
+        if channel is not None and not channel.is_perfect:
+            raise ValueError(
+                "give message_channel or observation_fn, not both: the channel applies to the "
+                "joint view; build it into your observation_fn with MessageLink.core_observations"
+            )
+        return lambda core, local: observation_fn(core)
+    if model_check is None:
+        model_check = check_model(policy, config, trained_config)
+    elif model_check.config != config:
         raise ValueError(
-            "give message_channel or observation_fn, not both: the channel applies to the "
-            "joint view; build it into your observation_fn with MessageLink.core_observations"
+            "model_check is the check of another scenario than config: check the policy "
+            "against the scenario evaluated (check_model(policy, config))"
         )
-    view = check_model(policy, config, trained_config).view
-    if view != "joint":
-        raise ValueError(
-            f"a message channel applies to policies that read the joint view (CADTC, "
-            f"CADTC-noSC, auction-joint); this one reads the {view} view and receives no "
-            "messages: evaluate it without message_channel"
-        )
-    local_low, local_high = ObservationLayout.from_config(config).bounds()
-    layout = JointObservationLayout(local_low.size, config.observed_uavs)
-    link = MessageLink(channel, layout, local_low, local_high, seed=evaluation_seed(seed))
-    state_size = _state_size(policy)
-    if state_size:
-        return _without_state(link.core_observations, state_size)
-    return link.core_observations
+    view = model_check.slot_view(channel, evaluation_seed(seed))
+    return None if view is None else view.core_observations
 
 
 def _run_batch(
     policy: PredictsActions | SeesState,
     core: UAVAoIBatch,
-    observation_fn: Callable[[UAVAoIBatch], np.ndarray] | None,
+    observe: Callable[[UAVAoIBatch, np.ndarray], np.ndarray] | None,
     deterministic: bool,
     bar: tqdm,
 ) -> dict[str, np.ndarray]:
@@ -552,8 +363,8 @@ def _run_batch(
                 )
         else:
             local = obs
-            if observation_fn is not None:
-                obs = _checked_observation(observation_fn(core), batch_size, num_uavs)
+            if observe is not None:
+                obs = _checked_observation(observe(core, local), batch_size, num_uavs)
             # Not an oracle (see above): a PredictsActions.
             actions, state = cast(PredictsActions, policy).predict(
                 obs.reshape(batch_size * num_uavs, -1),

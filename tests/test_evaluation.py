@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from sb3_uav.envs import UAVAoIBatch, UAVAoIConfig
+from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.uav_aoi.joint_observation import core_joint_observations
 
 from sb3_uav.baselines.heuristics import GreedyPolicy, RandomPolicy
@@ -202,7 +202,10 @@ def test_the_view_comes_from_the_model():
     # A CADTC model made in plain Python evaluates without an observation_fn.
     cadtc = make_model("cadtc", config=SMALL, **TINY)
     check = check_model(cadtc, SMALL)
-    assert check.view == "joint" and check.observation_fn is core_joint_observations
+    assert check.view == "joint"
+    core = UAVAoIBatch(SMALL, num_envs=2)
+    core.reset(seed=0)
+    np.testing.assert_array_equal(check.observation_fn(core), core_joint_observations(core))
     inferred = evaluate_on_heldout(cadtc, SMALL, n_episodes=3, seed=2)
     given = evaluate_on_heldout(
         cadtc, SMALL, n_episodes=3, seed=2, observation_fn=core_joint_observations
@@ -218,6 +221,24 @@ def test_the_view_comes_from_the_model():
     # The oracle still gets the core.
     assert check_model(PlannerPolicy(SMALL), SMALL).view == "state"
     assert evaluate_on_heldout(PlannerPolicy(SMALL), SMALL, n_episodes=2).n_episodes == 2
+
+
+def test_a_check_is_handed_on_for_its_own_scenario_only():
+    ddpg = make_model("ddpg", config=SMALL, **TINY)
+    check = check_model(ddpg, SMALL)
+    handed = evaluate_on_heldout(ddpg, SMALL, n_episodes=2, model_check=check)
+    made = evaluate_on_heldout(ddpg, SMALL, n_episodes=2)
+    np.testing.assert_array_equal(handed.episode_return, made.episode_return)
+    with pytest.raises(ValueError, match="model_check is the check of another scenario"):
+        evaluate_on_heldout(ddpg, SMALL.replace(num_uavs=3), n_episodes=1, model_check=check)
+
+
+def test_the_local_layout_is_recovered_from_its_size():
+    for sensors, uavs in ((1, 0), (2, 2), (5, 3)):
+        layout = ObservationLayout(sensors, uavs)
+        assert ObservationLayout.from_size(layout.size, uavs) == layout
+    with pytest.raises(ValueError, match="no local observation with observed_uavs=2 has 13"):
+        ObservationLayout.from_size(13, 2)
 
 
 def test_observation_size_mismatches_and_transfers_are_named():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -11,11 +10,7 @@ from gymnasium import spaces
 
 from sb3_uav.envs import ObservationLayout, UAVAoIBatch, UAVAoIConfig
 from sb3_uav.envs.observation import global_state_size
-from sb3_uav.envs.uav_aoi.joint_observation import (
-    JointObservationLayout,
-    core_joint_observations,
-    joint_observations,
-)
+from sb3_uav.envs.uav_aoi.joint_observation import JointObservationLayout, joint_observations
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel, MessageLink
 
 __all__ = ["VIEWS", "CentralizedView", "JointView", "LocalView", "SlotView"]
@@ -32,11 +27,6 @@ class SlotView(ABC):
 
     name: ClassVar[str]
     """The view's name, as ``UAVVecEnv(view=...)`` calls it."""
-
-    core_observations: ClassVar[Callable[[UAVAoIBatch], np.ndarray] | None] = None
-    """What a model trained on this view reads in evaluation, ``(B, N, d')`` from a core's
-    state (``observation_fn`` of ``sb3_uav.evaluation.evaluate_on_heldout``); None: the core's
-    local observations."""
 
     def __init__(self, config: UAVAoIConfig) -> None:
         self.config = config
@@ -66,6 +56,23 @@ class SlotView(ABC):
         :param core: the batch, in the state the observations describe.
         :param local: its local observations ``(B, N, d)``.
         """
+
+    def core_observations(self, core: UAVAoIBatch, local: np.ndarray | None = None) -> np.ndarray:
+        """What a model trained on this view reads at execution, one row per UAV: the slot
+        observations laid out ``(B, N, d')``, the input ``sb3_uav.evaluation.evaluate_on_heldout``
+        gives the model each slot (the centralized view's ``(N, d)`` slot is its N rows).
+
+        :param core: the batch, in the state the observations describe.
+        :param local: its local observations ``(B, N, d)``, if already computed (by the
+            reset or step that reached this state); None: ``core.observe()``.
+        """
+        local = core.observe() if local is None else local
+        return self.observations(core, local).reshape(core.num_envs, self.config.num_uavs, -1)
+
+    @property
+    def reads_local(self) -> bool:
+        """Whether :meth:`core_observations` are the core's local observations as they are."""
+        return False
 
     @abstractmethod
     def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
@@ -154,7 +161,25 @@ class LocalView(SlotView):
         return _UNIT_ACTION
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
-        return self._with_states(core, local.reshape(-1, local.shape[-1]))
+        return self._with_states(core, self._observed(core, local))
+
+    def core_observations(self, core: UAVAoIBatch, local: np.ndarray | None = None) -> np.ndarray:
+        """As :meth:`SlotView.core_observations`, zeros standing in for the global state: no
+        UAV observes it at execution (the actor slices it off, ``sb3_uav.global_state``)."""
+        local = core.observe() if local is None else local
+        observed = self._observed(core, local)
+        if self.with_state:
+            zeros = np.zeros((len(observed), global_state_size(self.config)), dtype=np.float32)
+            observed = np.concatenate([observed, zeros], axis=-1)
+        return observed.reshape(core.num_envs, self.config.num_uavs, -1)
+
+    def _observed(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+        """What each slot's UAV observes ``(B * N, s)``, before any global state."""
+        return local.reshape(-1, local.shape[-1])
+
+    @property
+    def reads_local(self) -> bool:
+        return not self.with_state
 
     def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
         return agent.reshape(-1).astype(np.float32)
@@ -206,9 +231,6 @@ class JointView(LocalView):
     """
 
     name = "joint"
-    core_observations: ClassVar[Callable[[UAVAoIBatch], np.ndarray] | None] = staticmethod(
-        core_joint_observations
-    )
 
     def __init__(
         self,
@@ -231,12 +253,16 @@ class JointView(LocalView):
         if self.link is not None:
             self.link.seed(seed)
 
-    def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
+    @property
+    def reads_local(self) -> bool:
+        return False
+
+    def _observed(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
         if self.link is not None:
             joint = self.link.observe(local, core.uav_positions_m, core.time_step)
         else:
             joint = joint_observations(local, core.uav_positions_m, self.layout.num_neighbours)
-        return self._with_states(core, joint.reshape(-1, self.layout.size))
+        return joint.reshape(-1, self.layout.size)
 
 
 class CentralizedView(SlotView):
@@ -273,6 +299,10 @@ class CentralizedView(SlotView):
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
         return local
+
+    @property
+    def reads_local(self) -> bool:
+        return True
 
     def rewards(self, team: np.ndarray, agent: np.ndarray) -> np.ndarray:
         return team.astype(np.float32)
