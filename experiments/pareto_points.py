@@ -21,8 +21,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sb3_uav import evaluate_on_heldout, load_model
+from sb3_uav import evaluate_on_heldout
 from sb3_uav.analysis import plot_data, plots
+from sb3_uav.analysis.methods import resolve_model
 from sb3_uav.benchmark import EPISODE_COLUMNS, load_results, read_csv
 from sb3_uav.evaluation import METRICS
 from sb3_uav.files import write_csv, write_text_atomic, write_with
@@ -43,10 +44,11 @@ def evaluate_trials(study: Path, episodes: int, seed: int) -> list[dict[str, Any
     rows = []
     for trial in trials:
         path = study / f"trial_{trial['trial']:04d}" / "seed_0.zip"
-        policy, _, config = load_model(path)
+        method = resolve_model(path)
+        config = method.trained_config
         if config is None:
             raise SystemExit(f"{path}: no run configuration beside it")
-        result = evaluate_on_heldout(policy, config, n_episodes=episodes, seed=seed)
+        result = evaluate_on_heldout(method.policy, config, n_episodes=episodes, seed=seed)
         print(f"trial {trial['trial']}: lambda {config.aoi_weight:.3f}, {result.summary()}")
         for episode in range(result.n_episodes):
             row: dict[str, Any] = {

@@ -30,15 +30,9 @@ from typing import Any
 
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
-from sb3_uav.baselines.heuristics import make_heuristic
+from sb3_uav.analysis.methods import Method, resolve_heuristic, resolve_model
 from sb3_uav.cli_args import add_trust_model_argument
-from sb3_uav.evaluation import (
-    EvaluationResult,
-    check_model,
-    confidence_half_width,
-    evaluate_on_heldout,
-)
-from sb3_uav.learners.model_files import load_model
+from sb3_uav.evaluation import EvaluationResult, confidence_half_width, evaluate_on_heldout
 
 MODELS = Path("docs/benchmark-data/models")
 NOSC_MODELS = Path("nosc/runs/models")  # not tracked: retrained by the nosc preset (above)
@@ -79,15 +73,11 @@ def channels(args: argparse.Namespace) -> list[tuple[str, MessageChannel]]:
     ]
 
 
-def methods(args: argparse.Namespace, config: Any) -> list[tuple[str, str, Any, Any]]:
-    """``(name, algo, policy, trained scenario)`` of every model and heuristic."""
-    found = []
-    for path in args.models:
-        model, learner, trained = load_model(path, trust_model=args.trust_model)
-        found.append((Path(path).stem, learner.name, model, trained))
-    for name in args.heuristics:
-        found.append((name, "heuristic", make_heuristic(name, config, seed=args.seed), None))
-    return found
+def methods(args: argparse.Namespace, config: Any) -> list[Method]:
+    """Every model (named by its file stem) and heuristic (built for ``config``)."""
+    models = [resolve_model(path, trust_model=args.trust_model) for path in args.models]
+    heuristics = [resolve_heuristic(name, config, seed=args.seed) for name in args.heuristics]
+    return models + heuristics
 
 
 def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -96,20 +86,20 @@ def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
     from sb3_uav.envs import UAVAoIConfig
 
     rows = []
-    for name, algo, policy, trained in methods(args, UAVAoIConfig()):
-        rows.extend(measure_method(args, name, algo, policy, trained))
+    for method in methods(args, UAVAoIConfig()):
+        rows.extend(measure_method(args, method))
     return rows
 
 
-def measure_method(
-    args: argparse.Namespace, name: str, algo: str, policy: Any, trained: Any
-) -> list[dict[str, Any]]:
-    """The rows of one method; it is evaluated once per distinct channel it meets (once in
-    all without messages)."""
+def measure_method(args: argparse.Namespace, method: Method) -> list[dict[str, Any]]:
+    """The rows of one method; it is checked once and evaluated once per distinct channel it
+    meets (once in all without messages)."""
     from sb3_uav.envs import UAVAoIConfig
 
-    config = trained if trained is not None else UAVAoIConfig()
-    messages = check_model(policy, config, trained).view == "joint"
+    name, algo = method.label, method.algo if method.is_model else "heuristic"
+    config = method.scenario or UAVAoIConfig()
+    check = method.check(config)
+    messages = check.view == "joint"
     results: dict[MessageChannel, tuple[EvaluationResult, float]] = {}
     rows = []
     for sweep, channel in [("perfect", MessageChannel()), *channels(args)]:
@@ -117,12 +107,13 @@ def measure_method(
         if key not in results:
             start = time.process_time()
             result = evaluate_on_heldout(
-                policy,
+                method.policy,
                 config,
                 n_episodes=args.episodes,
                 seed=args.seed,
-                trained_config=trained,
+                trained_config=method.trained_config,
                 message_channel=key,
+                model_check=check,
             )
             results[key] = result, round(time.process_time() - start, 2)
         if sweep == "perfect":

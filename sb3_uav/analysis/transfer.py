@@ -31,20 +31,19 @@ import math
 import re
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_uav.baselines.heuristics import HEURISTICS, make_heuristic
+from sb3_uav.analysis.methods import Method, resolve_heuristic, resolve_model
+from sb3_uav.baselines.heuristics import HEURISTICS
 from sb3_uav.envs.config import UAVAoIConfig
-from sb3_uav.evaluation import METRICS, check_model, evaluate_on_heldout, sees_state
+from sb3_uav.evaluation import METRICS, ModelCheck, evaluate_on_heldout
 from sb3_uav.progress import progress
 
 __all__ = [
     "COLUMNS",
     "HEATMAP_METRICS",
     "LINE_FIGURE",
-    "TransferMethod",
     "area_sides",
     "density_sensors",
     "load_methods",
@@ -87,34 +86,6 @@ LINE_FIGURE = "aoi_vs_uavs.png"
 
 CSV_NAME = "transfer.csv"
 TABLE_NAME = "table.md"
-
-
-@dataclass(frozen=True)
-class TransferMethod:
-    """A method of the transfer grid: a trained model or a baseline built per scenario.
-
-    :param name: its label in the table and figures (a model's file stem, a baseline's name).
-    :param kind: ``"model"``, ``"heuristic"`` or ``"oracle"`` (sees the whole state).
-    :param algo: the learner's or the baseline's name.
-    :param model: the loaded model (``None`` for a baseline).
-    :param trained_config: the model's training scenario, when recorded beside it.
-    """
-
-    name: str
-    kind: str
-    algo: str
-    model: Any = None
-    trained_config: UAVAoIConfig | None = None
-
-    def policy(self, config: UAVAoIConfig, seed: int) -> Any:
-        """The policy for scenario ``config``: the model, or the baseline built for it.
-
-        :param config: the scenario of the grid point.
-        :param seed: the evaluation seed (seeds a stochastic baseline).
-        """
-        if self.model is not None:
-            return self.model
-        return make_heuristic(self.algo, config, seed=seed)
 
 
 def parse_counts(text: str, what: str) -> tuple[int, ...]:
@@ -216,35 +187,29 @@ def load_methods(
     heuristics: Sequence[str],
     device: str = "cpu",
     trust_model: bool = False,
-) -> list[TransferMethod]:
-    """The models (loaded with their recorded scenarios) and baselines of a transfer run.
+) -> list[Method]:
+    """The models (loaded with their recorded scenarios) and baselines of a transfer run
+    (``sb3_uav.analysis.methods``; a baseline is built again for each point).
 
     :param model_paths: saved models; each is named by its file stem, which must be unique.
     :param heuristics: baselines by name (``sb3_uav.baselines.heuristics.HEURISTICS``).
     :param device: torch device of the models.
     :param trust_model: load the models the SB3 way, which runs code from the files
-        (``--trust-model``; :func:`sb3_uav.learners.model_files.load_model`).
+        (``--trust-model``; :func:`sb3_uav.analysis.methods.resolve_model`).
     :raises ValueError: a model cannot be loaded, two share a name, a baseline is unknown, or
         there is nothing to evaluate.
     """
     unknown = [name for name in heuristics if name not in HEURISTICS]
     if unknown:
         raise ValueError(f"--heuristics: unknown {unknown}; choose from {sorted(HEURISTICS)}")
-    methods: list[TransferMethod] = []
-    if model_paths:
-        from sb3_uav.learners.model_files import load_model
-
-        for path in model_paths:
-            try:
-                model, learner, trained = load_model(path, device=device, trust_model=trust_model)
-            except (ValueError, OSError) as error:
-                raise ValueError(f"--model {path}: cannot load it: {error}") from None
-            name = Path(path).name.removesuffix(".zip")
-            methods.append(TransferMethod(name, "model", learner.name, model, trained))
-    for name in heuristics:
-        oracle = sees_state(make_heuristic(name, UAVAoIConfig()))
-        methods.append(TransferMethod(name, "oracle" if oracle else "heuristic", name))
-    names = [method.name for method in methods]
+    methods: list[Method] = []
+    for path in model_paths:
+        try:
+            methods.append(resolve_model(path, device=device, trust_model=trust_model))
+        except (ValueError, OSError) as error:
+            raise ValueError(f"--model {path}: cannot load it: {error}") from None
+    methods.extend(resolve_heuristic(name) for name in heuristics)
+    names = [method.label for method in methods]
     repeated = sorted({name for name in names if names.count(name) > 1})
     if repeated:
         raise ValueError(f"two methods share the name {repeated}: rename the model files")
@@ -254,7 +219,7 @@ def load_methods(
 
 
 def run_transfer(
-    methods: Sequence[TransferMethod],
+    methods: Sequence[Method],
     base: UAVAoIConfig,
     num_uavs: Sequence[int],
     num_sensors: Sequence[int],
@@ -266,8 +231,8 @@ def run_transfer(
 ) -> tuple[list[dict[str, Any]], list[str]]:
     """Evaluate every method at every point of :func:`transfer_points`: ``(rows, notes)``.
 
-    Every model is checked at every point first (:func:`sb3_uav.evaluation.check_model`), so a
-    model that cannot read some point's observations fails before anything runs.
+    Every model is checked at every point first, once (:meth:`Method.check`), so a model that
+    cannot read some point's observations fails before anything runs.
 
     :param methods: the methods (:func:`load_methods`).
     :param base: the scenario whose ``num_uavs``, ``num_sensors`` and ``area_size_m`` each point
@@ -297,26 +262,32 @@ def run_transfer(
         (n, k, in_grid, on_line, base.replace(num_uavs=n, num_sensors=k, area_size_m=sides[n]))
         for n, k, in_grid, on_line in transfer_points(num_uavs, num_sensors, sensors_per_uav)
     ]
-    notes = [note for method in methods for note in _check(method, base, points)]
+    notes: list[str] = []
+    checks: list[list[ModelCheck | None]] = []
+    for method in methods:
+        method_notes, method_checks = _check(method, base, points)
+        notes.extend(method_notes)
+        checks.append(method_checks)
     rows = []
     bar = progress(total=len(methods) * len(points), disable=not progress_bar, desc="transfer")
     with bar:
-        for method in methods:
+        for method, method_checks in zip(methods, checks, strict=True):
             trained = method.trained_config
-            for n, k, in_grid, on_line, config in points:
-                bar.set_postfix_str(f"{method.name} N={n} K={k}")
+            for (n, k, in_grid, on_line, config), check in zip(points, method_checks, strict=True):
+                bar.set_postfix_str(f"{method.label} N={n} K={k}")
                 start = time.perf_counter()
                 result = evaluate_on_heldout(
-                    method.policy(config, seed),
+                    method.policy_for(config, seed),
                     config,
                     n_episodes=n_episodes,
                     seed=seed,
                     trained_config=trained,
+                    model_check=check,
                 )
                 summary = result.summary()
                 rows.append(
                     {
-                        "method": method.name,
+                        "method": method.label,
                         "kind": method.kind,
                         "algo": method.algo,
                         "trained_num_uavs": math.nan if trained is None else trained.num_uavs,
@@ -354,29 +325,34 @@ def run_transfer(
 _POINT_FIELDS = ("num_uavs", "num_sensors", "area_size_m", "reward_mode")
 
 
-def _check(method: TransferMethod, base: UAVAoIConfig, points: list[tuple]) -> list[str]:
-    """Check a model at every point (ValueError naming the point); its notices."""
-    if method.model is None:
-        return []
+def _check(
+    method: Method, base: UAVAoIConfig, points: list[tuple]
+) -> tuple[list[str], list[ModelCheck | None]]:
+    """Check a model at every point (ValueError naming the point): its notices and each
+    point's check (None for a baseline, checked as it is built at each point)."""
+    if not method.is_model:
+        return [], [None] * len(points)
     transfers: list[str] = []
+    checks: list[ModelCheck | None] = []
     for n, k, _, _, config in points:
         try:
-            check = check_model(method.model, config, method.trained_config)
+            check = method.check(config)
         except ValueError as error:
             raise ValueError(
-                f"model {method.name} ({method.algo}) cannot be evaluated at N={n}, K={k}: {error}"
+                f"model {method.label} ({method.algo}) cannot be evaluated at N={n}, K={k}: {error}"
             ) from None
+        checks.append(check)
         transfers.extend(check.notes)
     notes = []
     trained = method.trained_config
     if trained is None:
         notes.append(
-            f"model {method.name}: no run configuration beside it, so its training N and K are "
+            f"model {method.label}: no run configuration beside it, so its training N and K are "
             "unknown; its rows' transfer column is empty"
         )
     elif transfers:
         notes.append(
-            f"model {method.name} ({method.algo}): trained with N={trained.num_uavs}, "
+            f"model {method.label} ({method.algo}): trained with N={trained.num_uavs}, "
             f"K={trained.num_sensors}: {len(transfers)} of its {len(points)} points are "
             "transfer evaluations (the transfer column)"
         )
@@ -388,10 +364,10 @@ def _check(method: TransferMethod, base: UAVAoIConfig, points: list[tuple]) -> l
         ]
         if changed:
             notes.append(
-                f"model {method.name} was trained on another scenario ({', '.join(changed)}) "
+                f"model {method.label} was trained on another scenario ({', '.join(changed)}) "
                 "and is evaluated on the common one"
             )
-    return notes
+    return notes, checks
 
 
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:

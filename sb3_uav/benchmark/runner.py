@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from sb3_uav.baselines.heuristics import make_heuristic
+from sb3_uav.analysis.methods import Method, resolve_heuristic, resolve_model
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
 from sb3_uav.benchmark.trained import unfinished
@@ -154,10 +154,10 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
     elif job.kind == "model":
-        policy = _load_trained(preset, job)
+        policy = _load_trained(preset, job).policy
         model_file = str(preset.model_file(job))
     else:
-        policy = make_heuristic(job.method, config, seed=job.seed)
+        policy = resolve_heuristic(job.method, config, seed=job.seed).policy
         model_file = None
     train_seconds = time.perf_counter() - start
     train_cpu_seconds = cpu_before + time.process_time() - start_cpu
@@ -200,10 +200,8 @@ def _differing(expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
     return sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
 
 
-def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
+def _load_trained(preset: BenchmarkPreset, job: Job) -> Method:
     """The trained model of a ``"model"`` job (its run record checked against the zip)."""
-    from sb3_uav.learners.model_files import load_model
-
     path = preset.model_file(job)
     if not path.is_file():
         raise BenchmarkError(
@@ -214,9 +212,10 @@ def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
     if reason is not None:
         raise BenchmarkError(f"{job.name}: {path}: {reason}")
     try:
-        model, _, trained = load_model(path)
+        method = resolve_model(path)
     except ValueError as error:
         raise BenchmarkError(f"{job.name}: {path}: {error}") from None
+    trained = method.trained_config
     if trained is not None:
         # A model trained on another scenario or lambda would be plotted as this job's.
         wanted, found = preset.config(job.aoi_weight).to_dict(), trained.to_dict()
@@ -229,7 +228,7 @@ def _load_trained(preset: BenchmarkPreset, job: Job) -> PredictsActions:
                 f"{job.name}: {path} was trained with other scenario values than the job's "
                 f"({changes})"
             )
-    return model
+    return method
 
 
 def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:

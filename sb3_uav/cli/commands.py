@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 from sb3_uav import __version__
-from sb3_uav.baselines.heuristics import HEURISTICS, make_heuristic
+from sb3_uav.baselines.heuristics import HEURISTICS
 from sb3_uav.cli.compare import COMPARE
 from sb3_uav.cli.train import TRAIN
 from sb3_uav.cli_args import (
@@ -53,7 +53,7 @@ from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
 
 if TYPE_CHECKING:
     from sb3_uav.envs.config import UAVAoIConfig
-    from sb3_uav.evaluation import EvaluationResult, PredictsActions, SeesState
+    from sb3_uav.evaluation import EvaluationResult, SeesState
 
 __all__ = [
     "SUBCOMMANDS",
@@ -140,13 +140,11 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
     if args.trust_model and args.model is None:
         parser.error("--trust-model goes with --model (a --policy loads no file)")
     set_torch_threads(args.torch_threads)
+    from sb3_uav.analysis.methods import resolve_heuristic, resolve_model
     from sb3_uav.baselines.planner import BOUND_MAX_EPISODE_LENGTH, aoi_lower_bound
-    from sb3_uav.evaluation import check_model, evaluate_on_heldout, sees_state
+    from sb3_uav.evaluation import evaluate_on_heldout
 
     notes: list[str] = []
-    trained_config = None
-    # A trained model, a heuristic or an oracle (the planner).
-    policy: PredictsActions | SeesState
     # The JSON output's description of the policy.
     description: dict[str, Any]
     if args.model is not None:
@@ -154,74 +152,69 @@ def _run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         problem = model_file_problem(args.model)
         if problem:
             parser.error(f"--model {args.model}: {problem}")
-        from sb3_uav.learners.model_files import load_model, trained_message_channel
-
         try:
-            policy, learner, trained_config = load_model(args.model, trust_model=args.trust_model)
+            method = resolve_model(args.model, trust_model=args.trust_model)
         except (ValueError, FileNotFoundError) as error:
             parser.error(f"--model: {error}")
-        if trained_config is None:
+        if method.trained_config is None:
             # A model saved from Python: the zip names its learner, nothing its scenario.
             config = config_from_args(args, parser)
             given = args.config is not None or args.overrides or args.aoi_weight is not None
             source = "the defaults changed by the command line" if given else "the defaults"
             notes.append(
-                f"no run configuration beside {args.model}: learner {learner.name} read from "
+                f"no run configuration beside {args.model}: learner {method.algo} read from "
                 f"the zip; scenario: {source} (the one it was trained on is not recorded)"
             )
         else:
             # The trained scenario, changed only where the command line says so.
-            config = config_from_args(args, parser, base=trained_config)
-        try:
-            if trained_config is not None:
-                # The zip against its recorded configuration, then against this scenario.
-                check_model(policy, trained_config)
-            notes.extend(check_model(policy, config, trained_config).notes)
-        except ValueError as error:
-            parser.error(f"--model {args.model}: {error}")
-        label = f"model {args.model} ({learner.name})"
-        description = {"model": str(args.model), "algo": learner.name}
-        try:
-            trained_channel = trained_message_channel(args.model)
-        except ValueError as error:
-            parser.error(f"--model: the message_channel of its run record: {error}")
-        if trained_channel is not None:
-            notes.append(f"trained with {trained_channel.describe()}")
+            config = config_from_args(args, parser, base=method.trained_config)
+        label = f"model {args.model} ({method.algo})"
+        description = {"model": str(args.model), "algo": method.algo}
     else:
         config = config_from_args(args, parser)
-        policy = make_heuristic(args.policy, config, seed=args.seed)
+        method = resolve_heuristic(args.policy, config, seed=args.seed)
         label = f"policy {args.policy}"
         description = {"policy": args.policy}
-        if sees_state(policy):
-            note = cast("SeesState", policy).note
+        if method.kind == "oracle":
+            note = cast("SeesState", method.policy).note
             label = f"{label} ({note})"
             description["oracle" if args.policy == "planner" else "planner"] = note
+    policy = method.policy
+    try:
+        # Once: a model against its recorded scenario and this one.
+        check = method.check(config)
+    except ValueError as error:
+        what = f"--model {args.model}" if args.model is not None else f"--policy {args.policy}"
+        parser.error(f"{what}: {error}")
+    notes.extend(check.notes)
+    if method.message_channel is not None:
+        notes.append(f"trained with {method.message_channel.describe()}")
     try:
         channel = message_channel_from_args(args, config)
     except ValueError as error:
         parser.error(str(error))
     if channel is not None:
-        view = check_model(policy, config, trained_config).view
-        if view == "joint":
+        if check.view == "joint":
             notes.append(f"messages: {channel.describe()}")
             description["message_channel"] = channel.to_dict()
         else:
             notes.append(
-                f"no messages: the {view} view carries none, so the {channel.describe()} "
+                f"no messages: the {check.view} view carries none, so the {channel.describe()} "
                 "does not apply; evaluated as it is"
             )
             description["message_channel"] = None
             channel = None
-    if sees_state(policy):
+    if method.kind == "oracle":
         _check_planner_time(cast("SeesState", policy), config, args, parser)
     result = evaluate_on_heldout(
         policy,
         config,
         n_episodes=args.episodes,
         seed=args.seed,
-        trained_config=trained_config,
+        trained_config=method.trained_config,
         progress_bar=not args.no_progress,
         message_channel=channel,
+        model_check=check,
     )
     bound = None
     if args.no_bound:

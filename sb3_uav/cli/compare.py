@@ -32,8 +32,12 @@ from sb3_uav.cli_args import (
 
 if TYPE_CHECKING:
     from sb3_uav.analysis.compare import Entry, Source
+    from sb3_uav.analysis.methods import Method
     from sb3_uav.envs.config import UAVAoIConfig
-    from sb3_uav.evaluation import EvaluationResult
+    from sb3_uav.evaluation import EvaluationResult, ModelCheck
+
+Resolved = dict[tuple[Any, ...], tuple["Method", "ModelCheck"]]
+"""Each source's method and its check in the source's scenario, by source key."""
 
 ZIP_MAGIC = b"PK\x03\x04"
 """How a zip file starts (its first local header)."""
@@ -115,14 +119,14 @@ def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         layouts = comparison.parse_layouts(args.layouts)
         base = config_from_args(args, parser)
         set_torch_threads(args.torch_threads)
-        entries, policies = _entries(args, base)
+        entries, methods = _entries(args, base)
         names = [entry.name for entry in entries]
         by_name = {entry.name: entry for entry in entries}
         pairs = [comparison.parse_pair(text, names) for text in args.pair]
         for first, second in pairs:
             comparison.check_pair(by_name[first], by_name[second])
         ranks = [comparison.parse_rank(text, by_name) for text in args.rank]
-        _check_planner_time(entries, policies, args.episodes * len(layouts), args.allow_long)
+        _check_planner_time(entries, methods, args.episodes * len(layouts), args.allow_long)
         if out is not None:
             try:
                 out.mkdir(parents=True, exist_ok=True)
@@ -132,17 +136,19 @@ def _run_compare(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         parser.error(str(error))
 
     def evaluate(source: Source, seed: int) -> EvaluationResult:
-        from sb3_uav.baselines.heuristics import make_heuristic
         from sb3_uav.evaluation import evaluate_on_heldout
 
-        if source.heuristic is not None:
-            # Seeded by the layout set, as `sb3-uav evaluate --policy random --seed S` is.
-            policy: Any = make_heuristic(source.heuristic, source.config, seed=seed)
-        else:
-            policy = policies[source.key]
-        trained = source.config if source.trained and source.path is not None else None
+        method, check = methods[source.key]
+        # A heuristic is seeded by the layout set, as `sb3-uav evaluate --policy random
+        # --seed S` is; the seed does not change how it reads the scenario checked.
+        policy = method.policy_for(source.config, seed)
         return evaluate_on_heldout(
-            policy, source.config, n_episodes=args.episodes, seed=seed, trained_config=trained
+            policy,
+            source.config,
+            n_episodes=args.episodes,
+            seed=seed,
+            trained_config=method.trained_config,
+            model_check=check,
         )
 
     def progress(line: str) -> None:
@@ -182,15 +188,13 @@ def _check_out(out: Path | None, overwrite: bool) -> Path | None:
     return out
 
 
-def _entries(
-    args: argparse.Namespace, base: UAVAoIConfig
-) -> tuple[list[Entry], dict[tuple[Any, ...], Any]]:
-    """The entries with their sources, each model loaded and checked once; the policies by
-    source key (a heuristic's is built for the checks, rebuilt per layout set)."""
+def _entries(args: argparse.Namespace, base: UAVAoIConfig) -> tuple[list[Entry], Resolved]:
+    """The entries with their sources, each model loaded and checked once; the methods and
+    checks by source key (a heuristic's is built for the check, rebuilt per layout set)."""
     from sb3_uav.analysis.compare import CompareError, Entry, check_entry, parse_entry
 
     entries: list[Entry] = []
-    policies: dict[tuple[Any, ...], Any] = {}
+    methods: Resolved = {}
     for text in args.entry:
         name, specs = parse_entry(text)
         if name in (entry.name for entry in entries):
@@ -202,11 +206,11 @@ def _entries(
             )
         sources: list[Source] = []
         for spec in specs:
-            sources.extend(_sources(name, spec, base, args.trust_model, policies))
+            sources.extend(_sources(name, spec, base, args.trust_model, methods))
         entry = Entry(name, tuple(sources))
         check_entry(entry)
         entries.append(entry)
-    return entries, policies
+    return entries, methods
 
 
 def _sources(
@@ -214,7 +218,7 @@ def _sources(
     spec: str,
     base: UAVAoIConfig,
     trust_model: bool,
-    policies: dict[tuple[Any, ...], Any],
+    methods: Resolved,
 ) -> list[Source]:
     from sb3_uav.analysis.compare import (
         CompareError,
@@ -225,21 +229,23 @@ def _sources(
         parse_heuristic,
         unknown_heuristic,
     )
-    from sb3_uav.baselines.heuristics import make_heuristic
-    from sb3_uav.evaluation import check_model
+    from sb3_uav.analysis.methods import resolve_heuristic
 
     heuristic = parse_heuristic(spec)
     if heuristic is not None:
         name, changes = heuristic
         config = heuristic_scenario(base, changes, f"--entry {entry}: {spec}")
         source = Source(heuristic_label(name, changes), config, heuristic=name)
-        policies.setdefault(source.key, make_heuristic(name, config, seed=0))
+        if source.key not in methods:
+            method = resolve_heuristic(name, config, seed=0, label=source.label)
+            methods[source.key] = method, method.check(config)
         return [source]
     if not looks_like_model(spec):
         raise CompareError(f"--entry {entry}: {unknown_heuristic(spec)}")
     found = []
     for path in _model_paths(entry, spec):
-        model, trained = _load(entry, path, trust_model)
+        method = _load(entry, path, trust_model)
+        trained = method.trained_config
         config = base if trained is None else trained
         if trained is None:
             print(
@@ -249,12 +255,9 @@ def _sources(
             )
         source = Source(str(path), config, path=path, trained=trained is not None)
         try:
-            if trained is not None:
-                check_model(model, trained)
-            check_model(model, config, trained)
+            methods[source.key] = method, method.check(config)
         except ValueError as error:
             raise CompareError(f"--entry {entry}: {path}: {_one_line(error)}") from None
-        policies[source.key] = model
         found.append(source)
     return found
 
@@ -275,12 +278,13 @@ def _model_paths(entry: str, spec: str) -> list[Path]:
     return [path]
 
 
-def _load(entry: str, path: Path, trust_model: bool) -> tuple[Any, UAVAoIConfig | None]:
-    """The model at ``path`` and its recorded training scenario (None: no record), or a
+def _load(entry: str, path: Path, trust_model: bool) -> Method:
+    """The model at ``path`` with its recorded training scenario (None: no record), or a
     ``CompareError`` saying why it does not load."""
     from sb3_uav.analysis.compare import CompareError
+    from sb3_uav.analysis.methods import resolve_model
     from sb3_uav.files import chosen_run_name
-    from sb3_uav.learners.model_files import load_model, run_config_path
+    from sb3_uav.learners.model_files import run_config_path
 
     where = f"--entry {entry}: {path}"
     problem = model_file_problem(path)
@@ -301,32 +305,31 @@ def _load(entry: str, path: Path, trust_model: bool) -> tuple[Any, UAVAoIConfig 
             "says which learner and scenario the model belongs to (copy it with the zip)"
         )
     try:
-        model, _, trained = load_model(path, trust_model=trust_model)
+        return resolve_model(path, trust_model=trust_model, label=str(path))
     except Exception as error:
         raise CompareError(f"{where} does not load: {_one_line(error)}") from None
-    return model, trained
 
 
 def _check_planner_time(
-    entries: list[Entry], policies: dict[tuple[Any, ...], Any], episodes: int, allow_long: bool
+    entries: list[Entry], methods: Resolved, episodes: int, allow_long: bool
 ) -> None:
     """Print the planners' estimated time (stderr) and refuse one over 10 minutes without
     ``--allow-long``: ``episodes`` is the layouts of every set together."""
     from sb3_uav.analysis.compare import CompareError
     from sb3_uav.baselines.planner import LONG_PLANNER_SECONDS
-    from sb3_uav.evaluation import MAX_ENVS_PER_BATCH, sees_state
+    from sb3_uav.evaluation import MAX_ENVS_PER_BATCH
 
     seconds = 0.0
     planners = []
     seen = set()
     for entry in entries:
         for source in entry.sources:
-            policy = policies[source.key]
-            if source.key in seen or not sees_state(policy):
+            method = methods[source.key][0]
+            if source.key in seen or method.kind != "oracle":
                 continue
             seen.add(source.key)
             planners.append(source.label)
-            seconds += policy.estimated_seconds(episodes, MAX_ENVS_PER_BATCH)
+            seconds += method.policy.estimated_seconds(episodes, MAX_ENVS_PER_BATCH)
     if not planners:
         return
     estimate = (
