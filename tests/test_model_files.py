@@ -346,3 +346,24 @@ def test_every_shipped_model_still_loads(path):
     assert model.policy is not None and learner.name and config.num_uavs > 0
     for module in pickled_modules(path):
         importlib.import_module(module)
+
+
+def test_a_pickled_clone_is_refused_without_running_it(tmp_path):
+    """A ``NAME_clone.pth`` is read as weights only (issue 30.19): a pickle in it never runs,
+    and honest weights load into a frozen copy of the actor."""
+    import torch as th
+
+    from sb3_uav.learners.model_zip import CloneFileError, read_clone
+
+    actor = th.nn.Linear(3, 2)
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil_clone.pth"
+    th.save({"weight": Marker(marker)}, evil)
+    with pytest.raises(CloneFileError, match=r"evil_clone\.pth does not read as weights"):
+        read_clone(evil, actor)
+    assert not marker.exists()
+    honest = tmp_path / "m_clone.pth"
+    th.save(th.nn.Linear(3, 2).state_dict(), honest)
+    clone = read_clone(honest, actor)
+    assert th.equal(clone.weight, th.load(honest, weights_only=True)["weight"])
+    assert not any(p.requires_grad for p in clone.parameters()) and clone is not actor

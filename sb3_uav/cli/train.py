@@ -172,6 +172,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 
     from sb3_uav.files import ResultWriteError
     from sb3_uav.imitation import ImitationDiverged
+    from sb3_uav.learners.model_zip import CloneFileError
     from sb3_uav.training.callbacks import EvaluationPrinter, TrainingDiverged
     from sb3_uav.training.run import RunSetupError
     from sb3_uav.training.trainer import TrainingInterrupted, train
@@ -206,7 +207,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         )
     except RunSetupError as error:
         parser.error(str(error))
-    except (TrainingDiverged, ImitationDiverged, ResultWriteError) as error:
+    except (TrainingDiverged, ImitationDiverged, ResultWriteError, CloneFileError) as error:
         print(f"sb3-uav train: error: {error}", file=sys.stderr)
         return 1
     except TrainingInterrupted as interrupt:

@@ -24,7 +24,8 @@ from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import chosen_run_name, read_yaml_mapping
 from sb3_uav.learners.factory import reads_state, sb3_kwargs, scenario_policy_kwargs
-from sb3_uav.learners.model_zip import check_zip_entries, data_number, first_line
+from sb3_uav.learners.hyperparam_checks import validate_hyperparams
+from sb3_uav.learners.model_zip import check_zip_entries, data_number, detail, first_line
 from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.vec_env import learner_action_space, make_view
@@ -108,6 +109,11 @@ def _read_run_config(config_path: Path) -> dict[str, Any]:
     if "n_envs" in values:
         check_positive_int(values["n_envs"], f"{where}: n_envs")
     try:
+        # As a run checks them before training: what a loader builds from them is sound.
+        validate_hyperparams(values["algo"], values.get("hyperparams") or {})
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+    try:
         UAVAoIConfig.from_dict(values["scenario"])
     except (TypeError, ValueError) as error:
         raise ValueError(f"{where}: scenario: {error}") from None
@@ -139,11 +145,8 @@ def zip_learner(model_path: str | Path) -> Learner:
             f"{path} holds a {stored[1]} model ({stored[0]}), which no sb3-uav learner trains "
             f"({', '.join(sorted(LEARNERS))})"
         )
-    smoothed = data_number(path, data, "policy_delay", 1, integer=True) > 1 or (
-        data_number(path, data, "target_policy_noise", 0.0) > 0
-        and data_number(path, data, "target_noise_clip", 0.0) > 0
-    )
-    same = [learner for learner in candidates if _smooths(learner.algorithm) == smoothed]
+    smoothed = _smooths(_zip_updates(path, data))
+    same = [learner for learner in candidates if _smooths(_updates(learner.algorithm)) == smoothed]
     return (same or candidates)[0]
 
 
@@ -214,12 +217,50 @@ def _policy_class(learner: Learner) -> type:
     return learner.policy
 
 
-def _smooths(algorithm: type[BaseAlgorithm]) -> bool:
-    """Whether ``algorithm``'s defaults are TD3's (delayed updates or target smoothing)."""
-    return _default(algorithm, "policy_delay", 1) > 1 or (
-        _default(algorithm, "target_policy_noise", 0.0) > 0
-        and _default(algorithm, "target_noise_clip", 0.0) > 0
+_UPDATE_SETTINGS = {"policy_delay": 1, "target_policy_noise": 0.0, "target_noise_clip": 0.0}
+"""TD3's settings that tell it from DDPG (and MATD3 from MADDPG), with DDPG's values."""
+
+
+Updates = tuple[float, float, float]
+"""The values of :data:`_UPDATE_SETTINGS`, in its order."""
+
+
+def _updates(algorithm: type[BaseAlgorithm], hyperparams: dict[str, Any] | None = None) -> Updates:
+    """``algorithm``'s :data:`_UPDATE_SETTINGS`: those of ``hyperparams`` (a run record's)
+    that are numbers, else its constructor's defaults; DDPG's values for an algorithm that
+    takes none of them (SB3's DDPG fixes them)."""
+    settings = hyperparams or {}
+    values: list[float] = []
+    for name, fixed in _UPDATE_SETTINGS.items():
+        default = _default(algorithm, name)
+        given = settings.get(name)
+        value = fixed if default is None else given if _is_number(given) else default
+        values.append(float(value))
+    delay, noise, clip = values
+    return delay, noise, clip
+
+
+def _zip_updates(path: Path, data: dict[str, Any]) -> Updates:
+    """The :data:`_UPDATE_SETTINGS` a model zip's data holds (checked to be numbers)."""
+    delay, noise, clip = (
+        data_number(path, data, name, fixed, integer=name == "policy_delay")
+        for name, fixed in _UPDATE_SETTINGS.items()
     )
+    return delay, noise, clip
+
+
+def _smooths(updates: Updates) -> bool:
+    """Whether ``updates`` are TD3's (delayed updates or target smoothing), not DDPG's."""
+    delay, noise, clip = updates
+    return delay > 1 or (noise > 0 and clip > 0)
+
+
+def _describe(updates: Updates) -> str:
+    delay, noise, clip = updates
+    smoothing = (
+        f"target smoothing {noise:g} clipped at {clip:g}" if noise > 0 and clip > 0 else None
+    )
+    return f"policy_delay {delay:g}, {smoothing or 'no target smoothing'}"
 
 
 def model_objects(
@@ -430,6 +471,18 @@ def load_sb3_model(
     path = _zip_path(path)
     data = zip_data(path)
     check_zip_entries(path, data, learner.algorithm)
+    if record is not None:
+        # ddpg / td3 and maddpg / matd3 share a policy class: their update settings tell them.
+        recorded, stored = (
+            _updates(learner.algorithm, record.get("hyperparams")),
+            _zip_updates(path, data),
+        )
+        if _smooths(recorded) != _smooths(stored):
+            raise ValueError(
+                f"{path} holds a {zip_learner(path).name} model ({_describe(stored)}) but its "
+                f"run record labels it {learner.name} ({_describe(recorded)}): the two files do "
+                "not belong together"
+            )
     objects = None
     if trust_model:
         logger.warning(
@@ -444,16 +497,8 @@ def load_sb3_model(
         # torch's load_state_dict (a size mismatch), SB3's set_parameters (an entry it lacks).
         raise ValueError(
             f"{path}: its weights do not fit the {learner.name} model its data describes "
-            f"({first_line(error)}{_detail(error)})"
+            f"({first_line(error)}{detail(error)})"
         ) from None
-
-
-def _detail(error: BaseException) -> str:
-    """The first line after the first of ``error``'s message (torch's first size mismatch)."""
-    lines = [line.strip() for line in str(error).splitlines()[1:] if line.strip()]
-    if not lines:
-        return ""
-    return f" {lines[0][:157]}..." if len(lines[0]) > 160 else f" {lines[0]}"
 
 
 def load_model(

@@ -32,6 +32,7 @@ from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners.factory import make_model, reads_state
 from sb3_uav.learners.model_files import UntrustedModelError, load_sb3_model
+from sb3_uav.learners.model_zip import read_clone
 from sb3_uav.training.budget import plan_budget
 from sb3_uav.training.callbacks import (
     BestModelRecord,
@@ -217,7 +218,7 @@ def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> No
     """The TD3+BC objective is code, not saved state: set it again on a resumed model, with
     the run's saved clone as reference (``bc_reference: clone``); a fresh model has it from
     :func:`build_model`, and its clone is saved here for later resumes."""
-    from sb3_uav.imitation import bc_reference_of, frozen_copy, keep_teacher_in_objective
+    from sb3_uav.imitation import bc_reference_of, keep_teacher_in_objective
 
     assert isinstance(model, TD3)  # every learner's algorithm: DDPG, MADDPG are TD3s
     assert run.imitation is not None
@@ -235,10 +236,7 @@ def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> No
                 f"bc_reference: clone) and {run.clone_path} is missing: a resume cannot "
                 "rebuild it. Train again with --overwrite"
             )
-        reference = frozen_copy(model.policy.actor)
-        reference.load_state_dict(
-            th.load(run.clone_path, map_location=model.device, weights_only=True)
-        )
+        reference = read_clone(run.clone_path, model.policy.actor)
     keep_teacher_in_objective(model, run.config, run.imitation, reference)
 
 
