@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from . import physics
-from .config import UAVAoIConfig
+from .config import UAVAoIConfig, check_core_memory
 from .observation import ObservationLayout, global_states, local_observations
 from .validation import FLOAT_MAX, check_options, check_positive_int, check_seed, real_array
 
@@ -103,6 +103,7 @@ class UAVAoIBatch:
         if not isinstance(self.config, UAVAoIConfig):
             raise ValueError(f"config must be a UAVAoIConfig, got {type(self.config).__name__}")
         self.num_envs = int(num_envs)
+        check_core_memory(self.config, self.num_envs)
         self.layout = ObservationLayout.from_config(self.config)
         self.observation_low, self.observation_high = self.layout.bounds()
         self.np_random, self.np_random_seed = seeding.np_random(None)

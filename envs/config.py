@@ -9,9 +9,12 @@ each field (and in docs/environment.md).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from . import physics
@@ -246,3 +249,97 @@ def _check_field(name: str, value: Any, kind: str, low: float, high: float, low_
     too_low = value <= low if low_open else value < low
     if too_low or value > high:
         raise ValueError(f"UAVAoIConfig.{name} must be in {allowed}, got {value!r}")
+
+
+MEMORY_FRACTION = 0.5
+"""The share of this machine's memory the batched core's arrays may take
+(:func:`check_core_memory`); the rest is the learner's (networks, replay buffer) and other
+processes' (a benchmark's workers each build a core)."""
+
+FALLBACK_MEMORY_BYTES = 16 * 2**30
+"""The memory assumed where the machine's cannot be read (:func:`machine_memory_bytes`)."""
+
+
+def core_memory_bytes(config: UAVAoIConfig, batch_size: int) -> int:
+    """Estimated peak bytes of the numpy arrays of a batched core (``UAVAoIBatch``) of
+    ``batch_size`` copies of ``config``, over its construction, reset and steps.
+
+    A pure function of the sizes B, N, K and the reward mode, counting the arrays that grow
+    with their products (measured with tracemalloc: within 2% from a few MB up); those of
+    size ``B (N + K)`` are left out.
+
+    - ``(B, N, K)``, 34 bytes an entry: the shadow AoI and buffers (int64 and float64, kept
+      in every reward mode), a step's UAV-to-SN distances and the temporary of their
+      computation or of the nearest-SN search (float64 each), and their boolean masks;
+    - ``(B, N, N)``, 16 bytes an entry: the UAV separations and their temporary;
+    - with ``reward_mode="difference"``, the N shadow worlds: the distances without each UAV
+      ``(B, N, N, K)`` and their uplink (16 bytes an entry), or, after them, the separations
+      without each UAV ``(B, N, N, N)`` and their collision mask (9 bytes an entry),
+      whichever is larger.
+
+    :param config: the scenario.
+    :param batch_size: B, the copies stepped together (>= 1).
+    """
+    b, n, k = int(batch_size), config.num_uavs, config.num_sensors
+    total = 34 * b * n * k + 16 * b * n * n
+    if config.reward_mode == "difference":
+        total += max(16 * b * n * n * k, 9 * b * n**3)
+    return total
+
+
+@functools.cache
+def machine_memory_bytes() -> int | None:
+    """This machine's physical memory, or its container's limit (cgroup v2 ``memory.max``)
+    where that is lower; None where neither can be read. Read once per process."""
+    known = []
+    try:
+        known.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        pass  # no sysconf (Windows)
+    try:
+        # "max" (no limit) does not parse.
+        known.append(int(Path("/sys/fs/cgroup/memory.max").read_text().split()[0]))
+    except (OSError, ValueError, IndexError):
+        pass
+    known = [value for value in known if value > 0]
+    return min(known) if known else None
+
+
+class ScenarioTooLarge(ValueError):
+    """A batched core whose arrays would not fit in this machine's memory
+    (:func:`check_core_memory`)."""
+
+
+def check_core_memory(
+    config: UAVAoIConfig, batch_size: int, memory_bytes: int | None = None
+) -> None:
+    """Refuse a batched core whose arrays (:func:`core_memory_bytes`) would take more than
+    :data:`MEMORY_FRACTION` of the machine's memory, before any is allocated: a scenario
+    inside every field's bounds can still be too big for the machine (N = 10,000 UAVs and
+    K = 100,000 SNs need 33 GiB for one copy).
+
+    :param config: the scenario.
+    :param batch_size: B, the copies stepped together.
+    :param memory_bytes: the memory to compare with (default: :func:`machine_memory_bytes`,
+        else :data:`FALLBACK_MEMORY_BYTES`).
+    :raises ScenarioTooLarge: one line with the estimate, the limit and what to change.
+    """
+    needed = core_memory_bytes(config, batch_size)
+    memory = memory_bytes if memory_bytes is not None else machine_memory_bytes()
+    where = "this machine's"
+    if memory is None:
+        memory, where = FALLBACK_MEMORY_BYTES, "an assumed (this machine's is unknown)"
+    limit = MEMORY_FRACTION * memory
+    if needed <= limit:
+        return
+    gib = 2**30
+    count, verb = ("1 copy", "needs") if batch_size == 1 else (f"{batch_size:,} copies", "need")
+    fewer = ", or step fewer copies at once" if batch_size > 1 else ""
+    if config.reward_mode == "difference":
+        fewer += ", or reward_mode 'team' (the difference rewards' shadow worlds hold N x N x K)"
+    raise ScenarioTooLarge(
+        f"the scenario is too big for {where} memory: {count} of N={config.num_uavs:,} UAVs "
+        f"and K={config.num_sensors:,} SNs ({config.reward_mode} rewards) {verb} an estimated "
+        f"{needed / gib:,.1f} GiB of arrays, more than {MEMORY_FRACTION:.0%} of its "
+        f"{memory / gib:,.1f} GiB ({limit / gib:,.1f} GiB): lower num_uavs or num_sensors{fewer}"
+    )

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sb3_uav.envs.config import UAVAoIConfig, field_names
+from sb3_uav.envs.config import UAVAoIConfig, check_core_memory, field_names
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 
 BUILTIN_LEARNERS = (
@@ -212,9 +212,11 @@ def config_from_args(
     if args.aoi_weight is not None:
         values["aoi_weight"] = args.aoi_weight
     try:
-        return UAVAoIConfig.from_dict(values)
+        config = UAVAoIConfig.from_dict(values)
+        check_core_memory(config, 1)  # more copies at once: refused where they are built
     except ValueError as error:
         parser.error(str(error))
+    return config
 
 
 def add_message_channel_arguments(parser: argparse.ArgumentParser, use: str) -> None:

@@ -185,6 +185,97 @@ def test_a_record_of_its_own_learner_still_loads(untrained, name):
     assert learner.name == name.removesuffix("-plain") and config == SMALL
 
 
+# A scenario too big for the machine's memory ------------------------------------------------
+
+
+def test_the_memory_estimate_is_what_the_core_allocates():
+    """The estimate of each reward mode against tracemalloc's peak over a construction, a
+    reset and two steps, for sizes where the product terms dominate."""
+    import tracemalloc
+
+    import numpy as np
+    from sb3_uav.envs import UAVAoIBatch
+    from sb3_uav.envs.config import core_memory_bytes
+
+    cases = [
+        (UAVAoIConfig(num_uavs=60, num_sensors=2_000, episode_length=3), 3),
+        (UAVAoIConfig(num_uavs=600, num_sensors=10, episode_length=3), 2),
+        (UAVAoIConfig(num_uavs=40, num_sensors=300, reward_mode="difference"), 2),
+    ]
+    for config, batch in cases:
+        tracemalloc.start()
+        core = UAVAoIBatch(config, num_envs=batch)
+        core.reset(seed=0)
+        for _ in range(2):
+            core.step(np.full((batch, config.num_uavs, 2), 0.3))
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert 0.9 < peak / core_memory_bytes(config, batch) < 1.15, (config, batch, peak)
+
+
+def test_a_core_too_big_for_the_memory_is_refused_before_any_array(monkeypatch):
+    from sb3_uav.envs import UAVAoIBatch
+    from sb3_uav.envs import config as config_module
+    from sb3_uav.envs.config import ScenarioTooLarge, core_memory_bytes
+
+    big = UAVAoIConfig(num_uavs=10_000, num_sensors=100_000)
+    # 34 bytes per (copy, UAV, SN) entry and 16 per (copy, UAV, UAV) one.
+    assert core_memory_bytes(big, 1) == 34 * 10**9 + 16 * 10**8
+    monkeypatch.setattr(config_module, "machine_memory_bytes", lambda: 16 * 2**30)
+    with pytest.raises(ScenarioTooLarge) as refused:
+        UAVAoIBatch(big, num_envs=1)
+    assert str(refused.value) == (
+        "the scenario is too big for this machine's memory: 1 copy of N=10,000 UAVs and "
+        "K=100,000 SNs (team rewards) needs an estimated 33.2 GiB of arrays, more than 50% of "
+        "its 16.0 GiB (8.0 GiB): lower num_uavs or num_sensors"
+    )
+    # Where the machine's memory cannot be read, 16 GiB is assumed.
+    monkeypatch.setattr(config_module, "machine_memory_bytes", lambda: None)
+    with pytest.raises(ScenarioTooLarge, match="too big for an assumed"):
+        UAVAoIBatch(big, num_envs=1)
+    small = UAVAoIConfig(num_uavs=50, num_sensors=500, reward_mode="difference")
+    with pytest.raises(ScenarioTooLarge, match="or reward_mode 'team'"):
+        config_module.check_core_memory(small, 8, memory_bytes=2**20)
+    config_module.check_core_memory(small, 8, memory_bytes=2**30)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--policy", "greedy", "--episodes", "2"],
+        ["train", "--algo", "ddpg", "--env-steps", "10"],
+        ["tune", "--algo", "ddpg", "--n-trials", "1", "--env-steps", "10"],
+    ],
+)
+def test_a_scenario_too_big_for_the_memory_is_one_usage_line(tmp_path, capsys, monkeypatch, argv):
+    """Before: 7.45 GiB allocated, then a MemoryError (issue 30.19)."""
+    from sb3_uav.envs import config as config_module
+
+    monkeypatch.setattr(config_module, "machine_memory_bytes", lambda: 16 * 2**30)
+    monkeypatch.chdir(tmp_path)
+    big = ["--set", "num_uavs=10000", "--set", "num_sensors=100000"]
+    out = ["--out", str(tmp_path / "m")] if argv[0] == "train" else []
+    line = usage_error(capsys, [*argv, *big, *out])
+    assert f"sb3-uav {argv[0]}: error: the scenario is too big for this machine's memory" in line
+    assert "needs an estimated 33.2 GiB of arrays, more than 50% of its 16.0 GiB" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_env_copies_too_many_for_the_memory_are_one_run_time_line(tmp_path, capsys, monkeypatch):
+    from sb3_uav.envs import config as config_module
+
+    # One copy of N=100, K=1,000 takes 3.4 MB; 16 of them more than half of 64 MiB.
+    monkeypatch.setattr(config_module, "machine_memory_bytes", lambda: 64 * 2**20)
+    argv = [
+        "train", "--algo", "ddpg", "--env-steps", "10", "--n-envs", "16", "--set",
+        "num_uavs=100", "--set", "num_sensors=1000", "--out", str(tmp_path / "m"), *QUIET,
+    ]  # fmt: skip
+    line = runtime_error(capsys, argv)
+    assert line.startswith("sb3-uav train: error: the scenario is too big for this machine's")
+    assert "16 copies of N=100 UAVs and K=1,000 SNs" in line and "step fewer copies" in line
+    assert not (tmp_path / "m.zip").exists()
+
+
 # Fuzzed run-record fields and state-critic settings --------------------------------------------
 
 RECORD_FAULTS = [

@@ -49,6 +49,7 @@ from sb3_uav.cli_args import (
     set_torch_threads,
     unrecognized_message,
 )
+from sb3_uav.envs.config import ScenarioTooLarge
 from sb3_uav.tuning.cli import TUNE, add_heartbeat_arguments
 
 if TYPE_CHECKING:
@@ -579,6 +580,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             # the top-level usage for an option only a subcommand can misspell.
             args._parser.error(unrecognized_message(args._parser, unknown))
         return args._subcommand.run(args, args._parser)
+    except ScenarioTooLarge as error:
+        # The scenario fits one copy (config_from_args checks it) but not the batch built.
+        print(f"{args._parser.prog}: error: {error}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         # The reader of our output left (`sb3-uav evaluate --json | head`): stop quietly like
         # the shell's tools rather than with a traceback. Python flushes stdout again at
