@@ -24,6 +24,7 @@ from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import chosen_run_name, read_yaml_mapping
 from sb3_uav.learners.factory import reads_state, sb3_kwargs, scenario_policy_kwargs
+from sb3_uav.learners.fast_updates import fast_algorithm
 from sb3_uav.learners.hyperparam_checks import validate_hyperparams
 from sb3_uav.learners.model_zip import check_zip_entries, data_number, detail, first_line
 from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
@@ -492,7 +493,7 @@ def load_sb3_model(
     else:
         objects = model_objects(path, data, learner, record)
     try:
-        return learner.algorithm.load(path, custom_objects=objects, **load_kwargs)
+        return fast_algorithm(learner.algorithm).load(path, custom_objects=objects, **load_kwargs)
     except (RuntimeError, KeyError, AttributeError) as error:
         # torch's load_state_dict (a size mismatch), SB3's set_parameters (an entry it lacks).
         raise ValueError(
