@@ -127,7 +127,7 @@ def files_of(folder, steps):
 
 def resume(folder, caplog=None, **changes) -> Resumed:
     if caplog is not None:
-        caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
+        caplog.set_level(logging.INFO, logger="sb3_uav.training")
     without_buffer = changes.pop("resume_without_buffer", False)
     with pytest.raises(Resumed) as resumed:
         train(
@@ -296,7 +296,7 @@ def test_cli_resume_with_another_scenario_is_a_usage_error(copy, capsys):
 
 
 def test_resume_without_checkpoint_says_so_and_never_overwrites_a_finished_model(tmp_path, caplog):
-    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
     handler = signal.getsignal(signal.SIGTERM)
     run = make_run(tmp_path, env_steps=20, checkpoint_freq=None)
     train(run, resume=True, progress_bar=False)
@@ -539,7 +539,7 @@ def test_a_best_model_without_a_record_of_these_evaluations_is_scored_again(
     model = load_sb3_model(best_zip, run.learner, run.to_dict())
     expected = evaluate_on_heldout(model, SMALL, n_episodes=2, seed=run.eval_seed)
     score = float(expected.summary()["episode_return"]["mean"])
-    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
     after = resume_evaluated(folder, monkeypatch, -1_000.0, **changes)
     assert "scored again on evaluation seed" in caplog.text
     assert best_zip.read_bytes() == zip_bytes
@@ -555,7 +555,7 @@ def test_a_best_record_of_another_run_is_not_restored(evaluated, tmp_path, monke
     _, best_json = best_files(folder)
     record = json.loads(best_json.read_text())
     best_json.write_text(json.dumps({**record, "run_id": "0123456789ab"}))
-    caplog.set_level(logging.INFO, logger="sb3_uav.training.trainer")
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
     resume_evaluated(folder, monkeypatch, -1_000.0)
     assert "belongs to run 0123456789ab" in caplog.text
     # The first evaluation of the resumed part replaced the other run's model.
@@ -632,3 +632,125 @@ def test_cli_a_new_run_still_needs_its_learner(tmp_path, capsys):
         cli.main(["train", "--out", str(tmp_path / "run")])
     assert exit_info.value.code == 2
     assert "required: --algo" in capsys.readouterr().err
+
+
+# One plan decides (issue 32.5) -----------------------------------------------------------------
+
+
+def test_the_plan_says_fresh_continue_or_finished_and_why(copy, tmp_path):
+    """One object decides from the run's files, read once: fresh, continue (from which
+    checkpoint, falling back to which) or finished, with the reason."""
+    from sb3_uav.training.resume import ResumePlan, RunState
+
+    interrupted = copy
+    assert ResumePlan.decide(make_run(tmp_path / "new")).kind == "fresh"
+    with pytest.raises(RunSetupError, match="already holds a run"):
+        ResumePlan.decide(make_run(interrupted))
+    plan = ResumePlan.decide(make_run(interrupted), resume=True)
+    assert plan.kind == "continue" and plan.start.timesteps == 196
+    assert [point.timesteps for point in plan.fallbacks] == [160]
+    assert plan.reason.startswith("resuming from") and "run_98_env_steps.zip" in plan.reason
+    state = RunState.read(interrupted / "models" / "run")
+    assert (
+        state.holds_a_run()
+        and state.run_id
+        == yaml.safe_load((interrupted / "models" / "run.yaml").read_text())["run_id"]
+    )
+    assert [checkpoint.env_steps for checkpoint in state.checkpoints] == [80, 98]
+    replaced = ResumePlan.decide(make_run(interrupted), overwrite=True, state=state)
+    assert replaced.kind == "fresh" and set(replaced.remove) == set(state.outputs)
+    train(make_run(interrupted), plan=plan, progress_bar=False)
+    finished = ResumePlan.decide(make_run(interrupted), resume=True)
+    assert finished.kind == "finished" and "nothing to resume" in finished.reason
+
+
+def test_cli_resume_reads_the_record_and_each_manifest_once(copy, capsys, monkeypatch):
+    """`train --out M --resume` reads M.yaml once (it read it three times: the flags, the
+    settings check, the run id) and each checkpoint's manifest once (three times)."""
+    from pathlib import Path
+
+    reads: dict[str, int] = {}
+    real_open = Path.open
+
+    def counting_open(self, mode="r", *args, **kwargs):
+        if "r" in mode and self.suffix in (".yaml", ".json"):
+            reads[self.name] = reads.get(self.name, 0) + 1
+        return real_open(self, mode, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", counting_open)
+    out = copy / "models" / "run"
+    assert cli.main(["train", "--out", str(out), "--resume", "--no-progress", "--quiet"]) == 0
+    assert reads["run.yaml"] == 1
+    assert reads["run_progress_98_env_steps.json"] == 1
+    assert reads["run_progress_80_env_steps.json"] == 1
+
+
+class RecordStart(BaseCallback):
+    """Records the step count a run starts training from."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.steps: int | None = None
+
+    def _on_training_start(self) -> None:
+        self.steps = self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        return True
+
+
+PPO_FAST = {"n_steps": 10, "n_epochs": 1}
+"""IPPO rollouts of 10 vector steps (10 env steps of one copy), one epoch each."""
+
+
+def test_extending_a_finished_ppo_run_continues_from_its_final_model(tmp_path, caplog):
+    """Issue 30.20: a PPO run of 30 env steps checkpointed at 20 went on from that checkpoint
+    when extended, training 10 env steps again without a word. Its final model is newer, and
+    an on-policy learner's model is its whole state: it goes on from there, and says so."""
+    caplog.set_level(logging.INFO, logger="sb3_uav.training")
+    run = make_run(
+        tmp_path, algo="ippo", hyperparams=PPO_FAST, n_envs=1, env_steps=30, checkpoint_freq=20
+    )
+    train(run, progress_bar=False)
+    assert steps_of(tmp_path) == [40]  # 20 env steps; the final model is at 30
+    start = RecordStart()
+    model = train(
+        run.replace(env_steps=50), resume=True, progress_bar=False, extra_callbacks=[start]
+    )
+    assert start.steps == 60 and model.num_timesteps == 100
+    assert "continuing from run.zip (30 env steps), newer than every checkpoint" in caplog.text
+
+
+def test_extending_a_finished_off_policy_run_says_which_checkpoint_it_uses_and_why(
+    tmp_path, caplog
+):
+    """An off-policy run goes on from its newest checkpoint, which holds its replay buffer,
+    not from its newer final model: one line says so, and which steps are trained again."""
+    run = make_run(tmp_path, env_steps=120, checkpoint_freq=50)
+    train(run, progress_bar=False)
+    assert steps_of(tmp_path) == [100, 200]  # 50 and 100 env steps; the final model is at 120
+    resumed = resume(tmp_path, caplog, env_steps=140)
+    assert resumed.steps == 200
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert any(
+        "resuming from checkpoint run_100_env_steps.zip (100 env steps), not from run.zip (120 "
+        "env steps)"
+        in line
+        and "the 20 env steps between are trained again" in line
+        for line in warnings
+    )
+
+
+def test_a_resumed_or_loaded_model_is_of_the_class_a_fresh_one_is(copy):
+    """Issue 31: fresh DDPG/TD3 models train with the fast update class; resumed ones (and
+    those load_model reads) loaded with SB3's stock class, the slower path."""
+    from sb3_uav.learners.factory import make_model
+    from sb3_uav.learners.model_files import load_model
+
+    fresh = make_model("ddpg", config=SMALL, n_envs=2, seed=0, **FAST)
+    resumed = train(make_run(copy), resume=True, progress_bar=False)
+    assert type(resumed) is type(fresh)
+    loaded, _, _ = load_model(copy / "models" / "run.zip")
+    assert type(loaded) is type(fresh)
+    # A finished run resumed is its final model, loaded: the same class.
+    assert type(train(make_run(copy), resume=True, progress_bar=False)) is type(fresh)

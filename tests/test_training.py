@@ -635,3 +635,81 @@ def test_a_resumed_run_keeps_its_warm_starts_clone_in_the_objective(tmp_path):
     longer = run.replace(env_steps=140)
     with pytest.raises(RunSetupError, match=r"_clone\.pth is missing"):
         train(longer, resume=True, progress_bar=False)
+
+
+# Checkpoints off (issue 32.5) ---------------------------------------------------------------
+
+
+def test_a_run_without_checkpoints_writes_no_checkpoint_and_no_replay_buffer(tmp_path):
+    """``--checkpoint-freq 0`` is off, with no margin past the budget: a margin of one env step
+    (the benchmark's was budget + 1) still falls due with 4 copies, each vector step being 4 env
+    steps. After the run, the folder holds the model, its record and the best model only."""
+    hyperparams = tmp_path / "fast.yaml"
+    hyperparams.write_text(yaml.safe_dump(FAST))
+    out = tmp_path / "models" / "run"
+    args = [
+        "train", "--algo", "ddpg", "--env-steps", "40", "--n-envs", "4",
+        "--hyperparams", str(hyperparams), "--out", str(out), "--checkpoint-freq", "0",
+        "--eval-freq", "20", "--eval-episodes", "1", "--no-progress", "--quiet",
+        "--set", "num_uavs=2", "--set", "num_sensors=3", "--set", "episode_length=5",
+    ]  # fmt: skip
+    assert cli.main(args) == 0
+    written = sorted(path.relative_to(out.parent).as_posix() for path in out.parent.rglob("*"))
+    assert written == ["run.yaml", "run.zip", "run_best.json", "run_best.zip"]
+    assert yaml.safe_load((out.parent / "run.yaml").read_text())["checkpoint_freq"] == 0
+
+
+def test_checkpoints_off_still_checkpoint_an_interrupt_which_resumes(tmp_path):
+    """Off covers the periodic checkpoints only: Ctrl-C still writes one (model and replay
+    buffer), and the run resumes from it. None, how older records say off, reads as 0."""
+    from sb3_uav.training.trainer import TrainingInterrupted
+
+    assert small_run(tmp_path, checkpoint_freq=None).checkpoint_freq == 0
+    run = small_run(tmp_path, checkpoint_freq=0, eval_freq=0)
+    with pytest.raises(TrainingInterrupted) as interrupt:
+        train(run, progress_bar=False, extra_callbacks=[interrupt_at(40)])
+    saved = interrupt.value.checkpoint
+    assert saved.exists() and saved.name == "run_18_env_steps.zip"
+    assert [path.name for path in run.checkpoint_dir.glob("*.pkl")] == [
+        "run_replay_buffer_18_env_steps.pkl"
+    ]
+    model = train(run, resume=True, progress_bar=False)
+    assert model.num_timesteps == run.timesteps
+    # No periodic checkpoint after the interrupt's.
+    assert [path.name for path in run.checkpoint_dir.glob("*.zip")] == [saved.name]
+
+
+def test_the_benchmark_and_tune_turn_checkpoints_off_without_a_margin(tmp_path, monkeypatch):
+    """A benchmark preset without mid-run checkpoints and a tune trial write none: their old
+    margins past the budget (+ 1 env step, + 2 vector steps) fell due within the budget or
+    its last rollout."""
+    import optuna
+    from conftest import TINY_PRESET
+    from sb3_uav.tuning.objective import Objective, TuningSetup
+
+    from sb3_uav.benchmark import Job, load_preset, runner
+    from sb3_uav.training.checkpoints import SafeCheckpointCallback
+
+    saved = []
+    original = SafeCheckpointCallback.save
+
+    def save(callback):
+        saved.append(callback.model.num_timesteps)
+        return original(callback)
+
+    monkeypatch.setattr(SafeCheckpointCallback, "save", save)
+    # 60 env steps of 2 copies: the margin's checkpoint (every 61 // 2 vector steps) fell due.
+    preset_file = tmp_path / "preset.yaml"
+    preset = {**TINY_PRESET, "learners": ["ddpg"], "heuristics": [], "n_envs": 2}
+    preset_file.write_text(yaml.safe_dump({**preset, "aoi_weights": [0.5]}))
+    runner.run_job(load_preset(str(preset_file)), Job("ddpg", "learner", 0.5, 0), tmp_path / "b")
+    assert saved == []
+    tiny = {"learning_starts": 4, "batch_size": 8, "buffer_size": 1000}
+    # 24 SB3 timesteps: 12 env steps, 6 vector steps of 2 copies, trained as 2 rollouts of 5.
+    setup = TuningSetup("ddpg", config=SMALL, timesteps=24, n_envs=2, eval_freq=0, hyperparams=tiny)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="maximize", sampler=optuna.samplers.RandomSampler(0))
+    study.optimize(Objective(setup, tmp_path / "trials"), n_trials=1)
+    assert study.trials[0].state == optuna.trial.TrialState.COMPLETE
+    assert saved == []
+    assert not list((tmp_path / "trials").rglob("*_checkpoints"))

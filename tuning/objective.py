@@ -46,6 +46,7 @@ from sb3_uav.learners.registry import (
 )
 from sb3_uav.training.budget import plan_budget
 from sb3_uav.training.callbacks import DEFAULT_MAX_LOSS, DivergenceGuard, TrainingDiverged
+from sb3_uav.training.resume import ResumePlan
 from sb3_uav.training.run import RESERVED_HYPERPARAMS, TrainingRun
 from sb3_uav.training.trainer import train
 
@@ -261,9 +262,8 @@ class Objective:
             hyperparams=hyperparams,
             out=folder / f"seed_{seed}",
             tensorboard_log=str(folder),
-            # Trials are not resumed: keep checkpoints (and their replay buffers) off disk by
-            # putting the first one past the budget (SB3 may overshoot it by one vector step).
-            checkpoint_freq=env_steps + 2 * setup.n_envs,
+            # Trials are not resumed: no periodic checkpoints (nor their replay buffers).
+            checkpoint_freq=0,
             eval_freq=setup.eval_freq // per_step,
             eval_episodes=setup.eval_episodes,
             eval_seed=setup.eval_seed,
@@ -279,7 +279,7 @@ class Objective:
             run,
             # A trial's folder is its own (trial numbers are never reused in a study): files
             # there are a dead attempt's, never another run's results.
-            overwrite=True,
+            plan=ResumePlan.decide(run, overwrite=True),
             progress_bar=False,
             extra_callbacks=[DivergenceGuard(setup.max_loss)],
             on_eval=reporter,

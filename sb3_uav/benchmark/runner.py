@@ -91,7 +91,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     :param out: the output folder.
     :param device: torch device of the learners.
     """
-    from sb3_uav.training.checkpoints import checkpoint_cpu_seconds
+    from sb3_uav.training.resume import ResumePlan
     from sb3_uav.training.run import TrainingRun
     from sb3_uav.training.trainer import train
 
@@ -106,7 +106,6 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
     cpu_before = 0.0
     policy: PredictsActions | SeesState
     if job.kind == "learner":
-        checkpoint_every = preset.checkpoint_every_env_steps
         run = TrainingRun(
             algo=job.method,
             config=config,
@@ -116,7 +115,8 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
             hyperparams=preset.learner_hyperparams(job.method),
             out=runs / "models" / job.name,
             tensorboard_log=str(out / "tensorboard") if preset.tensorboard else None,
-            checkpoint_freq=checkpoint_every if checkpoint_every > 0 else preset.env_steps + 1,
+            # 0: no periodic checkpoints (SIGTERM still makes each learner write one).
+            checkpoint_freq=preset.checkpoint_every_env_steps,
             eval_freq=preset.curve_every_env_steps,
             eval_episodes=preset.curve_episodes,
             # The curve's evaluations choose NAME_best.zip: on validation layouts; the
@@ -125,15 +125,14 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
             device=device,
         )
         curve_file = runs / f"{job.name}.curve.jsonl"
-        checkpoint_steps = _keep_curve_up_to_checkpoint(curve_file, run)
+        plan = ResumePlan.decide(run, resume=True)
+        _keep_curve_up_to_checkpoint(curve_file, run, plan)
         # CPU seconds of this process (one torch thread per worker) plus, for a resumed run,
         # those its earlier part had spent up to the checkpoint it resumes from (recorded
         # there; a checkpoint of an older sb3-uav has no record: up to its last curve point).
         cpu_before = 0.0
-        if checkpoint_steps is not None:
-            recorded = checkpoint_cpu_seconds(
-                run.checkpoint_dir, run.name, checkpoint_steps, per_step
-            )
+        if plan.start is not None:
+            recorded = plan.start.cpu_seconds
             if recorded is None:
                 kept = _read_curve(curve_file)
                 recorded = float(kept[-1].get("cpu_seconds", 0.0)) if kept else 0.0
@@ -149,7 +148,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
                 handle.write(json.dumps(point) + "\n")
             return True
 
-        model = train(run, resume=True, progress_bar=False, on_eval=record_point)
+        model = train(run, progress_bar=False, on_eval=record_point, plan=plan)
         curve = _read_curve(curve_file)
         policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
@@ -231,17 +230,18 @@ def _load_trained(preset: BenchmarkPreset, job: Job) -> Method:
     return method
 
 
-def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any) -> int | None:
+def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any, plan: Any = None) -> int | None:
     """Drop curve points a restarted run will evaluate again (all of them without a
     checkpoint to resume from, else those after the checkpoint's step); return the steps of
-    the checkpoint the run resumes from, None if it starts afresh."""
-    from sb3_uav.learners.registry import slots_per_env
-    from sb3_uav.training.checkpoints import list_checkpoints
+    the checkpoint (or finished model) the run resumes from, None if it starts afresh.
 
-    checkpoints = list_checkpoints(
-        run.checkpoint_dir, run.name, slots_per_env(run.learner, run.config)
-    )
-    steps = checkpoints[-1][0] if checkpoints else None
+    :param plan: the run's resume plan (``sb3_uav.training.resume.ResumePlan``); None:
+        decided here.
+    """
+    from sb3_uav.training.resume import ResumePlan
+
+    plan = plan if plan is not None else ResumePlan.decide(run, resume=True)
+    steps = plan.start.timesteps if plan.start is not None else None
     if not curve_file.exists():
         return steps
     if steps is None:

@@ -29,6 +29,7 @@ from sb3_uav.cli_args import (
 )
 
 if TYPE_CHECKING:
+    from sb3_uav.training.resume import RunState
     from sb3_uav.training.run import TrainingRun
 
 
@@ -86,7 +87,8 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--resume",
         action="store_true",
-        help="continue from the newest checkpoint of --out that loads, with the settings "
+        help="continue from the newest checkpoint of --out that loads (an on-policy learner "
+        "from its final model when that is newer), with the settings "
         "recorded in NAME.yaml: `train --out M --resume` needs no other flag (add --env-steps "
         "for a larger budget). Flags given are compared with the record; only --env-steps, "
         "--checkpoint-freq, --eval-freq, --eval-episodes, --eval-seed, --tensorboard-log and "
@@ -108,9 +110,10 @@ def _add_train_arguments(parser: argparse.ArgumentParser) -> None:
     add_trust_model_argument(parser, "the checkpoints --resume reads")
     parser.add_argument(
         "--checkpoint-freq",
-        type=positive_int,
+        type=non_negative_int,
         default=10_000,
-        help="env steps between checkpoints (model + replay buffer; default 10000)",
+        help="env steps between checkpoints (model + replay buffer; default 10000); 0: no "
+        "periodic checkpoints (Ctrl-C or SIGTERM still writes one, so the run can resume)",
     )
     parser.add_argument(
         "--eval-freq",
@@ -174,12 +177,15 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     from sb3_uav.imitation import ImitationDiverged
     from sb3_uav.learners.model_zip import CloneFileError
     from sb3_uav.training.callbacks import EvaluationPrinter, TrainingDiverged
+    from sb3_uav.training.resume import ResumePlan, RunState
     from sb3_uav.training.run import RunSetupError
-    from sb3_uav.training.trainer import TrainingInterrupted, train
+    from sb3_uav.training.trainer import TrainingInterrupted, check_output_folders, train
 
     set_torch_threads(args.torch_threads)
+    # The run's files, read once: the record builds the run, and the plan decides from them.
+    state = RunState.read(args.out)
     try:
-        run = _run_of_args(args, parser)
+        run = _run_of_args(args, parser, state)
     except (ValueError, OSError, yaml.YAMLError) as error:
         parser.error(str(error))
     if args.resume_without_buffer and not args.resume:
@@ -188,22 +194,30 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         parser.error("--trust-model goes with --resume (the checkpoints it reads)")
     if args.overwrite and args.resume:
         parser.error("--resume continues the run of --out, --overwrite replaces it: not both")
-    # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) on stderr.
+    # Resume decisions (a checkpoint skipped, settings changed, nothing to resume) and the
+    # run's own lines on stderr.
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("sb3-uav train: %(message)s"))
-    training_logger = logging.getLogger("sb3_uav.training.trainer")
+    training_logger = logging.getLogger("sb3_uav.training")
     level = training_logger.level
     training_logger.addHandler(handler)
     training_logger.setLevel(logging.INFO)
     try:
-        model = train(
+        # Outputs that cannot be written are said before what a resume would do with them.
+        check_output_folders(run)
+        plan = ResumePlan.decide(
             run,
             resume=args.resume,
-            progress_bar=not args.no_progress,
-            resume_without_buffer=args.resume_without_buffer,
             overwrite=args.overwrite,
+            resume_without_buffer=args.resume_without_buffer,
+            state=state,
+        )
+        model = train(
+            run,
+            progress_bar=not args.no_progress,
             trust_model=args.trust_model,
             on_eval=None if args.quiet else EvaluationPrinter(run.timesteps_per_env_step),
+            plan=plan,
         )
     except RunSetupError as error:
         parser.error(str(error))
@@ -212,10 +226,7 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         return 1
     except TrainingInterrupted as interrupt:
         name = signal.Signals(interrupt.signum).name
-        if interrupt.checkpoint is None:
-            print(f"interrupted ({name}): no checkpoint written (checkpoints are off)")
-        else:
-            print(f"interrupted ({name}): checkpoint {interrupt.checkpoint}; rerun with --resume")
+        print(f"interrupted ({name}): checkpoint {interrupt.checkpoint}; rerun with --resume")
         return 128 + interrupt.signum
     except KeyboardInterrupt:
         print("interrupted before training started: nothing written")
@@ -231,17 +242,23 @@ def _run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     return 0
 
 
-def _run_of_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> TrainingRun:
+def _run_of_args(
+    args: argparse.Namespace, parser: argparse.ArgumentParser, state: RunState | None = None
+) -> TrainingRun:
     """The run the flags ask for. A new run: the flags, RUN_DEFAULTS for those not given. A
-    resume: the run recorded in ``NAME.yaml``, changed by the flags given only (the training
-    then refuses the changes a resume may not make, listing each)."""
-    from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
-    from sb3_uav.files import read_yaml_mapping
-    from sb3_uav.learners.registry import load_hyperparams
-    from sb3_uav.training.run import RunFiles, TrainingRun
+    resume: the run recorded in ``NAME.yaml``, changed by the flags given only (the resume
+    plan then refuses the changes a resume may not make, listing each).
 
-    files = RunFiles(args.out)
-    if args.resume and not files.holds_a_run():
+    :param state: the files of ``--out`` as read (None: read them now).
+    """
+    from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
+    from sb3_uav.learners.registry import load_hyperparams
+    from sb3_uav.training.resume import RunState
+    from sb3_uav.training.run import TrainingRun
+
+    state = state if state is not None else RunState.read(args.out)
+    files = state.files
+    if args.resume and not state.holds_a_run():
         parser.error(
             f"--resume: {args.out} holds no run to resume (no {files.config_path.name}, "
             f"{files.model_path.name} or checkpoint in {files.checkpoint_dir}/): check --out "
@@ -249,8 +266,10 @@ def _run_of_args(args: argparse.Namespace, parser: argparse.ArgumentParser) -> T
         )
     given = {key: getattr(args, key) for key in RUN_DEFAULTS if getattr(args, key) is not None}
     recorded = None
-    if args.resume and files.config_path.exists():
-        values = read_yaml_mapping(files.config_path, "the run record of --resume")
+    if args.resume and state.record_error is not None:
+        raise ValueError(f"--resume: {state.record_error}")
+    if args.resume and state.record is not None:
+        values = state.record
         if args.device is not None:
             # A resume may move a run to another device: the record's may not exist here.
             values = {**values, "device": args.device}

@@ -1,2 +1,2 @@
 """Training runs: the run record (`run`), the training loop with its signals and saves (`trainer`),
-checkpoints and resume (`checkpoints`), callbacks, logging and the budget."""
+checkpoints (`checkpoints`), what a resume does (`resume`), callbacks, logging and the budget."""

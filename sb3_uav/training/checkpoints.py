@@ -1,6 +1,6 @@
-"""Checkpoints and resume in one place: the files of a checkpoint, listing them, writing them
-atomically, loading the newest that loads, the env's RNG state and the settings check of a
-resumed run against its record (``NAME.yaml``).
+"""Checkpoints: the files of a checkpoint, listing them, writing them atomically, the env's
+RNG state, and the settings check of a resumed run against its record (``NAME.yaml``). What a
+resume does with them is decided in :mod:`sb3_uav.training.resume`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ import logging
 import re
 import secrets
 import time
-import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,16 +18,13 @@ from typing import Any
 
 import numpy as np
 import yaml
-from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
-from sb3_uav.learners.model_files import UntrustedModelError, load_sb3_model
-from sb3_uav.learners.registry import slots_per_env
+from sb3_uav.learners.model_zip import first_line
 from sb3_uav.training.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun, upgrade_record
 
 logger = logging.getLogger(__name__)
@@ -41,17 +37,6 @@ of its checkpoints."""
 def new_run_id() -> str:
     """A fresh run id: 12 hex digits."""
     return secrets.token_hex(6)
-
-
-def recorded_run_id(config_path: Path) -> str | None:
-    """The run id of the record ``config_path`` (None: no record, or one without an id)."""
-    if not config_path.exists():
-        return None
-    try:
-        value = read_yaml_mapping(config_path, "the run record").get(RUN_ID_KEY)
-    except ValueError:
-        return None
-    return value if isinstance(value, str) else None
 
 
 class SafeCheckpointCallback(BaseCallback):
@@ -68,7 +53,9 @@ class SafeCheckpointCallback(BaseCallback):
     instead of replaying its first ones. ``keep`` bounds how many checkpoints stay on disk
     (replay buffers are large).
 
-    :param save_freq: checkpoint every this many callback calls (vector steps).
+    :param save_freq: checkpoint every this many callback calls (vector steps); 0: no
+        periodic checkpoint, only those :meth:`save_interrupted` (an interrupt) or
+        :meth:`save` writes.
     :param save_path: folder for the files of :func:`checkpoint_files`.
     :param name_prefix: file name prefix.
     :param keep: number of most recent checkpoints kept (>= 1).
@@ -95,8 +82,8 @@ class SafeCheckpointCallback(BaseCallback):
         self.timesteps_per_env_step = check_positive_int(
             timesteps_per_env_step, "timesteps_per_env_step"
         )
-        if save_freq < 1 or keep < 1:
-            raise ValueError(f"save_freq and keep must be >= 1, got {save_freq}, {keep}")
+        if save_freq < 0 or keep < 1:
+            raise ValueError(f"save_freq must be >= 0 and keep >= 1, got {save_freq}, {keep}")
         self.save_freq = save_freq
         self.save_path = Path(save_path)
         self.name_prefix = name_prefix
@@ -110,7 +97,7 @@ class SafeCheckpointCallback(BaseCallback):
         self._stored_timesteps = self.num_timesteps
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.save_freq == 0:
+        if self.save_freq and self.n_calls % self.save_freq == 0:
             self._due = True
         return True
 
@@ -217,34 +204,6 @@ def read_progress(path: Path) -> dict[str, Any]:
     return values if isinstance(values, dict) else {}
 
 
-def check_buffer_hash(files: CheckpointFiles) -> None:
-    """Refuse (as not loading: an older checkpoint is tried) a checkpoint whose replay buffer
-    is not the one its manifest (progress file) records, before the pickle is loaded. A checkpoint
-    whose manifest records no hash (written by an older sb3-uav) is loaded with a warning."""
-    recorded = read_progress(files.progress).get("replay_buffer_sha256")
-    if recorded is None:
-        logger.warning(
-            f"checkpoint {files.model} records no hash of its replay buffer (an older "
-            "sb3-uav): it is loaded unchecked"
-        )
-        return
-    if file_sha256(files.replay_buffer) != recorded:
-        raise _Unloadable(
-            f"its replay buffer {files.replay_buffer.name} is not the one it recorded (its "
-            "SHA-256 differs): refused unloaded"
-        )
-
-
-def checkpoint_run_id(
-    save_path: str | Path, name_prefix: str, steps: int, timesteps_per_env_step: int
-) -> str | None:
-    """The run id recorded in the checkpoint at ``steps`` timesteps (None: none recorded,
-    written by an older sb3-uav, or its progress file does not read)."""
-    path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
-    value = read_progress(path).get("run_id")
-    return value if isinstance(value, str) else None
-
-
 def checkpoint_cpu_seconds(
     save_path: str | Path, name_prefix: str, steps: int, timesteps_per_env_step: int
 ) -> float | None:
@@ -252,7 +211,13 @@ def checkpoint_cpu_seconds(
     summed over the processes that trained it (a resumed run adds its own); None for a
     checkpoint without that record (written by an older sb3-uav) or one that does not read."""
     path = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).progress
-    value = read_progress(path).get("cpu_seconds")
+    return progress_cpu_seconds(read_progress(path))
+
+
+def progress_cpu_seconds(progress: dict[str, Any]) -> float | None:
+    """The CPU seconds a checkpoint's progress file (:func:`read_progress`) records; None when
+    it records none or no count of seconds."""
+    value = progress.get("cpu_seconds")
     return float(value) if isinstance(value, int | float) and value >= 0 else None
 
 
@@ -280,6 +245,83 @@ def latest_checkpoint(
     steps, model_path = checkpoints[-1]
     buffer = checkpoint_files(save_path, name_prefix, steps, timesteps_per_env_step).replay_buffer
     return model_path, buffer if buffer.exists() else None
+
+
+class UnloadableCheckpoint(Exception):
+    """A checkpoint (or final model) whose files do not load (the message says which and
+    why): a resume tries an older one."""
+
+
+@dataclass(frozen=True)
+class SavedCheckpoint:
+    """One complete checkpoint of ``NAME_checkpoints/`` and its manifest, read once.
+
+    :param env_steps: its step count in env steps (its files' names count them).
+    :param files: its files.
+    :param run_id: the run it records (None: none, written by an older sb3-uav).
+    :param cpu_seconds: the run's CPU seconds up to it (None: not recorded).
+    :param buffer_sha256: the hash of its replay buffer (None: not recorded).
+    :param has_buffer: whether its replay buffer file is there.
+    """
+
+    env_steps: int
+    files: CheckpointFiles
+    run_id: str | None
+    cpu_seconds: float | None
+    buffer_sha256: str | None
+    has_buffer: bool
+
+    @classmethod
+    def read(cls, folder: Path, name: str, env_steps: int) -> SavedCheckpoint:
+        """The checkpoint of run ``name`` at ``env_steps`` in ``folder``, its manifest read."""
+        files = checkpoint_files(folder, name, env_steps, 1)
+        progress = read_progress(files.progress)
+        run_id, digest = progress.get("run_id"), progress.get("replay_buffer_sha256")
+        return cls(
+            env_steps=env_steps,
+            files=files,
+            run_id=run_id if isinstance(run_id, str) else None,
+            cpu_seconds=progress_cpu_seconds(progress),
+            buffer_sha256=digest if isinstance(digest, str) else None,
+            has_buffer=files.replay_buffer.exists(),
+        )
+
+
+def check_buffer_hash(checkpoint: SavedCheckpoint) -> None:
+    """Refuse (as not loading: an older checkpoint is tried) a checkpoint whose replay buffer
+    is not the one its manifest records, before the pickle is loaded. One whose manifest
+    records no hash (written by an older sb3-uav) is loaded with a warning."""
+    files = checkpoint.files
+    if checkpoint.buffer_sha256 is None:
+        logger.warning(
+            f"checkpoint {files.model} records no hash of its replay buffer (an older "
+            "sb3-uav): it is loaded unchecked"
+        )
+        return
+    if file_sha256(files.replay_buffer) != checkpoint.buffer_sha256:
+        raise UnloadableCheckpoint(
+            f"its replay buffer {files.replay_buffer.name} is not the one it recorded (its "
+            "SHA-256 differs): refused unloaded"
+        )
+
+
+def read_env_rng(files: CheckpointFiles) -> dict[str, Any] | None:
+    """A checkpoint's env RNG state (None, said, for one of an older sb3-uav without it)."""
+    if not files.env_rng.exists():
+        logger.warning(
+            f"checkpoint {files.model} has no env RNG state (written by an older sb3-uav): "
+            "the env's layouts are drawn from a seed derived from the run seed and the "
+            "checkpoint's steps"
+        )
+        return None
+    try:
+        state = json.loads(files.env_rng.read_text(encoding="utf-8"))
+        check_rng_state(state)
+    except (OSError, ValueError) as error:
+        raise UnloadableCheckpoint(
+            f"its env RNG state {files.env_rng.name} does not load ({first_line(error)})"
+        ) from error
+    return state if isinstance(state, dict) else None
 
 
 def _rng_core(env: Any) -> Any:
@@ -328,31 +370,46 @@ def check_rng_state(state: Any, bit_generator: np.random.BitGenerator | None = N
 
 
 def check_resume_settings(run: TrainingRun) -> None:
-    """Compare ``run`` with its recorded configuration (``NAME.yaml``) before resuming it.
-
-    RunSetupError listing each differing setting (recorded vs given) unless all are in
-    :data:`RESUMABLE_SETTINGS`, which are logged; a warning if nothing was recorded.
+    """Compare ``run`` with its recorded configuration (``NAME.yaml``) before resuming it:
+    :func:`resume_settings_note` on the record read from its file, its note logged.
 
     :param run: the run about to be resumed.
     """
-    if not run.config_path.exists():
-        logger.warning(
+    recorded = None
+    if run.config_path.exists():
+        try:
+            recorded = read_yaml_mapping(
+                run.config_path, "the recorded configuration of the run to resume"
+            )
+        except ValueError as error:
+            raise RunSetupError(str(error)) from None
+    note = resume_settings_note(run, recorded)
+    if note is not None:
+        logger.warning(note)
+
+
+def resume_settings_note(run: TrainingRun, recorded: dict[str, Any] | None) -> str | None:
+    """RunSetupError listing each setting of ``run`` that differs from ``recorded`` (recorded
+    vs given) unless all are in :data:`RESUMABLE_SETTINGS`; else the line to say: those
+    changes, or that there is no record to check against (None: nothing to say).
+
+    :param run: the run about to be resumed.
+    :param recorded: its record (``NAME.yaml`` as read), None when there is none.
+    """
+    if recorded is None:
+        return (
             f"{run.config_path} is missing: the settings given cannot be checked against "
             "those the checkpoints were trained with"
         )
-        return
-    try:
-        recorded = read_yaml_mapping(
-            run.config_path, "the recorded configuration of the run to resume"
-        )
-    except ValueError as error:
-        raise RunSetupError(str(error)) from None
     if "algo" not in recorded:
         raise RunSetupError(f"{run.config_path} is not an sb3-uav run configuration")
     # The run id names the run; it is no setting to compare. A record without eval_seed is
-    # of a run evaluated on seed 0 (TrainingRun.from_dict), recorded only when not 0 then.
-    recorded.pop(RUN_ID_KEY, None)
+    # of a run evaluated on seed 0 (TrainingRun.from_dict), recorded only when not 0 then;
+    # checkpoint_freq null is how runs before 0 recorded "no periodic checkpoints".
+    recorded = {key: value for key, value in recorded.items() if key != RUN_ID_KEY}
     recorded.setdefault("eval_seed", 0)
+    if "checkpoint_freq" in recorded and recorded["checkpoint_freq"] is None:
+        recorded["checkpoint_freq"] = 0
     try:
         # A record of the budget in SB3 timesteps, as runs before env steps wrote it.
         recorded = upgrade_record(recorded)
@@ -369,11 +426,12 @@ def check_resume_settings(run: TrainingRun) -> None:
             f"reads them from the record) or train to another --out; only {allowed} may change "
             "on resume"
         )
-    if accepted:
-        logger.warning(
-            f"resuming {run.out} with changed settings (safe on resume, recorded in "
-            f"{run.config_path.name}):\n" + "\n".join(accepted)
-        )
+    if not accepted:
+        return None
+    return (
+        f"resuming {run.out} with changed settings (safe on resume, recorded in "
+        f"{run.config_path.name}):\n" + "\n".join(accepted)
+    )
 
 
 _ABSENT = object()
@@ -430,168 +488,6 @@ def _shown(value: Any) -> str:
 
 def _flag(name: str) -> str:
     return "--" + name.replace("_", "-")
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip()
-    line = text.splitlines()[0] if text else ""
-    if len(line) > 200:
-        line = line[:197] + "..."
-    return f"{type(error).__name__}: {line}" if line else type(error).__name__
-
-
-def finished_timesteps(model_path: Path) -> int | None:
-    """The step count of a finished model zip (read from its ``data``), None if there is none
-    or it does not read as one (a warning: resuming then replaces it)."""
-    if not model_path.exists():
-        return None
-    try:
-        with zipfile.ZipFile(model_path) as archive:
-            data = json.loads(archive.read("data"))
-        return int(data["num_timesteps"])
-    except (OSError, zipfile.BadZipFile, KeyError, TypeError, ValueError) as error:
-        logger.warning(
-            f"{model_path} does not read as a model ({_first_line(error)}): resuming replaces it"
-        )
-        return None
-
-
-class _Unloadable(Exception):
-    """A checkpoint file that does not load (the message says which and why)."""
-
-
-def load_newest_checkpoint(
-    run: TrainingRun,
-    env: VecEnv,
-    checkpoints: list[tuple[int, Path]],
-    resume_without_buffer: bool,
-    run_id: str | None = None,
-    trust_model: bool = False,
-) -> BaseAlgorithm | None:
-    """The model of the newest of ``checkpoints`` that loads and belongs to run ``run_id``,
-    with its replay buffer and env RNG state restored, or None if there are none;
-    RunSetupError if none loads, or if one holds a pickled object the run's record does not
-    rebuild (``trust_model`` unpickles it, running code from the file:
-    :func:`sb3_uav.learners.model_files.load_sb3_model`). A checkpoint that records another run id
-    is
-    another run's (left by an earlier run to the same ``--out``) and is skipped; with
-    ``run_id`` None (a record written before run ids) only checkpoints without one are taken."""
-    if not checkpoints:
-        return None
-    skipped = []
-    per_step = slots_per_env(run.learner, run.config)
-    for steps, _ in reversed(checkpoints):
-        files = checkpoint_files(run.checkpoint_dir, run.name, steps, per_step)
-        owner = checkpoint_run_id(run.checkpoint_dir, run.name, steps, per_step)
-        if owner != run_id:
-            reason = (
-                f"it belongs to run {owner or '(none recorded)'}, not to this run "
-                f"({run_id or 'none recorded'})"
-            )
-            skipped.append(f"  {files.model.name}: {reason}")
-            logger.warning(f"skipping checkpoint {files.model}: {reason}")
-            continue
-        try:
-            model = _load_checkpoint(run, env, files, steps, resume_without_buffer, trust_model)
-        except _Unloadable as error:
-            skipped.append(f"  {files.model.name}: {error}")
-            logger.warning(f"skipping checkpoint {files.model}: {error}; trying an older one")
-            continue
-        if skipped:
-            logger.warning(
-                f"resuming from {files.model} ({steps // per_step} env steps), the newest "
-                f"checkpoint that loads ({len(skipped)} newer skipped)"
-            )
-        else:
-            logger.info(f"resuming from {files.model} ({steps // per_step} env steps)")
-        return model
-    raise RunSetupError(
-        f"no checkpoint in {run.checkpoint_dir} loads:\n" + "\n".join(skipped) + "\nDelete "
-        "them to train from scratch, or train to another --out"
-    )
-
-
-def _load_checkpoint(
-    run: TrainingRun,
-    env: VecEnv,
-    files: CheckpointFiles,
-    steps: int,
-    resume_without_buffer: bool,
-    trust_model: bool,
-) -> BaseAlgorithm:
-    # Any failure to read a file (truncated, empty, not a zip, not a pickle) means this
-    # checkpoint does not load; the reason goes into the warning. A zip that would run code
-    # is no damaged file: refused, older ones of the same run being written the same way.
-    try:
-        model = load_sb3_model(
-            files.model,
-            run.learner,
-            run.to_dict(),
-            trust_model,
-            env=env,
-            device=run.device,
-            tensorboard_log=run.tensorboard_log,
-        )
-    except UntrustedModelError as error:
-        raise RunSetupError(str(error)) from None
-    except Exception as error:
-        raise _Unloadable(f"the model does not load ({_first_line(error)})") from error
-    if isinstance(model, OffPolicyAlgorithm) and model.replay_buffer is not None:
-        if files.replay_buffer.exists():
-            check_buffer_hash(files)
-            try:
-                model.load_replay_buffer(files.replay_buffer)
-            except Exception as error:
-                raise _Unloadable(
-                    f"its replay buffer {files.replay_buffer.name} does not load "
-                    f"({_first_line(error)})"
-                ) from error
-        elif resume_without_buffer:
-            logger.warning(
-                f"checkpoint {files.model} has no replay buffer: resuming with an empty one, "
-                "as asked"
-            )
-        else:
-            per_step = slots_per_env(run.learner, run.config)
-            older = [
-                path.name
-                for old_steps, path in list_checkpoints(run.checkpoint_dir, run.name, per_step)
-                if old_steps < steps
-                and checkpoint_files(
-                    run.checkpoint_dir, run.name, old_steps, per_step
-                ).replay_buffer.exists()
-            ]
-            hint = f", or delete it to resume from {older[-1]}" if older else ""
-            raise RunSetupError(
-                f"checkpoint {files.model} has no replay buffer ({files.replay_buffer.name} is "
-                "missing): resuming it would start from an empty buffer and train another run "
-                f"than the interrupted one. Pass --resume-without-buffer (resume_without_buffer"
-                f"=True) to resume it with an empty buffer anyway{hint}"
-            )
-    env_rng = None
-    if files.env_rng.exists():
-        try:
-            env_rng = json.loads(files.env_rng.read_text(encoding="utf-8"))
-            check_rng_state(env_rng)
-        except (OSError, ValueError) as error:
-            raise _Unloadable(
-                f"its env RNG state {files.env_rng.name} does not load ({_first_line(error)})"
-            ) from error
-    else:
-        logger.warning(
-            f"checkpoint {files.model} has no env RNG state (written by an older sb3-uav): "
-            "the env's layouts are drawn from a seed derived from the run seed and the "
-            "checkpoint's steps"
-        )
-    # Loading reseeded torch, numpy and the env with the run seed: reseed from (seed, steps)
-    # so the resumed part replays neither the start's exploration noise nor its layouts.
-    model.set_random_seed(resume_seed(run.seed, steps))
-    if env_rng is not None:
-        # The env's seed applies at its next reset: spend it here, then continue the saved
-        # generator, which SB3's first reset in learn() draws from.
-        env.reset()
-        set_env_rng_state(env, env_rng)
-    return model
 
 
 def resume_seed(seed: int, steps: int) -> int:

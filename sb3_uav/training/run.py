@@ -114,13 +114,6 @@ class RunFiles:
         which a resumed run's objective needs again."""
         return self.out.parent / f"{self.out.name}_clone.pth"
 
-    def holds_a_run(self) -> bool:
-        """Whether any of a run is here: its record, its model or a checkpoint."""
-        checkpoints = self.checkpoint_dir.is_dir() and any(
-            self.checkpoint_dir.glob(f"{self.name}_*_env_steps.zip")
-        )
-        return self.config_path.exists() or self.model_path.exists() or checkpoints
-
 
 @dataclass(frozen=True)
 class TrainingRun:
@@ -141,8 +134,10 @@ class TrainingRun:
         ``imitation`` or ``action_noise`` section may be given as its typed spec.
     :param out: output path without suffix (``models/NAME``).
     :param tensorboard_log: TensorBoard folder or None.
-    :param checkpoint_freq: env steps between checkpoints; ``None``: no checkpoints (an
-        interrupted run then cannot resume).
+    :param checkpoint_freq: env steps between periodic checkpoints (model, replay buffer,
+        env RNG state); 0: none (``None``, as older records say it, reads as 0). Off covers
+        the periodic ones only: Ctrl-C or SIGTERM still writes one checkpoint before
+        stopping, so an interrupted run resumes either way.
     :param eval_freq: env steps between held-out evaluations (0: none).
     :param eval_episodes: held-out layouts per evaluation.
     :param eval_seed: evaluation seed of those evaluations, which choose ``NAME_best.zip``
@@ -166,7 +161,7 @@ class TrainingRun:
     hyperparams: dict[str, Any] = field(default_factory=dict, compare=False)
     out: Path = Path("models/run")
     tensorboard_log: str | None = None
-    checkpoint_freq: int | None = 10_000
+    checkpoint_freq: int = 10_000
     eval_freq: int = 5_000
     eval_episodes: int = 20
     eval_seed: int = VALIDATION_EVAL_SEED
@@ -181,6 +176,8 @@ class TrainingRun:
     object, never the mapping again."""
     action_noise: ActionNoiseSpec | None = field(init=False, repr=False, compare=False)
     """The exploration noise, parsed once here (None for the on-policy learners)."""
+    files: RunFiles = field(init=False, repr=False, compare=False)
+    """The run's files (those of ``out``)."""
 
     def __post_init__(self) -> None:
         # Frozen: the checked values are set once here, through object.__setattr__.
@@ -198,9 +195,11 @@ class TrainingRun:
         settle("n_envs", check_positive_int(self.n_envs, "n_envs"))
         settle("eval_episodes", check_positive_int(self.eval_episodes, "eval_episodes"))
         settle("eval_freq", check_non_negative_int(self.eval_freq, "eval_freq"))
-        if self.checkpoint_freq is not None:
-            settle("checkpoint_freq", check_positive_int(self.checkpoint_freq, "checkpoint_freq"))
-        settle("out", RunFiles(self.out).out)
+        # None: "no checkpoints" as runs before 0 said it.
+        frequency = 0 if self.checkpoint_freq is None else self.checkpoint_freq
+        settle("checkpoint_freq", check_non_negative_int(frequency, "checkpoint_freq"))
+        settle("files", RunFiles(self.out))
+        settle("out", self.files.out)
         settle("device", check_device(self.device))
         # A typed section given from Python (an ActionNoiseSpec, an ImitationSpec) is the whole
         # section, as in make_model: it replaces the default one and is recorded as its data.
@@ -253,11 +252,6 @@ class TrainingRun:
         if self.imitation is not None:
             typed["imitation"] = self.imitation
         return typed
-
-    @property
-    def files(self) -> RunFiles:
-        """The run's files (those of ``out``)."""
-        return RunFiles(self.out)
 
     @property
     def name(self) -> str:
@@ -348,7 +342,7 @@ class TrainingRun:
             hyperparams=values.get("hyperparams") or {},
             out=Path(out) if out is not None else Path("models/run"),
             tensorboard_log=values.get("tensorboard_log"),
-            checkpoint_freq=values.get("checkpoint_freq"),
+            checkpoint_freq=values.get("checkpoint_freq", 0),
             eval_freq=values.get("eval_freq", 5_000),
             eval_episodes=values.get("eval_episodes", 20),
             # Runs recorded without it evaluated on seed 0, the default then.

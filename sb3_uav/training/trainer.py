@@ -1,12 +1,12 @@
-"""Training a learner end to end: env, model, callbacks, checkpoints, resume, outputs.
+"""Training a learner end to end: env, model, callbacks, checkpoints, outputs.
 
 ``train(...)`` is what ``sb3-uav train`` runs. For ``--out models/NAME`` it writes
 ``models/NAME.zip`` (the final model), ``models/NAME.yaml`` (the full resolved run
 configuration: learner, scenario, hyperparameters, seed, budget) and
-``models/NAME_checkpoints/`` (periodic model + replay-buffer + env-RNG checkpoints).
-``resume=True`` continues from the newest checkpoint that loads, with its step count, replay
-buffer, env RNG state and TensorBoard run, after checking the settings against ``NAME.yaml``;
-an interrupt (Ctrl-C or SIGTERM) writes a checkpoint before stopping.
+``models/NAME_checkpoints/`` (periodic model + replay-buffer + env-RNG checkpoints). What a
+run starts from (fresh, a checkpoint, the final model, or nothing to do) is decided once by
+:class:`sb3_uav.training.resume.ResumePlan`, which ``train`` carries out; an interrupt
+(Ctrl-C or SIGTERM) writes a checkpoint before stopping.
 """
 
 from __future__ import annotations
@@ -28,14 +28,12 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_uav.evaluation import EvaluationResult, evaluate_on_heldout
+from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
 from sb3_uav.learners.factory import make_model, reads_state
-from sb3_uav.learners.model_files import UntrustedModelError, load_sb3_model
 from sb3_uav.learners.model_zip import read_clone
 from sb3_uav.training.budget import plan_budget
 from sb3_uav.training.callbacks import (
-    BestModelRecord,
     DivergenceGuard,
     EnvStepProgressBar,
     EvaluationPrinter,
@@ -44,37 +42,28 @@ from sb3_uav.training.callbacks import (
     UAVEvalCallback,
     UAVMetricsCallback,
 )
-from sb3_uav.training.checkpoints import (
-    RUN_ID_KEY,
-    SafeCheckpointCallback,
-    check_resume_settings,
-    checkpoint_cpu_seconds,
-    finished_timesteps,
-    list_checkpoints,
-    load_newest_checkpoint,
-    new_run_id,
-    recorded_run_id,
-)
+from sb3_uav.training.checkpoints import RUN_ID_KEY, SafeCheckpointCallback
+from sb3_uav.training.resume import ResumePlan
 from sb3_uav.training.run import RunSetupError, TrainingRun
 from sb3_uav.training.run_logging import EnvStepAxis, RunConfigCallback
 from sb3_uav.vec_env import make_vec_env
 
 logger = logging.getLogger(__name__)
-"""Resume decisions (checkpoints skipped, settings changed, nothing to resume) go here."""
+"""The run's own lines (its warm start, its budget); what a resume decides and loads goes to
+``sb3_uav.training.resume``'s logger."""
 
 
 class TrainingInterrupted(KeyboardInterrupt):
     """Ctrl-C or SIGTERM stopped :func:`train`, which wrote a checkpoint first.
 
     :param signum: the signal (``signal.SIGINT`` for Ctrl-C).
-    :param checkpoint: the checkpoint written; None with checkpoints off.
+    :param checkpoint: the checkpoint written (also with periodic checkpoints off).
     """
 
-    def __init__(self, signum: int, checkpoint: Path | None) -> None:
+    def __init__(self, signum: int, checkpoint: Path) -> None:
         self.signum = int(signum)
         self.checkpoint = checkpoint
-        where = f"checkpoint {checkpoint}" if checkpoint else "no checkpoint (checkpoints are off)"
-        super().__init__(f"{signal.Signals(self.signum).name}: {where}")
+        super().__init__(f"{signal.Signals(self.signum).name}: checkpoint {checkpoint}")
 
 
 def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> BaseAlgorithm:
@@ -113,8 +102,9 @@ def train(
     resume_without_buffer: bool = False,
     overwrite: bool = False,
     trust_model: bool = False,
+    plan: ResumePlan | None = None,
 ) -> BaseAlgorithm:
-    """Train ``run`` (resuming from its newest checkpoint if ``resume``); return the model.
+    """Train ``run`` (resuming it if ``resume``); return the model.
 
     **One writer, one run per output.** The outputs of ``run.out`` are locked for the whole
     call (:class:`sb3_uav.files.OutputLock`): a second process training to the same ``--out``
@@ -125,30 +115,34 @@ def train(
     ``NAME.yaml`` and in each of its checkpoints; a resume uses only its own run's.
     Every output is written atomically (:func:`sb3_uav.files.atomic_write`).
 
-    **Resume.** The run's recorded configuration (``NAME.yaml``) is the truth: a setting of
-    ``run`` that differs from it raises :class:`RunSetupError` listing each difference,
-    except those of :data:`RESUMABLE_SETTINGS` (logged, then recorded). The newest checkpoint
-    that loads is used (newer ones that do not, e.g. truncated, are skipped with a warning
-    saying why); one without its replay buffer is refused unless ``resume_without_buffer``.
-    A resumed run is statistically the same as an uninterrupted one: the env's layout
-    generator continues from its state saved in the checkpoint, and torch/numpy are reseeded
-    from ``(seed, checkpoint steps)``, so no layout or exploration noise of the run's start
-    is replayed (it is not bit-identical: an episode in progress at the checkpoint restarts
-    with a fresh layout). With no checkpoint, training starts from scratch (logged); a
-    finished ``NAME.zip`` is never overwritten by that: one of ``timesteps`` or more is
-    returned as it is, a shorter one raises :class:`RunSetupError`.
+    **Resume.** What the run starts from is decided once, from its files, by
+    :meth:`ResumePlan.decide <sb3_uav.training.resume.ResumePlan.decide>`: the recorded
+    configuration (``NAME.yaml``) is the truth (a setting of ``run`` that differs from it
+    raises :class:`RunSetupError` listing each difference, except those of
+    :data:`RESUMABLE_SETTINGS`, logged, then recorded); the run continues from its newest
+    checkpoint that loads (newer ones that do not, e.g. truncated, are skipped with a warning
+    saying why; one without its replay buffer is refused unless ``resume_without_buffer``),
+    or from its final model when that is newer and the learner on-policy; a final model of
+    the budget is returned as it is. A resumed run is statistically the same as an
+    uninterrupted one: the env's layout generator continues from its state saved in the
+    checkpoint, and torch/numpy are reseeded from ``(seed, checkpoint steps)``, so no layout
+    or exploration noise of the run's start is replayed (it is not bit-identical: an episode
+    in progress at the checkpoint restarts with a fresh layout). With nothing to continue,
+    training starts from scratch (logged).
 
     **The best model.** ``NAME_best.zip`` (the best held-out return so far) and its record
     ``NAME_best.json`` (that return, its env steps, the run id) survive every resume: a
-    resumed run starts from the recorded best (:func:`best_so_far`), so an evaluation
-    replaces the model only when it beats it, and ``on_eval`` (an
+    resumed run starts from the recorded best
+    (:meth:`~sb3_uav.training.resume.ResumePlan.best_so_far`), so an evaluation replaces the
+    model only when it beats it, and ``on_eval`` (an
     :class:`~sb3_uav.training.callbacks.EvaluationPrinter`) prints the run's true best.
 
     **Interrupts.** Ctrl-C, and SIGTERM (what schedulers send) while training in the main
-    thread, write a checkpoint and raise :class:`TrainingInterrupted` (a KeyboardInterrupt).
+    thread, write a checkpoint (also with periodic checkpoints off) and raise
+    :class:`TrainingInterrupted` (a KeyboardInterrupt).
 
     :param run: what to train.
-    :param resume: continue from ``run.checkpoint_dir``'s newest checkpoint that loads.
+    :param resume: continue the run ``run.out`` holds.
     :param progress_bar: show a progress bar in env steps.
     :param extra_callbacks: more callbacks (e.g. an Optuna pruning one).
     :param on_eval: the held-out evaluation's ``on_result`` hook, called with
@@ -162,56 +156,25 @@ def train(
         unpickling their data, which runs code from the files (``--trust-model``); by
         default what SB3 pickles in them is rebuilt from the run's record
         (:func:`sb3_uav.learners.model_files.load_sb3_model`).
+    :param plan: the plan decided for ``run`` already (``ResumePlan.decide``, by a caller
+        that needs to know it first, e.g. the benchmark's curve), instead of ``resume``,
+        ``overwrite`` and ``resume_without_buffer``; None: decided here, once the outputs
+        are locked.
     """
+    if plan is not None and (resume or overwrite or resume_without_buffer):
+        raise ValueError("give train a plan or resume/overwrite/resume_without_buffer, not both")
+    if plan is not None and plan.run != run:
+        raise ValueError(f"the plan was decided for another run than {run.out}'s")
     if resume and overwrite:
         raise RunSetupError("resume continues the run of --out, overwrite replaces it: not both")
     check_output_folders(run)
     try:
         with OutputLock(run.out):
-            return _train_locked(
-                run,
-                resume,
-                progress_bar,
-                extra_callbacks,
-                on_eval,
-                resume_without_buffer,
-                overwrite,
-                trust_model,
-            )
+            if plan is None:
+                plan = ResumePlan.decide(run, resume, overwrite, resume_without_buffer)
+            return _train_locked(plan, progress_bar, extra_callbacks, on_eval, trust_model)
     except OutputLocked as error:
         raise RunSetupError(str(error)) from None
-
-
-def run_outputs(run: TrainingRun) -> list[Path]:
-    """The files and folders of ``run.out`` that hold a run: its model, record, best model,
-    checkpoints and warm-start clone (those that exist)."""
-    candidates = [
-        run.model_path,
-        run.config_path,
-        run.best_model_path,
-        run.best_record_path,
-        run.checkpoint_dir,
-        run.clone_path,
-    ]
-    return [path for path in candidates if path.exists()]
-
-
-def _clear_for_fresh_run(run: TrainingRun, overwrite: bool) -> None:
-    existing = run_outputs(run)
-    if not existing:
-        return
-    if not overwrite:
-        names = ", ".join(path.name for path in existing)
-        raise RunSetupError(
-            f"{run.out} already holds a run ({names}): --resume continues it, --overwrite "
-            "replaces it (its files are removed first), or train to another --out"
-        )
-    for path in existing:
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
-    logger.warning(f"--overwrite: removed the earlier run of {run.out} ({len(existing)} outputs)")
 
 
 def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> None:
@@ -241,49 +204,22 @@ def _keep_objective(run: TrainingRun, model: BaseAlgorithm, resumed: bool) -> No
 
 
 def _train_locked(
-    run: TrainingRun,
-    resume: bool,
+    plan: ResumePlan,
     progress_bar: bool,
     extra_callbacks: list[BaseCallback] | None,
     on_eval: Callable[[int, EvaluationResult], bool] | None,
-    resume_without_buffer: bool,
-    overwrite: bool,
     trust_model: bool,
 ) -> BaseAlgorithm:
-    if not resume:
-        _clear_for_fresh_run(run, overwrite)
+    run = plan.run
+    for path in plan.remove:
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
+    plan.say()
+    if plan.kind == "finished":
+        return plan.load_finished(trust_model)
     per_step = run.timesteps_per_env_step
-    checkpoints = list_checkpoints(run.checkpoint_dir, run.name, per_step) if resume else []
-    if resume:
-        finished = finished_timesteps(run.model_path)
-        if checkpoints or finished is not None:
-            check_resume_settings(run)
-        if finished is not None and finished >= run.timesteps:
-            logger.warning(
-                f"{run.model_path} is a finished run of {finished // per_step} env steps "
-                f"({run.env_steps} asked): nothing to resume, it is left as it is"
-            )
-            try:
-                return load_sb3_model(
-                    run.model_path, run.learner, run.to_dict(), trust_model, device=run.device
-                )
-            except ValueError as error:
-                raise RunSetupError(str(error)) from None
-        if finished is not None and not checkpoints:
-            raise RunSetupError(
-                f"{run.model_path} is a finished run of {finished // per_step} env steps and "
-                f"{run.checkpoint_dir} holds no checkpoint to continue it to {run.env_steps} "
-                "env steps from: resuming would train from scratch and overwrite it. Train to "
-                f"another --out, or delete {run.model_path.name} to train this one again"
-            )
-        if not checkpoints:
-            # An earlier start that left no checkpoint deserves a warning; a fresh run not.
-            log = logger.warning if run.config_path.exists() else logger.info
-            log(
-                f"no checkpoint of {run.name} in {run.checkpoint_dir}: nothing to resume, "
-                "training from scratch"
-            )
-    recorded_id = recorded_run_id(run.config_path) if resume else None
     env = make_vec_env(
         run.learner,
         run.config,
@@ -292,16 +228,18 @@ def _train_locked(
         run.message_channel,
         with_state=reads_state(run.resolved_hyperparams),
     )
-    resumed = load_newest_checkpoint(
-        run, env, checkpoints, resume_without_buffer, recorded_id, trust_model
-    )
-    # A resumed run keeps its id (or, recorded before ids, goes on without one); a fresh one,
-    # also one a resume starts from scratch, gets a new one.
-    run_id = recorded_id if resumed is not None else new_run_id()
-    model = resumed if resumed is not None else build_model(run, env, progress_bar)
+    start = None
+    if plan.kind == "continue":
+        model, start = plan.load(env, trust_model)
+    else:
+        model = build_model(run, env, progress_bar)
+    resumed = start is not None
     if run.imitation is not None:
-        _keep_objective(run, model, resumed=resumed is not None)
-    record = {**run.to_dict(), **({RUN_ID_KEY: run_id} if run_id is not None else {})}
+        _keep_objective(run, model, resumed=resumed)
+    # A resumed run keeps its id (or, recorded before ids, goes on without one).
+    run_id = plan.run_id
+    settings = run.to_dict()
+    record = {**settings, **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 
     stop = StopOnSignal()
@@ -310,30 +248,23 @@ def _train_locked(
         EnvStepAxis(per_step),
         stop,
         UAVMetricsCallback(per_step),
-        RunConfigCallback(run.to_dict()),
+        RunConfigCallback(settings),
     ]
-    checkpointer = None
-    if run.checkpoint_freq is not None:
-        cpu_before = 0.0
-        if resumed is not None:
-            # The CPU seconds up to the checkpoint resumed from carry on into the next ones.
-            found = checkpoint_cpu_seconds(
-                run.checkpoint_dir, run.name, resumed.num_timesteps, per_step
-            )
-            cpu_before = found if found is not None else 0.0
-        checkpointer = SafeCheckpointCallback(
-            # Env steps to vector steps: each vector step advances every copy by one.
-            max(run.checkpoint_freq // run.n_envs, 1),
-            run.checkpoint_dir,
-            name_prefix=run.name,
-            cpu_seconds_before=cpu_before,
-            run_id=run_id,
-            timesteps_per_env_step=per_step,
-        )
-        callbacks.append(checkpointer)
+    # Always there: with periodic checkpoints off (checkpoint_freq 0) it only writes the
+    # checkpoint of an interrupt.
+    checkpointer = SafeCheckpointCallback(
+        # Env steps to vector steps: each vector step advances every copy by one.
+        max(run.checkpoint_freq // run.n_envs, 1) if run.checkpoint_freq else 0,
+        run.checkpoint_dir,
+        name_prefix=run.name,
+        # The CPU seconds up to the state resumed from carry on into the next checkpoints.
+        cpu_seconds_before=(start.cpu_seconds or 0.0) if start is not None else 0.0,
+        run_id=run_id,
+        timesteps_per_env_step=per_step,
+    )
+    callbacks.append(checkpointer)
     # The best of the run's earlier part, which the next evaluations compete with.
-    resumed_evaluating = resumed is not None and run.eval_freq > 0
-    best = best_so_far(run, run_id, trust_model) if resumed_evaluating else None
+    best = plan.best_so_far(trust_model) if resumed else None
     if best is not None and isinstance(on_eval, EvaluationPrinter):
         on_eval.restore_best(best.episode_return)
     if run.eval_freq > 0:
@@ -359,8 +290,8 @@ def _train_locked(
     remaining = run.timesteps - model.num_timesteps
     if remaining > 0:
         # Said at the start: what the budget trains, and whether it trains at all.
-        plan = plan_budget(run, model.num_timesteps)
-        for note in (plan.rounding_note(), plan.untrained_note()):
+        budget = plan_budget(run, model.num_timesteps)
+        for note in (budget.rounding_note(), budget.untrained_note()):
             if note is not None:
                 logger.warning(f"{run.name}: {note}")
         with _sigterm_stops(stop):
@@ -369,17 +300,15 @@ def _train_locked(
                     remaining,
                     callback=CallbackList(callbacks),
                     progress_bar=False,
-                    reset_num_timesteps=resumed is None,
+                    reset_num_timesteps=not resumed,
                     tb_log_name=run.name,
                     **_log_interval(model, env),
                 )
             except KeyboardInterrupt as error:
                 # Nothing is lost: the interrupted run resumes from this checkpoint.
-                saved = checkpointer.save_interrupted() if checkpointer is not None else None
-                raise TrainingInterrupted(signal.SIGINT, saved) from error
+                raise TrainingInterrupted(signal.SIGINT, checkpointer.save_interrupted()) from error
             if stop.signum is not None:
-                saved = checkpointer.save_interrupted() if checkpointer is not None else None
-                raise TrainingInterrupted(stop.signum, saved)
+                raise TrainingInterrupted(stop.signum, checkpointer.save_interrupted())
     check_finite_parameters(model, run.name)
     write_with(run.model_path, model.save)
     return model
@@ -392,68 +321,6 @@ def _log_interval(model: BaseAlgorithm, env: VecEnv) -> dict[str, int]:
     if isinstance(model, OffPolicyAlgorithm):
         return {"log_interval": env.num_envs}
     return {}
-
-
-def best_so_far(run: TrainingRun, run_id: str | None, trust_model: bool) -> BestModelRecord | None:
-    """The best model of the run that resumes (``NAME_best.zip``) with its record, or None:
-    there is none, or it belongs to another run (its record's run id is not ``run_id``).
-
-    A record of the same evaluations (seed and layouts) is taken as it is. A best model
-    without one (written by an older sb3-uav), or scored on other evaluations (a resume that
-    changes ``eval_seed`` or ``eval_episodes``), is scored again on the run's evaluations,
-    and that record written, so the model competes on the same layouts as the next ones.
-
-    :param run: the run about to resume.
-    :param run_id: its run id (``NAME.yaml``'s).
-    :param trust_model: load a best model without a record the SB3 way (``--trust-model``).
-    """
-    path = run.best_model_path
-    if not path.exists():
-        return None
-    record = BestModelRecord.read(run.best_record_path)
-    if record is not None and record.run_id != run_id:
-        logger.warning(
-            f"{run.best_record_path.name} belongs to run {record.run_id}, not to this run "
-            f"({run_id}): {path.name} is replaced at the next evaluation"
-        )
-        return None
-    if record is not None and (record.eval_seed, record.eval_episodes) == (
-        run.eval_seed,
-        run.eval_episodes,
-    ):
-        logger.info(
-            f"best so far: {path.name}, held-out return {record.episode_return:.6g} at "
-            f"{record.env_steps:,} env steps"
-        )
-        return record
-    why = (
-        "has no record of its score (an older sb3-uav)"
-        if record is None
-        else f"was scored on evaluation seed {record.eval_seed} over {record.eval_episodes} layouts"
-    )
-    try:
-        model = load_sb3_model(path, run.learner, run.to_dict(), trust_model, device=run.device)
-    except UntrustedModelError as error:
-        raise RunSetupError(str(error)) from None
-    except Exception as error:
-        logger.warning(f"{path} does not load ({error}): it is replaced at the next evaluation")
-        return None
-    result = evaluate_on_heldout(
-        model, run.config, n_episodes=run.eval_episodes, seed=run.eval_seed
-    )
-    record = BestModelRecord(
-        episode_return=float(result.summary()["episode_return"]["mean"]),
-        env_steps=model.num_timesteps // run.timesteps_per_env_step,
-        run_id=run_id,
-        eval_seed=run.eval_seed,
-        eval_episodes=run.eval_episodes,
-    )
-    record.write(run.best_record_path)
-    logger.warning(
-        f"{path.name} {why}: scored again on evaluation seed {run.eval_seed} over "
-        f"{run.eval_episodes} layouts, held-out return {record.episode_return:.6g}"
-    )
-    return record
 
 
 def check_finite_parameters(model: BaseAlgorithm, name: str) -> None:
