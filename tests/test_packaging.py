@@ -70,6 +70,16 @@ class _ImportCollector(ast.NodeVisitor):
 
     visit_FunctionDef = visit_AsyncFunctionDef = visit_Lambda = _function
 
+    def visit_If(self, node: ast.If) -> None:
+        # ``if TYPE_CHECKING:`` imports never run: only the type checker reads them.
+        test = node.test
+        if (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+            isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+        ):
+            self._function(node)
+        else:
+            self.generic_visit(node)
+
     def _add(self, node: ast.stmt, dotted: str) -> None:
         self.imports.append(
             Import(
