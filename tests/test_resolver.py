@@ -139,6 +139,23 @@ def test_a_transfer_checks_a_model_once_per_point(tmp_path, monkeypatch, capsys)
     assert reads_and_checks(monkeypatch, tmp_path, [*argv, *grid, *out]) == 5
 
 
+def test_the_resolver_and_load_model_share_one_reader_of_the_record(tmp_path, monkeypatch):
+    from sb3_uav.learners.model_files import load_model, load_recorded_model, load_run_config
+
+    path = saved(tmp_path, "cadtc", {"message_channel": CHANNEL.to_dict()})
+    reads = calls_of(monkeypatch, read_yaml_mapping)
+    # Before: no loader handed back the record it read, so the resolver read and checked it
+    # against the zip itself, a copy of load_model's check.
+    model, learner, record = load_recorded_model(path)
+    assert model.observation_space.shape is not None
+    assert [Path(args[0]).name for args in reads] == ["m.yaml"]
+    assert record == load_run_config(path) and learner.name == "cadtc"
+    assert (
+        load_model(path)[2] == SMALL
+        and load_recorded_model(saved(tmp_path, "td3", name="bare"))[2] is None
+    )
+
+
 def reads_and_checks(monkeypatch: pytest.MonkeyPatch, folder: Path, argv: list[str]) -> int:
     """Run the command ``argv``: check that it read the model's record in ``folder`` once
     (``m.yaml``, not a scenario preset), and return how many model checks it made."""

@@ -1,9 +1,10 @@
 """What gets evaluated: a model path or a heuristic name, resolved once into a :class:`Method`.
 
-``sb3-uav evaluate``, the benchmark runner, ``sb3-uav transfer``, ``sb3-uav compare`` and
-``perf/message_channel.py`` all resolve what they evaluate here. A model is read once: its
-learner from the zip (``zip_learner``), its run record (``NAME.yaml``) at most once, which
-gives its training scenario and message channel, then the zip as data (``load_sb3_model``).
+``sb3-uav evaluate``, the benchmark (its runs and its check before them), ``sb3-uav transfer``,
+``sb3-uav compare`` and ``perf/message_channel.py`` all resolve what they evaluate here. A
+model is read once (``sb3_uav.learners.model_files.load_recorded_model``): its learner from
+the zip, its run record (``NAME.yaml``) at most once, checked against the zip, which gives
+its training scenario and message channel, then the zip as data.
 A heuristic is built by name for a scenario (``make_heuristic``). The policy is then checked
 against the scenario it is evaluated on once (:meth:`Method.check`), and that check is handed
 to ``evaluate_on_heldout`` (``model_check``) rather than made again.
@@ -13,15 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from sb3_uav.baselines.heuristics import HEURISTICS, make_heuristic
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.evaluation import ModelCheck, check_model, sees_state
-
-if TYPE_CHECKING:
-    from sb3_uav.learners.registry import Learner
 
 __all__ = ["Method", "resolve", "resolve_heuristic", "resolve_model"]
 
@@ -138,7 +136,8 @@ def resolve_model(
 
     The learner comes from the zip; a run record beside it (``NAME.yaml``,
     ``sb3_uav.learners.model_files.run_config_path``) is read once and must label the
-    zip's learner; the zip is loaded as data (``load_sb3_model``).
+    zip's learner; the zip is loaded as data (``load_recorded_model``, which hands back the
+    record it read).
 
     :param path: the model file (``.zip`` may be left out).
     :param device: torch device.
@@ -149,41 +148,17 @@ def resolve_model(
     :raises ValueError: a zip, record or message channel that is not valid or does not
         belong together (``UntrustedModelError`` for a zip that would run code).
     """
-    from sb3_uav.learners.model_files import (
-        load_run_config,
-        load_sb3_model,
-        run_config_path,
-        zip_learner,
-    )
-    from sb3_uav.learners.registry import get_learner
+    from sb3_uav.learners.model_files import load_recorded_model
 
     path = Path(path)
-    learner = held = zip_learner(path)
-    record = load_run_config(path) if run_config_path(path).exists() else None
-    trained = None
+    model, learner, record = load_recorded_model(path, device, trust_model)
+    trained = channel = None
     if record is not None:
-        learner = get_learner(record["algo"])
-        if _policy_class(learner) is not _policy_class(held):
-            raise ValueError(
-                f"{run_config_path(path)} labels the model {learner.name} "
-                f"({learner.algorithm.__name__} with {_policy_class(learner).__name__}) but "
-                f"{path} holds a {_policy_class(held).__name__} model ({held.name}): the two "
-                "files do not belong together"
-            )
         trained = UAVAoIConfig.from_dict(record["scenario"])
-    model = load_sb3_model(path, learner, record, trust_model, device=device)
-    recorded = None if record is None else record.get("message_channel")
-    try:
-        channel = None if recorded is None else MessageChannel.from_dict(recorded)
-    except ValueError as error:
-        raise ValueError(f"the message_channel of its run record: {error}") from None
+        recorded = record.get("message_channel")
+        try:
+            channel = None if recorded is None else MessageChannel.from_dict(recorded)
+        except ValueError as error:
+            raise ValueError(f"the message_channel of its run record: {error}") from None
     name = label or path.name.removesuffix(".zip")
     return Method(name, "model", learner.name, model, trained, channel, path)
-
-
-def _policy_class(learner: Learner) -> type:
-    """The policy class of a registry learner (an SB3 alias such as ``"MlpPolicy"`` resolved),
-    what a zip's data names."""
-    if isinstance(learner.policy, str):
-        return learner.algorithm.policy_aliases[learner.policy]
-    return learner.policy

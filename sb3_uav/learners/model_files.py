@@ -522,10 +522,20 @@ def load_model(
     :param trust_model: load the zip the SB3 way, unpickling its data: this runs code from
         the file (``--trust-model``).
     """
+    model, learner, record = load_recorded_model(model_path, device, trust_model)
+    return model, learner, None if record is None else UAVAoIConfig.from_dict(record["scenario"])
+
+
+def load_recorded_model(
+    model_path: str | Path, device: str = "cpu", trust_model: bool = False
+) -> tuple[BaseAlgorithm, Learner, dict[str, Any] | None]:
+    """:func:`load_model`, with the run record it read and checked (None: no ``NAME.yaml``)
+    in place of the scenario: for a caller that needs more of the record (the resolver,
+    ``sb3_uav.analysis.methods``: its message channel) without reading ``NAME.yaml`` again.
+    """
     path = _zip_path(model_path)
     held = zip_learner(path)
     config_path = run_config_path(path)
-    config = None
     learner = held
     record = None
     if config_path.exists():
@@ -538,9 +548,7 @@ def load_model(
                 f"{_policy_class(held).__name__} model ({held.name}): the two files do not "
                 "belong together"
             )
-        config = UAVAoIConfig.from_dict(record["scenario"])
-    model = load_sb3_model(path, learner, record, trust_model, device=device)
-    return model, learner, config
+    return load_sb3_model(path, learner, record, trust_model, device=device), learner, record
 
 
 OPTIMIZER_SUFFIX = ".optimizer.pth"
