@@ -51,9 +51,9 @@ def read_rows(path) -> list[dict]:
 
 
 def test_the_package_layers_import_only_those_below_and_no_private_name():
-    # workers <- trained <- preset <- report <- runner <- grid <- command <- __init__: no
-    # cycle, nothing private shared.
-    layers = ["workers", "trained", "preset", "report", "runner", "grid", "command"]
+    # workers <- trained <- preset <- report <- checks <- runner <- grid <- command <-
+    # __init__: no cycle, nothing private shared.
+    layers = ["workers", "trained", "preset", "report", "checks", "runner", "grid", "command"]
     folder = Path(benchmark.__file__).parent
     for index, layer in enumerate(layers):
         tree = ast.parse((folder / f"{layer}.py").read_text(encoding="utf-8"))
@@ -714,6 +714,47 @@ def test_trained_models_are_evaluated_as_a_method_of_their_own(tmp_path, capsys)
     job = benchmark.Job("mine", "model", 0.5, 0)
     with pytest.raises(BenchmarkError, match=r"other settings .*differing: model"):
         runner.read_finished_run(load_preset(preset_file), job, out)
+
+
+def test_a_model_job_is_resolved_by_the_resolver_in_the_check_and_in_its_run(
+    tmp_path, monkeypatch, capsys
+):
+    """Issue 32.4: the check before the first run and the run load a ``models`` file the same
+    way, through ``sb3_uav.analysis.methods.resolve_model``, each reading NAME.yaml once."""
+    from sb3_uav.analysis import methods
+    from sb3_uav.files import read_yaml_mapping
+    from sb3_uav.learners.factory import make_model
+
+    preset_file = write_preset(
+        tmp_path,
+        learners=[],
+        heuristics=[],
+        aoi_weights=[0.5],
+        models={"mine": str(tmp_path / "m_lam{aoi_weight}_seed{seed}.zip")},
+    )
+    config = load_preset(preset_file).config(0.5)
+    run = TrainingRun(algo="ddpg", config=config, out=tmp_path / "m_lam0.5_seed0")
+    make_model("ddpg", config=config, buffer_size=100).save(run.model_path)
+    run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
+    resolved, reads = [], []
+    resolve_model, read = methods.resolve_model, read_yaml_mapping
+
+    def counted_resolve(path, *args, **kwargs):
+        resolved.append(Path(path).name)
+        return resolve_model(path, *args, **kwargs)
+
+    def counted_read(path, *args, **kwargs):
+        reads.append(Path(path).name)
+        return read(path, *args, **kwargs)
+
+    monkeypatch.setattr(methods, "resolve_model", counted_resolve)
+    for name in ("sb3_uav.files", "sb3_uav.learners.model_files"):
+        monkeypatch.setattr(f"{name}.read_yaml_mapping", counted_read)
+    out = str(tmp_path / "out")
+    assert cli.main(["benchmark", "--preset", preset_file, "--out", out, "--no-progress"]) == 0
+    # Before: the check loaded it through load_model, not the resolver (one resolve, the run's).
+    assert resolved == ["m_lam0.5_seed0.zip"] * 2
+    assert [name for name in reads if name.startswith("m_")] == ["m_lam0.5_seed0.yaml"] * 2
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ not draw."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -112,7 +113,7 @@ def test_a_run_that_could_not_run_is_refused_before_any_starts(
 
 
 def test_the_preset_check_passes_the_shipped_presets_and_says_what_the_budget_draws(tmp_path):
-    from sb3_uav.benchmark.command import check_runs
+    from sb3_uav.benchmark.checks import check_runs
 
     for name in ("quick", "paper"):
         assert check_runs(load_preset(name)) == []
@@ -122,6 +123,55 @@ def test_the_preset_check_passes_the_shipped_presets_and_says_what_the_budget_dr
         "1 learning-curve point per learner run (one every 50 env steps in a budget of 60): "
         "Fig. 3 needs two for a curve; --curve-every 30 gives two"
     )
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (
+            {"models": {"mine": "/nowhere/m_lam{aoi_weight}_seed{seed}.zip"}},
+            "models.mine at lambda 0, seed 0: no model file /nowhere/m_lam0_seed0.zip",
+        ),
+        (
+            {"hyperparams": {"common": {"buffer_size": 10**15}}},
+            "learner ddpg: its model cannot be built: MemoryError",
+        ),
+    ],
+)
+def test_run_benchmark_from_python_checks_every_run_before_any_starts(
+    tmp_path, no_run, changes, message
+):
+    """Issue 32.4: the check before the first run is the runner's, not only the CLI's."""
+    preset = load_preset(_preset_file(tmp_path, **changes))
+    out = tmp_path / "out"
+    # Before: each run started (here: the no_run fixture's AssertionError, a FAILED run) and
+    # the outputs were written.
+    with pytest.raises(BenchmarkError, match=re.escape(message)):
+        runner.run_benchmark(preset, out, progress_bar=False)
+    assert not out.exists()
+
+
+def test_a_benchmark_checks_its_runs_once(tmp_path, capsys, monkeypatch):
+    from sb3_uav.benchmark import checks, command
+
+    calls: list[str] = []
+    original = checks.check_runs
+
+    def counted(preset, out=None):
+        calls.append(str(out))
+        return original(preset, out)
+
+    for module in (checks, command, runner):
+        monkeypatch.setattr(module, "check_runs", counted)
+    preset = _preset_file(tmp_path, learners=[], heuristics=["greedy"], aoi_weights=[0.5])
+    out = tmp_path / "cli"
+    assert cli.main(["benchmark", "--preset", preset, "--out", str(out), "--no-progress"]) == 0
+    # The CLI checks before it locks --out, and its run_benchmark does not check again.
+    assert calls == [str(out)]
+    calls.clear()
+    runner.run_benchmark(load_preset(preset), tmp_path / "python", progress_bar=False)
+    # Before: run_benchmark called from Python checked nothing.
+    assert calls == [str(tmp_path / "python")]
 
 
 # Point 6: broken preset files, one line each before any run ----------------------------------
@@ -220,7 +270,7 @@ values = st.recursive(
 def test_fuzzed_hyperparameters_pass_the_check_or_are_one_benchmark_error(
     tmp_path_factory, section, hyperparams
 ):
-    from sb3_uav.benchmark.command import check_runs
+    from sb3_uav.benchmark.checks import check_runs
 
     folder = tmp_path_factory.mktemp("preset")
     path = _preset_file(folder, hyperparams={section: hyperparams})

@@ -2,7 +2,7 @@
 method on the same held-out layouts, and write the paper's Fig. 3 / Fig. 4 and a table.
 
 Presets, budgets, resuming, outputs and this package's modules (trained, preset, report,
-runner, grid, command, each importing only those before it): docs/benchmark.md.
+checks, runner, grid, command, each importing only those before it): docs/benchmark.md.
 """
 
 from __future__ import annotations

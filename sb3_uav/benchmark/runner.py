@@ -6,14 +6,15 @@ a heuristic, evaluates it with :func:`sb3_uav.evaluation.evaluate_on_heldout` on
 held-out layouts and writes ``OUT/runs/<method>_lam<lambda>_seed<seed>.json``
 (:func:`run_path`). A finished run is never redone, so a crashed or interrupted benchmark
 resumes where it stopped (a learner with mid-run checkpoints resumes from its newest one).
-:func:`run_benchmark` runs every unfinished job of a preset, in this process or in ``jobs``
-spawned processes on one torch thread each, then writes the tables and figures
-(:mod:`sb3_uav.benchmark.report`).
+:func:`run_benchmark` checks every run of a preset (:mod:`sb3_uav.benchmark.checks`), then runs
+every unfinished job, in this process or in ``jobs`` spawned processes on one torch thread
+each, then writes the tables and figures (:mod:`sb3_uav.benchmark.report`).
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import shutil
 import time
@@ -24,10 +25,10 @@ from typing import Any
 
 import yaml
 
-from sb3_uav.analysis.methods import Method, resolve_heuristic, resolve_model
+from sb3_uav.analysis.methods import resolve_heuristic
+from sb3_uav.benchmark.checks import check_runs, job_model, read_finished_run, run_path
 from sb3_uav.benchmark.preset import BenchmarkError, BenchmarkPreset, Job
 from sb3_uav.benchmark.report import draw, read_invocations, write_tables
-from sb3_uav.benchmark.trained import unfinished
 from sb3_uav.benchmark.workers import init_worker, run_in_worker, workers_stop_with_this_process
 from sb3_uav.cli_args import DEFAULT_TORCH_THREADS, VALIDATION_EVAL_SEED
 from sb3_uav.evaluation import METRICS, PredictsActions, SeesState, evaluate_on_heldout
@@ -35,6 +36,8 @@ from sb3_uav.files import write_text_atomic
 from sb3_uav.progress import progress
 
 __all__ = ["BenchmarkSummary", "read_finished_run", "run_benchmark", "run_job", "run_path"]
+
+logger = logging.getLogger(__name__)
 
 # Seconds per run of the quick preset, measured on the idle 2-core machine: only used to
 # start the longest runs first, which shortens the total wall time with several jobs.
@@ -46,38 +49,6 @@ _RELATIVE_COST = {
     "td3": 32,
     "ddpg": 30,
 }
-
-
-def run_path(out: str | Path, job: Job) -> Path:
-    """The result file of a finished ``job``."""
-    return Path(out) / "runs" / f"{job.name}.json"
-
-
-def read_finished_run(preset: BenchmarkPreset, job: Job, out: str | Path) -> dict | None:
-    """The record of ``job``'s finished run in ``out``, or None if it has not finished there.
-
-    Raises BenchmarkError if that run was made with other settings (budget, scenario,
-    hyperparameters, evaluation) than ``preset`` gives it: results of different settings are
-    never mixed.
-
-    :param preset: the benchmark's preset.
-    :param job: the run.
-    :param out: the output folder.
-    """
-    path = run_path(out, job)
-    if not path.exists():
-        return None
-    record = json.loads(path.read_text(encoding="utf-8"))
-    expected = preset.settings(job)
-    found = record.get("settings", {})
-    if found != expected:
-        differing = _differing(expected, found)
-        raise BenchmarkError(
-            f"{path} was made with other settings than preset {preset.name!r} (differing: "
-            f"{', '.join(differing)}); use another --out folder, or delete that file to redo "
-            "the run"
-        )
-    return record
 
 
 def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "cpu") -> dict:
@@ -153,7 +124,7 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         policy = model
         model_file: str | None = str(run.model_path.relative_to(out))
     elif job.kind == "model":
-        policy = _load_trained(preset, job).policy
+        policy = job_model(preset, job).policy
         model_file = str(preset.model_file(job))
     else:
         policy = resolve_heuristic(job.method, config, seed=job.seed).policy
@@ -192,42 +163,6 @@ def run_job(preset: BenchmarkPreset, job: Job, out: str | Path, device: str = "c
         shutil.rmtree(run.checkpoint_dir, ignore_errors=True)
         (runs / f"{job.name}.curve.jsonl").unlink(missing_ok=True)
     return record
-
-
-def _differing(expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
-    """The keys whose values differ between two mappings (missing on one side included)."""
-    return sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
-
-
-def _load_trained(preset: BenchmarkPreset, job: Job) -> Method:
-    """The trained model of a ``"model"`` job (its run record checked against the zip)."""
-    path = preset.model_file(job)
-    if not path.is_file():
-        raise BenchmarkError(
-            f"{job.name}: no model file {path} (models.{job.method} of preset {preset.name!r} "
-            f"at lambda {job.aoi_weight:g}, seed {job.seed})"
-        )
-    reason = unfinished(path)
-    if reason is not None:
-        raise BenchmarkError(f"{job.name}: {path}: {reason}")
-    try:
-        method = resolve_model(path)
-    except ValueError as error:
-        raise BenchmarkError(f"{job.name}: {path}: {error}") from None
-    trained = method.trained_config
-    if trained is not None:
-        # A model trained on another scenario or lambda would be plotted as this job's.
-        wanted, found = preset.config(job.aoi_weight).to_dict(), trained.to_dict()
-        differing = _differing(wanted, found)
-        if differing:
-            changes = ", ".join(
-                f"{key} {found.get(key)!r}, not {wanted.get(key)!r}" for key in differing
-            )
-            raise BenchmarkError(
-                f"{job.name}: {path} was trained with other scenario values than the job's "
-                f"({changes})"
-            )
-    return method
 
 
 def _keep_curve_up_to_checkpoint(curve_file: Path, run: Any, plan: Any = None) -> int | None:
@@ -302,9 +237,13 @@ def run_benchmark(
     progress_bar: bool = True,
     device: str = "cpu",
     torch_threads: int = DEFAULT_TORCH_THREADS,
+    check: bool = True,
 ) -> BenchmarkSummary:
     """Run every unfinished run of ``preset`` into ``out`` and write all outputs.
 
+    Every run is checked before the first starts (``sb3_uav.benchmark.checks.check_runs``):
+    one that could not run raises BenchmarkError before anything is written, and the notes of
+    the check (too few learning-curve points, no gradient step) are logged as warnings.
     A run whose file exists is skipped; if that file was made with other settings (budget,
     scenario, hyperparameters, evaluation) BenchmarkError is raised before anything runs, so
     results of different settings are never mixed. With ``jobs == 1`` the runs execute in this
@@ -317,10 +256,14 @@ def run_benchmark(
     :param progress_bar: show a progress bar over the runs.
     :param device: torch device of the learners.
     :param torch_threads: torch CPU threads per process (``--torch-threads``, default 1).
+    :param check: check the runs first; False for a caller that has just checked them
+        (``sb3-uav benchmark`` does, before it locks ``--out`` and prints the notes).
     """
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise BenchmarkError(f"jobs must be an integer >= 1, got {jobs!r}")
     out = Path(out)
+    for note in check_runs(preset, out) if check else []:
+        logger.warning(note)
     start = time.perf_counter()
     all_jobs = preset.jobs()
     pending = [job for job in all_jobs if read_finished_run(preset, job, out) is None]

@@ -5,7 +5,8 @@ seed, e.g. ``{ddpg-tuned: runs/fig4/ddpg_lam{aoi_weight}_seed{seed}_best.zip}``.
 by ``sb3-uav train`` with other settings than the preset's (a tuned set, a longer budget, a
 model chosen on validation layouts) then sit in Fig. 4, the table and the hypervolumes beside
 the methods the benchmark runs itself, evaluated on the same held-out layouts.
-:func:`load_trained` loads a job's model, checked against the job's scenario.
+:func:`load_trained` loads a job's model through the resolver (``sb3_uav.analysis.methods``),
+checked against the job's scenario.
 """
 
 from __future__ import annotations
@@ -13,9 +14,13 @@ from __future__ import annotations
 import hashlib
 import string
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sb3_uav.files import chosen_run_name
+
+if TYPE_CHECKING:
+    from sb3_uav.analysis.methods import Method
+    from sb3_uav.envs.config import UAVAoIConfig
 
 TEMPLATE_FIELDS = ("aoi_weight", "seed")
 """The placeholders a path template may use: ``{aoi_weight}`` (written as ``0.5``, ``0``,
@@ -108,17 +113,23 @@ def unfinished(path: Path) -> str | None:
     )
 
 
-def load_trained(path: Path, scenario: dict[str, Any]) -> Any:
+def differing(expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
+    """The keys whose values differ between two mappings (missing on one side included)."""
+    return sorted(k for k in set(expected) | set(found) if expected.get(k) != found.get(k))
+
+
+def load_trained(path: Path, config: UAVAoIConfig) -> Method:
     """The model ``path`` as a ``"model"`` job evaluates it, checked first: the file exists,
-    its run has finished (:func:`unfinished`), it loads (``sb3_uav.learners.model_files.
-    load_model``, its run record checked against the zip) and that record gives the job's
-    scenario, so that no point is plotted at another lambda or in another scenario.
+    its run has finished (:func:`unfinished`), it resolves (``sb3_uav.analysis.methods.
+    resolve_model``: its run record read once and checked against the zip) and that record
+    gives the job's scenario, so that no point is plotted at another lambda or in another
+    scenario. The check before a benchmark's first run and the run itself both load it here.
 
     :param path: the model file of the job.
-    :param scenario: the job's scenario (``UAVAoIConfig.to_dict``, at its lambda).
+    :param config: the job's scenario (at its lambda).
     :raises ValueError: naming the file and what is wrong with it.
     """
-    from sb3_uav.learners.model_files import load_model
+    from sb3_uav.analysis.methods import resolve_model
 
     if not path.is_file():
         raise ValueError(f"no model file {path}")
@@ -126,17 +137,18 @@ def load_trained(path: Path, scenario: dict[str, Any]) -> Any:
     if reason is not None:
         raise ValueError(f"{path}: {reason}")
     try:
-        model, _, trained = load_model(path)
+        method = resolve_model(path)
     except (OSError, ValueError) as error:
         raise ValueError(f"{path}: {error}") from None
     # A model saved from Python (no run record) has no scenario to compare.
-    found = scenario if trained is None else trained.to_dict()
-    differing = sorted(k for k in {*found, *scenario} if found.get(k) != scenario.get(k))
-    if differing:
-        changes = ", ".join(
-            f"{key} {found.get(key)!r}, not {scenario.get(key)!r}" for key in differing
-        )
-        raise ValueError(
-            f"{path} was trained with other scenario values than the job's ({changes})"
-        )
-    return model
+    if method.trained_config is not None:
+        wanted, found = config.to_dict(), method.trained_config.to_dict()
+        changed = differing(wanted, found)
+        if changed:
+            changes = ", ".join(
+                f"{key} {found.get(key)!r}, not {wanted.get(key)!r}" for key in changed
+            )
+            raise ValueError(
+                f"{path} was trained with other scenario values than the job's ({changes})"
+            )
+    return method
