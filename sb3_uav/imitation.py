@@ -390,6 +390,37 @@ def frozen_copy(actor: th.nn.Module) -> th.nn.Module:
     return reference
 
 
+def objective_teacher(
+    spec: ImitationSpec, student_view: str, config: UAVAoIConfig
+) -> HeuristicPolicy | None:
+    """The teacher the TD objective's cloning term asks for an action on each minibatch
+    (``bc_alpha`` with ``bc_reference: teacher``), or None where the term has none (no
+    ``bc_alpha``, or the clone is its reference).
+
+    The minibatch holds the student's observations, so the teacher must read the student's
+    own view. ``sb3_uav.learners.hyperparam_checks`` asks this of a learner's view before
+    anything is built, :func:`keep_teacher_in_objective` of the model's.
+
+    :param spec: the ``imitation`` settings.
+    :param student_view: the view the student reads (``sb3_uav.vec_env.VIEWS``' names).
+    :param config: the scenario.
+    :raises ValueError: a teacher of another view (the pooled ``auction`` or the ``planner``
+        oracle for CADTC, ``auction-joint`` for DDPG), naming those that fit.
+    """
+    if spec.bc_alpha is None or spec.keeps_clone:
+        return None
+    found = make_heuristic(spec.teacher, config)
+    if sees_state(found) or check_model(found, config).view != student_view:
+        raise ValueError(
+            f"imitation.bc_alpha with bc_reference 'teacher' needs a teacher that reads the "
+            f"student's own observations, and {spec.teacher!r} does not: use "
+            "'auction-joint' for CADTC, 'auction-local' for DDPG or TD3, or bc_reference "
+            "'clone' (the cloned actor is the reference)"
+        )
+    assert isinstance(found, HeuristicPolicy)  # not the planner, which sees the state
+    return found
+
+
 def keep_teacher_in_objective(
     model: TD3,
     config: UAVAoIConfig,
@@ -426,18 +457,7 @@ def keep_teacher_in_objective(
             f"{spec.bc_reference!r}, bc_alpha {spec.bc_alpha}, reference "
             f"{'given' if reference is not None else 'missing'})"
         )
-    teacher: HeuristicPolicy | None = None
-    if spec.bc_alpha is not None and not spec.keeps_clone:
-        found = make_heuristic(spec.teacher, config)
-        if sees_state(found) or check_model(found, config).view != check_model(model, config).view:
-            raise ValueError(
-                f"imitation.bc_alpha with bc_reference 'teacher' needs a teacher that reads the "
-                f"student's own observations, and {spec.teacher!r} does not: use "
-                "'auction-joint' for CADTC, 'auction-local' for DDPG or TD3, or bc_reference "
-                "'clone' (the cloned actor is the reference)"
-            )
-        assert isinstance(found, HeuristicPolicy)  # not the planner, which sees the state
-        teacher = found
+    teacher = objective_teacher(spec, check_model(model, config).view, config)
     critic = model.critic
     q1_forward = getattr(critic, "td_q1_forward", critic.q1_forward)
     # With a state critic (critic_observation: state) the critic's input, which SB3 hands

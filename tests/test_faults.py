@@ -433,9 +433,9 @@ def test_every_view_under_long_fuzzing(name, data):
             r"'policy_kwargs.features_extractor_kwargs.size' \(not an argument of "
             r"FlattenExtractor\) \(FlattenExtractor takes none\)",
         ),
-        ("ddpg", {"batch_size": 0}, r"'batch_size' must be an integer >= 1, got 0"),
-        ("ddpg", {"batch_size": 256.0}, r"'batch_size' must be an integer >= 1, got 256.0"),
-        ("ddpg", {"buffer_size": True}, r"'buffer_size' must be an integer >= 1, got True"),
+        ("ddpg", {"batch_size": 0}, r"'batch_size' must be an integer in \[1, 1,048,576\], got 0"),
+        ("ddpg", {"batch_size": 256.0}, r"'batch_size' must be an integer in \[1, .*, got 256.0"),
+        ("ddpg", {"buffer_size": True}, r"'buffer_size' must be an integer in \[1, .*, got True"),
         ("ddpg", {"gamma": 1.5}, r"'gamma' must be a finite number in \[0.0, 1.0\], got 1.5"),
         ("ddpg", {"tau": "0.01"}, r"'tau' must be a finite number in \[0.0, 1.0\]"),
         ("ddpg", {"train_freq": [1, "stp"]}, r"'train_freq' must be an integer >= 1 or \[n"),

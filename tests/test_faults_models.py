@@ -288,11 +288,14 @@ RECORD_FAULTS = [
     ("td3", {"hyperparams.policy_delay": 0}, "'policy_delay' must be an integer >= 1, got 0"),
     ("td3", {"hyperparams.target_policy_noise": "x"}, "'target_policy_noise' must be a finite"),
     ("td3", {"hyperparams.target_noise_clip": -1}, "'target_noise_clip' must be a finite"),
+    # Null where TD3 takes none: a run with it would have failed at its first update.
+    ("td3", {"hyperparams.target_policy_noise": None}, "'target_policy_noise' is null, which TD3"),
+    ("td3", {"hyperparams.policy_delay": None}, "'policy_delay' is null, which TD3 does not"),
     ("ddpg", {"hyperparams.policy_delay": 2}, "unknown hyperparameter 'policy_delay'"),
     ("ddpg", {"hyperparams.bogus": 1}, "unknown hyperparameter 'bogus'"),
     ("ddpg", {"hyperparams.gamma": 1.5}, "'gamma' must be a finite number in [0.0, 1.0]"),
     ("ddpg", {"hyperparams.learning_rate": "x"}, "'learning_rate' must be"),
-    ("ddpg", {"hyperparams.batch_size": 0}, "'batch_size' must be an integer >= 1, got 0"),
+    ("ddpg", {"hyperparams.batch_size": 0}, "'batch_size' must be an integer in [1, 1,048,576]"),
     ("maddpg", {"hyperparams.policy_kwargs": {"net_arch": "x"}}, "'policy_kwargs.net_arch'"),
     ("matd3", {"hyperparams.imitation": {}}, "imitation warm-starts the per-agent learners"),
     # Handled before: the action noise and the record's own fields.
@@ -345,9 +348,8 @@ def test_a_faulty_run_record_is_one_usage_line(tmp_path, capsys, untrained, algo
 @pytest.mark.parametrize(
     "changes",
     [
-        # Not read when evaluating, or null (the default): the model is evaluated as recorded.
-        {"hyperparams.target_policy_noise": None},
-        {"hyperparams.policy_delay": None},
+        # Not read when evaluating, or null (no hyperparameters given): the model is evaluated
+        # as recorded.
         {"hyperparams": None},
         {"seed": "x", "env_steps": -1, "tensorboard_log": 3},
     ],

@@ -81,11 +81,37 @@ MISFITS = [
         "b:\n  int: {low: 0, high: 256}\n  to: batch_size\n",
         "'batch_size' must be an integer",
     ),
-    ("ippo", "n:\n  int: {low: 0, high: 50}\n  to: n_steps\n", "'n_steps' must be an integer >= 1"),
+    (
+        "ippo",
+        "n:\n  int: {low: 0, high: 50}\n  to: n_steps\n",
+        "'n_steps' must be an integer in [1, 1,048,576], got 0",
+    ),
     (
         "ippo",
         "e:\n  int: {low: 0, high: 9}\n  to: n_epochs\n",
         "'n_epochs' must be an integer >= 1",
+    ),
+    # The features extractor's widths (before: checked by name only, the 0 end passed).
+    (
+        "cadtc",
+        "g:\n  int: {low: 0, high: 64}\n"
+        "  to: policy_kwargs.features_extractor_kwargs.gru_hidden_size\n",
+        "would fail: hyperparameters of cadtc: hyperparameter "
+        "'policy_kwargs.features_extractor_kwargs.gru_hidden_size' must be an integer in "
+        "[1, 16,384], got 0",
+    ),
+    (
+        "cadtc-nosc",
+        "m:\n  categorical: [wide, none]\n"
+        "  to: policy_kwargs.features_extractor_kwargs.encoder_arch\n"
+        "  values:\n    wide: [128, 64]\n    none: [128, 0]\n",
+        "a trial with m = 'none' would fail",
+    ),
+    # A size far beyond memory at the high end (before: passed until it was drawn).
+    (
+        "ddpg",
+        "b:\n  int: {low: 8, high: 30}\n  to: batch_size\n  transform: exp2\n",
+        "[1, 1,048,576]",
     ),
 ]
 
@@ -129,6 +155,25 @@ def test_the_study_api_refuses_such_a_space_and_creates_no_study(tmp_path):
     with pytest.raises(ValueError, match="does not fit mappo"):
         open_study(setup, "misfit", storage)
     assert optuna.get_all_study_names(storage) == []
+
+
+@pytest.mark.parametrize(
+    ("fixed", "message"),
+    [
+        # Before (each): the study created, then every trial failed (a ValueError of
+        # keep_teacher_in_objective, a TypeError at the first update).
+        (
+            "imitation: {teacher: auction, bc_alpha: 2.5}\n",
+            "needs a teacher that reads the student's own observations, and 'auction' does not",
+        ),
+        ("gamma: null\n", "'gamma' is null, which DDPG does not take"),
+    ],
+)
+def test_fixed_hyperparams_that_no_trial_can_train_are_refused(capsys, tmp_path, fixed, message):
+    path = tmp_path / "fixed.yaml"
+    path.write_text(fixed)
+    line = refused(capsys, tmp_path, "--algo", "cadtc", "--hyperparams", str(path))
+    assert line.startswith("sb3-uav tune: error: hyperparameters of cadtc: ") and message in line
 
 
 # 6. Nothing left to search --------------------------------------------------------------

@@ -13,10 +13,12 @@ import numbers
 from collections.abc import Callable, Collection, Mapping
 from typing import Any
 
+from stable_baselines3 import TD3
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from torch import nn
 
+from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.learners.fast_updates import FastUpdates, fast_algorithm
 from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
 from sb3_uav.noise import NOISE_KEYS, NOISES, ActionNoiseSpec
@@ -39,6 +41,24 @@ def project_keys(learner: Learner) -> tuple[str, ...]:
     return PROJECT_KEYS
 
 
+MAX_BATCH_SIZE = 2**20
+"""The largest ``batch_size`` taken (1,048,576 transitions, 1,024 times the defaults'): a cap
+well above any that trains, and below those that fail only at the first update, when a
+minibatch of that many observations and network activations does not fit in memory."""
+
+MAX_BUFFER_SIZE = 10**8
+"""The largest ``buffer_size`` taken (100 million transitions, 1,000 times the defaults'): SB3
+allocates the replay buffer's observations at once, a few hundred bytes each."""
+
+MAX_N_STEPS = 2**20
+"""The largest ``n_steps`` taken: PPO's rollout per VecEnv slot (its buffer holds n_steps x
+slots observations) or the off-policy learners' n-step returns."""
+
+MAX_WIDTH = 2**14
+"""The widest hidden layer taken (16,384 units, 64 times the widest tuned one) in
+``policy_kwargs.net_arch`` and the features extractor's widths: one such layer after another
+is 268 million weights, a gigabyte with Adam's moments, and a wider one does not fit."""
+
 _POSITIONAL = {
     "algorithm": ("self", "policy", "env"),
     "policy": ("self", "observation_space", "action_space", "lr_schedule"),
@@ -60,13 +80,22 @@ def validate_hyperparams(
       arguments of the features extractor (``policy_kwargs.features_extractor_class`` or the
       policy's default);
     - values SB3 would reject late or obscurely: ``learning_rate`` a number > 0 or a schedule
-      (callable), ``batch_size``/``buffer_size`` integers >= 1, ``gamma``/``tau`` in [0, 1],
-      ``train_freq`` ``n`` or ``[n, "step"|"episode"]``, ``action_noise``'s fields, ...;
-      ``updates_per_episode`` together with ``train_freq``/``gradient_steps``.
+      (callable), ``batch_size``/``buffer_size``/``n_steps`` integers from 1 up to a cap far
+      above what fits in memory (:data:`MAX_BATCH_SIZE`, ...), ``gamma``/``tau`` in [0, 1],
+      ``train_freq`` ``n`` or ``[n, "step"|"episode"]``, ``action_noise``'s fields, layer
+      widths (``net_arch``, the extractor's ``encoder_arch``, ``gru_hidden_size``, ...) up to
+      :data:`MAX_WIDTH`, ...; ``updates_per_episode`` together with
+      ``train_freq``/``gradient_steps``;
+    - ``imitation``: its fields, and a teacher the TD objective's cloning term can ask on a
+      minibatch (``sb3_uav.imitation.objective_teacher``).
 
     :param algo_name: the learner (``LEARNERS``: cadtc, ddpg, ...).
-    :param hyperparams: the data (the defaults merged with a ``--hyperparams`` file); ``None``
-        values are accepted where SB3 takes None.
+    :param hyperparams: the data (the defaults merged with a ``--hyperparams`` file). A
+        ``None`` (YAML ``null``) is taken where it is the constructor's default (SB3 takes
+        None there: ``action_noise``, ``target_kl``, ...) and for the project's own keys, where
+        it unsets one (``updates_per_episode: null``); anywhere else it is refused, as SB3
+        would fail on it at the first update (``target_policy_noise``) or read it as false
+        (``normalize_advantage``).
     :param reserved: keys the caller passes to the constructor itself (``seed``,
         ``device``, ... in ``sb3_uav.training.trainer.build_model``): giving them here is an error.
     :raises ValueError: naming each faulty key as a dotted path (``policy_kwargs.net_arch``)
@@ -93,6 +122,9 @@ def validate_hyperparams(
             )
         elif key not in known:
             problems.append(_unknown(key, key, known, learner.algorithm.__name__))
+    # With minibatches, make_model sets SB3's batch_size: a null one is unset, not passed.
+    replaced = ("batch_size",) if hyperparams.get("minibatches") is not None else ()
+    problems += _null_problems(hyperparams, learner.algorithm, "algorithm", (*reserved, *replaced))
     problems += _value_problems(hyperparams, _VALUE_CHECKS)
     if hyperparams.get("updates_per_episode") is not None:
         clash = sorted({"train_freq", "gradient_steps"} & set(hyperparams))
@@ -148,18 +180,35 @@ def _resets(learner: Learner) -> bool:
 
 
 def _imitation_problems(learner: Learner, imitation: Any) -> list[str]:
-    """What is wrong with an ``imitation`` mapping (``sb3_uav.imitation.ImitationSpec``)."""
-    if imitation is None:
-        return []
+    """What is wrong with an ``imitation`` mapping or spec (``sb3_uav.imitation.ImitationSpec``)
+    for ``learner``: its fields, the learner, and a teacher the TD objective cannot ask on
+    the student's minibatches (``objective_teacher``, checked on the default scenario: which
+    view a teacher and a learner read does not depend on it)."""
+    if imitation is None or "imitation" not in project_keys(learner):
+        return []  # an on-policy learner's is an unknown key, said as such
     if learner.view is CentralizedView:
         return [f"imitation warm-starts the per-agent learners only, not {learner.name}"]
+    if not issubclass(learner.algorithm, TD3):
+        # The warm start and the cloning term work on a TD3/DDPG actor and critic.
+        cloning = sorted(
+            name
+            for name, entry in LEARNERS.items()
+            if issubclass(entry.algorithm, TD3) and entry.view is not CentralizedView
+        )
+        return [
+            f"imitation warm-starts the DDPG/TD3 learners {', '.join(cloning)}, not "
+            f"{learner.name}: remove it"
+        ]
     # Imported here: the spec lives with the code that runs it, which needs torch.
-    from sb3_uav.imitation import ImitationSpec
+    from sb3_uav.imitation import ImitationSpec, objective_teacher
 
-    if isinstance(imitation, ImitationSpec):
-        return []  # parsed and checked when it was built
     try:
-        ImitationSpec.from_mapping(imitation)
+        spec = (
+            imitation
+            if isinstance(imitation, ImitationSpec)
+            else ImitationSpec.from_mapping(imitation)
+        )
+        objective_teacher(spec, learner.view.name, UAVAoIConfig())
     except (TypeError, ValueError) as error:
         return [f"hyperparameter {error}"]
     return []
@@ -217,6 +266,9 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
         for key in policy_kwargs
         if key not in known
     ]
+    # critic_observation and state_size say their own (a null critic_observation included).
+    skip = ("critic_observation", "state_size")
+    problems += _null_problems(policy_kwargs, policy, "policy", skip, "policy_kwargs.")
     problems += _value_problems(policy_kwargs, _POLICY_VALUE_CHECKS, "policy_kwargs.")
     if "state_size" in policy_kwargs and "state_size" in known:
         problems.append(
@@ -234,6 +286,11 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
     extractor = policy_kwargs.get("features_extractor_class")
     if extractor is None and "features_extractor_class" in parameters:
         extractor = parameters["features_extractor_class"].default
+    elif isinstance(extractor, str):
+        from sb3_uav.cadtc.set_encoder import FEATURES_EXTRACTORS
+
+        # A name of a hyperparameter file (sets): sb3_kwargs builds its class.
+        extractor = FEATURES_EXTRACTORS.get(extractor)
     extractor_kwargs = policy_kwargs.get("features_extractor_kwargs")
     if extractor_kwargs is None or not isinstance(extractor, type):
         return problems
@@ -244,11 +301,54 @@ def _policy_kwargs_problems(learner: Learner, policy_kwargs: Any) -> list[str]:
         )
         return problems
     known = _constructor_keys(extractor, "extractor")
+    prefix = "policy_kwargs.features_extractor_kwargs."
     problems += [
-        _unknown(f"policy_kwargs.features_extractor_kwargs.{key}", key, known, extractor.__name__)
+        _unknown(f"{prefix}{key}", key, known, extractor.__name__)
         for key in extractor_kwargs
         if key not in known
     ]
+    problems += _null_problems(extractor_kwargs, extractor, "extractor", prefix=prefix)
+    # By name: the extractors' keys of one name mean one thing (CADTCExtractor's,
+    # SetFeaturesExtractor's); an unknown one is said above.
+    checks = {key: check for key, check in _EXTRACTOR_VALUE_CHECKS.items() if key in known}
+    problems += _value_problems(extractor_kwargs, checks, prefix)
+    return problems
+
+
+def _null_problems(
+    values: Mapping[str, Any],
+    cls: type,
+    role: str,
+    skip: Collection[str] = (),
+    prefix: str = "",
+) -> list[str]:
+    """The keys of ``values`` that are None (YAML null) where ``cls``'s constructor does not
+    default to None: SB3 would fail on such a value at the first update or read it as false.
+
+    :param values: a hyperparameter mapping (the top level, ``policy_kwargs``, ...).
+    :param cls: the class ``values`` go to (the algorithm, the policy, the extractor).
+    :param role: ``cls``'s entry of ``_POSITIONAL`` (its arguments the caller supplies).
+    :param skip: keys whose None another check reports (or that may be None there).
+    :param prefix: the dotted path of ``values`` in the hyperparameters.
+    """
+    parameters = _constructor_parameters(cls)
+    problems = []
+    for key, value in values.items():
+        parameter = parameters.get(key)
+        if value is not None or parameter is None or key in skip or key.startswith("_"):
+            continue
+        default = parameter.default
+        if default is None:
+            continue
+        if default is inspect.Parameter.empty:
+            wanted = "give a value"
+        else:
+            shown = default.__name__ if isinstance(default, type) else repr(default)
+            wanted = f"give a value ({cls.__name__}'s default: {shown})"
+        problems.append(
+            f"hyperparameter {prefix + key!r} is null, which {cls.__name__} does not take "
+            f"(null stands for the default only where that default is null): {wanted}"
+        )
     return problems
 
 
@@ -313,13 +413,29 @@ def _real(
     return check
 
 
-def _integer(low: int) -> Callable[[Any], str | None]:
-    """A check: an integer (not a bool) >= ``low``."""
+def _integer(low: int, high: int | None = None) -> Callable[[Any], str | None]:
+    """A check: an integer (not a bool) >= ``low`` (and <= ``high``)."""
+    what = f"an integer >= {low}" if high is None else f"an integer in [{low}, {high:,}]"
 
     def check(value: Any) -> str | None:
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-            return f"an integer >= {low}"
-        return None
+            return what
+        return what if high is not None and int(value) > high else None
+
+    return check
+
+
+def _layer_sizes(non_empty: bool = False) -> Callable[[Any], str | None]:
+    """A check: a list of layer widths, integers in [1, :data:`MAX_WIDTH`] (at least one with
+    ``non_empty``)."""
+    width = _integer(1, MAX_WIDTH)
+    sizes = f"list of layer sizes (integers in [1, {MAX_WIDTH:,}])"
+    what = f"a non-empty {sizes}" if non_empty else f"a {sizes}"
+
+    def check(value: Any) -> str | None:
+        if not isinstance(value, list | tuple) or (non_empty and not value):
+            return what
+        return what if any(width(size) for size in value) else None
 
     return check
 
@@ -351,12 +467,12 @@ def _clip_range(value: Any) -> str | None:
 
 
 def _net_arch(value: Any) -> str | None:
-    what = "a list of layer sizes (integers >= 1) or a mapping of such lists (pi, qf)"
+    what = (
+        f"a list of layer sizes (integers in [1, {MAX_WIDTH:,}]) or a mapping of such lists "
+        "(pi, qf)"
+    )
     layers = list(value.values()) if isinstance(value, Mapping) else [value]
-    for sizes in layers:
-        if not isinstance(sizes, list | tuple) or any(_integer(1)(size) for size in sizes):
-            return what
-    return None
+    return what if any(_layer_sizes()(sizes) for sizes in layers) else None
 
 
 def _activation(value: Any) -> str | None:
@@ -381,14 +497,14 @@ def _extractor(value: Any) -> str | None:
 
 _VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "learning_rate": _learning_rate,
-    "buffer_size": _integer(1),
+    "buffer_size": _integer(1, MAX_BUFFER_SIZE),
     "learning_starts": _integer(0),
-    "batch_size": _integer(1),
+    "batch_size": _integer(1, MAX_BATCH_SIZE),
     "tau": _real(0.0, 1.0),
     "gamma": _real(0.0, 1.0),
     "train_freq": _train_freq,
     "gradient_steps": _integer(-1),
-    "n_steps": _integer(1),
+    "n_steps": _integer(1, MAX_N_STEPS),
     "policy_delay": _integer(1),
     "target_policy_noise": _real(0.0),
     "target_noise_clip": _real(0.0),
@@ -429,6 +545,23 @@ _POLICY_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
     "log_std_init": _real(),
     "squash_output": _one_of((bool,), "true or false"),
 }
+
+
+_EXTRACTOR_VALUE_CHECKS: dict[str, Callable[[Any], str | None]] = {
+    # sb3_uav.cadtc.policies.CADTCExtractor
+    "encoder_arch": _layer_sizes(non_empty=True),
+    "gru_hidden_size": _integer(1, MAX_WIDTH),
+    "skip_connection": _one_of((bool,), "true or false"),
+    "observation_encoder": lambda value: (
+        None if value in ("mlp", "sets") else "one of ['mlp', 'sets']"
+    ),
+    # sb3_uav.cadtc.set_encoder.SetFeaturesExtractor
+    "element_arch": _layer_sizes(),
+    "output_arch": _layer_sizes(),
+}
+"""Checks of ``policy_kwargs.features_extractor_kwargs`` by key, for the extractors that take
+it: the constructors check these too, but only once a model is built, which a tune space's
+check (``sb3_uav.tuning.study.check_space``) never does."""
 
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}

@@ -320,7 +320,8 @@ class TrainingRun:
         :param values: the recorded mapping.
         :param out: the run's output stem (a record does not hold it; ``NAME.yaml``'s
             ``models/NAME`` when read from a file).
-        :raises ValueError: naming the key that is missing, unknown or wrong.
+        :raises ValueError: naming the key that is missing, unknown or wrong
+            (:class:`RunSetupError` for a field of the wrong type).
         """
         if not isinstance(values, dict) or not isinstance(values.get("algo"), str):
             raise ValueError("a run record is a mapping with the learner name under 'algo'")
@@ -329,6 +330,7 @@ class TrainingRun:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"run record: unknown key(s) {unknown}; known: {sorted(known)}")
+        _check_record_types(values)
         values = upgrade_record(values)
         if "env_steps" not in values:
             raise ValueError("run record: no budget (env_steps)")
@@ -350,6 +352,32 @@ class TrainingRun:
             device=values.get("device", "cpu"),
             message_channel=None if channel is None else MessageChannel.from_dict(channel),
         )
+
+
+_RECORD_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "tensorboard_log": ((str,), "a folder name (a string) or null"),
+    "hyperparams": ((dict,), "a mapping of hyperparameters or null"),
+    "scenario": ((dict,), "a mapping of UAVAoIConfig fields or null"),
+    "run_id": ((str,), "a run id (a string) or null"),
+}
+"""The record fields whose type nothing else checks, with what each must be (``TrainingRun``
+checks the counts, seeds and device as a new run's, ``MessageChannel.from_dict`` the
+channel); null is taken for each."""
+
+
+def _check_record_types(values: dict[str, Any]) -> None:
+    """RunSetupError naming the first field of a run record that is of the wrong type, before
+    a wrong one becomes a TypeError or AttributeError in what reads it (a ``tensorboard_log``
+    of 3, ``hyperparams: x``); a falsy one (``scenario: []``) is no "not given" either.
+
+    :param values: the record's mapping.
+    """
+    for key, (kinds, what) in _RECORD_TYPES.items():
+        value = values.get(key)
+        if value is not None and not isinstance(value, kinds):
+            raise RunSetupError(
+                f"run record field {key!r} must be {what}, got {value!r} ({type(value).__name__})"
+            )
 
 
 def upgrade_record(values: dict[str, Any]) -> dict[str, Any]:
