@@ -67,7 +67,7 @@ SHIPPED_DDPG = str(SHIPPED / "models" / "ddpg_lam{aoi_weight}_seed{seed}.zip")
         (
             {"learners": ["ddpg", "cadtc"], "hyperparams": {"cadtc": {"imitation": {
                 "teacher": "auction-local", "bc_alpha": 2.5}}}},
-            "learner cadtc: its model cannot be built: ValueError: imitation.bc_alpha with "
+            "learner cadtc: hyperparameters of cadtc: hyperparameter imitation.bc_alpha with "
             "bc_reference 'teacher' needs a teacher that reads the student's own observations",
         ),
         (
@@ -98,10 +98,11 @@ SHIPPED_DDPG = str(SHIPPED / "models" / "ddpg_lam{aoi_weight}_seed{seed}.zip")
             f"{SHIPPED_DDPG.format(aoi_weight='0.5', seed=0)} was trained with other scenario "
             "values than the job's (episode_length 25, not 10",
         ),
-        # A budget and replay buffer that only the model's build refuses.
+        # A replay buffer beyond any memory: refused by the hyperparameter check's cap.
         (
             {"hyperparams": {"common": {"buffer_size": 10**15}}},
-            "learner ddpg: its model cannot be built: MemoryError: Unable to allocate",
+            "learner ddpg: hyperparameters of ddpg: hyperparameter 'buffer_size' must be an "
+            "integer in [1, 100,000,000]",
         ),
     ],
 )  # fmt: skip
@@ -134,7 +135,7 @@ def test_the_preset_check_passes_the_shipped_presets_and_says_what_the_budget_dr
         ),
         (
             {"hyperparams": {"common": {"buffer_size": 10**15}}},
-            "learner ddpg: its model cannot be built: MemoryError",
+            "learner ddpg: hyperparameters of ddpg: hyperparameter 'buffer_size' must be an",
         ),
     ],
 )
@@ -210,7 +211,8 @@ def test_a_benchmark_checks_its_runs_once(tmp_path, capsys, monkeypatch):
         ("curve_episodes: 1000000000000", "curve_episodes must be at most 100,000"),
         (
             "hyperparams: {common: {policy_kwargs: {net_arch: [1000000000000]}}}",
-            "learner ddpg: its model cannot be built: RuntimeError",
+            "hyperparameter 'policy_kwargs.net_arch' must be a list of layer sizes (integers in "
+            "[1, 16,384])",
         ),
     ],
 )

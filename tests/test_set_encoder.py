@@ -93,7 +93,7 @@ def test_cadtc_messages_through_the_set_encoder_ignore_the_block_order():
     th.testing.assert_close(
         extractor.encoder(permuted(local, [3, 2, 1, 0], [2, 1, 0])), extractor.encoder(local)
     )
-    with pytest.raises(ValueError, match="observation_encoder must be 'mlp' or 'sets'"):
+    with pytest.raises(ValueError, match=r"observation_encoder' must be one of \['mlp', 'sets'\]"):
         make_model(
             "cadtc",
             config=config,
