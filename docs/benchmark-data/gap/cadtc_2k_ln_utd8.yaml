@@ -1,5 +1,5 @@
 # The lever 'more gradient steps per sample with a LayerNorm critic' (issue 29.4): the
-# 2,000-episode tuned CADTC (/work/gap-runs/cadtc_tuned_2000.yaml) with 8 updates per joint
+# 2,000-episode tuned CADTC (docs/benchmark-data/gap/cadtc_tuned_2000.yaml) with 8 updates per joint
 # episode instead of 2 and a LayerNorm after each hidden layer of the critic.
 learning_rate: 0.0018479171524836946
 gamma: 0.8747390504373778
