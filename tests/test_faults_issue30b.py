@@ -5,7 +5,6 @@ and 1 at run time."""
 
 from __future__ import annotations
 
-import logging
 import math
 from pathlib import Path
 
@@ -60,7 +59,8 @@ def _without(values: dict, path: str) -> dict:
 def test_a_resume_whose_record_gains_or_loses_a_key_is_refused(tmp_path, change, line):
     """Only a key's value compared on the keys both sides have would let each through: the
     run resumes with settings its checkpoints were not trained with."""
-    from sb3_uav.training.checkpoints import check_resume_settings, resume_differences
+    from sb3_uav.training.checkpoints import resume_differences, resume_settings_note
+    from sb3_uav.training.resume import RunState
 
     given = TrainingRun(
         algo="ddpg", config=SMALL, env_steps=100, hyperparams={"tau": 0.01}, out=tmp_path / "m"
@@ -78,19 +78,19 @@ def test_a_resume_whose_record_gains_or_loses_a_key_is_refused(tmp_path, change,
     assert len(refused_back) == 1
     run = _recorded(tmp_path, record)
     with pytest.raises(RunSetupError, match="these settings differ") as refusal:
-        check_resume_settings(run)
+        resume_settings_note(run, RunState.read(run.out).record)
     assert line in str(refusal.value)
 
 
-def test_a_resume_whose_record_matches_is_not_refused(tmp_path, caplog):
+def test_a_resume_whose_record_matches_is_not_refused(tmp_path):
     """The control of the test above: its run against its own record resumes in silence."""
-    from sb3_uav.training.checkpoints import check_resume_settings
+    from sb3_uav.training.checkpoints import resume_settings_note
+    from sb3_uav.training.resume import RunState
 
     run = _recorded(tmp_path, {})
     run.config_path.write_text(yaml.safe_dump(run.to_dict(), sort_keys=False))
-    caplog.set_level(logging.INFO, logger="sb3_uav.training.checkpoints")
-    check_resume_settings(run)
-    assert "changed settings" not in caplog.text
+    note = resume_settings_note(run, RunState.read(run.out).record)
+    assert note is None or "changed settings" not in note
 
 
 # A confidence interval at another level than 95% ----------------------------------------------

@@ -515,23 +515,22 @@ def test_models_are_chosen_on_the_validation_layouts_by_default(tmp_path, capsys
         assert "default 1: the validation layouts" in text, command
 
 
-def test_a_record_without_eval_seed_reads_as_seed_0_and_resumes_unchanged(tmp_path, caplog):
+def test_a_record_without_eval_seed_reads_as_seed_0_and_resumes_unchanged(tmp_path):
     """A run recorded before the validation default (no eval_seed key: it evaluated on seed 0)
     reads back as seed 0, and resuming it with seed 0 reports no changed setting."""
-    import logging
-
-    from sb3_uav.training.checkpoints import check_resume_settings
+    from sb3_uav.training.checkpoints import resume_settings_note
+    from sb3_uav.training.resume import RunState
 
     run = small_run(tmp_path, eval_seed=0)
     record = {key: value for key, value in run.to_dict().items() if key != "eval_seed"}
     assert TrainingRun.from_dict(record, out=run.out) == run
     run.config_path.parent.mkdir(parents=True)
     run.config_path.write_text(yaml.safe_dump(record, sort_keys=False))
-    caplog.set_level(logging.INFO, logger="sb3_uav.training.checkpoints")
-    check_resume_settings(run)
-    assert "changed settings" not in caplog.text
-    check_resume_settings(run.replace(eval_seed=1))
-    assert "eval_seed: recorded 0, given 1" in caplog.text
+    recorded = RunState.read(run.out).record
+    note = resume_settings_note(run, recorded)
+    assert note is None or "changed settings" not in note
+    note = resume_settings_note(run.replace(eval_seed=1), recorded)
+    assert note is not None and "eval_seed: recorded 0, given 1" in note
 
 
 @pytest.mark.parametrize("algo", ["cadtc", "ddpg", "ippo", "mappo"])

@@ -23,7 +23,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.validation import check_positive_int
-from sb3_uav.files import read_yaml_mapping, write_text_atomic, write_with
+from sb3_uav.files import write_text_atomic, write_with
 from sb3_uav.learners.model_zip import first_line
 from sb3_uav.training.run import RESUMABLE_SETTINGS, RunSetupError, TrainingRun, upgrade_record
 
@@ -367,25 +367,6 @@ def check_rng_state(state: Any, bit_generator: np.random.BitGenerator | None = N
         kind().state = state
     except (TypeError, ValueError, KeyError) as error:
         raise ValueError(f"not a {kind.__name__} generator state: {error}") from None
-
-
-def check_resume_settings(run: TrainingRun) -> None:
-    """Compare ``run`` with its recorded configuration (``NAME.yaml``) before resuming it:
-    :func:`resume_settings_note` on the record read from its file, its note logged.
-
-    :param run: the run about to be resumed.
-    """
-    recorded = None
-    if run.config_path.exists():
-        try:
-            recorded = read_yaml_mapping(
-                run.config_path, "the recorded configuration of the run to resume"
-            )
-        except ValueError as error:
-            raise RunSetupError(str(error)) from None
-    note = resume_settings_note(run, recorded)
-    if note is not None:
-        logger.warning(note)
 
 
 def resume_settings_note(run: TrainingRun, recorded: dict[str, Any] | None) -> str | None:
