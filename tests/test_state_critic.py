@@ -13,9 +13,9 @@ from sb3_uav.envs.observation import global_state_size, global_states
 from sb3_uav.cadtc import CADTCExtractor
 from sb3_uav.evaluation import check_model, evaluate_on_heldout
 from sb3_uav.global_state import LocalAndStateExtractor, ObservationPrefixExtractor
-from sb3_uav.learners.factory import make_model, reads_state
+from sb3_uav.learners.factory import make_model
 from sb3_uav.learners.model_files import load_model
-from sb3_uav.learners.registry import get_learner
+from sb3_uav.learners.registry import get_learner, reads_state
 from sb3_uav.vec_env import JointView, LocalView, make_view
 
 SMALL = UAVAoIConfig(num_uavs=3, num_sensors=4, episode_length=6)

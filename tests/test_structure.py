@@ -172,3 +172,40 @@ def test_docs_hold_no_code():
         paths = [path.relative_to(ROOT).as_posix() for path in (ROOT / "docs").rglob("*")]
     assert paths, "no docs/ found"
     assert [path for path in paths if path.endswith((".py", ".sh"))] == []
+
+
+def _train_path_script():
+    """perf/train_path.py, imported from its file (perf/ is scripts, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("train_path", ROOT / "perf" / "train_path.py")
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_the_path_tracer_counts_a_move_per_hand_off_between_modules():
+    script = _train_path_script()
+    tracer = script.PathTracer()
+    # Three calls: two in sb3_uav.files in a row (one stay), then one in sb3_uav.noise.
+    for module, function in (
+        ("sb3_uav.files", "a"),
+        ("sb3_uav.files", "b"),
+        ("numpy", "c"),
+        ("sb3_uav.noise", "d"),
+    ):
+        frame = type("Frame", (), {})()
+        frame.f_globals = {"__name__": module}
+        frame.f_code = type("Code", (), {"co_name": function})()
+        tracer(frame, "call", None)
+    assert tracer.moves() == ["sb3_uav.files: a b", "sb3_uav.noise: d"]
+
+
+def test_the_path_from_train_to_learn_stays_short(tmp_path, monkeypatch):
+    """Issue 32, point 9: 79 moves at 0c91005, 43 after (``python perf/train_path.py --base
+    0c91005``); a change that lengthens the path past these bounds says so here."""
+    monkeypatch.chdir(tmp_path)
+    paths = _train_path_script().count_this_tree()
+    assert len(paths["fresh"]) - 1 <= 45, "\n".join(paths["fresh"])
+    assert len(paths["resume"]) - 1 <= 92, "\n".join(paths["resume"])

@@ -30,6 +30,7 @@ from sb3_uav.learners.registry import (
     default_hyperparams,
     get_learner,
     merge_hyperparams,
+    reads_state,
     slots_per_env,
 )
 from sb3_uav.noise import ActionNoiseSpec
@@ -183,6 +184,35 @@ def make_model(
             )
             + "leave env out, or build it with make_vec_env(..., with_state=...)"
         )
+    return build_checked_model(learner, env, config, n_envs, seed, resolved, progress_bar)
+
+
+def build_checked_model(
+    learner: Learner,
+    env: VecEnv,
+    config: UAVAoIConfig,
+    n_envs: int,
+    seed: int | None,
+    hyperparams: dict[str, Any],
+    progress_bar: bool = False,
+) -> BaseAlgorithm:
+    """The model :func:`make_model` builds, from inputs checked already: ``hyperparams``
+    resolved and validated for ``learner`` (a :class:`~sb3_uav.training.run.TrainingRun`'s
+    ``model_hyperparams``, which its construction checked, or :func:`make_model`'s own) and
+    ``env`` its view of ``config`` with ``n_envs`` copies. Nothing is checked again: the
+    training path builds its model here.
+
+    :param learner: the learner.
+    :param env: its training VecEnv.
+    :param config: the scenario.
+    :param n_envs: env copies of ``env``.
+    :param seed: seed of the model.
+    :param hyperparams: the resolved hyperparameters; the ``action_noise`` and ``imitation``
+        sections as mappings or as their parsed specs; SB3 constructor arguments
+        (``tensorboard_log``, ``device``, ``verbose``) among them.
+    :param progress_bar: show progress bars of the imitation warm start, if any.
+    """
+    resolved = hyperparams
     action_shape = env.action_space.shape
     # Every learner's algorithm acts in a Box, which has a shape.
     assert action_shape is not None
@@ -278,14 +308,6 @@ def scenario_policy_kwargs(
     if reads_state({"policy_kwargs": resolved}):
         resolved["state_size"] = global_state_size(config)
     return resolved
-
-
-def reads_state(hyperparams: dict[str, Any]) -> bool:
-    """Whether resolved ``hyperparams`` give the critic the global state
-    (``policy_kwargs.critic_observation: state``): the training VecEnv's observations then
-    end with it (``make_vec_env(..., with_state=True)``)."""
-    policy_kwargs = hyperparams.get("policy_kwargs") or {}
-    return isinstance(policy_kwargs, dict) and policy_kwargs.get("critic_observation") == "state"
 
 
 def joint_policy_kwargs(

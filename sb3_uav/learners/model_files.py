@@ -23,11 +23,11 @@ from sb3_uav.envs.config import UAVAoIConfig
 from sb3_uav.envs.uav_aoi.message_channel import MessageChannel
 from sb3_uav.envs.validation import check_positive_int
 from sb3_uav.files import chosen_run_name, read_yaml_mapping
-from sb3_uav.learners.factory import reads_state, sb3_kwargs, scenario_policy_kwargs
+from sb3_uav.learners.factory import sb3_kwargs, scenario_policy_kwargs
 from sb3_uav.learners.fast_updates import fast_algorithm
 from sb3_uav.learners.hyperparam_checks import validate_hyperparams
 from sb3_uav.learners.model_zip import check_zip_entries, data_number, detail, first_line
-from sb3_uav.learners.registry import LEARNERS, Learner, get_learner
+from sb3_uav.learners.registry import LEARNERS, Learner, get_learner, reads_state
 from sb3_uav.noise import ScheduledActionNoise
 from sb3_uav.vec_env import learner_action_space, make_view
 
@@ -243,10 +243,11 @@ def _updates(algorithm: type[BaseAlgorithm], hyperparams: dict[str, Any] | None 
 
 def _zip_updates(path: Path, data: dict[str, Any]) -> Updates:
     """The :data:`_UPDATE_SETTINGS` a model zip's data holds (checked to be numbers)."""
-    delay, noise, clip = (
+    values = [
         data_number(path, data, name, fixed, integer=name == "policy_delay")
         for name, fixed in _UPDATE_SETTINGS.items()
-    )
+    ]
+    delay, noise, clip = values
     return delay, noise, clip
 
 

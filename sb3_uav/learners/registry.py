@@ -99,6 +99,14 @@ def slots_per_env(learner: Learner, config: UAVAoIConfig) -> int:
     return learner.view(config).slots_per_copy
 
 
+def reads_state(hyperparams: dict[str, Any]) -> bool:
+    """Whether resolved ``hyperparams`` give the critic the global state
+    (``policy_kwargs.critic_observation: state``): the training VecEnv's observations then
+    end with it (``make_vec_env(..., with_state=True)``)."""
+    policy_kwargs = hyperparams.get("policy_kwargs") or {}
+    return isinstance(policy_kwargs, dict) and policy_kwargs.get("critic_observation") == "state"
+
+
 def get_learner(name: str) -> Learner:
     """The learner called ``name``; ValueError listing the known ones otherwise."""
     if name not in LEARNERS:

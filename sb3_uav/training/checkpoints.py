@@ -9,7 +9,6 @@ import hashlib
 import json
 import logging
 import re
-import secrets
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -32,11 +31,6 @@ logger = logging.getLogger(__name__)
 RUN_ID_KEY = "run_id"
 """The key of ``NAME.yaml`` naming the run (a fresh id per fresh run), also recorded in each
 of its checkpoints."""
-
-
-def new_run_id() -> str:
-    """A fresh run id: 12 hex digits."""
-    return secrets.token_hex(6)
 
 
 class SafeCheckpointCallback(BaseCallback):

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import json
 import logging
+import secrets
+import shutil
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +45,6 @@ from sb3_uav.training.checkpoints import (
     UnloadableCheckpoint,
     check_buffer_hash,
     list_checkpoints,
-    new_run_id,
     read_env_rng,
     resume_seed,
     resume_settings_note,
@@ -86,9 +87,9 @@ class RunState:
     outputs: tuple[Path, ...]
 
     @classmethod
-    def read(cls, out: str | Path) -> RunState:
-        """Read the files of the run that trains to ``out`` (``models/NAME``)."""
-        files = RunFiles(Path(out))
+    def read(cls, out: str | Path | RunFiles) -> RunState:
+        """Read the files of the run that trains to ``out`` (``models/NAME``, or its files)."""
+        files = out if isinstance(out, RunFiles) else RunFiles(Path(out))
         record, record_error = None, None
         if files.config_path.exists():
             try:
@@ -98,8 +99,10 @@ class RunState:
         final, final_error = _final_timesteps(files.model_path)
         folder = files.checkpoint_dir
         checkpoints = tuple(
-            SavedCheckpoint.read(folder, files.name, env_steps)
-            for env_steps, _ in list_checkpoints(folder, files.name, 1)
+            [
+                SavedCheckpoint.read(folder, files.name, env_steps)
+                for env_steps, _ in list_checkpoints(folder, files.name, 1)
+            ]
         )
         candidates = (
             files.model_path,
@@ -136,6 +139,12 @@ class RunState:
             or self.final_error is not None
             or bool(self.checkpoints)
         )
+
+
+def new_run_id() -> str:
+    """A fresh run id, 12 hex digits: the plan of a fresh run gives it one (recorded in
+    ``NAME.yaml`` and in each of its checkpoints)."""
+    return secrets.token_hex(6)
 
 
 def _final_timesteps(model_path: Path) -> tuple[int | None, str | None]:
@@ -244,7 +253,7 @@ class ResumePlan:
                 "resume continues the run of --out, overwrite replaces it: not both"
             )
         if state is None:
-            state = RunState.read(run.out)
+            state = RunState.read(run.files)
         elif state.files != run.files:
             raise ValueError(f"the files read are those of {state.files.out}, not of {run.out}")
         if not resume:
@@ -423,8 +432,15 @@ class ResumePlan:
             resume_without_buffer=without_buffer,
         )
 
-    def say(self) -> None:
-        """Log the plan's notes (what it decided and why, where a reader should know)."""
+    def apply(self) -> None:
+        """Carry the plan out before training: remove the outputs it replaces (``remove``,
+        what ``--overwrite`` clears) and log its notes (what it decided and why, where a reader
+        should know)."""
+        for path in self.remove:
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)
         for level, line in self.notes:
             logger.log(level, line)
 

@@ -25,6 +25,7 @@ from sb3_uav.learners.registry import (
     default_hyperparams,
     get_learner,
     merge_hyperparams,
+    reads_state,
     slots_per_env,
 )
 from sb3_uav.noise import ActionNoiseSpec
@@ -59,13 +60,28 @@ class RunSetupError(ValueError):
 @dataclass(frozen=True)
 class RunFiles:
     """The files of the run that trains to ``--out models/NAME`` (what a run writes, and what
-    a resume looks for before any setting is known).
+    a resume looks for before any setting is known). Every path is set once, on
+    construction: a run reads them as attributes, never recomputing them.
 
     :param out: the output stem: ``models/ddpg_lam0.5`` keeps its ".5"; only a ".zip" is
         dropped.
     """
 
     out: Path
+    name: str = field(init=False)
+    model_path: Path = field(init=False)
+    config_path: Path = field(init=False)
+    best_model_path: Path = field(init=False)
+    """The model the run chose on its evaluations
+    (:func:`sb3_uav.learners.model_files.chosen_run_name` reads the run's name back from it)."""
+    best_record_path: Path = field(init=False)
+    """The record of :attr:`best_model_path`: its held-out return, the env steps it was
+    reached at and the run it belongs to (``sb3_uav.training.callbacks.BestModelRecord``),
+    which a resume reads back so that a worse model never replaces it."""
+    checkpoint_dir: Path = field(init=False)
+    clone_path: Path = field(init=False)
+    """The frozen warm-start actor of ``imitation.bc_reference: clone`` (its state dict),
+    which a resumed run's objective needs again."""
 
     def __post_init__(self) -> None:
         out = Path(self.out)
@@ -75,44 +91,19 @@ class RunFiles:
                 f"out {str(self.out)!r} names no run: give models/NAME (NAME.zip, NAME.yaml, "
                 "... are written beside it)"
             )
-        object.__setattr__(self, "out", out.with_suffix("") if out.suffix == ".zip" else out)
-
-    @property
-    def name(self) -> str:
-        return self.out.name
-
-    @property
-    def model_path(self) -> Path:
-        return self.out.parent / f"{self.out.name}.zip"
-
-    @property
-    def config_path(self) -> Path:
-        return self.out.parent / f"{self.out.name}.yaml"
-
-    @property
-    def best_model_path(self) -> Path:
-        """The model the run chose on its evaluations
-        (:func:`sb3_uav.learners.model_files.chosen_run_name`
-        reads the run's name back from it)."""
-        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.zip"
-
-    @property
-    def best_record_path(self) -> Path:
-        """The record of :attr:`best_model_path`: its held-out return, the env steps it was
-        reached at and the run it belongs to (``sb3_uav.training.callbacks.BestModelRecord``),
-        which a
-        resume reads back so that a worse model never replaces it."""
-        return self.out.parent / f"{self.out.name}{BEST_SUFFIX}.json"
-
-    @property
-    def checkpoint_dir(self) -> Path:
-        return self.out.parent / f"{self.out.name}_checkpoints"
-
-    @property
-    def clone_path(self) -> Path:
-        """The frozen warm-start actor of ``imitation.bc_reference: clone`` (its state dict),
-        which a resumed run's objective needs again."""
-        return self.out.parent / f"{self.out.name}_clone.pth"
+        out = out.with_suffix("") if out.suffix == ".zip" else out
+        folder, name = out.parent, out.name
+        for attribute, path in (
+            ("out", out),
+            ("name", name),
+            ("model_path", folder / f"{name}.zip"),
+            ("config_path", folder / f"{name}.yaml"),
+            ("best_model_path", folder / f"{name}{BEST_SUFFIX}.zip"),
+            ("best_record_path", folder / f"{name}{BEST_SUFFIX}.json"),
+            ("checkpoint_dir", folder / f"{name}_checkpoints"),
+            ("clone_path", folder / f"{name}_clone.pth"),
+        ):
+            object.__setattr__(self, attribute, path)
 
 
 @dataclass(frozen=True)
@@ -178,6 +169,23 @@ class TrainingRun:
     """The exploration noise, parsed once here (None for the on-policy learners)."""
     files: RunFiles = field(init=False, repr=False, compare=False)
     """The run's files (those of ``out``)."""
+    timesteps_per_env_step: int = field(init=False, repr=False, compare=False)
+    """SB3 timesteps per env step: the learner's VecEnv slots per env copy."""
+    timesteps: int = field(init=False, repr=False, compare=False)
+    """The budget in SB3 timesteps (what ``model.learn`` is given)."""
+    name: str = field(init=False, repr=False, compare=False)
+    model_path: Path = field(init=False, repr=False, compare=False)
+    config_path: Path = field(init=False, repr=False, compare=False)
+    best_model_path: Path = field(init=False, repr=False, compare=False)
+    best_record_path: Path = field(init=False, repr=False, compare=False)
+    checkpoint_dir: Path = field(init=False, repr=False, compare=False)
+    clone_path: Path = field(init=False, repr=False, compare=False)
+    with_state: bool = field(init=False, repr=False, compare=False)
+    """Whether the critic sees the global state (``policy_kwargs.critic_observation:
+    state``): the training VecEnv's observations then end with it."""
+    model_hyperparams: dict[str, Any] = field(init=False, repr=False, compare=False)
+    """The resolved hyperparameters with the parsed sections as their specs, as the model
+    build takes them (``make_model`` parses none of them again)."""
 
     def __post_init__(self) -> None:
         # Frozen: the checked values are set once here, through object.__setattr__.
@@ -198,8 +206,24 @@ class TrainingRun:
         # None: "no checkpoints" as runs before 0 said it.
         frequency = 0 if self.checkpoint_freq is None else self.checkpoint_freq
         settle("checkpoint_freq", check_non_negative_int(frequency, "checkpoint_freq"))
-        settle("files", RunFiles(self.out))
-        settle("out", self.files.out)
+        files = RunFiles(self.out)
+        settle("files", files)
+        settle("out", files.out)
+        # Set once: the training path reads them as attributes (the files' paths are
+        # RunFiles's, shared so that one place names them).
+        for attribute in (
+            "name",
+            "model_path",
+            "config_path",
+            "best_model_path",
+            "best_record_path",
+            "checkpoint_dir",
+            "clone_path",
+        ):
+            settle(attribute, getattr(files, attribute))
+        per_step = slots_per_env(self.learner, self.config)
+        settle("timesteps_per_env_step", per_step)
+        settle("timesteps", self.env_steps * per_step)
         settle("device", check_device(self.device))
         # A typed section given from Python (an ActionNoiseSpec, an ImitationSpec) is the whole
         # section, as in make_model: it replaces the default one and is recorded as its data.
@@ -211,6 +235,7 @@ class TrainingRun:
         changes = {key: value for key, value in self.hyperparams.items() if key not in typed}
         resolved = {**merge_hyperparams(default_hyperparams(self.algo), changes), **typed}
         settle("resolved_hyperparams", resolved)
+        settle("with_state", reads_state(resolved))
         # Each section is parsed once, here; one that does not parse is left to the check
         # below, which names every problem of the hyperparameters at once.
         specs: dict[str, Any] = {}
@@ -231,55 +256,14 @@ class TrainingRun:
             # Checked against the scenario now, not after the model is built.
             spec.check_batch(self.config)
         settle("imitation", spec)
-
-    @property
-    def timesteps_per_env_step(self) -> int:
-        """SB3 timesteps per env step: the learner's VecEnv slots per env copy."""
-        return slots_per_env(self.learner, self.config)
-
-    @property
-    def timesteps(self) -> int:
-        """The budget in SB3 timesteps (what ``model.learn`` is given)."""
-        return self.env_steps * self.timesteps_per_env_step
-
-    @property
-    def model_hyperparams(self) -> dict[str, Any]:
-        """The resolved hyperparameters with the parsed sections as their specs, as the model
-        build takes them (``make_model`` parses none of them again)."""
-        typed: dict[str, Any] = dict(self.resolved_hyperparams)
-        if self.action_noise is not None:
-            typed["action_noise"] = self.action_noise
-        if self.imitation is not None:
-            typed["imitation"] = self.imitation
-        return typed
-
-    @property
-    def name(self) -> str:
-        return self.files.name
-
-    @property
-    def model_path(self) -> Path:
-        return self.files.model_path
-
-    @property
-    def config_path(self) -> Path:
-        return self.files.config_path
-
-    @property
-    def best_model_path(self) -> Path:
-        return self.files.best_model_path
-
-    @property
-    def best_record_path(self) -> Path:
-        return self.files.best_record_path
-
-    @property
-    def checkpoint_dir(self) -> Path:
-        return self.files.checkpoint_dir
-
-    @property
-    def clone_path(self) -> Path:
-        return self.files.clone_path
+        typed_sections = {"action_noise": self.action_noise, "imitation": spec}
+        settle(
+            "model_hyperparams",
+            {
+                **resolved,
+                **{key: value for key, value in typed_sections.items() if value is not None},
+            },
+        )
 
     def replace(self, **changes: Any) -> TrainingRun:
         """This run with ``changes`` to its fields, checked again."""

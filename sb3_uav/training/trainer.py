@@ -12,7 +12,6 @@ run starts from (fresh, a checkpoint, the final model, or nothing to do) is deci
 from __future__ import annotations
 
 import logging
-import shutil
 import signal
 import tempfile
 import threading
@@ -30,7 +29,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_uav.evaluation import EvaluationResult
 from sb3_uav.files import OutputLock, OutputLocked, write_text_atomic, write_with
-from sb3_uav.learners.factory import make_model, reads_state
+from sb3_uav.learners.factory import build_checked_model
 from sb3_uav.learners.model_zip import read_clone
 from sb3_uav.training.budget import plan_budget
 from sb3_uav.training.callbacks import (
@@ -67,20 +66,24 @@ class TrainingInterrupted(KeyboardInterrupt):
 
 
 def build_model(run: TrainingRun, env: VecEnv, progress_bar: bool = False) -> BaseAlgorithm:
-    """A fresh model of ``run``'s learner with its resolved hyperparameters
-    (:func:`sb3_uav.learners.factory.make_model`, what a Python user builds too), warm-started when
-    they have an ``imitation`` section (``progress_bar``: show that step's bars)."""
-    model = make_model(
-        run.algo,
+    """A fresh model of ``run``'s learner with its resolved hyperparameters, the model
+    :func:`sb3_uav.learners.factory.make_model` (what a Python user builds) makes of them,
+    warm-started when they have an ``imitation`` section (``progress_bar``: show that step's
+    bars). The run checked its hyperparameters on construction, so they are not checked again
+    (:func:`~sb3_uav.learners.factory.build_checked_model`)."""
+    model = build_checked_model(
+        run.learner,
         env,
-        config=run.config,
-        n_envs=run.n_envs,
-        seed=run.seed,
-        # The specs the run parsed, not their mappings: make_model does not parse them again.
-        hyperparams=run.model_hyperparams,
-        tensorboard_log=run.tensorboard_log,
-        device=run.device,
-        verbose=0,
+        run.config,
+        run.n_envs,
+        run.seed,
+        {
+            # The specs the run parsed, not their mappings: nothing parses them again.
+            **run.model_hyperparams,
+            "tensorboard_log": run.tensorboard_log,
+            "device": run.device,
+            "verbose": 0,
+        },
         progress_bar=progress_bar,
     )
     imitation = getattr(model, "imitation_result", None)
@@ -172,6 +175,7 @@ def train(
         with OutputLock(run.out):
             if plan is None:
                 plan = ResumePlan.decide(run, resume, overwrite, resume_without_buffer)
+            plan.apply()
             return _train_locked(plan, progress_bar, extra_callbacks, on_eval, trust_model)
     except OutputLocked as error:
         raise RunSetupError(str(error)) from None
@@ -211,12 +215,6 @@ def _train_locked(
     trust_model: bool,
 ) -> BaseAlgorithm:
     run = plan.run
-    for path in plan.remove:
-        if path.is_dir():
-            shutil.rmtree(path)
-        else:
-            path.unlink(missing_ok=True)
-    plan.say()
     if plan.kind == "finished":
         return plan.load_finished(trust_model)
     per_step = run.timesteps_per_env_step
@@ -226,7 +224,7 @@ def _train_locked(
         run.n_envs,
         run.seed,
         run.message_channel,
-        with_state=reads_state(run.resolved_hyperparams),
+        with_state=run.with_state,
     )
     start = None
     if plan.kind == "continue":
@@ -242,6 +240,17 @@ def _train_locked(
     record = {**settings, **({RUN_ID_KEY: run_id} if run_id is not None else {})}
     write_text_atomic(run.config_path, yaml.safe_dump(record, sort_keys=False))
 
+    # What the callbacks carry on from the run's earlier part, read before the list is built:
+    # the CPU seconds up to the state resumed from, and the best evaluation, which the next
+    # ones compete with.
+    cpu_seconds_before = (start.cpu_seconds or 0.0) if start is not None else 0.0
+    best = plan.best_so_far(trust_model) if resumed else None
+    if best is not None and isinstance(on_eval, EvaluationPrinter):
+        on_eval.restore_best(best.episode_return)
+    # Whether a caller brings its own guard (a tune trial's).
+    has_guard = False
+    for callback in extra_callbacks or []:
+        has_guard = has_guard or isinstance(callback, DivergenceGuard)
     stop = StopOnSignal()
     callbacks: list[BaseCallback] = [
         # First: every later writer to TensorBoard writes at env steps.
@@ -257,16 +266,11 @@ def _train_locked(
         max(run.checkpoint_freq // run.n_envs, 1) if run.checkpoint_freq else 0,
         run.checkpoint_dir,
         name_prefix=run.name,
-        # The CPU seconds up to the state resumed from carry on into the next checkpoints.
-        cpu_seconds_before=(start.cpu_seconds or 0.0) if start is not None else 0.0,
+        cpu_seconds_before=cpu_seconds_before,
         run_id=run_id,
         timesteps_per_env_step=per_step,
     )
     callbacks.append(checkpointer)
-    # The best of the run's earlier part, which the next evaluations compete with.
-    best = plan.best_so_far(trust_model) if resumed else None
-    if best is not None and isinstance(on_eval, EvaluationPrinter):
-        on_eval.restore_best(best.episode_return)
     if run.eval_freq > 0:
         callbacks.append(
             UAVEvalCallback(
@@ -281,7 +285,7 @@ def _train_locked(
                 timesteps_per_env_step=per_step,
             )
         )
-    if not any(isinstance(callback, DivergenceGuard) for callback in extra_callbacks or []):
+    if not has_guard:
         # Every run stops at the first non-finite loss or parameter: no diverged model is saved.
         callbacks.append(DivergenceGuard())
     if progress_bar:

@@ -438,7 +438,9 @@ class UAVVecEnv(CopySlots, VecEnv):
 
 def _resolve_view(view: str | SlotView, config: UAVAoIConfig) -> SlotView:
     if isinstance(view, SlotView):
-        if view.config != config:
+        # The same object in the common case (the view was built for this config): no
+        # field-by-field comparison then.
+        if view.config is not config and view.config != config:
             raise ValueError("the SlotView was built for another scenario than the env's config")
         return view
     if view not in VIEWS:

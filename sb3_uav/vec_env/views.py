@@ -27,27 +27,20 @@ class SlotView(ABC):
 
     name: ClassVar[str]
     """The view's name, as ``UAVVecEnv(view=...)`` calls it."""
+    slots_per_copy: int
+    """VecEnv slots per env copy."""
+    observation_space: spaces.Box
+    """One slot's observation space."""
+    action_space: spaces.Box
+    """One slot's action space."""
 
     def __init__(self, config: UAVAoIConfig) -> None:
+        # Each subclass sets slots_per_copy and its spaces on construction, once: plain
+        # attributes, which the VecEnv and the model build read without a call.
         self.config = config
         low, high = ObservationLayout.from_config(config).bounds()
         self.local_space = spaces.Box(low, high, dtype=np.float32)
         """One UAV's local observation space (that of the PettingZoo env)."""
-
-    @property
-    @abstractmethod
-    def slots_per_copy(self) -> int:
-        """VecEnv slots per env copy."""
-
-    @property
-    @abstractmethod
-    def observation_space(self) -> spaces.Box:
-        """One slot's observation space."""
-
-    @property
-    @abstractmethod
-    def action_space(self) -> spaces.Box:
-        """One slot's action space."""
 
     @abstractmethod
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
@@ -130,7 +123,9 @@ class LocalView(SlotView):
     def __init__(self, config: UAVAoIConfig, with_state: bool = False) -> None:
         super().__init__(config)
         self.with_state = bool(with_state)
-        self._observation_space = self._with_state_space(self.local_space)
+        self.slots_per_copy = config.num_uavs
+        self.observation_space = self._with_state_space(self.local_space)
+        self.action_space = _UNIT_ACTION
 
     def _with_state_space(self, space: spaces.Box) -> spaces.Box:
         """``space``, followed by the global state's entries when the view has them."""
@@ -147,18 +142,6 @@ class LocalView(SlotView):
             return observations
         states = np.repeat(core.states(), self.config.num_uavs, axis=0)
         return np.concatenate([observations, states], axis=-1)
-
-    @property
-    def slots_per_copy(self) -> int:
-        return self.config.num_uavs
-
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self._observation_space
-
-    @property
-    def action_space(self) -> spaces.Box:
-        return _UNIT_ACTION
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
         return self._with_states(core, self._observed(core, local))
@@ -241,7 +224,7 @@ class JointView(LocalView):
         super().__init__(config, with_state)
         self.layout = JointObservationLayout(self.local_space.shape[0], config.observed_uavs)
         low, high = self.layout.bounds(self.local_space.low, self.local_space.high)
-        self._observation_space = self._with_state_space(spaces.Box(low, high, dtype=np.float32))
+        self.observation_space = self._with_state_space(spaces.Box(low, high, dtype=np.float32))
         self.message_channel = message_channel
         self.link = None
         if message_channel is not None and not message_channel.is_perfect:
@@ -278,24 +261,13 @@ class CentralizedView(SlotView):
     def __init__(self, config: UAVAoIConfig) -> None:
         super().__init__(config)
         n = config.num_uavs
-        self._observation_space = spaces.Box(
+        self.slots_per_copy = 1
+        self.observation_space = spaces.Box(
             np.tile(self.local_space.low, (n, 1)),
             np.tile(self.local_space.high, (n, 1)),
             dtype=np.float32,
         )
-        self._action_space = spaces.Box(-1.0, 1.0, (n, 2), dtype=np.float32)
-
-    @property
-    def slots_per_copy(self) -> int:
-        return 1
-
-    @property
-    def observation_space(self) -> spaces.Box:
-        return self._observation_space
-
-    @property
-    def action_space(self) -> spaces.Box:
-        return self._action_space
+        self.action_space = spaces.Box(-1.0, 1.0, (n, 2), dtype=np.float32)
 
     def observations(self, core: UAVAoIBatch, local: np.ndarray) -> np.ndarray:
         return local
