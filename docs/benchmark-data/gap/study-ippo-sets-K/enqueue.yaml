@@ -1,0 +1,10 @@
+learning_rate: 0.002495911694126959
+one_minus_gamma: 0.0386350582472612
+gae_lambda: 0.9483910466464696
+n_steps: 25
+n_epochs: 13
+clip_range: 0.10470651870047193
+ent_coef: 0.004075185476545919
+net_arch: medium
+minibatches: 4
+log_std_init: -0.3938333326190189
