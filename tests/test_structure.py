@@ -203,7 +203,7 @@ def test_the_path_tracer_counts_a_move_per_hand_off_between_modules():
 
 
 def test_the_path_from_train_to_learn_stays_short(tmp_path, monkeypatch):
-    """Issue 32, point 9: 79 moves at 0c91005, 43 after (``python perf/train_path.py --base
+    """Issue 32, point 9: 79 moves at 0c91005, 44 after (``python perf/train_path.py --base
     0c91005``); a change that lengthens the path past these bounds says so here."""
     monkeypatch.chdir(tmp_path)
     paths = _train_path_script().count_this_tree()

@@ -243,11 +243,10 @@ def _updates(algorithm: type[BaseAlgorithm], hyperparams: dict[str, Any] | None 
 
 def _zip_updates(path: Path, data: dict[str, Any]) -> Updates:
     """The :data:`_UPDATE_SETTINGS` a model zip's data holds (checked to be numbers)."""
-    values = [
+    delay, noise, clip = [
         data_number(path, data, name, fixed, integer=name == "policy_delay")
         for name, fixed in _UPDATE_SETTINGS.items()
     ]
-    delay, noise, clip = values
     return delay, noise, clip
 
 

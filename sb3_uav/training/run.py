@@ -209,18 +209,11 @@ class TrainingRun:
         files = RunFiles(self.out)
         settle("files", files)
         settle("out", files.out)
-        # Set once: the training path reads them as attributes (the files' paths are
-        # RunFiles's, shared so that one place names them).
-        for attribute in (
-            "name",
-            "model_path",
-            "config_path",
-            "best_model_path",
-            "best_record_path",
-            "checkpoint_dir",
-            "clone_path",
-        ):
-            settle(attribute, getattr(files, attribute))
+        # Set once: the training path reads them as attributes. RunFiles names the paths (its
+        # fields set on construction), so the run copies them rather than naming them again.
+        for path_field in dataclasses.fields(RunFiles):
+            if not path_field.init:
+                settle(path_field.name, getattr(files, path_field.name))
         per_step = slots_per_env(self.learner, self.config)
         settle("timesteps_per_env_step", per_step)
         settle("timesteps", self.env_steps * per_step)

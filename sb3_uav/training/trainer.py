@@ -248,9 +248,7 @@ def _train_locked(
     if best is not None and isinstance(on_eval, EvaluationPrinter):
         on_eval.restore_best(best.episode_return)
     # Whether a caller brings its own guard (a tune trial's).
-    has_guard = False
-    for callback in extra_callbacks or []:
-        has_guard = has_guard or isinstance(callback, DivergenceGuard)
+    has_guard = any(isinstance(callback, DivergenceGuard) for callback in extra_callbacks or [])
     stop = StopOnSignal()
     callbacks: list[BaseCallback] = [
         # First: every later writer to TensorBoard writes at env steps.
